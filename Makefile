@@ -1,0 +1,45 @@
+# sbr-codegen: every target creates and uses the local .venv itself.
+# A fresh machine needs only python3 (>= 3.11) and gcc.
+
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed-stamp
+
+.PHONY: install test regenerate reproduce bench lint clean
+
+# Create .venv and install the project (editable) with its dev extra; redone when
+# pyproject.toml changes.
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+# Install the project into .venv.
+install: $(STAMP)
+
+# Run the whole test suite (includes the generated-code staleness gate).
+test: install
+	$(BIN)/python -m pytest
+
+# Re-derive the model and re-emit generated/ (the only writer of generated/).
+regenerate: install
+	@echo "make regenerate: code generation is not implemented yet (issue 3)" >&2; exit 1
+
+# The main job: regenerate if stale, run the paper's seven cases, write results/.
+reproduce: install
+	@echo "make reproduce: the closed-loop runtime is not implemented yet (issue 4)" >&2; exit 1
+
+# Benchmarks: derivation time now; generated-code figures once issue 3 lands.
+bench: install
+	$(BIN)/python -m benchmarks.derivation_time
+
+# Static checks.
+lint: install
+	$(BIN)/ruff check derivation sbr_codegen tests benchmarks
+
+# Remove the venv, build products and results (generated/ sources are kept).
+clean:
+	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache generated/build
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,124 @@
+"""The one table of symbols, nominal values and units, and the ordered vectors.
+
+Every physical constant of the paper's nomenclature is a SymPy symbol here with its
+unit, the paper's symbol and its nominal value. Nothing else in the project types a
+number of the paper: expressions are built from these symbols, and numeric code takes
+the nominal values from :data:`NOMINAL` (or from the generated ``PARAM_NAMES`` order).
+
+Argument order of every generated function comes from the tuples at the bottom of
+this file (``STATE``, ``INPUT``, ``DISTURBANCE``, ``PARAMS``, ...), never from
+``free_symbols``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+
+@dataclass(frozen=True)
+class Constant:
+    """One row of the nomenclature: symbol, nominal value, unit, meaning."""
+
+    symbol: sp.Symbol
+    nominal: float
+    unit: str
+    paper: str
+    meaning: str
+
+    @property
+    def name(self) -> str:
+        return self.symbol.name
+
+
+def _c(name: str, nominal: float, unit: str, paper: str, meaning: str) -> Constant:
+    return Constant(sp.Symbol(name, positive=True), nominal, unit, paper, meaning)
+
+
+def _c0(name: str, nominal: float, unit: str, paper: str, meaning: str) -> Constant:
+    # Non-negative (may be zero): the rider may be absent, friction may vanish.
+    return Constant(sp.Symbol(name, nonnegative=True), nominal, unit, paper, meaning)
+
+
+# Nomenclature and acronyms table of the paper (Table 8), plus Eqs 25 and 27.
+TABLE: tuple[Constant, ...] = (
+    _c("R", 0.2, "m", "R", "wheel radius"),
+    _c("D", 0.48, "m", "D", "lateral distance between the wheels' contact patches"),
+    _c("g", 9.8, "m/s^2", "g", "acceleration due to gravity"),
+    _c("M_W", 3.0, "kg", "M_W", "mass of one wheel"),
+    _c("M_V", 30.0, "kg", "M_V", "mass of the chassis (robot)"),
+    _c("h", 1.03, "m", "h", "height of the chassis"),
+    _c("J_v", 1.49, "kg m^2", "J_v", "chassis moment of inertia (Eq 25; 3 J_v = 4.47 in A)"),
+    _c("K_e", 0.1, "V s/rad", "K_e", "motor back-EMF constant"),
+    _c("K_m", 0.1, "N m/A", "K_m", "motor torque constant"),
+    _c0("K_f", 0.0, "N m s/rad", "K_f", "motor viscous friction constant (paper: 0)"),
+    _c("r", 1.0, "ohm", "r", "motor armature resistance"),
+    _c("c_R", 0.55, "1", "0.55", "rider COG height as a fraction of L_r (Eq 27)"),
+    _c0("M_R", 80.0, "kg", "M_R", "rider mass (nominal; estimated by the EKF)"),
+    _c0("L_r", 1.8, "m", "L_r", "rider height (nominal; estimated by the EKF)"),
+)
+
+# Structural constant: the armature inductance. The derivation takes L_i = 0 (Eq 43,
+# "inductance L_i of the motor is assumed to be zero"), which makes the current an
+# algebraic function of voltage and speed; a non-zero L_i would add two states. It is
+# therefore not a parameter of the generated functions.
+L_i = Constant(sp.Symbol("L_i", nonnegative=True), 0.0, "H", "L_i", "motor inductance")
+
+_BY_NAME = {c.name: c for c in TABLE}
+
+R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r = (c.symbol for c in TABLE)
+
+#: Nominal values by name (the rider at 80 kg, 1.8 m).
+NOMINAL: dict[str, float] = {c.name: c.nominal for c in TABLE}
+
+# ---------------------------------------------------------------------------
+# Time-varying quantities (functions of t in the free-body equations).
+# ---------------------------------------------------------------------------
+t = sp.Symbol("t", real=True)
+theta_p_f = sp.Function("theta_p")(t)  # pitch angle
+x_wm_f = sp.Function("x_wm")(t)  # mean wheel travel, Eq 20
+delta_f = sp.Function("delta")(t)  # yaw angle, Eq 22
+
+# Plain symbols used for the state once time derivatives are replaced.
+theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot = sp.symbols(
+    "theta_p theta_p_dot x_wm x_wm_dot delta delta_dot", real=True
+)
+theta_p_ddot, x_wm_ddot, delta_ddot = sp.symbols("theta_p_ddot x_wm_ddot delta_ddot", real=True)
+v_theta, v_delta, v_l, v_r = sp.symbols("v_theta v_delta v_l v_r", real=True)
+f_dp, f_dl, f_dr = sp.symbols("f_dp f_dl f_dr", real=True)
+
+# Reference and controller gains (Eqs 59-64).
+theta_d, theta_d_dot, theta_d_ddot = sp.symbols("theta_d theta_d_dot theta_d_ddot", real=True)
+delta_d, delta_d_dot, delta_d_ddot = sp.symbols("delta_d delta_d_dot delta_d_ddot", real=True)
+K_theta, a_theta, K_delta, a_delta = sp.symbols("K_theta a_theta K_delta a_delta", positive=True)
+
+# ---------------------------------------------------------------------------
+# Ordered vectors: the one declaration of every generated function's argument order.
+# ---------------------------------------------------------------------------
+STATE = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+STATE_DOT = (theta_p_dot, theta_p_ddot, x_wm_dot, x_wm_ddot, delta_dot, delta_ddot)
+INPUT = (v_theta, v_delta)
+DISTURBANCE = (f_dp, f_dl, f_dr)
+PARAMS = tuple(c.symbol for c in TABLE)
+ESTIMATED = (M_R, L_r)  # appended to the state in the EKF: xa = x + (M_R, L_r)
+REFERENCE = (theta_d, theta_d_dot, theta_d_ddot, delta_d, delta_d_dot, delta_d_ddot)
+GAINS = (K_theta, a_theta, K_delta, a_delta)
+
+
+def names(vec: tuple[sp.Symbol, ...]) -> tuple[str, ...]:
+    """Names of an ordered symbol vector (the generated code's labels)."""
+    return tuple(s.name for s in vec)
+
+
+def constant(name: str) -> Constant:
+    """The table row called ``name`` (KeyError names the unknown constant)."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(f"unknown constant {name!r}; known: {', '.join(_BY_NAME)}") from None
+
+
+def nominal_subs() -> dict[sp.Symbol, float]:
+    """Substitution map symbol -> nominal value (for numeric spot checks)."""
+    return {c.symbol: c.nominal for c in TABLE}

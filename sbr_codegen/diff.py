@@ -1,0 +1,61 @@
+"""`sbr-codegen diff`: the derived equations against the paper's printed closed forms.
+
+Exit status 0 when every item matches or is a documented misprint (ERRATA.md), 1 when
+an undocumented difference appears, 2 for bad usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import sympy as sp
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--item", metavar="NAME", help="show one item in full (e.g. B1, eq42)")
+    p.add_argument("--json", action="store_true", help="print a JSON list of items")
+
+
+def _cli_usage(msg: str) -> int:
+    print(f"sbr-codegen diff: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _pretty(expr: sp.Expr) -> str:
+    return sp.pretty(expr, use_unicode=True, wrap_line=False)
+
+
+def run(args: argparse.Namespace) -> int:
+    from derivation import check, printed
+
+    if args.item is not None and args.item not in printed.BY_NAME:
+        return _cli_usage(f"unknown item {args.item!r}; known: {', '.join(printed.BY_NAME)}")
+    results = check.compare()
+    status = check.verdict(results)
+    shown = [r for r in results if args.item in (None, r.name)]
+    if args.json:
+        print(json.dumps([r.as_json() for r in shown], indent=2))
+        return status
+    if args.item is not None:
+        (r,) = shown
+        print(f"{r.name} (Eq {r.equation}): {r.status}")
+        print("\nderived:\n" + _pretty(r.derived))
+        print("\nprinted:\n" + _pretty(r.printed))
+        if r.status != "match":
+            print("\nderived - printed:\n" + _pretty(r.difference))
+            note = printed.DOCUMENTED_ERRATA.get(r.name, "undocumented difference")
+            print(f"\nerratum: {note}")
+        return status
+    width = max(len(r.name) for r in shown)
+    print(f"{'item':<{width}}  eq   status")
+    for r in shown:
+        flag = "" if r.status == "match" or r.documented else "  (undocumented)"
+        print(f"{r.name:<{width}}  {r.equation:<4} {r.status}{flag}")
+        if r.status != "match":
+            print(f"{'':<{width}}    derived - printed = {r.difference}")
+            print(f"{'':<{width}}    corrected: {r.derived}")
+    counts = {s: sum(r.status == s for r in shown) for s in ("match", "misprint", "differs")}
+    print(", ".join(f"{n} {s}" for s, n in counts.items()))
+    return status
