@@ -24,8 +24,9 @@ test: install
 	$(BIN)/python -m pytest
 
 # Re-derive the model and re-emit generated/ (the only writer of generated/).
+# derive -> emit (CasADi C + header + manifest) -> compile the shared library.
 regenerate: install
-	@echo "make regenerate: code generation is not implemented yet (issue 3)" >&2; exit 1
+	$(BIN)/python -m sbr_codegen.codegen.emit --out generated
 
 # The main job: regenerate if stale, run the paper's seven cases, write results/.
 reproduce: install

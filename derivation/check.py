@@ -22,9 +22,9 @@ from functools import cache
 
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.newton import AUX, J_delta, J_w, Derivation, derive, expand_aux, solve_for
 from derivation import printed as printed_forms
+from derivation import symbols as S
+from derivation.newton import AUX, Derivation, J_delta, J_w, derive, expand_aux, solve_for
 from derivation.printed import Printed
 from derivation.smc import derive_smc
 

@@ -20,15 +20,15 @@ import sympy as sp
 
 from derivation import symbols as S
 from derivation.symbols import (
+    M_R,
+    M_V,
+    M_W,
     D,
     J_v,
     K_e,
     K_f,
     K_m,
     L_r,
-    M_R,
-    M_V,
-    M_W,
     R,
     c_R,
     f_dl,
@@ -189,7 +189,8 @@ def derive() -> Derivation:
     y_ddot = tsub(Y_CHASSIS.diff(t, 2))
     d.add("eq33", "33", sp.expand(x_ddot * c_th))
     d.add("eq34", "34", sp.expand(y_ddot * s_th))
-    d.add("eq35", "35", sp.expand(sp.expand(y_ddot * s_th - x_ddot * c_th).subs(c_th**2, 1 - s_th**2)))
+    eq35 = sp.expand(y_ddot * s_th - x_ddot * c_th)
+    d.add("eq35", "35", sp.expand(eq35.subs(c_th**2, 1 - s_th**2)))
     d.add("eq41", "41", x_ddot)
 
     # Eq 36: Eq 35 into Eq 32 (J = J_r + J_v, Eq 24).

@@ -3,7 +3,6 @@
 import dataclasses
 import json
 
-
 from derivation import printed
 from sbr_codegen.cli import main
 

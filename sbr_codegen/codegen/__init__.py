@@ -1,0 +1,1 @@
+"""SymPy -> CasADi translation, function assembly, C emission and compilation."""

@@ -1,0 +1,154 @@
+"""Assemble the CasADi Functions of one model from its SymPy expressions.
+
+Every function takes its arguments in the fixed order x, u, p, d, then extras, and is
+named ``<prefix>_<function>`` (acados style). Vectors are the ordered tuples of
+``derivation/symbols.py``; ``p`` carries every constant of the table (M_R and L_r
+included), so a user changes the robot without regenerating.
+
+Functions (the shapes are in :data:`SIGNATURES`):
+- dynamics(x, u, p, d) -> x_dot                          Eqs 52, 53, 58 + kinematic rows
+- dynamics_jacobians(x, u, p, d) -> (df/dx, df/du, df/d(M_R, L_r))
+- rk4_step(x, u, p, d, dt) -> x_next                     one classical RK4 step
+- smc(x, ref, p_hat, gains) -> (v_theta, v_delta, S_theta, S_delta, v_l, v_r)  Eqs 50-51, 61-70
+- ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, AD Jacobian
+- ekf_update(xa_pred, P_pred, y, R_meas) -> (xa, P, innovation)  Joseph form, y = x
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import sympy as sp
+
+from derivation import symbols as S
+from sbr_codegen.codegen.sympy2casadi import Translator, bind
+
+NX, NU, ND, NP = len(S.STATE), len(S.INPUT), len(S.DISTURBANCE), len(S.PARAMS)
+NXA = NX + len(S.ESTIMATED)
+NREF, NGAINS = len(S.REFERENCE), len(S.GAINS)
+EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # where M_R, L_r sit in p
+
+#: name -> ((argument, rows, cols), ...), ((output, rows, cols), ...)
+SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, int, int], ...]]] = {
+    "dynamics": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1)),
+                 (("x_dot", NX, 1),)),
+    "dynamics_jacobians": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1)),
+                           (("df_dx", NX, NX), ("df_du", NX, NU), ("df_dtheta", NX, 2))),
+    "rk4_step": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1), ("dt", 1, 1)),
+                 (("x_next", NX, 1),)),
+    "smc": ((("x", NX, 1), ("ref", NREF, 1), ("p_hat", NP, 1), ("gains", NGAINS, 1)),
+            (("v_theta", 1, 1), ("v_delta", 1, 1), ("S_theta", 1, 1), ("S_delta", 1, 1),
+             ("v_l", 1, 1), ("v_r", 1, 1))),
+    "ekf_predict": ((("xa", NXA, 1), ("P", NXA, NXA), ("u", NU, 1), ("p", NP, 1),
+                     ("Q", NXA, NXA), ("dt", 1, 1)),
+                    (("xa_pred", NXA, 1), ("P_pred", NXA, NXA))),
+    "ekf_update": ((("xa_pred", NXA, 1), ("P_pred", NXA, NXA), ("y", NX, 1),
+                    ("R_meas", NX, NX)),
+                   (("xa", NXA, 1), ("P", NXA, NXA), ("innovation", NX, 1))),
+}
+
+
+def _args(name: str) -> list[ca.SX]:
+    return [ca.SX.sym(a, r, c) for a, r, c in SIGNATURES[name][0]]
+
+
+def _function(prefix: str, name: str, args: list[ca.SX], outs: list[ca.SX]) -> ca.Function:
+    arg_names = [a for a, _, _ in SIGNATURES[name][0]]
+    out_names = [o for o, _, _ in SIGNATURES[name][1]]
+    # Dense outputs: the C API then writes every entry, column-major, so callers can
+    # hand it plain buffers.
+    return ca.Function(f"{prefix}_{name}", args, [ca.densify(o) for o in outs],
+                       arg_names, out_names, {"cse": True})
+
+
+@dataclass(frozen=True)
+class Plant:
+    """A model's continuous dynamics as a CasADi map (x, u, p, d) -> x_dot."""
+
+    f: ca.Function
+
+    @classmethod
+    def from_sympy(cls, x_dot: list[sp.Expr]) -> Plant:
+        x, u, p, d = _args("dynamics")
+        binding = {**bind(S.STATE, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
+                   **bind(S.DISTURBANCE, d)}
+        tr = Translator(binding)
+        return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in x_dot])]))
+
+    def rk4(self, x, u, p, d, dt):
+        """One classical Runge-Kutta 4 step of the continuous dynamics."""
+        k1 = self.f(x, u, p, d)
+        k2 = self.f(x + dt / 2 * k1, u, p, d)
+        k3 = self.f(x + dt / 2 * k2, u, p, d)
+        k4 = self.f(x + dt * k3, u, p, d)
+        return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def with_estimates(p: ca.SX, theta: ca.SX) -> ca.SX:
+    """The parameter vector p with (M_R, L_r) replaced by the entries of ``theta``."""
+    entries = [p[i] for i in range(NP)]
+    for k, i in enumerate(EST_INDEX):
+        entries[i] = theta[k]
+    return ca.vertcat(*entries)
+
+
+def plant_functions(prefix: str, plant: Plant) -> list[ca.Function]:
+    """dynamics, dynamics_jacobians, rk4_step of one plant model."""
+    x, u, p, d = _args("dynamics")
+    xdot = plant.f(x, u, p, d)
+    theta = ca.SX.sym("theta", 2)
+    xdot_theta = plant.f(x, u, with_estimates(p, theta), d)
+    jac_theta = ca.substitute(ca.jacobian(xdot_theta, theta), theta,
+                              ca.vertcat(*[p[i] for i in EST_INDEX]))
+    xs, us, ps, ds, dt = _args("rk4_step")
+    return [
+        _function(prefix, "dynamics", [x, u, p, d], [xdot]),
+        _function(prefix, "dynamics_jacobians", [x, u, p, d],
+                  [ca.jacobian(xdot, x), ca.jacobian(xdot, u), jac_theta]),
+        _function(prefix, "rk4_step", [xs, us, ps, ds, dt], [plant.rk4(xs, us, ps, ds, dt)]),
+    ]
+
+
+def smc_function(prefix: str, law: dict[str, sp.Expr]) -> ca.Function:
+    """The SMC law (Eqs 61-70, 50-51) from its SymPy expressions."""
+    x, ref, p_hat, gains = _args("smc")
+    binding = {**bind(S.STATE, x), **bind(S.REFERENCE, ref), **bind(S.PARAMS, p_hat),
+               **bind(S.GAINS, gains)}
+    tr = Translator(binding)
+    v_th, v_de = tr(law["v_theta"]), tr(law["v_delta"])
+    volts = {S.v_theta: v_th, S.v_delta: v_de}
+    tr_v = Translator({**binding, **volts})
+    outs = [v_th, v_de, tr(law["S_theta"]), tr(law["S_delta"]), tr_v(law["v_l"]),
+            tr_v(law["v_r"])]
+    return _function(prefix, "smc", [x, ref, p_hat, gains], outs)
+
+
+def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
+    """EKF on xa = x + (M_R, L_r) with random-walk parameters and y = x (six states).
+
+    Prediction: xa_pred = Phi(xa) with Phi the RK4 map of the augmented model (no
+    disturbance, d = 0, as the paper assumes), F = dPhi/dxa by CasADi AD of that map,
+    P_pred = F P F^T + Q (Q is the covariance added per step).
+    Update (Joseph form): K = P H^T (H P H^T + R)^-1, xa = xa_pred + K (y - H xa_pred),
+    P = (I - K H) P (I - K H)^T + K R K^T, H = [I_6 0].
+    """
+    xa, P, u, p, Q, dt = _args("ekf_predict")
+    x, theta = xa[:NX], xa[NX:]
+    p_est = with_estimates(p, theta)
+    d0 = ca.SX.zeros(ND)
+    xa_next = ca.vertcat(plant.rk4(x, u, p_est, d0, dt), theta)
+    F = ca.jacobian(xa_next, xa)
+    predict = _function(prefix, "ekf_predict", [xa, P, u, p, Q, dt],
+                        [xa_next, F @ P @ F.T + Q])
+
+    xp, Pp, y, Rm = _args("ekf_update")
+    H = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NXA - NX))
+    innovation = y - xp[:NX]
+    S_cov = H @ Pp @ H.T + Rm
+    K = ca.solve(S_cov, H @ Pp).T  # = P H^T S^-1, S symmetric
+    I_KH = ca.SX.eye(NXA) - K @ H
+    P_new = I_KH @ Pp @ I_KH.T + K @ Rm @ K.T
+    update = _function(prefix, "ekf_update", [xp, Pp, y, Rm],
+                       [xp + K @ innovation, P_new, innovation])
+    return [predict, update]

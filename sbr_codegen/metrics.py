@@ -1,0 +1,205 @@
+"""Closed-loop metrics for one run and for an ESMC-vs-SMC pair (paper Results, Tables 1-7).
+
+Inputs are NumPy arrays sampled at the controller rate: ``t`` (N,) seconds from 0 with a
+uniform step; ``x`` (N, 6) with columns ``theta_p, theta_p_dot, x_wm, x_wm_dot, delta,
+delta_dot``; ``v_theta`` (N,) pitch voltage; ``delta_d`` (N,) yaw reference. A run that fell
+ends at the fall and never contains NaN. Every function is pure and returns plain Python
+``float`` / ``bool`` / ``None`` -- never NaN for finite input, constant and zero signals
+included. Times are sample times (no interpolation between samples), so a time is late by
+less than one step compared with the continuous crossing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+THETA_P, THETA_P_DOT, X_WM, X_WM_DOT, DELTA, DELTA_DOT = range(6)
+
+#: Rows of the paper's Tables 1-6, in order: (key in ``comparison_rows``, label, unit).
+TABLE_ROWS: list[tuple[str, str, str]] = [
+    ("max_theta_p_difference", "Max theta_P difference", "rad"),
+    ("max_delta_difference", "Max delta difference", "rad"),
+    ("x_wm_difference_at_end", "Difference in x_wm after 1 min", "m"),
+    ("max_x_wm_dot_difference", "Max difference in velocity x_wm_dot", "m/s"),
+    ("initial_v_theta_difference", "Initial v_theta difference", "V"),
+]
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, band: float) -> float | None:
+    """First sample time ``t[k]`` such that ``|y[j]| <= band`` for every ``j >= k``.
+
+    ``y`` is an error signal (deviation from its target). Returns ``t[0]`` if ``y`` is in the
+    band throughout and ``None`` if the last sample is outside it (or ``y`` is empty); a
+    non-finite sample counts as outside. The band edge is inclusive.
+    """
+    inside = np.abs(np.asarray(y, dtype=float)) <= band  # NaN compares False: outside
+    if inside.size == 0 or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    k = 0 if outside.size == 0 else int(outside[-1]) + 1
+    return float(np.asarray(t, dtype=float)[k])
+
+
+def run_metrics(
+    t: np.ndarray,
+    x: np.ndarray,
+    v_theta: np.ndarray,
+    delta_d: np.ndarray,
+    fell_at: float | None,
+    *,
+    settle_band: float,
+    skip: float = 1.0,
+) -> dict[str, float | bool | None]:
+    """Metrics of one closed-loop run; keys and definitions:
+
+    - ``fell`` ``fell_at is not None``; ``fell_at`` as given (float or None).
+    - ``max_abs_theta_after_skip`` max |theta_p| over samples with ``t >= skip``
+      (None if there are none, e.g. the run fell before ``skip``).
+    - ``settling_time`` ``settling_time(t, theta_p, settle_band)``; None if the run fell.
+    - ``steady_state_error`` mean |theta_p| over the last 10 % of the run, i.e. samples with
+      ``t >= t_end - 0.1 (t_end - t_0)`` (always at least the last sample); None if it fell
+      (a fallen run has no steady state).
+    - ``x_wm_end`` x_wm at the last sample; ``max_abs_x_wm_dot`` max |x_wm_dot|.
+    - ``max_delta_tracking_error`` max |delta - delta_d|.
+    - ``v_theta_initial`` v_theta[0]; ``max_abs_v_theta`` max |v_theta|.
+    - ``rms_v_theta`` sqrt(mean(v_theta**2)) over the samples (uniform step, so the sample
+      mean is the time mean up to one sample).
+    - ``chattering`` total variation per second, ``sum|diff(v_theta)| / (t_end - t_0)``
+      [V/s]; 0 for a single-sample run. A square wave of amplitude A (+-A) and frequency f
+      gives 4 A f.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    v = np.asarray(v_theta, dtype=float)
+    theta = x[:, THETA_P]
+    fell = fell_at is not None
+    after = np.abs(theta[t >= skip])
+    duration = float(t[-1] - t[0])
+    tail = np.abs(theta[t >= t[-1] - 0.1 * duration])
+    return {
+        "fell": fell,
+        "fell_at": None if fell_at is None else float(fell_at),
+        "max_abs_theta_after_skip": float(after.max()) if after.size else None,
+        "settling_time": None if fell else settling_time(t, theta, settle_band),
+        "steady_state_error": None if fell else float(tail.mean()),
+        "x_wm_end": float(x[-1, X_WM]),
+        "max_abs_x_wm_dot": float(np.abs(x[:, X_WM_DOT]).max()),
+        "max_delta_tracking_error": float(
+            np.abs(x[:, DELTA] - np.asarray(delta_d, dtype=float)).max()
+        ),
+        "v_theta_initial": float(v[0]),
+        "max_abs_v_theta": float(np.abs(v).max()),
+        "rms_v_theta": float(np.sqrt(np.mean(v**2))),
+        "chattering": float(np.abs(np.diff(v)).sum() / duration) if duration > 0 else 0.0,
+    }
+
+
+def _pct_key(tol: float) -> str:
+    return f"time_within_{100 * tol:g}pct"
+
+
+def ekf_metrics(
+    t: np.ndarray,
+    estimate: np.ndarray,
+    truth: float,
+    *,
+    tolerances: tuple[float, ...] = (0.04, 0.01),
+) -> dict[str, float | None]:
+    """Convergence of a parameter estimate towards its true value; ``e = estimate - truth``.
+
+    - ``time_within_<pct>pct`` for each ``tol`` (0.04 -> ``time_within_4pct``):
+      ``settling_time(t, e, tol * scale)``, the first time after which
+      ``|e| <= tol * scale`` holds to the end (None if never). ``scale = |truth|``, except
+      at ``truth == 0`` where a band relative to the truth is empty and meaningless, so
+      ``scale = |e[0]|`` (the band is then a fraction of the initial error).
+    - ``overshoot_pct`` how far ``e`` goes past zero to the side opposite ``e[0]``, as % of
+      ``|e[0]|``: ``100 max(0, max(-sign(e0) e)) / |e0|``; 0 if it never crosses; None if
+      ``e[0] == 0`` (no side to overshoot to). This covers the paper's "undershoot" too.
+    - ``overshoot_pct_of_truth`` the same excursion as % of ``|truth|`` (None at truth 0);
+      the paper's "overshoot of 6 %" does not say which reference it uses.
+    - ``final_error`` ``e[-1]``; ``final_error_pct`` ``100 e[-1] / |truth|`` (None at 0).
+    """
+    est = np.asarray(estimate, dtype=float)
+    truth = float(truth)
+    e = est - truth
+    e0 = float(e[0])
+    scale = abs(truth) if truth != 0 else abs(e0)
+    out: dict[str, float | None] = {
+        _pct_key(tol): settling_time(t, e, tol * scale) for tol in tolerances
+    }
+    excursion = max(0.0, float(np.max(-np.sign(e0) * e))) if e0 != 0 else 0.0
+    out["overshoot_pct"] = 100.0 * excursion / abs(e0) if e0 != 0 else None
+    out["overshoot_pct_of_truth"] = (
+        100.0 * excursion / abs(truth) if truth != 0 and e0 != 0 else None
+    )
+    out["final_error"] = float(e[-1])
+    out["final_error_pct"] = 100.0 * float(e[-1]) / abs(truth) if truth != 0 else None
+    return out
+
+
+def estimate_fraction_at(
+    t: np.ndarray, estimate: np.ndarray, truth: float, when: float
+) -> float | None:
+    """``estimate(when) / truth`` (a fraction: 0.96 means "96 % of M_R at 0.5 s").
+
+    ``estimate(when)`` is linearly interpolated between samples; None if ``truth == 0``
+    or ``when`` lies outside ``[t[0], t[-1]]``.
+    """
+    t = np.asarray(t, dtype=float)
+    if truth == 0 or not t[0] <= when <= t[-1]:
+        return None
+    return float(np.interp(when, t, np.asarray(estimate, dtype=float)) / truth)
+
+
+def _common(esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray]) -> int:
+    n = min(len(esmc["t"]), len(smc["t"]))
+    if n == 0:
+        raise ValueError("empty run")
+    if not np.allclose(esmc["t"][:n], smc["t"][:n], rtol=0.0, atol=1e-9):
+        raise ValueError("ESMC and SMC runs are not sampled on the same time grid")
+    return n
+
+
+def comparison_rows(
+    esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray]
+) -> dict[str, float]:
+    """The paper's "maximum difference between ESMC and SMC" rows (Tables 1-6).
+
+    Each run is a dict with ``"t"`` (N,), ``"x"`` (N, 6), ``"v_theta"`` (N,). Both must be
+    sampled on the same grid from the same start (else ValueError). If one run fell earlier
+    (shorter arrays), every row is computed over the common span only, i.e. the first
+    ``n = min(N_E, N_S)`` samples, and "end" means the last common sample ``n - 1``.
+
+    - ``max_theta_p_difference`` max_t |theta_E - theta_S|; ``max_delta_difference``
+      likewise for delta; ``max_x_wm_dot_difference`` likewise for x_wm_dot.
+    - ``x_wm_difference_at_end`` |x_wm_E - x_wm_S| at the end ("after 1 min" in the paper).
+    - ``initial_v_theta_difference`` |v_E[0] - v_S[0]|.
+    """
+    n = _common(esmc, smc)
+    xe = np.asarray(esmc["x"], dtype=float)[:n]
+    xs = np.asarray(smc["x"], dtype=float)[:n]
+    d = np.abs(xe - xs)
+    ve, vs = float(esmc["v_theta"][0]), float(smc["v_theta"][0])
+    return {
+        "max_theta_p_difference": float(d[:, THETA_P].max()),
+        "max_delta_difference": float(d[:, DELTA].max()),
+        "x_wm_difference_at_end": float(d[-1, X_WM]),
+        "max_x_wm_dot_difference": float(d[:, X_WM_DOT].max()),
+        "initial_v_theta_difference": abs(ve - vs),
+    }
+
+
+def v_theta_difference_at(
+    esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray], when: float
+) -> float | None:
+    """|v_E(when) - v_S(when)|, linearly interpolated; None outside the common span.
+
+    Table 5 (Case 6) reports "v_theta difference at 0.01 sec" instead of the initial one.
+    """
+    n = _common(esmc, smc)
+    t = np.asarray(esmc["t"], dtype=float)[:n]
+    if not t[0] <= when <= t[-1]:
+        return None
+    ve = np.interp(when, t, np.asarray(esmc["v_theta"], dtype=float)[:n])
+    vs = np.interp(when, t, np.asarray(smc["v_theta"], dtype=float)[:n])
+    return float(abs(ve - vs))
