@@ -34,13 +34,13 @@ from derivation.newton import (
     y_dd,
 )
 from derivation.symbols import (
+    M_R,
+    M_W,
     D,
     J_v,
     K_e,
     K_m,
     L_r,
-    M_R,
-    M_W,
     R,
     f_dl,
     f_dp,
