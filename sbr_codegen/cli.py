@@ -9,6 +9,8 @@ import sys
 #: subcommand -> (module, one-line help). Each module has add_arguments(p) and run(args).
 COMMANDS: dict[str, tuple[str, str]] = {
     "diff": ("sbr_codegen.diff", "compare the derived equations with the paper's printed forms"),
+    "simulate": ("sbr_codegen.simulate", "run one case or scenario: ESMC and SMC side by side"),
+    "reproduce": ("sbr_codegen.reproduce", "run the paper's seven cases and write a report"),
 }
 
 

@@ -23,7 +23,8 @@ import numpy as np
 from sbr_codegen.codegen.build import GENERATED, CompilerNotFound, ensure_built
 
 __all__ = ["STATE_NAMES", "PARAM_NAMES", "NOMINAL", "params", "model", "CompilerNotFound",
-           "dynamics", "dynamics_jacobians", "rk4_step", "smc", "ekf_predict", "ekf_update"]
+           "dynamics", "dynamics_jacobians", "rk4_step", "smc", "ekf_predict", "ekf_update",
+           "geometry"]
 
 MANIFEST = json.loads((GENERATED / "manifest.json").read_text())
 STATE_NAMES: tuple[str, ...] = tuple(MANIFEST["state_names"])
@@ -116,11 +117,17 @@ class GeneratedModel:
         if info is None:
             raise ValueError(f"unknown model {name!r}; known: {', '.join(MANIFEST['models'])}")
         self.name, self.prefix = name, info["prefix"]
-        self.library: Path = ensure_built(self.prefix)
-        self._lib = ctypes.CDLL(str(self.library))
+        self.library: Path = ensure_built()
+        self._lib = runtime_library()
         for full in info["functions"]:
             short = full.removeprefix(self.prefix + "_")
             setattr(self, short, GeneratedFunction(self._lib, full, short))
+
+
+@cache
+def runtime_library() -> ctypes.CDLL:
+    """The compiled library: every generated model plus the rollout driver."""
+    return ctypes.CDLL(str(ensure_built()))
 
 
 @cache
@@ -136,3 +143,4 @@ rk4_step = _paper.rk4_step
 smc = _paper.smc
 ekf_predict = _paper.ekf_predict
 ekf_update = _paper.ekf_update
+geometry = _paper.geometry

@@ -1,7 +1,7 @@
-"""Compile generated/<prefix>.c into a shared library (a build product, git-ignored).
+"""Compile generated/*.c and the rollout driver into one shared library (a build product).
 
-The library is named after the SHA-256 of its C source, so a changed source is never
-served by a stale library; it is built on first use and reused after that.
+The library is named after the SHA-256 of its sources and flags, so a changed source is
+never served by a stale library; it is built on first use and reused after that.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated"
 BUILD = GENERATED / "build"
-CFLAGS = ("-O3", "-fPIC", "-shared", "-std=c99")
+RUNTIME_C = ROOT / "sbr_codegen" / "csrc" / "rollout.c"
+CFLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-pthread")
 
 
 class CompilerNotFound(RuntimeError):
@@ -32,30 +33,37 @@ def find_compiler() -> str:
         "generated code in generated/ (e.g. apt-get install gcc)")
 
 
-def library_path(prefix: str, source: Path | None = None) -> Path:
-    source = source or GENERATED / f"{prefix}.c"
-    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
-    return BUILD / f"{prefix}-{digest}.so"
+def sources() -> list[Path]:
+    """Every C file of the runtime library: the generated models and the rollout driver."""
+    models = sorted(GENERATED.glob("*.c"))
+    if not models:
+        raise FileNotFoundError(f"no generated C in {GENERATED}: run make regenerate")
+    return [*models, RUNTIME_C]
 
 
-def ensure_built(prefix: str, extra_sources: tuple[Path, ...] = ()) -> Path:
-    """Path of the compiled library for generated/<prefix>.c, building it if needed."""
-    source = GENERATED / f"{prefix}.c"
-    if not source.exists():
-        raise FileNotFoundError(f"{source} is missing: run make regenerate")
-    lib = library_path(prefix, source)
+def library_path(srcs: list[Path] | None = None) -> Path:
+    h = hashlib.sha256(" ".join(CFLAGS).encode())
+    for src in srcs or sources():
+        h.update(src.name.encode() + b"\0" + src.read_bytes())
+    return BUILD / f"sbr_runtime-{h.hexdigest()[:16]}.so"
+
+
+def ensure_built() -> Path:
+    """Path of the compiled runtime library, building it if missing or stale."""
+    srcs = sources()
+    lib = library_path(srcs)
     if lib.exists():
         return lib
     cc = find_compiler()
     BUILD.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=BUILD, suffix=".so")
     os.close(fd)
-    cmd = [cc, *CFLAGS, "-o", tmp, str(source), *map(str, extra_sources), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run([cc, *CFLAGS, "-o", tmp, *map(str, srcs), "-lm"],
+                          capture_output=True, text=True)
     if proc.returncode != 0:
         os.unlink(tmp)
-        raise RuntimeError(f"compiling {source.name} failed:\n{proc.stderr}")
-    for old in BUILD.glob(f"{prefix}-*.so"):  # drop libraries of older sources
+        raise RuntimeError(f"compiling the generated code failed:\n{proc.stderr}")
+    for old in BUILD.glob("sbr_runtime-*.so"):  # drop libraries of older sources
         old.unlink()
     os.replace(tmp, lib)
     return lib

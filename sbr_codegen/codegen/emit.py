@@ -23,7 +23,7 @@ import sympy as sp
 
 from derivation import symbols as S
 from sbr_codegen.codegen import functions as F
-from sbr_codegen.codegen.models import MODELS, ModelSource, smc_law
+from sbr_codegen.codegen.models import MODELS, ModelSource, geometry, smc_law
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated"
@@ -53,6 +53,7 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
     if model.controller:
         funcs.append(F.smc_function(model.prefix, smc_law()))
         funcs.extend(F.ekf_functions(model.prefix, plant))
+        funcs.append(F.geometry_function(model.prefix, geometry()))
     return funcs
 
 
@@ -165,8 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_build and args.out.resolve() == GENERATED.resolve():
         from sbr_codegen.codegen.build import ensure_built
 
-        for m in MODELS.values():
-            print(f"built {ensure_built(m.prefix)}")
+        print(f"built {ensure_built()}")
     print(f"wrote {args.out}")
     return 0
 

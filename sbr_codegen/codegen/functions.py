@@ -12,6 +12,7 @@ Functions (the shapes are in :data:`SIGNATURES`):
 - smc(x, ref, p_hat, gains) -> (v_theta, v_delta, S_theta, S_delta, v_l, v_r)  Eqs 50-51, 61-70
 - ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, AD Jacobian
 - ekf_update(xa_pred, P_pred, y, R_meas) -> (xa, P, innovation)  Joseph form, y = x
+- geometry(p) -> (M, L, J_r, J)                          Eqs 24, 26, 27 (rider effect, Fig 28)
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, i
     "ekf_predict": ((("xa", NXA, 1), ("P", NXA, NXA), ("u", NU, 1), ("p", NP, 1),
                      ("Q", NXA, NXA), ("dt", 1, 1)),
                     (("xa_pred", NXA, 1), ("P_pred", NXA, NXA))),
+    "geometry": ((("p", NP, 1),),
+                 (("M", 1, 1), ("L", 1, 1), ("J_r", 1, 1), ("J", 1, 1))),
     "ekf_update": ((("xa_pred", NXA, 1), ("P_pred", NXA, NXA), ("y", NX, 1),
                     ("R_meas", NX, NX)),
                    (("xa", NXA, 1), ("P", NXA, NXA), ("innovation", NX, 1))),
@@ -132,6 +135,9 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     P_pred = F P F^T + Q (Q is the covariance added per step).
     Update (Joseph form): K = P H^T (H P H^T + R)^-1, xa = xa_pred + K (y - H xa_pred),
     P = (I - K H) P (I - K H)^T + K R K^T, H = [I_6 0].
+    The corrected (M_R, L_r) are then projected onto the physical set M_R >= 0, L_r >= 0
+    (estimate projection, a standard constrained-EKF step): without it the estimate at
+    the paper's lower limit (M_R = 0) crosses into negative masses and diverges.
     """
     xa, P, u, p, Q, dt = _args("ekf_predict")
     x, theta = xa[:NX], xa[NX:]
@@ -149,6 +155,15 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     K = ca.solve(S_cov, H @ Pp).T  # = P H^T S^-1, S symmetric
     I_KH = ca.SX.eye(NXA) - K @ H
     P_new = I_KH @ Pp @ I_KH.T + K @ Rm @ K.T
-    update = _function(prefix, "ekf_update", [xp, Pp, y, Rm],
-                       [xp + K @ innovation, P_new, innovation])
+    corrected = xp + K @ innovation
+    projected = ca.vertcat(corrected[:NX], ca.fmax(corrected[NX:], 0))
+    update = _function(prefix, "ekf_update", [xp, Pp, y, Rm], [projected, P_new, innovation])
     return [predict, update]
+
+
+def geometry_function(prefix: str, quantities: dict[str, sp.Expr]) -> ca.Function:
+    """M (below Eq 27), L (Eq 27), J_r (Eq 26), J = J_r + J_v (Eq 24) from p."""
+    (p,) = _args("geometry")
+    tr = Translator(bind(S.PARAMS, p))
+    names = [o for o, _, _ in SIGNATURES["geometry"][1]]
+    return _function(prefix, "geometry", [p], [tr(quantities[n]) for n in names])

@@ -68,3 +68,11 @@ MODELS: dict[str, ModelSource] = {
         controller=True,
     ),
 }
+
+
+def geometry() -> dict[str, sp.Expr]:
+    """The paper's derived rider quantities in table constants (Eqs 24, 26, 27)."""
+    from derivation import newton as n
+
+    return {"M": n.expand_aux(n.M), "L": n.expand_aux(n.L), "J_r": n.expand_aux(n.J_r),
+            "J": n.expand_aux(n.J)}
