@@ -30,7 +30,8 @@ regenerate: install
 
 # The main job: regenerate if stale, run the paper's seven cases, write results/.
 reproduce: install
-	@echo "make reproduce: the closed-loop runtime is not implemented yet (issue 4)" >&2; exit 1
+	$(BIN)/python -m sbr_codegen.codegen.emit --check >/dev/null || $(MAKE) regenerate
+	$(BIN)/sbr-codegen reproduce --out results
 
 # Benchmarks: derivation time now; generated-code figures once issue 3 lands.
 bench: install

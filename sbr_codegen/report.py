@@ -10,8 +10,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import sys
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -19,7 +17,7 @@ import numpy as np
 
 from sbr_codegen import atomic, metrics, plots, sim
 from sbr_codegen import generated as g
-from sbr_codegen.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.scenario import CONTROLLERS, Scenario
 
 FACTOR = 2.0
 UPPER_CASE, LOWER_CASE = 1, 5  # cases whose ESMC run shows the EKF (Figs 16, 17)

@@ -31,7 +31,8 @@ def _cases(spec: str) -> list[int]:
             lo, _, hi = part.partition("-")
             out.extend(range(int(lo), int(hi or lo) + 1))
     except ValueError:
-        raise ScenarioError(f"--cases {spec!r} is not allowed; expected e.g. 1-7 or 1,4,7") from None
+        raise ScenarioError(
+            f"--cases {spec!r} is not allowed; expected e.g. 1-7 or 1,4,7") from None
     if not out or any(not 1 <= n <= 7 for n in out):
         raise ScenarioError(f"--cases {spec!r} is not allowed; case numbers are 1-7")
     return out
@@ -96,8 +97,10 @@ def render(scenarios, results, summary) -> str:
          "## Settings (defaults.toml; the paper leaves them open)", "",
          f"- Ts = {s['simulation']['Ts']} s, {s['simulation']['substeps']} RK4 substeps, "
          f"plant model `{s['simulation']['model']}`, duration {s['simulation']['duration']} s",
-         f"- initial state {s['initial_state']} (θ_P0, θ̇_P0 solved from the paper's 0.8 V / 9.8 V)",
-         f"- δ_d = {s['reference']['delta_amplitude']} sin(2π·{s['reference']['delta_frequency']} t)",
+         f"- initial state {s['initial_state']} "
+         "(θ_P0, θ̇_P0 solved from the paper's 0.8 V / 9.8 V)",
+         f"- δ_d = {s['reference']['delta_amplitude']} "
+         f"sin(2π·{s['reference']['delta_frequency']} t)",
          f"- EKF P0 = diag{s['P0_diag']}, Q = diag{s['Q_diag']}, R = diag{s['R_diag']}",
          f"- settling band {s['simulation']['settle_band']} rad; noise, saturation, "
          "disturbances off", "",
@@ -106,12 +109,13 @@ def render(scenarios, results, summary) -> str:
          "|---|---|---|---|---|---|---|"]
     for n, sc in scenarios.items():
         r, v = results[n], results[n]["verdicts"]
-        claim = f"ESMC {_stable(sc.paper.get('esmc_stable'))}, SMC {_stable(sc.paper.get('smc_stable'))}"
-        def state(c):
-            return f"fell at {r[c]['fell_at']:.2f} s" if r[c]["fell"] else "upright"
+        claim = (f"ESMC {_stable(sc.paper.get('esmc_stable'))}, "
+                 f"SMC {_stable(sc.paper.get('smc_stable'))}")
+        state = {c: f"fell at {r[c]['fell_at']:.2f} s" if r[c]["fell"] else "upright"
+                 for c in ("ESMC", "SMC")}
         ok = all(v[k]["verdict"] == "reproduced" for k in ("esmc_stable", "smc_stable") if k in v)
         L.append(f"| {n} | {sc.M_R:g} kg, {sc.L_r:g} m | {sc.gains['ESMC'][0]:g} / "
-                 f"{sc.gains['SMC'][0]:g} | {claim} | {state('ESMC')} | {state('SMC')} | "
+                 f"{sc.gains['SMC'][0]:g} | {claim} | {state['ESMC']} | {state['SMC']} | "
                  f"{'reproduced' if ok else 'differs'} |")
     for n, sc in scenarios.items():
         r = results[n]
@@ -134,7 +138,8 @@ def render(scenarios, results, summary) -> str:
     f = summary["fig28"]
     for i in (0, 5, 10):
         L.append(f"| +{100 * f['steps'][i]:.0f} % | {f['L_vs_L_r'][i]:.4g} m | "
-                 f"{f['J_r_vs_L_r'][i]:.4g} | {f['L_vs_M_R'][i]:.4g} m | {f['J_r_vs_M_R'][i]:.4g} |")
+                 f"{f['J_r_vs_L_r'][i]:.4g} | {f['L_vs_M_R'][i]:.4g} m | "
+                 f"{f['J_r_vs_M_R'][i]:.4g} |")
     return "\n".join(L) + "\n"
 
 

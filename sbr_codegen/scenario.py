@@ -53,7 +53,11 @@ SCHEMA: dict[str, dict[str, tuple]] = {
                   "delta_frequency": (_NUM, _nonneg, "a frequency >= 0 Hz")},
     "ekf": {"P0_diag": (list, 8, "a list of 8 variances > 0"),
             "Q_diag": (list, 8, "a list of 8 variances >= 0"),
-            "R_diag": (list, 6, "a list of 6 variances > 0")},
+            "R_diag": (list, 6, "a list of 6 variances > 0"),
+            # Full matrices, instead of the diagonals:
+            "P0": ("matrix", 8, "a symmetric positive-definite 8x8 matrix"),
+            "Q": ("matrix", 8, "a symmetric positive-semidefinite 8x8 matrix"),
+            "R": ("matrix", 6, "a symmetric positive-definite 6x6 matrix")},
     "realism": {
         "noise_std": (list, 6, "a list of 6 standard deviations >= 0"),
         "seed": (int, _nonneg, "an integer >= 0"),
@@ -109,6 +113,9 @@ def _check_value(fname: str, section: str, key: str, value: Any) -> None:
         raise ScenarioError(f"{fname}: unknown key {section}.{key}; known keys: {known}")
     typ, check, allowed = spec
     where = f"{section}.{key}"
+    if typ == "matrix":
+        _check_matrix(fname, where, value, check, allowed, semidefinite=key == "Q")
+        return
     if typ is list:
         if not isinstance(value, list) or len(value) != check:
             _fail(fname, where, value, allowed)
@@ -122,6 +129,29 @@ def _check_value(fname: str, section: str, key: str, value: Any) -> None:
         _fail(fname, where, value, allowed)
     if check is not None and not check(value):
         _fail(fname, where, value, allowed)
+
+
+def _check_matrix(fname: str, where: str, value: Any, n: int, allowed: str,
+                  semidefinite: bool) -> None:
+    rows_ok = isinstance(value, list) and len(value) == n and all(
+        isinstance(r, list) and len(r) == n and all(
+            isinstance(v, _NUM) and not isinstance(v, bool) for v in r) for r in value)
+    if not rows_ok:
+        _fail(fname, where, "<not an n x n table of numbers>", allowed)
+    m = np.array(value, dtype=float)
+    if not np.isfinite(m).all():
+        _fail(fname, where, "<non-finite entries>", allowed)
+    if not np.allclose(m, m.T, rtol=0, atol=1e-12 * max(1.0, np.abs(m).max())):
+        _fail(fname, where, "<a non-symmetric matrix>", allowed)
+    low = np.linalg.eigvalsh(m).min()
+    if low < 0 or (low == 0 and not semidefinite):
+        _fail(fname, where, f"<a matrix with smallest eigenvalue {low:.3g}>", allowed)
+
+
+def _covariance(ekf: dict, key: str) -> np.ndarray:
+    """The full matrix if the scenario gives one, else the diagonal (defaults.toml)."""
+    full = ekf.get(key)
+    return np.array(full, dtype=float) if full is not None else np.diag(ekf[f"{key}_diag"])
 
 
 def _read(path: Path | Any) -> dict:
@@ -200,9 +230,9 @@ def load(path: Path | Any) -> Scenario:
         sim=dict(data["simulation"]),
         x0=np.array([float(data["initial"][k]) for k in STATE_KEYS]),
         reference={k: float(v) for k, v in data["reference"].items()},
-        P0=np.diag(data["ekf"]["P0_diag"]).astype(float),
-        Q=np.diag(data["ekf"]["Q_diag"]).astype(float),
-        R=np.diag(data["ekf"]["R_diag"]).astype(float),
+        P0=_covariance(data["ekf"], "P0"),
+        Q=_covariance(data["ekf"], "Q"),
+        R=_covariance(data["ekf"], "R"),
         realism=dict(data["realism"]),
         paper=dict(data.get("paper", {})),
     )
