@@ -19,7 +19,7 @@ import numpy as np
 CONTROLLERS = ("ESMC", "SMC")
 GAIN_KEYS = ("K_theta", "a_theta", "K_delta", "a_delta")
 STATE_KEYS = ("theta_p", "theta_p_dot", "x_wm", "x_wm_dot", "delta", "delta_dot")
-MODELS = ("paper", "lagrangian")
+MODELS = ("paper", "lagrangian", "lagrangian_relative")
 
 
 class ScenarioError(ValueError):

@@ -145,7 +145,7 @@ def simulate(sc: Scenario, controller: str) -> Run:
     done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
                               _ptr(x), _ptr(u), _ptr(est), _ptr(S), None)
     t = np.arange(done + 1) * sc.sim["Ts"]
-    fell_at = None if done == n else float((done + 1) * sc.sim["Ts"])
+    fell_at = None if done == n else round((done + 1) * sc.sim["Ts"], 12)
     ref = np.frombuffer(pr.keep[5], dtype=float).reshape(n, 6)[:done].copy()
     return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref, fell_at)
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from sbr_codegen.scenario import ScenarioError, load, load_case
+from sbr_codegen.scenario import MODELS, ScenarioError, load, load_case
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -15,7 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src.add_argument("--scenario", type=Path, help="a scenario TOML file")
     p.add_argument("--out", type=Path, help="output folder (default results/caseN)")
     p.add_argument("--duration", type=float, help="override the duration [s]")
-    p.add_argument("--model", choices=("paper", "lagrangian"), help="override the plant model")
+    p.add_argument("--model", choices=MODELS, help="override the plant model")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sbr_codegen.codegen import emit
-from sbr_codegen.codegen.build import GENERATED
+from sbr_codegen.codegen.build import GENERATED, OPTFLAGS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,12 +58,17 @@ def test_every_generated_file_says_it_is_generated():
     assert "DO NOT EDIT" in (GENERATED / "manifest.json").read_text()[:200]
 
 
-def test_c_compiles_standalone_and_agrees_with_python(tmp_path):
-    """gcc -std=c99 -Wall -Werror -O2, no CasADi headers or libraries."""
+@pytest.mark.parametrize("opt", [("-O2",), OPTFLAGS])
+def test_c_compiles_standalone_and_agrees_with_python(tmp_path, opt):
+    """gcc -std=c99 -Wall -Werror, no CasADi headers or libraries.
+
+    With the runtime library's own flags the harness must give the same bits as Python
+    (same code, same inputs); with plain -O2 (no FMA contraction) the usual 1e-12.
+    """
     from sbr_codegen import generated as g
 
     exe = tmp_path / "harness"
-    cmd = ["gcc", "-std=c99", "-Wall", "-Werror", "-O2", f"-I{GENERATED}",
+    cmd = ["gcc", "-std=c99", "-Wall", "-Werror", *opt, f"-I{GENERATED}",
            str(ROOT / "tests/c/harness.c"), str(GENERATED / "sbr_paper.c"), "-lm", "-o", str(exe)]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     rng = np.random.default_rng(8)
@@ -76,4 +81,7 @@ def test_c_compiles_standalone_and_agrees_with_python(tmp_path):
         out = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True)
         got = np.array(out.stdout.split(), float)
         want = np.r_[g.dynamics(x, u, p, d), g.smc(x, ref, p, gains)]
-        np.testing.assert_array_equal(got, want)  # same code, same inputs: same bits
+        if opt == OPTFLAGS:
+            np.testing.assert_array_equal(got, want)
+        else:
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)

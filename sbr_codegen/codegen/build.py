@@ -17,7 +17,10 @@ ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated"
 BUILD = GENERATED / "build"
 RUNTIME_C = ROOT / "sbr_codegen" / "csrc" / "rollout.c"
-CFLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-pthread")
+# Built on the machine that runs it, so -march=native is safe; no -ffast-math (it would
+# let the compiler assume away the NaN checks of the rollout's fall detection).
+OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math")
+CFLAGS = (*OPTFLAGS, "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-pthread")
 
 
 class CompilerNotFound(RuntimeError):

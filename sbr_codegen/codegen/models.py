@@ -58,6 +58,19 @@ def smc_law() -> dict[str, sp.Expr]:
     }
 
 
+def _lagrange_x_dot(back_emf: str) -> Callable[[], list[sp.Expr]]:
+    def x_dot() -> list[sp.Expr]:
+        from derivation.lagrange import state_derivative
+
+        return state_derivative(back_emf)
+
+    return x_dot
+
+
+def _no_coefficients() -> dict[str, sp.Expr]:
+    return {}
+
+
 MODELS: dict[str, ModelSource] = {
     "paper": ModelSource(
         name="paper",
@@ -66,6 +79,25 @@ MODELS: dict[str, ModelSource] = {
         x_dot=_paper_x_dot,
         coefficients=_paper_coefficients,
         controller=True,
+    ),
+    # The independent Lagrangian model (issue 6): plant functions only. "lagrangian" uses
+    # the paper's back-EMF on the wheel speed; "lagrangian_relative" on the wheel speed
+    # relative to the chassis (the passive variant).
+    "lagrangian": ModelSource(
+        name="lagrangian",
+        prefix="sbr_lagrange",
+        sources=("derivation/symbols.py", "derivation/lagrange.py"),
+        x_dot=_lagrange_x_dot("absolute"),
+        coefficients=_no_coefficients,
+        controller=False,
+    ),
+    "lagrangian_relative": ModelSource(
+        name="lagrangian_relative",
+        prefix="sbr_lagrange_rel",
+        sources=("derivation/symbols.py", "derivation/lagrange.py"),
+        x_dot=_lagrange_x_dot("relative"),
+        coefficients=_no_coefficients,
+        controller=False,
     ),
 }
 
