@@ -76,3 +76,26 @@ def rider_figure(steps: np.ndarray, L_vs_Lr, Jr_vs_Lr, L_vs_MR, Jr_vs_MR, path: 
         ax.set_title(f"steps of {what}")
     fig.tight_layout()
     _save(fig, path)
+
+
+def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray], path: Path) -> None:
+    """Heatmaps over (M_R, L_r): fell, settling time, max |v_theta|; SMC and ESMC side by side."""
+    rows = [("fell", "fell (1) / upright (0)"), ("settling_time", "settling time [s]"),
+            ("max_abs_v_theta", "max |v_theta| [V]")]
+    fig, axes = plt.subplots(len(rows), 2, figsize=(10, 11), sharex=True, sharey=True)
+    extent = (lr[0], lr[-1], mr[0], mr[-1])
+    for j, ctrl in enumerate(("SMC", "ESMC")):
+        for i, (key, label) in enumerate(rows):
+            data = res[f"{ctrl}_{key}"].astype(float)
+            if key == "max_abs_v_theta":
+                data = np.log10(np.maximum(data, 1e-3))
+                label = "log10 " + label
+            ax = axes[i, j]
+            im = ax.imshow(data, origin="lower", aspect="auto", extent=extent,
+                           interpolation="nearest", cmap="viridis")
+            fig.colorbar(im, ax=ax, label=label)
+            ax.set_title(f"{ctrl}: {key}")
+            ax.set_xlabel("L_r [m]")
+            ax.set_ylabel("M_R [kg]")
+    fig.tight_layout()
+    _save(fig, path)

@@ -1,0 +1,90 @@
+"""The compiled rollout against the per-step reference path; batches; sweeps."""
+
+import json
+
+import numpy as np
+import pytest
+
+from benchmarks import per_step_loop
+from sbr_codegen import generated as g
+from sbr_codegen import sim, sweep
+from sbr_codegen.cli import main
+from sbr_codegen.scenario import load_case
+
+
+@pytest.mark.parametrize("case", range(1, 8))
+def test_rollout_equals_per_step_reference_over_2_s(case):
+    sc = load_case(case).with_changes(duration=2.0)
+    for ctrl in ("ESMC", "SMC"):
+        fast = sim.simulate(sc, ctrl)
+        ref = per_step_loop.run(sc, ctrl)
+        assert fast.fell_at == ref["fell_at"]
+        for key, a in (("x", fast.x), ("u", fast.u), ("estimate", fast.estimate)):
+            b = ref[key]
+            assert a.shape == b.shape
+            assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max()), key
+
+
+def test_fall_freezes_and_matches_reference():
+    sc = load_case(1).with_changes(duration=8.0)
+    fast = sim.simulate(sc, "SMC")
+    ref = per_step_loop.run(sc, "SMC")
+    assert fast.fell_at is not None and fast.fell_at == ref["fell_at"]
+    assert len(fast.x) == len(ref["x"]) and np.isfinite(fast.x).all()
+    # A batch run of the same configuration reports the same fall step.
+    (s,) = sim.simulate_batch([sim.prepare(sc, "SMC")], 1)
+    assert s["fell"] == 1.0 and (s["steps_done"] + 1) * 1e-3 == pytest.approx(fast.fell_at)
+
+
+def test_batch_results_independent_of_batch_size_and_threads():
+    sc = load_case(1).with_changes(duration=1.0)
+    ref = sim.reference_signal(sc, sc.n_steps)
+    rng = np.random.default_rng(1)
+    preps = [sim.prepare(sc, "ESMC", p_plant=g.params(M_R=m, L_r=l), ref=ref)
+             for m, l in zip(rng.uniform(0, 250, 12), rng.uniform(0, 3, 12), strict=True)]
+    one = sim.simulate_batch(preps, 1)
+    two = sim.simulate_batch(preps, 2)
+    split = sim.simulate_batch(preps[:5], 2) + sim.simulate_batch(preps[5:], 1)
+    assert one == two == split
+    # and each equals the full single rollout
+    full = sim.simulate(sc.__class__(**{**sc.__dict__, "M_R": preps[3].cfg.p_true[12],
+                                        "L_r": preps[3].cfg.p_true[13]}), "ESMC")
+    assert one[3]["M_R_hat"] == full.estimate[-1, 0]
+
+
+def test_sweep_cli_3x3(tmp_path):
+    out = tmp_path / "sw"
+    assert main(["sweep", "--mr", "0:200:3", "--lr", "0:3:3", "--k-theta", "2",
+                 "--duration", "8", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["grid"] == {"M_R": [0.0, 100.0, 200.0], "L_r": [0.0, 1.5, 3.0]}
+    assert np.array(s["SMC"]["fell"]).shape == (3, 3)
+    assert s["SMC"]["fell"][2][2] is True  # 200 kg, 3 m with K_theta = 2: case 1, falls ~6.9 s
+    assert s["ESMC"]["fell"][2][2] is False
+    for name in ("sweep.npz", "sweep.csv", "sweep.png"):
+        assert (out / name).stat().st_size > 0
+
+
+@pytest.mark.parametrize("arg", ["--mr=5:1:3", "--lr=0:3", "--mr=-1:3:3", "--lr=a:b:c",
+                                 "--k-theta=-2", "--threads=0"])
+def test_sweep_bad_ranges_exit_2(arg, capsys, tmp_path):
+    assert main(["sweep", arg, "--out", str(tmp_path / "x")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_dask_local_cluster_equals_local_path():
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import Client, LocalCluster
+
+    sc = load_case(1).with_changes(duration=1.0)
+    mr, lr = np.array([0.0, 150.0]), np.array([1.0, 3.0])
+    k = {"ESMC": 2.0, "SMC": 2.0}
+    local = sweep.sweep(sc, mr, lr, k, threads=2)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        remote = sweep.sweep(sc, mr, lr, k, client=client, source=(None, 1),
+                             changes={"duration": 1.0})
+    assert local.keys() == remote.keys()
+    for key in local:
+        np.testing.assert_array_equal(local[key], remote[key])
