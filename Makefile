@@ -33,9 +33,10 @@ reproduce: install
 	$(BIN)/python -m sbr_codegen.codegen.emit --check >/dev/null || $(MAKE) regenerate
 	$(BIN)/sbr-codegen reproduce --out results
 
-# Benchmarks: derivation time now; generated-code figures once issue 3 lands.
+# Benchmarks, side by side in one process: NumPy baseline vs generated code (µs/step,
+# sweep throughput, reproduction time, regenerate time, memory), as ratios to targets.
 bench: install
-	$(BIN)/python -m benchmarks.derivation_time
+	$(BIN)/sbr-codegen bench
 
 # Static checks.
 lint: install

@@ -12,6 +12,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("sbr_codegen.simulate", "run one case or scenario: ESMC and SMC side by side"),
     "reproduce": ("sbr_codegen.reproduce", "run the paper's seven cases and write a report"),
     "sweep": ("sbr_codegen.sweep", "stability maps of SMC and ESMC over (M_R, L_r)"),
+    "bench": ("sbr_codegen.bench", "benchmarks: generated code against a NumPy baseline"),
 }
 
 

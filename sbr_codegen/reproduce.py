@@ -7,7 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from sbr_codegen import atomic, metrics, plots, report
+import numpy as np
+
+from sbr_codegen import atomic, metrics, plots, report, sweep
 from sbr_codegen.scenario import ScenarioError, load_case
 
 PAPER_EKF = {  # Results section, Figs 16-17
@@ -78,9 +80,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({time.perf_counter() - t1:.2f} s)",
               file=sys.stderr, flush=True)
     geometry = report.fig28(out)
+    sensitivity = _sensitivity(scenarios, out, args.duration)
     first = next(iter(scenarios.values()))
     summary = {"settings": report.settings_of(first),
                "cases": {str(n): r for n, r in results.items()}, "fig28": geometry,
+               "sensitivity": sensitivity,
                "elapsed_seconds": time.perf_counter() - t0}
     atomic.write_text(out / "summary.json", report._json(summary))
     atomic.write_text(out / "report.md", render(scenarios, results, summary))
@@ -130,6 +134,7 @@ def render(scenarios, results, summary) -> str:
         for key in r["ESMC"]:
             L.append(f"| {key} | {_fmt(r['ESMC'][key])} | {_fmt(r['SMC'][key])} |")
     L += _ekf_section(scenarios, results)
+    L += _sensitivity_section(summary["sensitivity"])
     L += _table7(scenarios, results)
     L += ["", "## Fig 28: rider height and mass against L and J_r", "", "![fig28](fig28.png)", "",
           "L and J_r at +0 %, +50 %, +100 % of L_r (1.8 m) and of M_R (80 kg):", "",
@@ -141,6 +146,46 @@ def render(scenarios, results, summary) -> str:
                  f"{f['J_r_vs_L_r'][i]:.4g} | {f['L_vs_M_R'][i]:.4g} m | "
                  f"{f['J_r_vs_M_R'][i]:.4g} |")
     return "\n".join(L) + "\n"
+
+
+SENS_MR = np.r_[np.linspace(0.0, 250.0, 11), 120.0]
+SENS_LR = np.r_[np.linspace(0.0, 3.0, 7), 2.7]
+
+
+def _sensitivity(scenarios, out: Path, duration: float | None) -> dict:
+    """Fig 29's claim from a sweep at the low gain (case 1's gains, K_theta = 2)."""
+    sc = load_case(1).with_changes(duration=duration or 20.0)
+    mr, lr = np.unique(SENS_MR), np.unique(SENS_LR)
+    res = sweep.sweep(sc, mr, lr, {"ESMC": 2.0, "SMC": 2.0})
+    sweep.write(out / "sweep", mr, lr, res, {"k_theta": 2.0, "duration": sc.sim["duration"],
+                                             "base": sc.name})
+    i, j = int(np.flatnonzero(mr == 120.0)[0]), int(np.flatnonzero(lr == 2.7)[0])
+    esmc_ok = ~res["ESMC_fell"][mr <= 200.0]
+    return {"duration": sc.sim["duration"], "M_R": mr.tolist(), "L_r": lr.tolist(),
+            "SMC_fell_at_120kg_2.7m": bool(res["SMC_fell"][i, j]),
+            "ESMC_upright_everywhere_up_to_200kg": bool(esmc_ok.all()),
+            "ESMC_fell_anywhere": bool(res["ESMC_fell"].any()),
+            "SMC_boundary": sweep.stability_boundary(mr, lr, res["SMC_fell"]),
+            "ESMC_boundary": sweep.stability_boundary(mr, lr, res["ESMC_fell"])}
+
+
+def _sensitivity_section(s: dict) -> list[str]:
+    yes = {True: "yes", False: "no"}
+    L = ["", "## Sensitivity to the rider (Fig 29 text), K_θ = 2", "",
+         "Paper: with low gains SMC becomes unstable at M_R = 120 kg (150 % of nominal) with "
+         "L_r = 2.7 m, while ESMC stays stable up to 250 % of the nominal M_R (200 kg).", "",
+         f"Ours (sweep over M_R {s['M_R'][0]:g}-{s['M_R'][-1]:g} kg, L_r {s['L_r'][0]:g}-"
+         f"{s['L_r'][-1]:g} m, {s['duration']:g} s per run; maps in `sweep/sweep.png`):", "",
+         f"- SMC falls at 120 kg, 2.7 m: **{yes[s['SMC_fell_at_120kg_2.7m']]}**",
+         f"- ESMC upright at every grid point up to 200 kg: "
+         f"**{yes[s['ESMC_upright_everywhere_up_to_200kg']]}** (anywhere on the grid it fell: "
+         f"{yes[s['ESMC_fell_anywhere']]})", "",
+         "| L_r [m] | smallest M_R where SMC falls [kg] | smallest M_R where ESMC falls [kg] |",
+         "|---|---|---|"]
+    for lr, m in s["SMC_boundary"].items():
+        L.append(f"| {lr} | {_fmt(m)} | {_fmt(s['ESMC_boundary'][lr])} |")
+    L += ["", "![sweep](sweep/sweep.png)"]
+    return L
 
 
 def _ekf_section(scenarios, results) -> list[str]:

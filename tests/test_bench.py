@@ -1,0 +1,20 @@
+"""`sbr-codegen bench --json --quick` reports every figure the benchmark promises."""
+
+import json
+
+from sbr_codegen.cli import main
+
+
+def test_bench_json_has_the_promised_keys(capsys):
+    assert main(["bench", "--json", "--quick"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert set(res["us_per_step"]) == {"baseline", "per_step_calls", "rollout"}
+    assert set(res["sweep_runs_per_second"]) == {"1", "2"}
+    for key in ("speedup_vs_baseline", "reproduce_seconds", "regenerate_seconds",
+                "peak_memory_mb", "c_ns_per_call", "python_us_per_call", "ratio_to_target"):
+        assert key in res
+    # ratios are consistent with the figures they are made of (no timing asserted)
+    u = res["us_per_step"]
+    assert abs(res["speedup_vs_baseline"] - u["baseline"] / u["rollout"]) < 1e-9 * u["baseline"]
+    assert set(res["c_ns_per_call"]) == {"dynamics", "dynamics_jacobians", "rk4_step", "smc",
+                                         "ekf_predict", "ekf_update"}
