@@ -127,6 +127,38 @@ def smc_function(prefix: str, law: dict[str, sp.Expr]) -> ca.Function:
     return _function(prefix, "smc", [x, ref, p_hat, gains], outs)
 
 
+def symmetric_from_upper(M: ca.SX) -> ca.SX:
+    """The symmetric matrix with M's upper triangle: a covariance comes out exactly
+    symmetric, and the lower triangle's operations are never emitted."""
+    n = M.shape[0]
+    out = ca.SX(n, n)
+    for i in range(n):
+        for j in range(i, n):
+            out[i, j] = M[i, j]
+            out[j, i] = M[i, j]
+    return out
+
+
+def spd_solve(S_mat: ca.SX, B: ca.SX) -> ca.SX:
+    """S^-1 B for symmetric positive-definite S: Cholesky S = U^T U, then two triangular
+    substitutions (about half the operations of CasADi's generic symbolic solve)."""
+    n = S_mat.shape[0]
+    U = ca.chol(S_mat)
+    z: list[ca.SX] = []
+    for i in range(n):  # U^T z = B
+        row = B[i, :]
+        for j in range(i):
+            row = row - U[j, i] * z[j]
+        z.append(row / U[i, i])
+    x: list[ca.SX | None] = [None] * n
+    for i in reversed(range(n)):  # U x = z
+        row = z[i]
+        for j in range(i + 1, n):
+            row = row - U[i, j] * x[j]
+        x[i] = row / U[i, i]
+    return ca.vertcat(*x)
+
+
 def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     """EKF on xa = x + (M_R, L_r) with random-walk parameters and y = x (six states).
 
@@ -146,15 +178,15 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     xa_next = ca.vertcat(plant.rk4(x, u, p_est, d0, dt), theta)
     F = ca.jacobian(xa_next, xa)
     predict = _function(prefix, "ekf_predict", [xa, P, u, p, Q, dt],
-                        [xa_next, F @ P @ F.T + Q])
+                        [xa_next, symmetric_from_upper(F @ P @ F.T + Q)])
 
     xp, Pp, y, Rm = _args("ekf_update")
     H = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NXA - NX))
     innovation = y - xp[:NX]
     S_cov = H @ Pp @ H.T + Rm
-    K = ca.solve(S_cov, H @ Pp).T  # = P H^T S^-1, S symmetric
+    K = spd_solve(S_cov, H @ Pp).T  # = P H^T S^-1, S symmetric positive definite
     I_KH = ca.SX.eye(NXA) - K @ H
-    P_new = I_KH @ Pp @ I_KH.T + K @ Rm @ K.T
+    P_new = symmetric_from_upper(I_KH @ Pp @ I_KH.T + K @ Rm @ K.T)
     corrected = xp + K @ innovation
     projected = ca.vertcat(corrected[:NX], ca.fmax(corrected[NX:], 0))
     update = _function(prefix, "ekf_update", [xp, Pp, y, Rm], [projected, P_new, innovation])
