@@ -183,6 +183,13 @@ def paper_variant(sin2_factor: bool = True, back_emf: str = "absolute") -> Calla
     return lambda x, u, p, dist=Z3: np.array(fn(list(x), list(u), list(p), list(dist)))
 
 
+#: Attribution keys -> what each removes (the change of the paper's value when removed).
+CAUSES = {"total": "total (lagrangian − paper)",
+          "pitch_inertia": "pitch inertia: Eq 36's J + M L² → J_pitch",
+          "sin2_factor": "C_θ (1 + sin² θ_P) → C_θ (F_Cθ, Eq 8)",
+          "yaw_inertia": "yaw inertia: J_δ → J_δ cos² δ (Eqs 4, 57-58)",
+          "residual": "residual",
+          "back_emf_relative": "back-EMF relative − absolute (Eq 29)"}
 PITCH_Q = ("theta_p_ddot(u=0)", "theta_p_ddot(u=1V)", "x_wm_ddot(u=0)", "x_wm_ddot(u=1V)",
            "dtheta_p_ddot/dv_theta", "dx_wm_ddot/dv_theta")
 YAW_Q = ("delta_ddot(u=0)", "delta_ddot(u=1V)", "ddelta_ddot/dv_delta")
@@ -213,12 +220,11 @@ def pitch_point(theta: float, p: np.ndarray) -> dict:
         "paper_all_three_removed": _pitch_values(paper_variant(False, "relative"), x, q),
     }
     v = {k: np.array(list(d.values())) for k, d in variants.items()}
-    parts = {"total (lagrangian - paper)": v["lagrangian"] - v["paper"],
-             "pitch inertia (Eq 36 vs J_pitch)": v["paper_lagrangian_inertia"] - v["paper"],
-             "C_theta (1 + sin^2) factor (Eq 8)":
-                 v["paper_lagrangian_inertia_no_sin2"] - v["paper_lagrangian_inertia"],
+    parts = {"total": v["lagrangian"] - v["paper"],
+             "pitch_inertia": v["paper_lagrangian_inertia"] - v["paper"],
+             "sin2_factor": v["paper_lagrangian_inertia_no_sin2"] - v["paper_lagrangian_inertia"],
              "residual": v["lagrangian"] - v["paper_lagrangian_inertia_no_sin2"],
-             "back-EMF relative vs absolute (Eq 29)": v["lagrangian_relative"] - v["lagrangian"]}
+             "back_emf_relative": v["lagrangian_relative"] - v["lagrangian"]}
     return {"theta_p": theta, "x": x.tolist(), "values": variants,
             "attribution": {k: dict(zip(PITCH_Q, map(float, a), strict=True))
                             for k, a in parts.items()},
@@ -240,11 +246,10 @@ def yaw_point(delta: float, p: np.ndarray) -> dict:
     variants = {m: _yaw_values(m, x, p) for m in ALL_MODELS}
     variants["paper_J_delta_cos2"] = _yaw_values("paper", x, with_yaw_mass(p, np.cos(delta)**2))
     v = {k: np.array(list(d.values())) for k, d in variants.items()}
-    parts = {"total (lagrangian - paper)": v["lagrangian"] - v["paper"],
-             "yaw inertia J_delta vs J_delta cos^2 (Eqs 4, 57-58)":
-                 v["paper_J_delta_cos2"] - v["paper"],
+    parts = {"total": v["lagrangian"] - v["paper"],
+             "yaw_inertia": v["paper_J_delta_cos2"] - v["paper"],
              "residual": v["lagrangian"] - v["paper_J_delta_cos2"],
-             "back-EMF relative vs absolute (Eq 29)": v["lagrangian_relative"] - v["lagrangian"]}
+             "back_emf_relative": v["lagrangian_relative"] - v["lagrangian"]}
     return {"delta": delta, "x": x.tolist(), "values": variants,
             "attribution": {k: dict(zip(YAW_Q, map(float, a), strict=True))
                             for k, a in parts.items()}}
@@ -321,6 +326,7 @@ ENERGY = {"paper": "paper_energy(): the mass matrix of Eqs 36/42, V = M g L cos(
 
 
 def _bound(model: str, X: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """The injected-power bound of BOUNDS at each state."""
     col = {n: P[:, i] for i, n in enumerate(g.PARAM_NAMES)}
     b = col["K_m"] * col["K_e"] / col["r"] + col["K_f"]
     k = {"paper": 1 + np.sin(X[:, 0]) ** 2, "lagrangian": 1.0, "lagrangian_relative": 0.0}
@@ -347,6 +353,7 @@ def passivity(n: int = 2000, seed: int = 0) -> dict:
                             "M_R": float(P[k, I_MR]), "L_r": float(P[k, I_LR])},
             "n_injecting": int(np.sum(rate > 1e-9 * scale)),
             "bound": BOUNDS[m], "bound_at_worst": float(bound[k]),
+            "abs_emf_bound_at_worst": float(_bound("lagrangian", X, P)[k]),
             "within_bound": bool(np.all(rate <= bound + 1e-9 * scale)),
             "worst_power_pitch_travel": float(terms[:, :4].sum(1).max()),
             "worst_power_yaw": float(terms[:, 4:].sum(1).max()),
@@ -370,7 +377,8 @@ def closed_loop(duration: float) -> dict:
                                             for c in CONTROLLERS}}
         for plant in MODELS:
             runs = {c: sim.simulate(sc.with_changes(model=plant), c) for c in CONTROLLERS}
-            row[plant] = {c: {"fell": r.fell_at is not None, "fell_at": r.fell_at}
+            row[plant] = {c: {"fell": r.fell_at is not None, "fell_at": r.fell_at,
+                              "estimate_end": [float(v) for v in r.estimate[-1]]}
                           for c, r in runs.items()}
         row["changed"] = [c for c in CONTROLLERS
                           if row["paper"][c]["fell"] != row["lagrangian"][c]["fell"]]

@@ -11,6 +11,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "diff": ("sbr_codegen.diff", "compare the derived equations with the paper's printed forms"),
     "simulate": ("sbr_codegen.simulate", "run one case or scenario: ESMC and SMC side by side"),
     "reproduce": ("sbr_codegen.reproduce", "run the paper's seven cases and write a report"),
+    "audit": ("sbr_codegen.audit",
+              "audit the paper's model against the independent Lagrangian model"),
     "sweep": ("sbr_codegen.sweep", "stability maps of SMC and ESMC over (M_R, L_r)"),
     "bench": ("sbr_codegen.bench", "benchmarks: generated code against a NumPy baseline"),
 }
