@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from sbr_codegen import atomic, metrics, plots, report, sweep
+from sbr_codegen import atomic, metrics, plots, report, sim, sweep
 from sbr_codegen.scenario import ScenarioError, load_case
 
 PAPER_EKF = {  # Results section, Figs 16-17
@@ -81,10 +82,11 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
     geometry = report.fig28(out)
     sensitivity = _sensitivity(scenarios, out, args.duration)
+    r_alt = _r_alternative(scenarios)
     first = next(iter(scenarios.values()))
     summary = {"settings": report.settings_of(first),
                "cases": {str(n): r for n, r in results.items()}, "fig28": geometry,
-               "sensitivity": sensitivity,
+               "sensitivity": sensitivity, "ekf_R_alternative": r_alt,
                "elapsed_seconds": time.perf_counter() - t0}
     atomic.write_text(out / "summary.json", report._json(summary))
     atomic.write_text(out / "report.md", render(scenarios, results, summary))
@@ -133,7 +135,7 @@ def render(scenarios, results, summary) -> str:
         L += ["", "| metric | ESMC | SMC |", "|---|---|---|"]
         for key in r["ESMC"]:
             L.append(f"| {key} | {_fmt(r['ESMC'][key])} | {_fmt(r['SMC'][key])} |")
-    L += _ekf_section(scenarios, results)
+    L += _ekf_section(scenarios, results, summary["ekf_R_alternative"])
     L += _sensitivity_section(summary["sensitivity"])
     L += _table7(scenarios, results)
     L += ["", "## Fig 28: rider height and mass against L and J_r", "", "![fig28](fig28.png)", "",
@@ -188,19 +190,71 @@ def _sensitivity_section(s: dict) -> list[str]:
     return L
 
 
-def _ekf_section(scenarios, results) -> list[str]:
-    L = ["", "## EKF convergence (Figs 16-17)", ""]
+R_ALTERNATIVE = 1e-6  # (1e-3 rad or m)^2: an IMU/odometry-grade measurement variance
+
+
+def _ekf_verdict(which: str, e: dict, a: dict) -> str:
+    """Plain verdict against the paper's quoted convergence (Figs 16-17 text)."""
+    if which == "upper":
+        paper = (0.96, 0.866, 3.3)
+        parts = []
+        for label, res in (("default R", e), (f"R = {R_ALTERNATIVE:g}", a)):
+            f_m, f_l = res["M_R"]["fraction_at_0.5s"], res["L_r"]["fraction_at_0.5s"]
+            t_m, t_l = res["M_R"]["time_within_1pct"], res["L_r"]["time_within_1pct"]
+            ok = (f_m is not None and abs(f_m - paper[0]) <= 0.03 and f_l is not None
+                  and abs(f_l - paper[1]) <= 0.05 and t_l is not None and t_l <= 2 * paper[2])
+            parts.append(f"{label}: {_fmt(f_m)} / {_fmt(f_l)} of M_R / L_r at 0.5 s, within "
+                         f"1 % at {_fmt(t_m)} s / {_fmt(t_l)} s → "
+                         f"{'reproduced' if ok else 'differs'}")
+        return ("Verdict (paper 0.96 / 0.866 at 0.5 s, 100 % at 3.3 s; reproduced means within "
+                "3 / 5 points at 0.5 s and L_r within 1 % by 6.6 s): " + "; ".join(parts) + ".")
+    t_d, t_a = e["M_R"]["time_within_1pct"], a["M_R"]["time_within_1pct"]
+    return (f"Verdict (paper: 100 % at 0.28 s): M̂_R within 1 % of its initial error at "
+            f"{_fmt(t_d)} s (default R) and {_fmt(t_a)} s (R = {R_ALTERNATIVE:g}): faster than "
+            "the paper in both, so 'differs'; L̂_r: see below.")
+
+
+def _r_alternative(scenarios) -> dict:
+    """The EKF tuning changes how fast the estimates converge: every case's ESMC again with
+    R = R_ALTERNATIVE * I instead of the default (reported side by side, never per case)."""
+    out = {"R_diag": R_ALTERNATIVE, "cases": {}}
+    for n, sc in scenarios.items():
+        alt = dataclasses.replace(sc, R=np.eye(6) * R_ALTERNATIVE)
+        run = sim.simulate(alt, "ESMC")
+        out["cases"][str(n)] = {
+            "ESMC_fell": run.fell_at is not None, "ESMC_fell_at": run.fell_at,
+            **{name: {**metrics.ekf_metrics(run.t, run.estimate[:, k], truth),
+                      "fraction_at_0.5s": metrics.estimate_fraction_at(
+                          run.t, run.estimate[:, k], truth, 0.5),
+                      "truth": truth, "initial": float(run.estimate[0, k])}
+               for k, (name, truth) in enumerate((("M_R", sc.M_R), ("L_r", sc.L_r)))}}
+    return out
+
+
+def _ekf_section(scenarios, results, r_alt: dict) -> list[str]:
+    L = ["", "## EKF convergence (Figs 16-17)", "",
+         "The paper gives no R; the default (defaults.toml) trusts the noise-free states "
+         f"almost exactly. The column 'R = {R_ALTERNATIVE:g}' reruns the same case with an "
+         "IMU-grade measurement variance: the tuning, not the model, sets the speed.", ""]
     for n, which in ((report.UPPER_CASE, "upper"), (report.LOWER_CASE, "lower")):
         if n not in results:
             continue
         e = results[n]["ekf"]
+        a = r_alt["cases"][str(n)]
         L += [f"### {which} limit (case {n} ESMC run)", "", f"Paper: {PAPER_EKF[which]}.", "",
               f"![ekf](ekf_case{n}.png)", "",
-              "| | M_R | L_r |", "|---|---|---|"]
+              f"| | M_R | L_r | M_R (R = {R_ALTERNATIVE:g}) | L_r (R = {R_ALTERNATIVE:g}) |",
+              "|---|---|---|---|---|"]
         for key in ("truth", "initial", "fraction_at_0.5s", "time_within_4pct",
                     "time_within_1pct", "overshoot_pct", "final_error"):
-            L.append(f"| {key} | {_fmt(e['M_R'].get(key))} | {_fmt(e['L_r'].get(key))} |")
+            L.append(f"| {key} | {_fmt(e['M_R'].get(key))} | {_fmt(e['L_r'].get(key))} | "
+                     f"{_fmt(a['M_R'].get(key))} | {_fmt(a['L_r'].get(key))} |")
+        L += ["", _ekf_verdict(which, e, a), ""]
         if which == "lower":
+            changed = [k for k, c in r_alt["cases"].items()
+                       if c["ESMC_fell"] != results[int(k)]["ESMC"]["fell"]]
+            L += ["", f"ESMC stability verdicts that change with R = {R_ALTERNATIVE:g}: "
+                  + (", ".join(f"case {k}" for k in changed) or "none") + "."]
             L += ["", "With M_R = 0 the rider's height has no effect on the dynamics (J_r = "
                   "M_R L_r²/3 and M_R·L_r in Eq 27 vanish), so L̂_r carries no information: "
                   "its final value is whatever the random walk and the projection onto "
