@@ -58,7 +58,7 @@ def test_every_generated_file_says_it_is_generated():
     assert "DO NOT EDIT" in (GENERATED / "manifest.json").read_text()[:200]
 
 
-@pytest.mark.parametrize("opt", [("-O2",), OPTFLAGS])
+@pytest.mark.parametrize("opt", [("-O2",), (*OPTFLAGS, "-fPIC")])
 def test_c_compiles_standalone_and_agrees_with_python(tmp_path, opt):
     """gcc -std=c99 -Wall -Werror, no CasADi headers or libraries.
 
@@ -81,7 +81,7 @@ def test_c_compiles_standalone_and_agrees_with_python(tmp_path, opt):
         out = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True)
         got = np.array(out.stdout.split(), float)
         want = np.r_[g.dynamics(x, u, p, d), g.smc(x, ref, p, gains)]
-        if opt == OPTFLAGS:
+        if opt != ("-O2",):
             np.testing.assert_array_equal(got, want)
         else:
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)

@@ -17,9 +17,11 @@ ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated"
 BUILD = GENERATED / "build"
 RUNTIME_C = ROOT / "sbr_codegen" / "csrc" / "rollout.c"
-# Built on the machine that runs it, so -march=native is safe; no -ffast-math (it would
-# let the compiler assume away the NaN checks of the rollout's fall detection).
-OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math")
+# Built on the machine that runs it, so -march=native is safe. Reciprocal math (x/y as
+# x*(1/y), about 1 ulp) buys 10-20 %; -ffast-math is NOT used: its -ffinite-math-only
+# would let the compiler assume away the NaN checks of the rollout's fall detection.
+OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
+            "-freciprocal-math")
 CFLAGS = (*OPTFLAGS, "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-pthread")
 
 
