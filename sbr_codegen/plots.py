@@ -83,7 +83,7 @@ def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray], pat
     rows = [("fell", "fell (1) / upright (0)"), ("settling_time", "settling time [s]"),
             ("max_abs_v_theta", "max |v_theta| [V]")]
     fig, axes = plt.subplots(len(rows), 2, figsize=(10, 11), sharex=True, sharey=True)
-    extent = (lr[0], lr[-1], mr[0], mr[-1])
+    lr_edges, mr_edges = _edges(lr), _edges(mr)  # grids may be non-uniform
     for j, ctrl in enumerate(("SMC", "ESMC")):
         for i, (key, label) in enumerate(rows):
             data = res[f"{ctrl}_{key}"].astype(float)
@@ -91,11 +91,20 @@ def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray], pat
                 data = np.log10(np.maximum(data, 1e-3))
                 label = "log10 " + label
             ax = axes[i, j]
-            im = ax.imshow(data, origin="lower", aspect="auto", extent=extent,
-                           interpolation="nearest", cmap="viridis")
+            limits = {"vmin": 0.0, "vmax": 1.0} if key == "fell" else {}
+            im = ax.pcolormesh(lr_edges, mr_edges, data, cmap="viridis", **limits)
             fig.colorbar(im, ax=ax, label=label)
             ax.set_title(f"{ctrl}: {key}")
             ax.set_xlabel("L_r [m]")
             ax.set_ylabel("M_R [kg]")
     fig.tight_layout()
     _save(fig, path)
+
+
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around grid centres (midpoints; half a step beyond the ends)."""
+    c = np.asarray(centres, float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5, c[0] + 0.5])
+    mid = (c[1:] + c[:-1]) / 2
+    return np.r_[c[0] - (mid[0] - c[0]), mid, c[-1] + (c[-1] - mid[-1])]
