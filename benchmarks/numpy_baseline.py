@@ -18,7 +18,8 @@ EKF of ``sbr_codegen/codegen/functions.py`` exactly, so the trajectory agrees wi
           dynamics at each stage), P_pred = F P F^T + Q
   fall    when |theta_p| >= pi/2 or anything is non-finite (the step is not recorded)
 
-Nothing here imports the generated code. ``python -m benchmarks.numpy_baseline``
+Nothing here imports the generated code (the input signals come from
+``sbr_codegen.signals``, shared with the fast path). ``python -m benchmarks.numpy_baseline``
 prints the microseconds per controller period for case 1 ESMC.
 """
 
@@ -33,6 +34,7 @@ import numpy as np
 import sympy as sp
 
 from derivation import symbols as S
+from sbr_codegen.signals import disturbance_signal, noise_signal, reference_signal
 
 NX, NXA = len(S.STATE), len(S.STATE) + len(S.ESTIMATED)
 EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # (M_R, L_r) in p
@@ -41,23 +43,8 @@ HALF_PI = math.pi / 2
 
 
 def _signals(sc, n: int):
-    """Reference (n, 6), disturbance (n, 3) or None, noise (n+1, 6) or None (as sim.py)."""
-    t = np.arange(n) * sc.sim["Ts"]
-    a, w = sc.reference["delta_amplitude"], 2 * np.pi * sc.reference["delta_frequency"]
-    ref = np.zeros((n, 6))
-    ref[:, 3], ref[:, 4], ref[:, 5] = a * np.sin(w * t), a * w * np.cos(w * t), \
-        -a * w**2 * np.sin(w * t)
-    f, start, dur = (sc.realism[k] for k in ("disturbance_f_dp", "disturbance_start",
-                                              "disturbance_duration"))
-    dist = None
-    if f != 0 and dur != 0:
-        dist = np.zeros((n, 3))
-        dist[(t >= start) & (t < start + dur), 0] = f
-    std = np.asarray(sc.realism["noise_std"], float)
-    noise = None
-    if std.any():
-        noise = np.random.default_rng(sc.realism["seed"]).normal(0.0, 1.0, (n + 1, 6)) * std
-    return ref, dist, noise
+    """Reference (n, 6), disturbance (n, 3) or None, noise (n+1, 6) or None."""
+    return reference_signal(sc, n), disturbance_signal(sc, n), noise_signal(sc, n)
 
 
 class NumpyClosedLoop:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from sbr_codegen import generated as g
-from sbr_codegen import sim
+from sbr_codegen import signals, sim
 from sbr_codegen.scenario import Scenario
 
 HALF_PI = np.pi / 2
@@ -23,9 +23,9 @@ def run(sc: Scenario, controller: str, n_steps: int | None = None) -> dict[str, 
     Ts, sub = sc.sim["Ts"], sc.sim["substeps"]
     p_true, p_ctrl = sim.p_true(sc), g.NOMINAL.copy()
     gains = sc.gains[controller]
-    ref = sim.reference_signal(sc, n)
-    dist = sim.disturbance_signal(sc, n)
-    noise = sim.noise_signal(sc, n)
+    ref = signals.reference_signal(sc, n)
+    dist = signals.disturbance_signal(sc, n)
+    noise = signals.noise_signal(sc, n)
     x = sc.x0.copy()
     xa = np.r_[x, g.NOMINAL[sim.IDX_MR], g.NOMINAL[sim.IDX_LR]]
     P = sc.P0.copy()

@@ -64,6 +64,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "saturation": (bool, None, "true or false"),
         "v_max": (_NUM, _pos, "a voltage > 0 V"),
         "disturbance_f_dp": (_NUM, None, "a force (N)"),
+        "disturbance_f_dl": (_NUM, None, "a force (N)"),
+        "disturbance_f_dr": (_NUM, None, "a force (N)"),
         "disturbance_start": (_NUM, _nonneg, "a time >= 0 s"),
         "disturbance_duration": (_NUM, _nonneg, "a duration >= 0 s"),
     },

@@ -15,6 +15,7 @@ import numpy as np
 
 from sbr_codegen import generated as g
 from sbr_codegen.scenario import Scenario
+from sbr_codegen.signals import disturbance_signal, noise_signal, reference_signal
 
 _P = ctypes.POINTER(ctypes.c_double)
 IDX_MR, IDX_LR = g.PARAM_NAMES.index("M_R"), g.PARAM_NAMES.index("L_r")
@@ -60,36 +61,6 @@ class Run:
     estimate: np.ndarray  # (n+1, 2) EKF's (M_R, L_r)
     ref: np.ndarray      # (n, 6) reference
     fell_at: float | None
-
-
-def reference_signal(sc: Scenario, n: int) -> np.ndarray:
-    """(n, 6) = theta_d, its rates (all 0), delta_d = A sin(w t) and its exact derivatives."""
-    t = np.arange(n) * sc.sim["Ts"]
-    a, w = sc.reference["delta_amplitude"], 2 * np.pi * sc.reference["delta_frequency"]
-    ref = np.zeros((n, 6))
-    ref[:, 3], ref[:, 4], ref[:, 5] = a * np.sin(w * t), a * w * np.cos(w * t), \
-        -a * w**2 * np.sin(w * t)
-    return ref
-
-
-def disturbance_signal(sc: Scenario, n: int) -> np.ndarray | None:
-    """(n, 3) disturbance forces (f_dp pulse), or None when off."""
-    f, start, dur = (sc.realism[k] for k in ("disturbance_f_dp", "disturbance_start",
-                                              "disturbance_duration"))
-    if f == 0 or dur == 0:
-        return None
-    t = np.arange(n) * sc.sim["Ts"]
-    d = np.zeros((n, 3))
-    d[(t >= start) & (t < start + dur), 0] = f
-    return d
-
-
-def noise_signal(sc: Scenario, n: int) -> np.ndarray | None:
-    """(n+1, 6) seeded Gaussian measurement noise, or None when off."""
-    std = np.asarray(sc.realism["noise_std"], float)
-    if not std.any():
-        return None
-    return np.random.default_rng(sc.realism["seed"]).normal(0.0, 1.0, (n + 1, 6)) * std
 
 
 def p_true(sc: Scenario) -> np.ndarray:

@@ -43,10 +43,10 @@ def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
     """Summaries for (M_R, L_r) rows of ``points``: per controller fell, fell_at, settling
     time, max |v_theta|, final estimates. Deterministic, independent of batching."""
     from sbr_codegen import generated as g
-    from sbr_codegen import sim
+    from sbr_codegen import signals, sim
 
     n_steps, Ts = sc.n_steps, sc.sim["Ts"]
-    ref = sim.reference_signal(sc, n_steps)
+    ref = signals.reference_signal(sc, n_steps)
     out: dict[str, np.ndarray] = {}
     for ctrl in CONTROLLERS:
         gains = sc.gains[ctrl].copy()

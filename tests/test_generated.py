@@ -173,3 +173,25 @@ def test_importing_generated_does_not_run_sympy():
     code = "import sys, sbr_codegen.generated; print('sympy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("name,back_emf", [("lagrangian", "absolute"),
+                                           ("lagrangian_relative", "relative")])
+def test_lagrangian_generated_vs_sympy(pts, name, back_emf):
+    """The independent model goes through the same codegen: C == SymPy to 1e-12."""
+    from derivation import lagrange
+
+    f_sym = sp.lambdify(ARGS, lagrange.state_derivative(back_emf), "numpy")
+    model = g.model(name)
+    for i in range(N):
+        x, u, p, d = (pts[k][i] for k in "xupd")
+        assert _rel(model.dynamics(x, u, p, d), f_sym(*x, *u, *p, *d)).max() <= 1e-12
+
+
+def test_missing_compiler_is_one_clear_error(monkeypatch):
+    from sbr_codegen.codegen import build
+
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(build.shutil, "which", lambda name: None)
+    with pytest.raises(build.CompilerNotFound, match="no C compiler found .* install gcc"):
+        build.find_compiler()
