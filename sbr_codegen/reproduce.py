@@ -123,6 +123,10 @@ def render(scenarios, results, summary) -> str:
         L.append(f"| {n} | {sc.M_R:g} kg, {sc.L_r:g} m | {sc.gains['ESMC'][0]:g} / "
                  f"{sc.gains['SMC'][0]:g} | {claim} | {state['ESMC']} | {state['SMC']} | "
                  f"{'reproduced' if ok else 'differs'} |")
+    L += ["", "The δ rows of Tables 1-6 scale with the yaw reference's amplitude, which the "
+          f"paper does not give (ours: {s['reference']['delta_amplitude']} rad at "
+          f"{s['reference']['delta_frequency']} Hz); their verdicts depend on that choice. "
+          "The θ_P, x_wm and ẋ_wm rows do not (pitch and yaw are decoupled in Eqs 52-58)."]
     for n, sc in scenarios.items():
         r = results[n]
         L += ["", f"## Case {n}: {sc.title}", "", f"Paper: {sc.paper.get('statement', '')}", "",
