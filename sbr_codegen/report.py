@@ -83,7 +83,7 @@ def settings_of(sc: Scenario) -> dict:
             "R_diag": np.diag(sc.R).tolist(), "realism": sc.realism}
 
 
-def _json(obj) -> str:
+def to_json(obj) -> str:
     return json.dumps(obj, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist")
                       else float(o)) + "\n"
 
@@ -121,15 +121,18 @@ def simulate_one(sc: Scenario, out: Path) -> dict:
     plots.ekf_figure(runs["ESMC"], (sc.M_R, sc.L_r), f"{sc.title}: EKF", out / "ekf.png")
     summary = {"settings": settings_of(sc), "scenario": sc.name, **result,
                "verdicts": verdicts(sc.paper, result)}
-    atomic.write_text(out / "summary.json", _json(summary))
+    atomic.write_text(out / "summary.json", to_json(summary))
     return summary
 
 
 def fig28(out: Path) -> dict:
     """L and J_r against +10 % steps of L_r and of M_R (Eqs 26-27 via generated geometry)."""
     steps = np.arange(0, 11) * 0.10
-    def geo(**kw):
-        return np.array([g.geometry(g.params(**kw))[1:3] for _ in [0]])[0]
+
+    def geo(**kw) -> tuple[float, float]:  # (L, J_r)
+        _, L, J_r, _ = g.geometry(g.params(**kw))
+        return L, J_r
+
     by_lr = np.array([geo(L_r=1.8 * (1 + s)) for s in steps])
     by_mr = np.array([geo(M_R=80.0 * (1 + s)) for s in steps])
     plots.rider_figure(steps, by_lr[:, 0], by_lr[:, 1], by_mr[:, 0], by_mr[:, 1], out / "fig28.png")

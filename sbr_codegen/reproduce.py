@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
                "cases": {str(n): r for n, r in results.items()}, "fig28": geometry,
                "sensitivity": sensitivity, "ekf_R_alternative": r_alt,
                "elapsed_seconds": time.perf_counter() - t0}
-    atomic.write_text(out / "summary.json", report._json(summary))
+    atomic.write_text(out / "summary.json", report.to_json(summary))
     atomic.write_text(out / "report.md", render(scenarios, results, summary))
     print(f"wrote {out / 'report.md'} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     return 0
