@@ -81,7 +81,7 @@ def python_call_costs(reps: int) -> dict[str, float]:
 def run_bench(quick: bool = False) -> dict:
     from benchmarks import numpy_baseline, per_step_loop
     from sbr_codegen import generated as g
-    from sbr_codegen import signals, sim
+    from sbr_codegen import sim
     from sbr_codegen.scenario import load_case
 
     reps = 1 if quick else 3
@@ -104,10 +104,11 @@ def run_bench(quick: bool = False) -> dict:
     res["reproduce_seconds"] = _best(
         lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in ("ESMC", "SMC")], reps)
     sweep_sc = sc.with_changes(duration=2.0 if quick else 10.0)
-    ref = signals.reference_signal(sweep_sc, sweep_sc.n_steps)
+    shared = sim.run_signals(sweep_sc)
     rng = np.random.default_rng(0)
     n_runs = 40 if quick else 200
-    preps = [sim.prepare(sweep_sc, "ESMC", p_plant=g.params(M_R=m, L_r=l), ref=ref)
+    preps = [sim.prepare(sweep_sc, "ESMC", p_plant=g.params(M_R=m, L_r=l),
+                          signals=shared)
              for m, l in zip(rng.uniform(0, 250, n_runs), rng.uniform(0, 3, n_runs), strict=True)]
     rps = {str(t): n_runs / _best(lambda t=t: sim.simulate_batch(preps, t), reps) for t in (1, 2)}
     res["sweep_runs_per_second"] = rps

@@ -72,7 +72,7 @@ class Prepared:
     """Buffers of one run, kept alive while the C code holds pointers to them."""
 
     cfg: Cfg
-    keep: tuple
+    arrays: dict[str, np.ndarray | None]
     x0: np.ndarray
     xa0: np.ndarray
     P0: np.ndarray
@@ -82,10 +82,20 @@ def _ptr(a: np.ndarray | None):
     return None if a is None else a.ctypes.data_as(_P)
 
 
+def run_signals(sc: Scenario) -> dict[str, np.ndarray | None]:
+    """The input signals of a run (reference, disturbance, noise); shareable across runs."""
+    n = sc.n_steps
+    return {"ref": np.ascontiguousarray(reference_signal(sc, n)),
+            "dist": disturbance_signal(sc, n), "noise": noise_signal(sc, n)}
+
+
 def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
             gains: np.ndarray | None = None, x0: np.ndarray | None = None,
-            ref: np.ndarray | None = None) -> Prepared:
-    """Build the C configuration of one run (the true rider from ``sc`` unless p_plant)."""
+            signals: dict[str, np.ndarray | None] | None = None) -> Prepared:
+    """Build the C configuration of one run (the true rider from ``sc`` unless p_plant).
+
+    ``signals`` (from :func:`run_signals`) lets a batch share one copy of its inputs.
+    """
     n = sc.n_steps
     plant = g.model(sc.sim["model"])
     arrays = dict(
@@ -93,8 +103,7 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
         p_ctrl=np.ascontiguousarray(g.NOMINAL, float),
         gains=np.ascontiguousarray(sc.gains[controller] if gains is None else gains, float),
         Q=np.asfortranarray(sc.Q), R=np.asfortranarray(sc.R),
-        ref=np.ascontiguousarray(reference_signal(sc, n) if ref is None else ref),
-        dist=disturbance_signal(sc, n), noise=noise_signal(sc, n))
+        **(run_signals(sc) if signals is None else signals))
     cfg = Cfg(plant_rk4=ctypes.cast(plant.rk4_step._fn, ctypes.c_void_p).value,
               n_steps=n, substeps=sc.sim["substeps"], esmc=int(controller == "ESMC"),
               saturate=int(sc.realism["saturation"]), Ts=sc.sim["Ts"],
@@ -102,7 +111,7 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
               skip=sc.sim["skip"], **{k: _ptr(v) for k, v in arrays.items()})
     x0 = np.ascontiguousarray(sc.x0 if x0 is None else x0, float)
     xa0 = np.r_[x0, g.NOMINAL[IDX_MR], g.NOMINAL[IDX_LR]]
-    return Prepared(cfg, tuple(arrays.values()), x0, xa0, np.asfortranarray(sc.P0))
+    return Prepared(cfg, arrays, x0, xa0, np.asfortranarray(sc.P0))
 
 
 def simulate(sc: Scenario, controller: str) -> Run:
@@ -117,7 +126,7 @@ def simulate(sc: Scenario, controller: str) -> Run:
                               _ptr(x), _ptr(u), _ptr(est), _ptr(S), None)
     t = np.arange(done + 1) * sc.sim["Ts"]
     fell_at = None if done == n else round((done + 1) * sc.sim["Ts"], 12)
-    ref = np.frombuffer(pr.keep[5], dtype=float).reshape(n, 6)[:done].copy()
+    ref = pr.arrays["ref"][:done].copy()
     return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref, fell_at)
 
 

@@ -43,15 +43,16 @@ def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
     """Summaries for (M_R, L_r) rows of ``points``: per controller fell, fell_at, settling
     time, max |v_theta|, final estimates. Deterministic, independent of batching."""
     from sbr_codegen import generated as g
-    from sbr_codegen import signals, sim
+    from sbr_codegen import sim
 
-    n_steps, Ts = sc.n_steps, sc.sim["Ts"]
-    ref = signals.reference_signal(sc, n_steps)
+    Ts = sc.sim["Ts"]
+    shared = sim.run_signals(sc)
     out: dict[str, np.ndarray] = {}
     for ctrl in CONTROLLERS:
         gains = sc.gains[ctrl].copy()
         gains[0] = k_theta[ctrl]
-        preps = [sim.prepare(sc, ctrl, p_plant=g.params(M_R=m, L_r=lr), gains=gains, ref=ref)
+        preps = [sim.prepare(sc, ctrl, p_plant=g.params(M_R=m, L_r=lr), gains=gains,
+                              signals=shared)
                  for m, lr in points]
         sums = sim.simulate_batch(preps, threads)
         done = np.array([s["steps_done"] for s in sums])

@@ -38,9 +38,10 @@ def test_fall_freezes_and_matches_reference():
 
 def test_batch_results_independent_of_batch_size_and_threads():
     sc = load_case(1).with_changes(duration=1.0)
-    ref = sim.reference_signal(sc, sc.n_steps)
+    shared = sim.run_signals(sc)
     rng = np.random.default_rng(1)
-    preps = [sim.prepare(sc, "ESMC", p_plant=g.params(M_R=m, L_r=l), ref=ref)
+    preps = [sim.prepare(sc, "ESMC", p_plant=g.params(M_R=m, L_r=l),
+                          signals=shared)
              for m, l in zip(rng.uniform(0, 250, 12), rng.uniform(0, 3, 12), strict=True)]
     one = sim.simulate_batch(preps, 1)
     two = sim.simulate_batch(preps, 2)
