@@ -26,8 +26,20 @@ def _cli_usage(msg: str) -> int:
     return 2
 
 
+def _display_name(name: str) -> str:
+    """theta_p_ddot -> thetaddot_p, so SymPy's pretty printer shows a double dot over
+    theta with subscript p (it reads a trailing "_ddot" as a subscript otherwise)."""
+    for suffix in ("_ddot", "_dot"):
+        if name.endswith(suffix):
+            head, _, sub = name.removesuffix(suffix).partition("_")
+            return head + suffix[1:] + (f"_{sub}" if sub else "")
+    return name
+
+
 def _pretty(expr: sp.Expr) -> str:
-    return sp.pretty(expr, use_unicode=True, wrap_line=False)
+    shown = {s: sp.Symbol(_display_name(s.name)) for s in expr.free_symbols
+             if isinstance(s, sp.Symbol) and s.name.endswith("dot")}
+    return sp.pretty(expr.xreplace(shown), use_unicode=True, wrap_line=False)
 
 
 def against_generated(as_json: bool, only: str | None) -> int:
