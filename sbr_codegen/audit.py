@@ -254,26 +254,23 @@ def _render_large_angle(la: dict) -> list[str]:
         L += [f"### θ_P = {pt['theta_p']:g} rad, θ̇_P = {la['rate']:g} rad/s "
               f"(rebuilt paper model vs generated: {pt['rebuild_error']:.1g}; all three "
               f"causes removed vs lagrangian_relative: {pt['residual_vs_relative']:.1g})", "",
-              "| quantity | paper | lagrangian | " + " | ".join(A.CAUSES[k] for k in keys)
-              + " |",
-              "|---|---|---|" + "---|" * len(keys)]
-        for q in A.PITCH_Q:
-            L.append(f"| {q} | {_f(pt['values']['paper'][q])} | "
-                     f"{_f(pt['values']['lagrangian'][q])} | "
-                     + " | ".join(_f(pt["attribution"][k][q], 3) for k in keys) + " |")
-        L.append("")
+              *_attribution_table(pt, A.PITCH_Q, keys), ""]
     keys = list(la["yaw"][0]["attribution"])
     for pt in la["yaw"]:
         L += [f"### δ = {pt['delta']:g} rad, δ̇ = {la['rate']:g} rad/s", "",
-              "| quantity | paper | lagrangian | " + " | ".join(A.CAUSES[k] for k in keys)
-              + " |",
-              "|---|---|---|" + "---|" * len(keys)]
-        for q in A.YAW_Q:
-            L.append(f"| {q} | {_f(pt['values']['paper'][q])} | "
-                     f"{_f(pt['values']['lagrangian'][q])} | "
-                     + " | ".join(_f(pt["attribution"][k][q], 3) for k in keys) + " |")
-        L.append("")
+              *_attribution_table(pt, A.YAW_Q, keys), ""]
     return L + [f"![large angle]({FIGURES[1]})", ""]
+
+
+def _attribution_table(pt: dict, quantities, keys: list[str]) -> list[str]:
+    """Rows: each quantity in both models and the part of the difference per cause."""
+    rows = ["| quantity | paper | lagrangian | " + " | ".join(A.CAUSES[k] for k in keys) + " |",
+            "|---|---|---|" + "---|" * len(keys)]
+    for q in quantities:
+        rows.append(f"| {q} | {_f(pt['values']['paper'][q])} | "
+                    f"{_f(pt['values']['lagrangian'][q])} | "
+                    + " | ".join(_f(pt["attribution"][k][q], 3) for k in keys) + " |")
+    return rows
 
 
 def _render_passivity(ps: dict) -> list[str]:

@@ -71,6 +71,13 @@ def _no_coefficients() -> dict[str, sp.Expr]:
     return {}
 
 
+def _lagrange_model(name: str, prefix: str, back_emf: str) -> ModelSource:
+    return ModelSource(name=name, prefix=prefix,
+                       sources=("derivation/symbols.py", "derivation/lagrange.py"),
+                       x_dot=_lagrange_x_dot(back_emf), coefficients=_no_coefficients,
+                       controller=False)
+
+
 MODELS: dict[str, ModelSource] = {
     "paper": ModelSource(
         name="paper",
@@ -83,22 +90,8 @@ MODELS: dict[str, ModelSource] = {
     # The independent Lagrangian model (issue 6): plant functions only. "lagrangian" uses
     # the paper's back-EMF on the wheel speed; "lagrangian_relative" on the wheel speed
     # relative to the chassis (the passive variant).
-    "lagrangian": ModelSource(
-        name="lagrangian",
-        prefix="sbr_lagrange",
-        sources=("derivation/symbols.py", "derivation/lagrange.py"),
-        x_dot=_lagrange_x_dot("absolute"),
-        coefficients=_no_coefficients,
-        controller=False,
-    ),
-    "lagrangian_relative": ModelSource(
-        name="lagrangian_relative",
-        prefix="sbr_lagrange_rel",
-        sources=("derivation/symbols.py", "derivation/lagrange.py"),
-        x_dot=_lagrange_x_dot("relative"),
-        coefficients=_no_coefficients,
-        controller=False,
-    ),
+    "lagrangian": _lagrange_model("lagrangian", "sbr_lagrange", "absolute"),
+    "lagrangian_relative": _lagrange_model("lagrangian_relative", "sbr_lagrange_rel", "relative"),
 }
 
 
