@@ -27,6 +27,7 @@ test: install
 # derive -> emit (CasADi C + header + manifest) -> compile the shared library.
 regenerate: install
 	$(BIN)/python -m sbr_codegen.codegen.emit --out generated
+	$(BIN)/python -m sbr_codegen.runtime.build
 
 # The main job: regenerate if stale, run the paper's seven cases, write results/.
 reproduce: install
@@ -40,7 +41,7 @@ bench: install
 
 # Static checks.
 lint: install
-	$(BIN)/ruff check derivation sbr_codegen tests benchmarks
+	$(BIN)/ruff check derivation sbr_codegen tests
 
 # Remove the venv, build products and results (generated/ sources are kept).
 clean:

@@ -4,6 +4,124 @@
  * SymPy 1.14.0, CasADi 3.8.2
  * derivation sha256: 448df88f93ca952fbb3e7e52bf9bc50f05b7668fc31dc268a290396f1451e955
  */
+#ifndef SBR_PAPER_DIMENSIONS
+#define SBR_PAPER_DIMENSIONS
+/* Dimensions (derivation/symbols.py order). */
+#define SBR_PAPER_NX 6
+#define SBR_PAPER_NU 2
+#define SBR_PAPER_ND 3
+#define SBR_PAPER_NP 14
+#define SBR_PAPER_NXA 8
+#define SBR_PAPER_NREF 6
+#define SBR_PAPER_NGAINS 4
+/* Index of each named entry in its vector (x, u, d, p, ref, gains). */
+#define SBR_PAPER_X_theta_p 0
+#define SBR_PAPER_X_theta_p_dot 1
+#define SBR_PAPER_X_x_wm 2
+#define SBR_PAPER_X_x_wm_dot 3
+#define SBR_PAPER_X_delta 4
+#define SBR_PAPER_X_delta_dot 5
+#define SBR_PAPER_U_v_theta 0
+#define SBR_PAPER_U_v_delta 1
+#define SBR_PAPER_D_f_dp 0
+#define SBR_PAPER_D_f_dl 1
+#define SBR_PAPER_D_f_dr 2
+#define SBR_PAPER_P_R 0
+#define SBR_PAPER_P_D 1
+#define SBR_PAPER_P_g 2
+#define SBR_PAPER_P_M_W 3
+#define SBR_PAPER_P_M_V 4
+#define SBR_PAPER_P_h 5
+#define SBR_PAPER_P_J_v 6
+#define SBR_PAPER_P_K_e 7
+#define SBR_PAPER_P_K_m 8
+#define SBR_PAPER_P_K_f 9
+#define SBR_PAPER_P_r 10
+#define SBR_PAPER_P_c_R 11
+#define SBR_PAPER_P_M_R 12
+#define SBR_PAPER_P_L_r 13
+#define SBR_PAPER_REF_theta_d 0
+#define SBR_PAPER_REF_theta_d_dot 1
+#define SBR_PAPER_REF_theta_d_ddot 2
+#define SBR_PAPER_REF_delta_d 3
+#define SBR_PAPER_REF_delta_d_dot 4
+#define SBR_PAPER_REF_delta_d_ddot 5
+#define SBR_PAPER_GAINS_K_theta 0
+#define SBR_PAPER_GAINS_a_theta 1
+#define SBR_PAPER_GAINS_K_delta 2
+#define SBR_PAPER_GAINS_a_delta 3
+/* Nominal parameter vector p (derivation/symbols.py table), as an initializer. */
+#define SBR_PAPER_NOMINAL_P {0.2, 0.48, 9.8, 3.0, 30.0, 1.03, 1.49, 0.1, 0.1, 0.0, 1.0, 0.55, 80.0, 1.8}
+/* Index of the EKF's estimated parameters in the augmented state xa. */
+#define SBR_PAPER_XA_M_R 6
+#define SBR_PAPER_XA_L_r 7
+#endif
+
+/* Functions (all take arguments in the order x, u, p, d, then extras; iw and w may be NULL:
+ * every function needs no work memory).
+ *
+ * int sbr_paper_dynamics(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)
+ *   arg[0] x[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+ *   arg[1] u[2] = (v_theta, v_delta)
+ *   arg[2] p[14] = (R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r)
+ *   arg[3] d[3] = (f_dp, f_dl, f_dr)
+ *   res[0] x_dot[6] = (theta_p_dot, theta_p_ddot, x_wm_dot, x_wm_ddot, delta_dot, delta_ddot)
+ *
+ * int sbr_paper_dynamics_jacobians(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)
+ *   arg[0] x[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+ *   arg[1] u[2] = (v_theta, v_delta)
+ *   arg[2] p[14] = (R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r)
+ *   arg[3] d[3] = (f_dp, f_dl, f_dr)
+ *   res[0] df_dx[6x6, column-major]
+ *   res[1] df_du[6x2, column-major]
+ *   res[2] df_dtheta[6x2, column-major]
+ *
+ * int sbr_paper_rk4_step(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)
+ *   arg[0] x[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+ *   arg[1] u[2] = (v_theta, v_delta)
+ *   arg[2] p[14] = (R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r)
+ *   arg[3] d[3] = (f_dp, f_dl, f_dr)
+ *   arg[4] dt[1]
+ *   res[0] x_next[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+ *
+ * int sbr_paper_smc(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)
+ *   arg[0] x[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+ *   arg[1] ref[6] = (theta_d, theta_d_dot, theta_d_ddot, delta_d, delta_d_dot, delta_d_ddot)
+ *   arg[2] p_hat[14] = (R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r)
+ *   arg[3] gains[4] = (K_theta, a_theta, K_delta, a_delta)
+ *   res[0] v_theta[1]
+ *   res[1] v_delta[1]
+ *   res[2] S_theta[1]
+ *   res[3] S_delta[1]
+ *   res[4] v_l[1]
+ *   res[5] v_r[1]
+ *
+ * int sbr_paper_ekf_predict(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)
+ *   arg[0] xa[8] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot, M_R, L_r)
+ *   arg[1] P[8x8, column-major]
+ *   arg[2] u[2] = (v_theta, v_delta)
+ *   arg[3] p[14] = (R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r)
+ *   arg[4] Q[8x8, column-major]
+ *   arg[5] dt[1]
+ *   res[0] xa_pred[8] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot, M_R, L_r)
+ *   res[1] P_pred[8x8, column-major]
+ *
+ * int sbr_paper_ekf_update(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)
+ *   arg[0] xa_pred[8] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot, M_R, L_r)
+ *   arg[1] P_pred[8x8, column-major]
+ *   arg[2] y[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+ *   arg[3] R_meas[6x6, column-major]
+ *   res[0] xa[8] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot, M_R, L_r)
+ *   res[1] P[8x8, column-major]
+ *   res[2] innovation[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
+ *
+ * int sbr_paper_geometry(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)
+ *   arg[0] p[14] = (R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r)
+ *   res[0] M[1]
+ *   res[1] L[1]
+ *   res[2] J_r[1]
+ *   res[3] J[1]
+ */
 /* This file was automatically generated by CasADi 3.8.2.
  *  It consists of: 
  *   1) content generated by CasADi runtime: not copyrighted

@@ -1,4 +1,7 @@
-"""Atomic file writes (temp file in the same folder + rename): no half-written outputs."""
+"""Atomic file writes (temp file in the same folder + rename): no half-written outputs.
+
+The one writer of every file the project produces (generated code, results, reports).
+"""
 
 from __future__ import annotations
 
@@ -23,4 +26,4 @@ def write_with(path: Path, writer: Callable[[Path], None]) -> None:
 
 
 def write_text(path: Path, text: str) -> None:
-    write_with(path, lambda p: p.write_text(text))
+    write_with(path, lambda p: p.write_text(text, encoding="utf-8"))

@@ -1,7 +1,7 @@
 """`sbr-codegen audit`: the paper's model against the Lagrangian model, via the generated code.
 
 One audit run (``--json --out``, 2 s closed-loop runs) is shared by the module; the known
-facts are re-derived here independently of sbr_codegen.audit_sections where possible.
+facts are re-derived here independently of sbr_codegen.studies.audit where possible.
 """
 
 import contextlib
@@ -13,10 +13,10 @@ import pytest
 
 from derivation import lagrange as La
 from derivation import symbols as S
-from sbr_codegen import audit
-from sbr_codegen import audit_sections as A_sections
-from sbr_codegen import generated as g
 from sbr_codegen.cli import main
+from sbr_codegen.report import audit_md
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.studies import audit
 
 MODELS = ("paper", "lagrangian")
 RIDERS = ("nominal", "upper", "lower")
@@ -42,7 +42,7 @@ def _rider_params(rider):
 
 
 def test_riders_are_the_papers():
-    assert A_sections.riders() == RIDER_VALUES
+    assert audit.riders() == RIDER_VALUES
 
 
 def _central_differences(model, p, h=1e-6):
@@ -200,9 +200,9 @@ def test_ranks(run):
 
 def test_out_writes_every_file(run):
     _, data, out = run
-    for name in ("audit.md", "audit.json", *audit.FIGURES):
+    for name in ("audit.md", "audit.json", *audit_md.FIGURES):
         assert (out / name).stat().st_size > 0
-    for name in audit.FIGURES:
+    for name in audit_md.FIGURES:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((out / "audit.json").read_text()) == data
     md = (out / "audit.md").read_text()
@@ -211,7 +211,7 @@ def test_out_writes_every_file(run):
 
 
 def test_terminal_summary(run):
-    text = audit.summary(run[1])
+    text = audit_md.summary(run[1], audit.riders())
     for word in ("linearization", "poles", "large_angle", "passivity", "closed_loop",
                  "identifiability"):
         assert word in text

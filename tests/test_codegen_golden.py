@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from sbr_codegen.codegen import emit
-from sbr_codegen.codegen.build import GENERATED, OPTFLAGS
+from sbr_codegen.codegen.emit import GENERATED
+from sbr_codegen.runtime.build import OPTFLAGS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -65,7 +66,7 @@ def test_c_compiles_standalone_and_agrees_with_python(tmp_path, opt):
     With the runtime library's own flags the harness must give the same bits as Python
     (same code, same inputs); with plain -O2 (no FMA contraction) the usual 1e-12.
     """
-    from sbr_codegen import generated as g
+    from sbr_codegen.runtime import compiled as g
 
     exe = tmp_path / "harness"
     cmd = ["gcc", "-std=c99", "-Wall", "-Werror", *opt, f"-I{GENERATED}",

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sbr_codegen import metrics as m
+from sbr_codegen.runtime import metrics as m
 
 
 def grid(duration: float, ts: float) -> np.ndarray:

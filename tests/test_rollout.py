@@ -1,39 +1,15 @@
-"""The compiled rollout against the per-step reference path; batches; sweeps."""
+"""Batches and sweeps of the compiled rollout (single runs: test_closed_loops.py)."""
 
 import json
 
 import numpy as np
 import pytest
 
-from benchmarks import per_step_loop
-from sbr_codegen import generated as g
-from sbr_codegen import sim, sweep
 from sbr_codegen.cli import main
-from sbr_codegen.scenario import load_case
-
-
-@pytest.mark.parametrize("case", range(1, 8))
-def test_rollout_equals_per_step_reference_over_2_s(case):
-    sc = load_case(case).with_changes(duration=2.0)
-    for ctrl in ("ESMC", "SMC"):
-        fast = sim.simulate(sc, ctrl)
-        ref = per_step_loop.run(sc, ctrl)
-        assert fast.fell_at == ref["fell_at"]
-        for key, a in (("x", fast.x), ("u", fast.u), ("estimate", fast.estimate)):
-            b = ref[key]
-            assert a.shape == b.shape
-            assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max()), key
-
-
-def test_fall_freezes_and_matches_reference():
-    sc = load_case(1).with_changes(duration=8.0)
-    fast = sim.simulate(sc, "SMC")
-    ref = per_step_loop.run(sc, "SMC")
-    assert fast.fell_at is not None and fast.fell_at == ref["fell_at"]
-    assert len(fast.x) == len(ref["x"]) and np.isfinite(fast.x).all()
-    # A batch run of the same configuration reports the same fall step.
-    (s,) = sim.simulate_batch([sim.prepare(sc, "SMC")], 1)
-    assert s["fell"] == 1.0 and (s["steps_done"] + 1) * 1e-3 == pytest.approx(fast.fell_at)
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.studies import sweep
 
 
 def test_batch_results_independent_of_batch_size_and_threads():
@@ -48,8 +24,9 @@ def test_batch_results_independent_of_batch_size_and_threads():
     split = sim.simulate_batch(preps[:5], 2) + sim.simulate_batch(preps[5:], 1)
     assert one == two == split
     # and each equals the full single rollout
-    full = sim.simulate(sc.__class__(**{**sc.__dict__, "M_R": preps[3].cfg.p_true[12],
-                                        "L_r": preps[3].cfg.p_true[13]}), "ESMC")
+    i_mr, i_lr = g.ESTIMATED_INDEX
+    full = sim.simulate(sc.with_changes(M_R=preps[3].cfg.p_true[i_mr],
+                                        L_r=preps[3].cfg.p_true[i_lr]), "ESMC")
     assert one[3]["M_R_hat"] == full.estimate[-1, 0]
 
 
@@ -84,8 +61,7 @@ def test_dask_local_cluster_equals_local_path():
     local = sweep.sweep(sc, mr, lr, k, threads=2)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster, Client(cluster) as client:
-        remote = sweep.sweep(sc, mr, lr, k, client=client, source=(None, 1),
-                             changes={"duration": 1.0})
+        remote = sweep.sweep(sc, mr, lr, k, client=client)
     assert local.keys() == remote.keys()
     for key in local:
         np.testing.assert_array_equal(local[key], remote[key])

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from sbr_codegen import generated as g
 from sbr_codegen.cli import main
-from sbr_codegen.scenario import ScenarioError, load, load_case
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
 
 PAPER_GAINS = {1: (2, 2), 2: (6, 6), 3: (50, 50), 4: (2, 50), 5: (6, 6), 6: (50, 50), 7: (2, 50)}
 
@@ -15,11 +15,11 @@ PAPER_GAINS = {1: (2, 2), 2: (6, 6), 3: (50, 50), 4: (2, 50), 5: (6, 6), 6: (50,
 @pytest.mark.parametrize("n", range(1, 8))
 def test_cases_match_the_results_section(n):
     sc = load_case(n)
-    assert (sc.M_R, sc.L_r) == ((200.0, 3.0) if n <= 4 else (0.0, 0.0))
+    assert (sc.rider.M_R, sc.rider.L_r) == ((200.0, 3.0) if n <= 4 else (0.0, 0.0))
     assert (sc.gains["ESMC"][0], sc.gains["SMC"][0]) == PAPER_GAINS[n]
     for c in ("ESMC", "SMC"):
         assert list(sc.gains[c][1:]) == [1.0, 1.0, 1.0]  # a_theta = K_delta = a_delta = 1
-    assert sc.sim["duration"] == 60.0 and sc.n_steps == 60_000
+    assert sc.simulation.duration == 60.0 and sc.n_steps == 60_000
 
 
 def test_default_initial_state_gives_the_papers_initial_voltages():

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from sbr_codegen import sim
 from sbr_codegen.cli import main
-from sbr_codegen.scenario import load_case
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.scenario import load_case
 
 
 def test_unstable_configuration_falls_cleanly():
@@ -23,8 +23,7 @@ def test_unstable_configuration_falls_cleanly():
 def test_open_loop_unstable_plant_falls_with_zero_gains_on_the_pitch():
     sc = load_case(3).with_changes(duration=20.0)
     pr_gains = np.array([1e-9, 1e-9, 1.0, 1.0])
-    run = sim.simulate(sc.__class__(**{**sc.__dict__, "gains": {"ESMC": pr_gains,
-                                                                  "SMC": pr_gains}}), "SMC")
+    run = sim.simulate(sc.with_gains("SMC", pr_gains), "SMC")
     assert run.fell_at is not None and np.isfinite(run.x).all()
 
 
@@ -41,7 +40,7 @@ def test_smc_never_sees_the_true_rider():
     """SMC's voltages do not depend on the true rider except through the states."""
     sc = load_case(4).with_changes(duration=0.002)
     r1 = sim.simulate(sc, "SMC")
-    heavier = sc.__class__(**{**sc.__dict__, "M_R": 250.0})
+    heavier = sc.with_changes(M_R=250.0)
     r2 = sim.simulate(heavier, "SMC")
     assert r1.u[0, 0] == r2.u[0, 0]  # same first measurement, same control
     assert r1.x[1, 1] != r2.x[1, 1]  # different plants

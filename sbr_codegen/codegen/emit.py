@@ -1,6 +1,8 @@
 """Emit generated/<prefix>.c, <prefix>.h and manifest.json (`make regenerate`).
 
-Usage: python -m sbr_codegen.codegen.emit [--out DIR] [--no-build]
+Usage: python -m sbr_codegen.codegen.emit [--out DIR] [--check]
+
+(`make regenerate` then builds the library: python -m sbr_codegen.runtime.build.)
 
 The output is deterministic (same derivation -> same bytes): expressions are translated
 in a sorted order, and the header carries only versions and a hash of the derivation
@@ -22,10 +24,12 @@ import casadi as ca
 import sympy as sp
 
 from derivation import symbols as S
+from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
+from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import MODELS, ModelSource, geometry, smc_law
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[2]  # the checkout, or site-packages when installed
 GENERATED = ROOT / "generated"
 REGEN_COMMAND = "make regenerate  (python -m sbr_codegen.codegen.emit --out generated)"
 
@@ -69,6 +73,7 @@ def manifest(models: list[ModelSource]) -> dict:
         "estimated_names": list(S.names(S.ESTIMATED)),
         "reference_names": list(S.names(S.REFERENCE)),
         "gain_names": list(S.names(S.GAINS)),
+        "model_names": [m.name for m in models],
         "nominal": [c.nominal for c in S.TABLE],
         "units": [c.unit for c in S.TABLE],
         "signatures": {k: {"args": [list(a) for a in v[0]], "outs": [list(o) for o in v[1]]}
@@ -87,14 +92,6 @@ def manifest(models: list[ModelSource]) -> dict:
     return out
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
-
-
 def emit_model(model: ModelSource, out: Path) -> list[str]:
     """Write <prefix>.c and <prefix>.h into ``out``; return the function names."""
     funcs = build_functions(model)
@@ -109,10 +106,11 @@ def emit_model(model: ModelSource, out: Path) -> list[str]:
             cg.generate()
         finally:
             os.chdir(cwd)
+        comment = "/*\n" + "".join(f" * {line}\n" for line in head) + " */\n"
         for ext in ("c", "h"):
             body = (Path(tmp) / f"{model.prefix}.{ext}").read_text()
-            comment = "/*\n" + "".join(f" * {line}\n" for line in head) + " */\n"
-            _atomic_write(out / f"{model.prefix}.{ext}", comment + body)
+            extra = describe(model.prefix, funcs, body) if ext == "h" else ""
+            atomic.write_text(out / f"{model.prefix}.{ext}", comment + extra + body)
     return [f.name() for f in funcs]
 
 
@@ -122,7 +120,7 @@ def emit_all(out: Path) -> None:
     man = manifest(models)
     for m in models:
         man["models"][m.name]["functions"] = emit_model(m, out)
-    _atomic_write(out / "manifest.json", json.dumps(man, indent=1, sort_keys=True) + "\n")
+    atomic.write_text(out / "manifest.json", json.dumps(man, indent=1, sort_keys=True) + "\n")
 
 
 def _lines(path: Path) -> list[str]:
@@ -154,7 +152,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sbr_codegen.codegen.emit",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=GENERATED, help="output folder")
-    parser.add_argument("--no-build", action="store_true", help="do not compile the .so")
     parser.add_argument("--check", action="store_true",
                         help="write nothing; exit 1 with a diff if generated/ is stale")
     args = parser.parse_args(argv)
@@ -163,10 +160,6 @@ def main(argv: list[str] | None = None) -> int:
         print(diff or "generated/ is up to date")
         return 1 if diff else 0
     emit_all(args.out)
-    if not args.no_build and args.out.resolve() == GENERATED.resolve():
-        from sbr_codegen.codegen.build import ensure_built
-
-        print(f"built {ensure_built()}")
     print(f"wrote {args.out}")
     return 0
 

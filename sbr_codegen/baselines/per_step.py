@@ -1,0 +1,67 @@
+"""The closed loop as a Python loop over the generated functions, one call per step.
+
+The reference the compiled rollout is tested against (same operations in the same order
+as ``sbr_closed_loop_step`` in ``sbr_codegen/runtime/csrc/rollout.c``): it checks the C
+wiring, not the math (it calls the same generated functions), and is the "per-step
+calls" line of the benchmark.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import signals, sim
+from sbr_codegen.runtime.scenario import Scenario
+
+HALF_PI = np.pi / 2
+
+
+def run(sc: Scenario, controller: str, n_steps: int | None = None) -> sim.Run:
+    """One closed-loop run, the same :class:`~sbr_codegen.runtime.sim.Run` as the
+    compiled path (cut at a fall)."""
+    n = sc.n_steps if n_steps is None else n_steps
+    plant, paper = g.model(sc.simulation.model), g.model("paper")
+    Ts, sub = sc.simulation.Ts, sc.simulation.substeps
+    v_max = sc.realism.v_max
+    p_true, p_ctrl = sim.p_true(sc), g.NOMINAL.copy()
+    i_mr, i_lr = g.ESTIMATED_INDEX
+    gains = sc.gains[controller]
+    ref = signals.reference_signal(sc, n)
+    dist = signals.disturbance_signal(sc, n)
+    noise = signals.noise_signal(sc, n)
+    x = sc.x0
+    xa = sim.initial_estimate(x)
+    P = sc.ekf.P0.copy()
+    xs, us, surfaces, est = [x.copy()], [], [], [xa[6:].copy()]
+    fell_at = None
+    for k in range(n):
+        y = x + (noise[k] if noise is not None else 0.0)
+        xa_u, P_u, _ = paper.ekf_update(xa, P, y, sc.ekf.R)
+        p_hat = p_ctrl.copy()
+        if controller == "ESMC":
+            p_hat[i_mr], p_hat[i_lr] = xa_u[6], xa_u[7]
+        v = paper.smc(y, ref[k], p_hat, gains)
+        if sc.realism.saturation:
+            vl, vr = (min(max(vi, -v_max), v_max) for vi in v[4:6])
+            u = np.array([vl + vr, vl - vr])
+        else:
+            u = np.array(v[:2])
+        d = dist[k] if dist is not None else np.zeros(3)
+        xn = x
+        for _ in range(sub):
+            xn = plant.rk4_step(xn, u, p_true, d, Ts / sub)
+        xa_p, P_p = paper.ekf_predict(xa_u, P_u, u, p_ctrl, sc.ekf.Q, Ts)
+        ok = all(np.isfinite(a).all() for a in (xn, u, xa_p, P_p)) and abs(xn[0]) < HALF_PI
+        if not ok:
+            fell_at = round((k + 1) * Ts, 12)
+            break
+        x, xa, P = xn, xa_p, P_p
+        xs.append(x.copy())
+        us.append(u)
+        surfaces.append(v[2:4])
+        est.append(xa[6:].copy())
+    done = len(us)
+    return sim.Run(controller, np.arange(done + 1) * Ts, np.array(xs),
+                   np.array(us).reshape(-1, 2), np.array(surfaces).reshape(-1, 2),
+                   np.array(est), ref[:done], fell_at)

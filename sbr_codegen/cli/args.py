@@ -1,0 +1,97 @@
+"""Argument types shared by the subcommands: each turns a bad value into one
+:class:`UsageError` line naming the option, the value and what is allowed."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+
+class UsageError(Exception):
+    """Bad usage: reported as one line on stderr with exit status 2."""
+
+
+def positive_seconds(text: str) -> float:
+    """A duration > 0 s."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected a duration > 0 s")
+    return value
+
+
+def positive_number(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected a number > 0")
+    return value
+
+
+def count(text: str) -> int:
+    """An integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected an integer >= 1")
+    return value
+
+
+def case_number(text: str) -> int:
+    """One of the paper's cases, 1-7."""
+    value = count(text)
+    if value > 7:
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected a case number 1-7")
+    return value
+
+
+def case_list(text: str) -> list[int]:
+    """'1-7' or '1,4,7' -> case numbers (each 1-7)."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, _, hi = part.partition("-")
+            out.extend(range(int(lo), int(hi or lo) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not allowed; expected e.g. 1-7 or 1,4,7") from None
+    if not out or any(not 1 <= n <= 7 for n in out):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; case numbers are 1-7")
+    return out
+
+
+def grid(low: float = 0.0) -> Callable[[str], np.ndarray]:
+    """'start:stop:count' -> count points from start to stop inclusive (start >= low)."""
+
+    def parse(text: str) -> np.ndarray:
+        try:
+            start, stop, n = text.split(":")
+            a, b, k = float(start), float(stop), int(n)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not allowed; expected start:stop:count, e.g. 0:250:26") from None
+        if k < 1 or not (math.isfinite(a) and math.isfinite(b)) or a < low or b < a:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not allowed; need {low:g} <= start <= stop and count >= 1")
+        return np.linspace(a, b, k)
+
+    parse.__name__ = "grid"  # argparse names the type in its messages
+    return parse
+
+
+def out_folder(path: Path) -> Path:
+    """An output folder: refused if it exists and is not a folder."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--out {path} exists and is not a folder")
+    return path

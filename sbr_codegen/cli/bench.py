@@ -1,0 +1,39 @@
+"""`sbr-codegen bench [--json] [--quick]` (`make bench`): speed and memory against the
+baselines, measured side by side in one process, printed as ratios to the targets."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from sbr_codegen.studies import bench
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (for tests)")
+
+
+def run(args: argparse.Namespace) -> int:
+    res = bench.run_bench(args.quick)
+    if args.json:
+        print(json.dumps(res, indent=1, allow_nan=False))
+        return 0
+    u = res["us_per_step"]
+    print(f"{res['date']} on {res['machine']}")
+    print(f"closed-loop step [µs]: baseline {u['baseline']:.1f}, per-step calls "
+          f"{u['per_step_calls']:.1f}, rollout {u['rollout']:.2f}  "
+          f"(speed-up {res['speedup_vs_baseline']:.0f}x vs baseline, "
+          f"{res['speedup_vs_per_step_calls']:.0f}x vs per-step calls)")
+    print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s")
+    r = res["sweep_runs_per_second"]
+    print(f"sweep: {r['1']:.1f} runs/s on 1 core, {r['2']:.1f} runs/s on 2; 10,000 x 10 s "
+          f"projected {res['sweep_10000x10s_seconds_projected']:.0f} s")
+    print(f"make regenerate: {res['regenerate_seconds']:.1f} s; derivation + check: "
+          f"{res['derive_and_check_seconds']:.1f} s; peak memory {res['peak_memory_mb']:.0f} MB")
+    print("C ns/call: " + ", ".join(f"{k} {v:.0f}" for k, v in res["c_ns_per_call"].items()))
+    print("Python µs/call: " + ", ".join(f"{k} {v:.1f}"
+                                         for k, v in res["python_us_per_call"].items()))
+    print("measured / target: " + ", ".join(f"{k} {v:.2f}"
+                                             for k, v in res["ratio_to_target"].items()))
+    return 0

@@ -1,0 +1,59 @@
+"""`sbr-codegen reproduce [--out DIR] [--cases 1-7] [--duration S]`: the paper's seven
+cases, report.md, summary.json, the time series and the figures."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from sbr_codegen import atomic
+from sbr_codegen.cli.args import case_list, out_folder, positive_seconds
+from sbr_codegen.report import files, plots, reproduce_md
+from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.studies import cases
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    p.add_argument("--duration", type=positive_seconds,
+                   help="override every case's duration [s]")
+    p.add_argument("--cases", type=case_list, default=list(range(1, 8)),
+                   help="cases to run, e.g. 1-7 or 1,4,7")
+
+
+def run(args: argparse.Namespace) -> int:
+    scenarios = {n: load_case(n) for n in args.cases}
+    if args.duration is not None:
+        scenarios = {n: sc.with_changes(duration=args.duration) for n, sc in scenarios.items()}
+    out = out_folder(args.out)
+    t0 = time.perf_counter()
+    last = [t0]  # when the previous case finished
+
+    def write_case(n, sc, runs, res) -> None:
+        files.save_figure(plots.case_figure(runs, f"Case {n}: {sc.title}"),
+                          out / f"case{n}_states.png")
+        if sc.paper.ekf_convergence_time is not None:
+            files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
+                                               f"EKF, case {n} ({sc.title})"),
+                              out / f"ekf_case{n}.png")
+        files.write_timeseries(runs, out / f"case{n}")
+        fell = ", ".join(f"{c} fell at {res[c]['fell_at']:.3f} s" for c in CONTROLLERS
+                         if res[c]["fell"]) or "both upright"
+        done, now = list(scenarios).index(n) + 1, time.perf_counter()
+        print(f"[{done}/{len(scenarios)}] case {n}: {fell} ({now - last[0]:.2f} s)",
+              file=sys.stderr, flush=True)
+        last[0] = now
+
+    summary = cases.reproduce(scenarios, args.duration, on_case=write_case)
+    files.save_figure(plots.rider_figure(summary["fig28"]), out / "fig28.png")
+    grid = summary.pop("sensitivity_grid")
+    files.write_sweep(out / "sweep", grid["M_R"], grid["L_r"], grid["maps"], grid["meta"],
+                      plots.sweep_figure(grid["M_R"], grid["L_r"], grid["maps"]))
+    summary["elapsed_seconds"] = time.perf_counter() - t0
+    files.write_json(out / "summary.json", {**summary, "cases": {
+        str(n): r for n, r in summary["cases"].items()}})
+    atomic.write_text(out / "report.md", reproduce_md.render(scenarios, summary["cases"], summary))
+    print(f"wrote {out / 'report.md'} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+    return 0

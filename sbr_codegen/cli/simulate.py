@@ -1,0 +1,45 @@
+"""`sbr-codegen simulate --case N | --scenario FILE.toml [--out DIR]`: ESMC and SMC side by
+side on one scenario; writes the time series, summary.json and the figures."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sbr_codegen.cli.args import case_number, out_folder, positive_seconds
+from sbr_codegen.report import files, plots
+from sbr_codegen.runtime.manifest import MODELS
+from sbr_codegen.runtime.scenario import CONTROLLERS, load, load_case
+from sbr_codegen.studies import cases
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--case", type=case_number, help="the paper's case 1-7")
+    src.add_argument("--scenario", type=Path, help="a scenario TOML file")
+    p.add_argument("--out", type=Path, help="output folder (default results/caseN)")
+    p.add_argument("--duration", type=positive_seconds, help="override the duration [s]")
+    p.add_argument("--model", choices=MODELS, help="override the plant model")
+
+
+def run(args: argparse.Namespace) -> int:
+    sc = load_case(args.case) if args.case is not None else load(args.scenario)
+    changes = {k: v for k, v in (("duration", args.duration), ("model", args.model))
+               if v is not None}
+    sc = sc.with_changes(**changes)
+    out = out_folder(args.out or Path("results") / (f"case{args.case}" if args.case else sc.name))
+    runs, result = cases.run_scenario(sc)
+    summary = {"settings": cases.settings_of(sc), "scenario": sc.name, **result,
+               "verdicts": cases.verdicts(sc.paper, result)}
+    files.write_timeseries(runs, out)
+    files.save_figure(plots.case_figure(runs, sc.title), out / "states.png")
+    files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
+                                       f"{sc.title}: EKF"), out / "ekf.png")
+    files.write_json(out / "summary.json", summary)
+    for c in CONTROLLERS:
+        m = summary[c]
+        state = f"fell at t = {m['fell_at']:.3f} s" if m["fell"] else "upright"
+        print(f"{c:<4}: {state}; max|theta_P| after {sc.simulation.skip:g} s = "
+              f"{m['max_abs_theta_after_skip']}; initial v_theta = {m['v_theta_initial']:.3f} V")
+    print(f"wrote {out}")
+    return 0

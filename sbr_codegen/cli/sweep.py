@@ -1,0 +1,67 @@
+"""`sbr-codegen sweep --mr 0:250:26 --lr 0:3:16 --k-theta 2 --duration 10`: stability maps
+of SMC and ESMC over the rider's (M_R, L_r); C threads, or Dask (``--scheduler ADDRESS``,
+``--workers N``; ``pip install .[distributed]``)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from sbr_codegen.cli.args import (
+    UsageError,
+    count,
+    grid,
+    out_folder,
+    positive_number,
+    positive_seconds,
+)
+from sbr_codegen.report import files, plots
+from sbr_codegen.runtime.scenario import CONTROLLERS, load, load_case
+from sbr_codegen.studies import sweep
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mr", type=grid(), default="0:250:26", help="M_R grid start:stop:count [kg]")
+    p.add_argument("--lr", type=grid(), default="0:3:16", help="L_r grid start:stop:count [m]")
+    p.add_argument("--k-theta", type=positive_number, default=2.0,
+                   help="K_theta for both controllers")
+    p.add_argument("--duration", type=positive_seconds, default=10.0, help="run length [s]")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--case", type=int, default=1, help="base scenario: paper case (default 1)")
+    src.add_argument("--scenario", type=Path, help="base scenario TOML file")
+    p.add_argument("--threads", type=count, default=os.cpu_count() or 1, help="C threads")
+    p.add_argument("--scheduler", help="Dask scheduler address (distributed run)")
+    p.add_argument("--workers", type=count, help="start a Dask LocalCluster with N workers")
+    p.add_argument("--out", type=Path, default=Path("results/sweep"), help="output folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    base = load(args.scenario) if args.scenario else load_case(args.case)
+    sc = base.with_changes(duration=args.duration)
+    out = out_folder(args.out)
+    if args.scheduler is not None or args.workers is not None:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise UsageError("--scheduler/--workers need Dask: pip install .[distributed]") \
+                from None
+    t0 = time.perf_counter()
+
+    def progress(done: int, total: int) -> None:
+        print(f"\r{done}/{total} grid points per controller ({time.perf_counter() - t0:.1f} s)",
+              end="", file=sys.stderr, flush=True)
+
+    with sweep.dask_client(args.scheduler, args.workers) as client:
+        res = sweep.sweep(sc, args.mr, args.lr, {c: args.k_theta for c in CONTROLLERS},
+                          threads=args.threads, client=client, progress=progress)
+    elapsed = time.perf_counter() - t0
+    print(file=sys.stderr)
+    meta = {"k_theta": args.k_theta, "duration": args.duration, "base": sc.name,
+            "elapsed_seconds": elapsed}
+    files.write_sweep(out, args.mr, args.lr, res, meta, plots.sweep_figure(args.mr, args.lr, res))
+    n = 2 * res["SMC_fell"].size
+    print(f"{n} runs in {elapsed:.2f} s ({n / elapsed:.0f} runs/s); wrote {out}")
+    return 0

@@ -1,0 +1,74 @@
+"""The self-description block of a generated header (acados' ``{MODEL}_NX``, SymForce's docs).
+
+Dimensions and the index of every named entry are emitted as ``#define``s, so that
+hand-written C (the rollout driver, an exported controller) includes them instead of
+re-typing numbers; each function gets a comment with its argument order, names, shapes
+and entry names. Everything comes from ``derivation/symbols.py`` and
+:data:`sbr_codegen.codegen.functions.SIGNATURES`.
+"""
+
+from __future__ import annotations
+
+import re
+
+import casadi as ca
+
+from derivation import symbols as S
+from sbr_codegen.codegen.functions import SIGNATURES
+
+#: Vectors whose entries have names, by the argument names that carry them.
+_ENTRIES: dict[str, tuple[str, ...]] = {
+    "x": S.names(S.STATE), "y": S.names(S.STATE), "x_dot": S.names(S.STATE_DOT),
+    "x_next": S.names(S.STATE), "xa": S.names(S.STATE + S.ESTIMATED),
+    "xa_pred": S.names(S.STATE + S.ESTIMATED), "u": S.names(S.INPUT),
+    "d": S.names(S.DISTURBANCE), "p": S.names(S.PARAMS), "p_hat": S.names(S.PARAMS),
+    "ref": S.names(S.REFERENCE), "gains": S.names(S.GAINS),
+    "innovation": S.names(S.STATE),
+}
+_DIMS = {"NX": S.STATE, "NU": S.INPUT, "ND": S.DISTURBANCE, "NP": S.PARAMS,
+         "NXA": S.STATE + S.ESTIMATED, "NREF": S.REFERENCE, "NGAINS": S.GAINS}
+_INDEX_GROUPS = (("X", S.STATE), ("U", S.INPUT), ("D", S.DISTURBANCE), ("P", S.PARAMS),
+                 ("REF", S.REFERENCE), ("GAINS", S.GAINS))
+
+
+def _shape(rows: int, cols: int) -> str:
+    return f"[{rows}]" if cols == 1 else f"[{rows}x{cols}, column-major]"
+
+
+def _function_doc(full_name: str, short: str) -> list[str]:
+    args, outs = SIGNATURES[short]
+    lines = [f" * int {full_name}(const casadi_real **arg, casadi_real **res, "
+             "casadi_int *iw, casadi_real *w, int mem)"]
+    for label, items in (("arg", args), ("res", outs)):
+        for k, (name, rows, cols) in enumerate(items):
+            entries = _ENTRIES.get(name)
+            what = f" = ({', '.join(entries)})" if entries and cols == 1 and rows > 1 else ""
+            lines.append(f" *   {label}[{k}] {name}{_shape(rows, cols)}{what}")
+    return lines
+
+
+def describe(prefix: str, funcs: list[ca.Function], casadi_header: str) -> str:
+    """The C text inserted after the DO NOT EDIT comment of ``<prefix>.h``
+    (``casadi_header`` is the header CasADi wrote, checked for work-memory needs)."""
+    busy = re.findall(r"#define (\w+)_SZ_I?W ([1-9]\d*)", casadi_header)
+    if busy:  # rollout.c and the compiled face pass no work memory
+        raise ValueError(f"generated functions need work memory: {busy}")
+    up = prefix.upper()
+    lines = ["#ifndef " + up + "_DIMENSIONS", "#define " + up + "_DIMENSIONS",
+             "/* Dimensions (derivation/symbols.py order). */"]
+    lines += [f"#define {up}_{k} {len(v)}" for k, v in _DIMS.items()]
+    lines.append("/* Index of each named entry in its vector (x, u, d, p, ref, gains). */")
+    for group, vec in _INDEX_GROUPS:
+        lines += [f"#define {up}_{group}_{name} {i}" for i, name in enumerate(S.names(vec))]
+    nominal = ", ".join(f"{c.nominal!r}" for c in S.TABLE)
+    lines += ["/* Nominal parameter vector p (derivation/symbols.py table), as an initializer. */",
+              f"#define {up}_NOMINAL_P {{{nominal}}}"]
+    lines.append("/* Index of the EKF's estimated parameters in the augmented state xa. */")
+    lines += [f"#define {up}_XA_{s.name} {len(S.STATE) + k}" for k, s in enumerate(S.ESTIMATED)]
+    lines += ["#endif", "", "/* Functions (all take arguments in the order x, u, p, d, then "
+              "extras; iw and w may be NULL:", " * every function needs no work memory)."]
+    for f in funcs:
+        lines.append(" *")
+        lines += _function_doc(f.name(), f.name().removeprefix(prefix + "_"))
+    lines.append(" */")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,1 @@
+"""Presentation: figures (Figure objects), file writers and the markdown reports."""

@@ -1,0 +1,101 @@
+"""File writers (JSON, CSV, NPZ, PNG), every one atomic (:mod:`sbr_codegen.atomic`).
+
+JSON is strict: ``allow_nan=False`` everywhere, so a NaN or an infinity that reached a
+result is an error here, never an ``NaN``/``Infinity`` token that most JSON readers reject.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from sbr_codegen import atomic
+from sbr_codegen.runtime.manifest import STATE_NAMES
+from sbr_codegen.runtime.scenario import CONTROLLERS
+from sbr_codegen.runtime.sim import Run
+
+
+def _plain(o):
+    if isinstance(o, np.ndarray | np.generic):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON serializable")
+
+
+def to_json(obj) -> str:
+    """Strict JSON text (NumPy arrays and scalars as lists and numbers)."""
+    return json.dumps(obj, indent=1, allow_nan=False, default=_plain) + "\n"
+
+
+def write_json(path: Path, obj) -> None:
+    atomic.write_text(path, to_json(obj))
+
+
+def save_figure(fig: Figure, path: Path) -> None:
+    """A figure as PNG."""
+    atomic.write_with(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+
+
+def write_timeseries(runs: dict[str, Run], out: Path) -> None:
+    """timeseries.npz (all signals) and timeseries.csv (one row per sample, both runs)."""
+    arrays = {f"{c}_{k}": v for c, r in runs.items()
+              for k, v in asdict(r).items() if isinstance(v, np.ndarray)}
+    arrays.update({f"{c}_fell_at": np.array(np.nan if r.fell_at is None else r.fell_at)
+                   for c, r in runs.items()})
+    atomic.write_with(out / "timeseries.npz", lambda p: np.savez_compressed(p.open("wb"), **arrays))
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    cols = ["t"] + [f"{c}_{n}" for c in runs for n in (*STATE_NAMES, "v_theta", "v_delta",
+                                                         "M_R_hat", "L_r_hat", "delta_d")]
+    w.writerow(cols)
+    n = max(len(r.u) for r in runs.values())
+    Ts = next(iter(runs.values())).t[1]
+    for k in range(n):
+        row = [f"{k * Ts:.6f}"]
+        for r in runs.values():
+            if k < len(r.u):
+                row += [f"{v:.10g}" for v in (*r.x[k], *r.u[k], *r.estimate[k], r.ref[k, 3])]
+            else:
+                row += [""] * 11
+        w.writerow(row)
+    atomic.write_text(out / "timeseries.csv", buf.getvalue())
+
+
+def _cell(v) -> str:
+    if isinstance(v, bool | np.bool_):
+        return str(int(v))
+    return "" if np.isnan(v) else f"{v:.10g}"
+
+
+def _json_cell(v):
+    """NaN in a sweep map means "not defined here" (no fall time for an upright run, no
+    settling time for a fallen one): null in JSON."""
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    return None if np.isnan(v) else float(v)
+
+
+def write_sweep(out: Path, mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray],
+                meta: dict, figure: Figure) -> None:
+    """sweep.npz, sweep.csv, summary.json ([M_R][L_r] arrays) and the heatmaps."""
+    atomic.write_with(out / "sweep.npz",
+                      lambda p: np.savez_compressed(p.open("wb"), M_R=mr, L_r=lr, **res))
+    keys = sorted(res)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["M_R", "L_r", *keys])
+    for i, m in enumerate(mr):
+        for j, l in enumerate(lr):
+            w.writerow([f"{m:g}", f"{l:g}", *(_cell(res[k][i, j]) for k in keys)])
+    atomic.write_text(out / "sweep.csv", buf.getvalue())
+    summary = {"grid": {"M_R": mr.tolist(), "L_r": lr.tolist()}, "settings": meta}
+    for ctrl in CONTROLLERS:
+        summary[ctrl] = {k.removeprefix(ctrl + "_"): [[_json_cell(v) for v in row] for row in a]
+                         for k, a in res.items() if k.startswith(ctrl + "_")}
+    write_json(out / "summary.json", summary)
+    save_figure(figure, out / "sweep.png")

@@ -1,0 +1,154 @@
+"""Figures: the paper's Figs 16-29 recreated from our runs, and the audit's figures.
+
+Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (no
+backend is chosen, no global state), so a notebook shows it and the CLI saves it
+(:func:`sbr_codegen.report.files.save_figure`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from sbr_codegen.runtime.scenario import CONTROLLERS
+from sbr_codegen.runtime.sim import Run
+
+COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
+
+
+def case_figure(runs: dict[str, Run], title: str) -> Figure:
+    """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta, ESMC vs SMC (Figs 18-27)."""
+    fig = Figure(figsize=(8, 11))
+    axes = fig.subplots(5, 1, sharex=True)
+    panels = [("theta_P [rad]", 0), ("delta [rad]", 4), ("x_wm [m]", 2), ("x_wm_dot [m/s]", 3)]
+    for name, run in runs.items():
+        label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
+        for ax, (_, col) in zip(axes, panels, strict=False):
+            ax.plot(run.t, run.x[:, col], color=COLORS[name], lw=1, label=label)
+        axes[4].plot(run.t[:-1], run.u[:, 0], color=COLORS[name], lw=1, label=label)
+    first = next(iter(runs.values()))
+    axes[1].plot(first.t[:-1], first.ref[:, 3], "k--", lw=0.8, label="delta_d")
+    for ax, (ylabel, _) in zip(axes, [*panels, ("v_theta [V]", None)], strict=True):
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 5.0) -> Figure:
+    """EKF estimates of M_R and L_r against the truth (Figs 16-17)."""
+    fig = Figure(figsize=(7, 6))
+    axes = fig.subplots(2, 1, sharex=True)
+    keep = run.t <= t_max
+    for ax, k, label, unit in ((axes[0], 0, "M_R", "kg"), (axes[1], 1, "L_r", "m")):
+        ax.plot(run.t[keep], run.estimate[keep, k], label=f"EKF estimate of {label}")
+        ax.axhline(truth[k], color="k", ls="--", lw=0.8, label="true value")
+        ax.set_ylabel(f"{label} [{unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def rider_figure(geometry: dict) -> Figure:
+    """Fig 28: L and J_r for +10 % steps of L_r and of M_R from the nominal rider."""
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2)
+    pct = 100 * np.asarray(geometry["steps"])
+    curves = ((geometry["L_vs_L_r"], geometry["J_r_vs_L_r"], "L_r"),
+              (geometry["L_vs_M_R"], geometry["J_r_vs_M_R"], "M_R"))
+    for ax, (L, Jr, what) in zip(axes, curves, strict=True):
+        ax.plot(pct, L, "o-", label="L [m]")
+        ax2 = ax.twinx()
+        ax2.plot(pct, Jr, "s-", color="tab:orange", label="J_r [kg m^2]")
+        ax.set_xlabel(f"increase of {what} over nominal [%]")
+        ax.set_ylabel("L [m]")
+        ax2.set_ylabel("J_r [kg m^2]")
+        ax.grid(alpha=0.3)
+        ax.set_title(f"steps of {what}")
+    fig.tight_layout()
+    return fig
+
+
+def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> Figure:
+    """Heatmaps over (M_R, L_r): fell, settling time, max |v_theta|; SMC and ESMC side by side."""
+    rows = [("fell", "fell (1) / upright (0)"), ("settling_time", "settling time [s]"),
+            ("max_abs_v_theta", "max |v_theta| [V]")]
+    fig = Figure(figsize=(10, 11))
+    axes = fig.subplots(len(rows), 2, sharex=True, sharey=True)
+    lr_edges, mr_edges = _edges(lr), _edges(mr)  # grids may be non-uniform
+    for j, ctrl in enumerate(reversed(CONTROLLERS)):
+        for i, (key, label) in enumerate(rows):
+            data = res[f"{ctrl}_{key}"].astype(float)
+            if key == "max_abs_v_theta":
+                data = np.log10(np.maximum(data, 1e-3))
+                label = "log10 " + label
+            ax = axes[i, j]
+            limits = {"vmin": 0.0, "vmax": 1.0} if key == "fell" else {}
+            im = ax.pcolormesh(lr_edges, mr_edges, data, cmap="viridis", **limits)
+            fig.colorbar(im, ax=ax, label=label)
+            ax.set_title(f"{ctrl}: {key}")
+            ax.set_xlabel("L_r [m]")
+            ax.set_ylabel("M_R [kg]")
+    fig.tight_layout()
+    return fig
+
+
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around grid centres (midpoints; half a step beyond the ends)."""
+    c = np.asarray(centres, float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5, c[0] + 0.5])
+    mid = (c[1:] + c[:-1]) / 2
+    return np.r_[c[0] - (mid[0] - c[0]), mid, c[-1] + (c[-1] - mid[-1])]
+
+
+# ------------------------------------------------------------------------------ audit
+def pole_figure(sweep: dict) -> Figure:
+    """Unstable pole of A against M_R (a few L_r) and L_r (a few M_R), both models."""
+    fig = Figure(figsize=(11, 4.2))
+    axes = fig.subplots(1, 2)
+    style = {"paper": "-", "lagrangian": "--"}
+    for ax, key, grid, fixed, unit in ((axes[0], "vs_M_R", sweep["M_R"], "L_r", "m"),
+                                       (axes[1], "vs_L_r", sweep["L_r"], "M_R", "kg")):
+        for k, ((model, value), curve) in enumerate(sweep[key].items()):
+            ax.plot(grid, curve, style[model], color=f"C{k % 3}",
+                    label=f"{model}, {fixed} = {value:g} {unit}")
+        ax.set_xlabel("M_R [kg]" if key == "vs_M_R" else "L_r [m]")
+        ax.set_ylabel("unstable pole [1/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Largest real eigenvalue of A = df/dx at the upright (generated Jacobians)")
+    fig.tight_layout()
+    return fig
+
+
+def large_angle_figure(curves: dict) -> Figure:
+    """theta_p_ddot and its voltage gain against theta_p; yaw gain against delta."""
+    fig = Figure(figsize=(14, 4.2))
+    axes = fig.subplots(1, 3)
+    pitch, yaw = curves["pitch"], curves["yaw"]
+    panels = ((axes[0], pitch, curves["theta_p"], "theta_p_ddot(u=0)", "theta_p [rad]",
+               ("paper", "lagrangian", "paper_lagrangian_inertia")),
+              (axes[1], pitch, curves["theta_p"], "dtheta_p_ddot/dv_theta", "theta_p [rad]",
+               ("paper", "lagrangian", "paper_lagrangian_inertia",
+                "paper_lagrangian_inertia_no_sin2")),
+              (axes[2], yaw, curves["delta"], "ddelta_ddot/dv_delta", "delta [rad]",
+               ("paper", "lagrangian", "paper_J_delta_cos2")))
+    for ax, values, grid, q, xlabel, names in panels:
+        for k, name in enumerate(names):
+            ax.plot(grid, [v[name][q] for v in values], ("-", "--", ":", "-.")[k], label=name)
+        ax.set_xlabel(xlabel)
+        ax.set_title(q, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Nominal rider, rate {curves['rate']:g} rad/s; variants: the paper's model "
+                 "with a cause removed")
+    fig.tight_layout()
+    return fig

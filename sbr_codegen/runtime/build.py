@@ -1,0 +1,146 @@
+"""Compile the generated C and the rollout driver into one shared library (a build product).
+
+Where the sources are: in a checkout, the top-level ``generated/`` (the one source,
+written only by ``make regenerate``); in an installed wheel, the same files packaged as
+``sbr_codegen/_generated`` (see ``pyproject.toml``). The library is named after the
+SHA-256 of its sources and flags, so a changed source is never served by a stale library;
+it is built on first use into ``<generated>/build/`` when that folder is writable, else
+into the user cache (``$SBR_CODEGEN_CACHE``, ``$XDG_CACHE_HOME/sbr-codegen`` or
+``~/.cache/sbr-codegen``). Nothing here imports SymPy or CasADi.
+
+``python -m sbr_codegen.runtime.build`` builds it and prints the path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1]
+CSRC = PACKAGE / "runtime" / "csrc"
+# Built on the machine that runs it, so -march=native is safe. Reciprocal math (x/y as
+# x*(1/y), about 1 ulp) buys 10-20 %; -ffast-math is NOT used: its -ffinite-math-only
+# would let the compiler assume away the NaN checks of the rollout's fall detection.
+OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
+            "-freciprocal-math")
+
+
+class CompilerNotFound(RuntimeError):
+    """No C compiler on this machine: the generated C cannot be built."""
+
+
+def generated_dir() -> Path:
+    """The folder of the generated C, headers and manifest.json (checkout or wheel)."""
+    checkout = PACKAGE.parent / "generated"
+    if (checkout / "manifest.json").is_file() and (PACKAGE.parent / "pyproject.toml").is_file():
+        return checkout
+    packaged = Path(str(resources.files("sbr_codegen") / "_generated"))
+    if (packaged / "manifest.json").is_file():
+        return packaged
+    raise FileNotFoundError(f"no generated code in {checkout} or {packaged}: run make regenerate")
+
+
+def _writable(folder: Path) -> bool:
+    folder.mkdir(parents=True, exist_ok=True)
+    return os.access(folder, os.W_OK)
+
+
+def build_dir() -> Path:
+    """Where compiled libraries go: beside the sources if writable, else the user cache."""
+    if os.environ.get("SBR_CODEGEN_CACHE"):
+        return Path(os.environ["SBR_CODEGEN_CACHE"])
+    beside = generated_dir() / "build"
+    try:
+        if _writable(beside):
+            return beside
+    except OSError:
+        pass
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "sbr-codegen"
+
+
+def find_compiler() -> str:
+    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if cand and shutil.which(cand):
+            return shutil.which(cand)
+    raise CompilerNotFound(
+        "no C compiler found (tried $CC, cc, gcc, clang): install gcc to build the "
+        "generated code (e.g. apt-get install gcc)")
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    """What goes into the runtime library and how it is compiled."""
+
+    generated: Path
+    runtime_c: tuple[Path, ...]
+    optflags: tuple[str, ...] = OPTFLAGS
+
+    @property
+    def cflags(self) -> tuple[str, ...]:
+        return (*self.optflags, "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
+                "-pthread", f"-I{self.generated}")
+
+    def sources(self) -> list[Path]:
+        """Every C file of the library: the generated models, then the runtime drivers."""
+        models = sorted(self.generated.glob("*.c"))
+        if not models:
+            raise FileNotFoundError(f"no generated C in {self.generated}: run make regenerate")
+        return [*models, *self.runtime_c]
+
+    def digest(self) -> str:
+        """SHA-256 over flags, sources and the headers they include."""
+        h = hashlib.sha256(" ".join(self.optflags).encode())
+        for src in [*self.sources(), *sorted(self.generated.glob("*.h"))]:
+            h.update(src.name.encode() + b"\0" + src.read_bytes())
+        return h.hexdigest()[:16]
+
+
+def default_config() -> BuildConfig:
+    return BuildConfig(generated_dir(), tuple(sorted(CSRC.glob("*.c"))))
+
+
+def library_path(cfg: BuildConfig | None = None) -> Path:
+    cfg = cfg or default_config()
+    return build_dir() / f"sbr_runtime-{cfg.digest()}.so"
+
+
+@cache
+def ensure_built(cfg: BuildConfig | None = None) -> Path:
+    """Path of the compiled runtime library, building it if missing or stale."""
+    cfg = cfg or default_config()
+    lib = library_path(cfg)
+    if lib.exists():
+        return lib
+    cc = find_compiler()
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=lib.parent, suffix=".so")
+    os.close(fd)
+    proc = subprocess.run([cc, *cfg.cflags, "-o", tmp, *map(str, cfg.sources()), "-lm"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        os.unlink(tmp)
+        raise RuntimeError(f"compiling the generated code failed:\n{proc.stderr}")
+    for old in lib.parent.glob("sbr_runtime-*.so"):  # drop libraries of older sources
+        old.unlink()
+    os.chmod(tmp, 0o755)
+    os.replace(tmp, lib)
+    return lib
+
+
+def main(argv: list[str] | None = None) -> int:
+    del argv
+    print(f"built {ensure_built()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

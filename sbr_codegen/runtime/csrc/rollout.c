@@ -1,0 +1,176 @@
+/* Closed-loop rollouts over the generated functions (hand-written runtime, not generated).
+ *
+ * One controller period Ts (sbr_closed_loop_step), in this order:
+ *   y_k      = x_k + noise_k                      (measurement: the six states)
+ *   EKF      update with y_k (the prediction came from the previous period)
+ *   p_hat    = p_ctrl, with (M_R, L_r) <- the EKF estimate for ESMC
+ *   u_k      = smc(y_k, ref_k, p_hat, gains)      (Eqs 61-70), optional wheel-voltage clip
+ *   x_{k+1}  = substeps x rk4_step(x, u_k, p_true, d_k, Ts/substeps)   (zero-order hold)
+ *   EKF      predict with u_k over Ts
+ * A run falls when |theta_p| >= pi/2 or any value is non-finite: the state is frozen,
+ * the step index is returned, and nothing non-finite is written to the outputs.
+ * Batches of independent runs are spread over POSIX threads; the generated functions
+ * use no work memory (SZ_W = SZ_IW = 0), so concurrent calls are safe.
+ */
+#include <math.h>
+#include <pthread.h>
+#include <stddef.h>
+#include <string.h>
+
+#include "sbr_paper.h" /* generated: prototypes, dimensions and indices */
+
+typedef int (*sbr_fn)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+
+enum {
+  NX = SBR_PAPER_NX,
+  NXA = SBR_PAPER_NXA,
+  NP = SBR_PAPER_NP,
+  IDX_MR = SBR_PAPER_P_M_R,
+  IDX_LR = SBR_PAPER_P_L_r,
+  XA_MR = SBR_PAPER_XA_M_R,
+  XA_LR = SBR_PAPER_XA_L_r
+};
+static const double HALF_PI = 1.57079632679489661923;
+
+typedef struct {
+  sbr_fn plant_rk4;          /* <model>_rk4_step of the true plant */
+  int n_steps, substeps, esmc, saturate;
+  double Ts, v_max, settle_band, skip;
+  const double *p_true, *p_ctrl, *gains, *Q, *R; /* p: NP; gains: 4; Q: 8x8; R: 6x6 (col-major) */
+  const double *ref;         /* n_steps x 6 */
+  const double *dist;        /* n_steps x 3, or NULL */
+  const double *noise;       /* (n_steps + 1) x 6, or NULL */
+} sbr_cfg;
+
+typedef struct {             /* online summary (what a sweep keeps of a run) */
+  double steps_done, fell, last_outside_band, max_abs_v_theta, max_abs_theta_after_skip,
+      M_R_hat, L_r_hat, x_wm_end;
+} sbr_summary;
+
+static int finite_all(const double *v, int n) {
+  for (int i = 0; i < n; ++i)
+    if (!isfinite(v[i])) return 0;
+  return 1;
+}
+
+/* One controller period; returns 0 if upright, 1 if the run fell during it. */
+int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
+                         double *u, double *S) {
+  double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[6];
+  for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
+  {
+    const double *arg[4] = {xa, P, y, c->R};
+    double *res[3] = {xa_u, P_u, innov};
+    sbr_paper_ekf_update(arg, res, 0, 0, 0);
+  }
+  memcpy(p_hat, c->p_ctrl, sizeof p_hat);
+  if (c->esmc) { /* ekf_update keeps the estimates physical (M_R, L_r >= 0) */
+    p_hat[IDX_MR] = xa_u[XA_MR];
+    p_hat[IDX_LR] = xa_u[XA_LR];
+  }
+  {
+    const double *arg[4] = {y, c->ref + (size_t)k * 6, p_hat, c->gains};
+    double *res[6] = {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5]};
+    sbr_paper_smc(arg, res, 0, 0, 0);
+  }
+  if (c->saturate) { /* clip each wheel's voltage, then recombine (Eqs 50-51) */
+    double vl = fmin(fmax(v[4], -c->v_max), c->v_max), vr = fmin(fmax(v[5], -c->v_max), c->v_max);
+    v[0] = vl + vr;
+    v[1] = vl - vr;
+  }
+  u[0] = v[0];
+  u[1] = v[1];
+  S[0] = v[2];
+  S[1] = v[3];
+  const double zero_d[3] = {0.0, 0.0, 0.0};
+  const double *d = c->dist ? c->dist + (size_t)k * 3 : zero_d;
+  double h = c->Ts / c->substeps, xn[NX];
+  memcpy(xn, x, sizeof xn);
+  for (int s = 0; s < c->substeps; ++s) {
+    double tmp[NX];
+    const double *arg[5] = {xn, u, c->p_true, d, &h};
+    double *res[1] = {tmp};
+    c->plant_rk4(arg, res, 0, 0, 0);
+    memcpy(xn, tmp, sizeof xn);
+  }
+  double xa_p[NXA], P_p[NXA * NXA];
+  {
+    const double *arg[6] = {xa_u, P_u, u, c->p_ctrl, c->Q, &c->Ts};
+    double *res[2] = {xa_p, P_p};
+    sbr_paper_ekf_predict(arg, res, 0, 0, 0);
+  }
+  if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||
+      !finite_all(xa_p, NXA) || !finite_all(P_p, NXA * NXA))
+    return 1; /* fell: x, xa, P stay frozen at the last upright values */
+  memcpy(x, xn, sizeof xn);
+  memcpy(xa, xa_p, sizeof xa_p);
+  memcpy(P, P_p, sizeof P_p);
+  return 0;
+}
+
+/* A whole run. Any output pointer may be NULL. Returns the number of completed steps. */
+int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const double *P0,
+                double *x_out, double *u_out, double *est_out, double *s_out,
+                sbr_summary *sum) {
+  double x[NX], xa[NXA], P[NXA * NXA], u[2], S[2];
+  memcpy(x, x0, sizeof x);
+  memcpy(xa, xa0, sizeof xa);
+  memcpy(P, P0, sizeof P);
+  sbr_summary s = {0};
+  s.last_outside_band = -1;
+  int k;
+  if (x_out) memcpy(x_out, x, sizeof x);
+  if (est_out) memcpy(est_out, xa + XA_MR, 2 * sizeof(double));
+  for (k = 0; k < c->n_steps; ++k) {
+    if (fabs(x[0]) > c->settle_band) s.last_outside_band = k;
+    if (k * c->Ts >= c->skip && fabs(x[0]) > s.max_abs_theta_after_skip)
+      s.max_abs_theta_after_skip = fabs(x[0]);
+    if (sbr_closed_loop_step(c, k, x, xa, P, u, S)) {
+      s.fell = 1.0;
+      break;
+    }
+    if (fabs(u[0]) > s.max_abs_v_theta) s.max_abs_v_theta = fabs(u[0]);
+    if (x_out) memcpy(x_out + (size_t)(k + 1) * NX, x, sizeof x);
+    if (u_out) memcpy(u_out + (size_t)k * 2, u, sizeof u);
+    if (est_out) memcpy(est_out + (size_t)(k + 1) * 2, xa + XA_MR, 2 * sizeof(double));
+    if (s_out) memcpy(s_out + (size_t)k * 2, S, sizeof S);
+  }
+  if (!s.fell && fabs(x[0]) > c->settle_band) s.last_outside_band = k;
+  s.steps_done = k;
+  s.M_R_hat = xa[XA_MR];
+  s.L_r_hat = xa[XA_LR];
+  s.x_wm_end = x[2];
+  if (sum) *sum = s;
+  return k;
+}
+
+typedef struct {
+  const sbr_cfg *cfgs;
+  const double *x0, *xa0, *P0;
+  sbr_summary *sums;
+  int n, stride, start;
+} batch_job;
+
+static void *batch_worker(void *arg) {
+  batch_job *j = arg;
+  for (int i = j->start; i < j->n; i += j->stride)
+    sbr_rollout(&j->cfgs[i], j->x0 + (size_t)i * NX, j->xa0 + (size_t)i * NXA,
+                j->P0 + (size_t)i * NXA * NXA, NULL, NULL, NULL, NULL, &j->sums[i]);
+  return NULL;
+}
+
+/* n independent runs (summaries only) on n_threads threads. Returns 0 on success. */
+int sbr_rollout_batch(int n, const sbr_cfg *cfgs, const double *x0, const double *xa0,
+                      const double *P0, sbr_summary *sums, int n_threads) {
+  if (n_threads < 1) n_threads = 1;
+  if (n_threads > 64) n_threads = 64;
+  pthread_t th[64];
+  batch_job jobs[64];
+  for (int t = 0; t < n_threads; ++t) {
+    jobs[t] = (batch_job){cfgs, x0, xa0, P0, sums, n, n_threads, t};
+    if (t > 0 && pthread_create(&th[t], NULL, batch_worker, &jobs[t]) != 0) return 1;
+  }
+  batch_worker(&jobs[0]);
+  for (int t = 1; t < n_threads; ++t) pthread_join(th[t], NULL);
+  return 0;
+}

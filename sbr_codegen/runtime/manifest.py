@@ -1,0 +1,38 @@
+"""What ``generated/manifest.json`` declares: names, orders, nominal values, models.
+
+Reading it loads no compiled code (and no SymPy), so the scenario loader and the CLI's
+argument checks can use the names before anything is built.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from sbr_codegen.runtime.build import generated_dir
+
+MANIFEST: dict = json.loads((generated_dir() / "manifest.json").read_text(encoding="utf-8"))
+STATE_NAMES: tuple[str, ...] = tuple(MANIFEST["state_names"])
+INPUT_NAMES: tuple[str, ...] = tuple(MANIFEST["input_names"])
+DISTURBANCE_NAMES: tuple[str, ...] = tuple(MANIFEST["disturbance_names"])
+PARAM_NAMES: tuple[str, ...] = tuple(MANIFEST["param_names"])
+ESTIMATED_NAMES: tuple[str, ...] = tuple(MANIFEST["estimated_names"])
+REFERENCE_NAMES: tuple[str, ...] = tuple(MANIFEST["reference_names"])
+GAIN_NAMES: tuple[str, ...] = tuple(MANIFEST["gain_names"])
+MODELS: tuple[str, ...] = tuple(MANIFEST["model_names"])  # the paper's first
+SIGNATURES: dict = MANIFEST["signatures"]
+NOMINAL: np.ndarray = np.array(MANIFEST["nominal"], dtype=float)
+NOMINAL.setflags(write=False)
+#: Where the EKF's estimated parameters (M_R, L_r) sit in p.
+ESTIMATED_INDEX: tuple[int, ...] = tuple(PARAM_NAMES.index(n) for n in ESTIMATED_NAMES)
+
+
+def params(**overrides: float) -> np.ndarray:
+    """The parameter vector in PARAM_NAMES order: nominal values with ``overrides``."""
+    p = NOMINAL.copy()
+    for name, value in overrides.items():
+        if name not in PARAM_NAMES:
+            raise ValueError(f"unknown parameter {name!r}; known: {', '.join(PARAM_NAMES)}")
+        p[PARAM_NAMES.index(name)] = float(value)
+    return p

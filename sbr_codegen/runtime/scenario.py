@@ -1,0 +1,394 @@
+"""Scenario files (TOML): the paper's seven cases over one shared defaults file.
+
+A scenario is ``scenarios/defaults.toml`` overlaid with a case file. Each section is a
+frozen dataclass below; its fields carry their validation rule, so the schema (known
+keys, types, allowed values) is read off the dataclasses, never typed twice. An error is
+one line naming the file, the key, the value and what is allowed (:class:`ScenarioError`).
+
+Keys are unique across sections, so ``Scenario.with_changes(duration=2.0, M_R=250.0)``
+changes any setting by name and re-validates it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sbr_codegen.runtime.manifest import GAIN_NAMES, MODELS, STATE_NAMES
+
+CONTROLLERS = ("ESMC", "SMC")
+N_XA = len(STATE_NAMES) + 2  # the EKF's state: x + (M_R, L_r)
+
+
+class ScenarioError(ValueError):
+    """A bad scenario: the message is one line naming file, key, value and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Rule:
+    """How one key is validated: its kind, an extra check and the words for what is allowed."""
+
+    kind: str  # number | integer | flag | text | vector | matrix
+    allowed: str
+    check: Callable[[Any], bool] | None = None
+    size: int = 0  # vector length / matrix order
+
+
+def _key(kind: str, allowed: str, check: Callable[[Any], bool] | None = None, size: int = 0,
+         optional: bool = False):
+    meta = {"rule": Rule(kind, allowed, check, size)}
+    return field(default=None, metadata=meta) if optional else field(metadata=meta)
+
+
+def _pos(v: float) -> bool:
+    return v > 0
+
+
+def _nonneg(v: float) -> bool:
+    return v >= 0
+
+
+def _any(v: float) -> bool:
+    return True
+
+
+# ----------------------------------------------------------------------------- sections
+@dataclass(frozen=True)
+class Case:
+    """[case]: which of the paper's cases this is."""
+
+    number: int | None = _key("integer", "an integer >= 1", lambda v: v >= 1, optional=True)
+    title: str | None = _key("text", "a string", optional=True)
+
+
+@dataclass(frozen=True)
+class Rider:
+    """[rider]: the true rider (the controllers never see it)."""
+
+    M_R: float = _key("number", "a mass >= 0 kg", _nonneg)
+    L_r: float = _key("number", "a height >= 0 m", _nonneg)
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """[simulation]: time grid, integrator, plant and the settling band of the metrics."""
+
+    Ts: float = _key("number", "a sampling time > 0 s", _pos)
+    substeps: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
+    duration: float = _key("number", "a duration > 0 s", _pos)
+    model: str = _key("text", f"one of {', '.join(MODELS)}", lambda v: v in MODELS)
+    settle_band: float = _key("number", "a band > 0 rad", _pos)
+    skip: float = _key("number", "a time >= 0 s", _nonneg)
+
+
+@dataclass(frozen=True)
+class Initial:
+    """[initial]: the initial state, in STATE_NAMES order."""
+
+    theta_p: float = _key("number", "a number (rad)", _any)
+    theta_p_dot: float = _key("number", "a number (rad/s)", _any)
+    x_wm: float = _key("number", "a number (m)", _any)
+    x_wm_dot: float = _key("number", "a number (m/s)", _any)
+    delta: float = _key("number", "a number (rad)", _any)
+    delta_dot: float = _key("number", "a number (rad/s)", _any)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """[reference]: theta_Pd = 0; delta_d = delta_amplitude sin(2 pi delta_frequency t)."""
+
+    delta_amplitude: float = _key("number", "a number (rad)", _any)
+    delta_frequency: float = _key("number", "a frequency >= 0 Hz", _nonneg)
+
+
+@dataclass(frozen=True, eq=False)
+class Ekf:
+    """[ekf]: initial covariance, process and measurement noise (full matrices, or their
+    diagonals as ``P0_diag``, ``Q_diag``, ``R_diag``)."""
+
+    P0: np.ndarray = _key("matrix", "a symmetric positive-definite 8x8 matrix", size=N_XA)
+    Q: np.ndarray = _key("matrix", "a symmetric positive-semidefinite 8x8 matrix", size=N_XA)
+    R: np.ndarray = _key("matrix", "a symmetric positive-definite 6x6 matrix",
+                         size=len(STATE_NAMES))
+
+
+#: The diagonal forms of the [ekf] matrices: key -> (matrix, rule of the entries).
+EKF_DIAGONALS = {"P0_diag": ("P0", Rule("vector", "a list of 8 variances > 0", _pos, N_XA)),
+                 "Q_diag": ("Q", Rule("vector", "a list of 8 variances >= 0", _nonneg, N_XA)),
+                 "R_diag": ("R", Rule("vector", "a list of 6 variances > 0", _pos,
+                                      len(STATE_NAMES)))}
+
+
+@dataclass(frozen=True)
+class Realism:
+    """[realism]: measurement noise, voltage saturation and a disturbance pulse."""
+
+    noise_std: tuple[float, ...] = _key("vector", "a list of 6 standard deviations >= 0",
+                                        _nonneg, len(STATE_NAMES))
+    seed: int = _key("integer", "an integer >= 0", _nonneg)
+    saturation: bool = _key("flag", "true or false")
+    v_max: float = _key("number", "a voltage > 0 V", _pos)
+    disturbance_f_dp: float = _key("number", "a force (N)", _any)
+    disturbance_f_dl: float = _key("number", "a force (N)", _any)
+    disturbance_f_dr: float = _key("number", "a force (N)", _any)
+    disturbance_start: float = _key("number", "a time >= 0 s", _nonneg)
+    disturbance_duration: float = _key("number", "a duration >= 0 s", _nonneg)
+
+
+def _claim(allowed: str = "a number (the paper's value)"):
+    return _key("number", allowed, _any, optional=True)
+
+
+@dataclass(frozen=True)
+class Paper:
+    """[paper]: what the article reports for a case, each key cited in the case file with
+    the table or figure it comes from (None: the paper reports nothing for this case)."""
+
+    statement: str | None = _key("text", "a string", optional=True)
+    smc_stable: bool | None = _key("flag", "true or false", optional=True)
+    esmc_stable: bool | None = _key("flag", "true or false", optional=True)
+    # Tables 1-6: maximum difference between the ESMC and SMC runs.
+    max_theta_p_difference: float | None = _claim()
+    max_delta_difference: float | None = _claim()
+    x_wm_difference_at_end: float | None = _claim()
+    max_x_wm_dot_difference: float | None = _claim()
+    initial_v_theta_difference: float | None = _claim()
+    v_theta_difference_at_0_01s: float | None = _claim()
+    esmc_v_theta_initial: float | None = _claim()
+    smc_v_theta_initial: float | None = _claim()
+    # Figs 16-17 (Results text): the EKF's convergence.
+    ekf_M_R_fraction_at_0_5s: float | None = _claim()
+    ekf_L_r_fraction_at_0_5s: float | None = _claim()
+    ekf_convergence_time: float | None = _claim()
+    ekf_L_r_overshoot_pct: float | None = _claim()
+    # Table 7, "Proposed Work" row (ESMC).
+    table7_initial_tilt: float | None = _claim()
+    table7_max_deflection: float | None = _claim()
+    table7_ss_error: float | None = _claim()
+    table7_settling_time: float | None = _claim()
+    table7_undershoot: float | None = _claim()
+    table7_v_initial: float | None = _claim()
+    table7_v_max: float | None = _claim()
+
+    def claims(self) -> dict[str, Any]:
+        """The keys the paper reports for this case (those that are not None)."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+
+SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
+                             "initial": Initial, "reference": Reference, "ekf": Ekf,
+                             "realism": Realism, "paper": Paper}
+#: Every settable key -> its section (keys are unique across sections).
+KEY_SECTION: dict[str, str] = {f.name: s for s, cls in SECTIONS.items()
+                               for f in dataclasses.fields(cls) if s not in ("case", "paper")}
+
+
+def rules(section: str) -> dict[str, Rule]:
+    """The accepted keys of ``section`` and their rules (read off its dataclass)."""
+    out = {f.name: f.metadata["rule"] for f in dataclasses.fields(SECTIONS[section])}
+    if section == "ekf":
+        out.update({k: r for k, (_, r) in EKF_DIAGONALS.items()})
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario; ``paper`` holds what the article reports for it."""
+
+    name: str
+    case: Case
+    rider: Rider
+    gains: Mapping[str, np.ndarray]  # controller -> (K_theta, a_theta, K_delta, a_delta)
+    simulation: Simulation
+    initial: Initial
+    reference: Reference
+    ekf: Ekf
+    realism: Realism
+    paper: Paper
+
+    @property
+    def title(self) -> str:
+        return self.case.title or self.name
+
+    @property
+    def x0(self) -> np.ndarray:
+        return np.array([getattr(self.initial, k) for k in STATE_NAMES], dtype=float)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.simulation.duration / self.simulation.Ts))
+
+    def with_changes(self, **changes: Any) -> Scenario:
+        """A copy with settings replaced by key (e.g. duration, M_R, R), re-validated."""
+        by_section: dict[str, dict[str, Any]] = {}
+        for key, value in changes.items():
+            section = KEY_SECTION.get(key)
+            if section is None:
+                raise ScenarioError(f"{self.name}: unknown setting {key!r}; known: "
+                                    f"{', '.join(KEY_SECTION)}")
+            by_section.setdefault(section, {})[key] = _checked(self.name, section, key, value)
+        return dataclasses.replace(self, **{
+            s: dataclasses.replace(getattr(self, s), **v) for s, v in by_section.items()})
+
+    def with_gains(self, controller: str, gains: np.ndarray) -> Scenario:
+        """A copy with one controller's four gains replaced (each > 0)."""
+        g = np.asarray(gains, dtype=float)
+        if g.shape != (len(GAIN_NAMES),) or not (np.isfinite(g).all() and (g > 0).all()):
+            raise ScenarioError(f"{self.name}: gains.{controller} = {g.tolist()} is not "
+                                f"allowed; expected {len(GAIN_NAMES)} numbers > 0")
+        return dataclasses.replace(self, gains={**self.gains, controller: g})
+
+
+# ----------------------------------------------------------------------------- checks
+def _fail(fname: str, key: str, value: Any, allowed: str) -> None:
+    raise ScenarioError(f"{fname}: {key} = {value!r} is not allowed; expected {allowed}")
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _checked(fname: str, section: str, key: str, value: Any) -> Any:
+    """The validated (and converted) value of ``section.key``."""
+    rule = rules(section).get(key)
+    if rule is None:
+        raise ScenarioError(f"{fname}: unknown key {section}.{key}; known keys: "
+                            f"{', '.join(rules(section))}")
+    where = f"{section}.{key}"
+    if rule.kind == "matrix":
+        return _matrix(fname, where, value, rule, semidefinite=key == "Q")
+    if rule.kind == "vector":
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        if not (isinstance(value, list | tuple) and len(value) == rule.size
+                and all(_is_number(v) and rule.check(v) for v in value)):
+            _fail(fname, where, value, rule.allowed)
+        return tuple(float(v) for v in value)
+    ok = {"number": _is_number(value),
+          "integer": isinstance(value, int) and not isinstance(value, bool),
+          "flag": isinstance(value, bool), "text": isinstance(value, str)}[rule.kind]
+    if not ok or (rule.check is not None and not rule.check(value)):
+        _fail(fname, where, value, rule.allowed)
+    return float(value) if rule.kind == "number" else value
+
+
+def _matrix(fname: str, where: str, value: Any, rule: Rule, semidefinite: bool) -> np.ndarray:
+    n = rule.size
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    rows_ok = isinstance(value, list) and len(value) == n and all(
+        isinstance(r, list) and len(r) == n and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in r) for r in value)
+    if not rows_ok:
+        _fail(fname, where, f"<not an {n} x {n} table of numbers>", rule.allowed)
+    m = np.array(value, dtype=float)
+    if not np.isfinite(m).all():
+        _fail(fname, where, "<non-finite entries>", rule.allowed)
+    if not np.allclose(m, m.T, rtol=0, atol=1e-12 * max(1.0, np.abs(m).max())):
+        _fail(fname, where, "<a non-symmetric matrix>", rule.allowed)
+    low = np.linalg.eigvalsh(m).min()
+    if low < 0 or (low == 0 and not semidefinite):
+        _fail(fname, where, f"<a matrix with smallest eigenvalue {low:.3g}>", rule.allowed)
+    return m
+
+
+# ----------------------------------------------------------------------------- loading
+def _read(path: Path | Any) -> dict:
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path.name}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot be read ({exc.strerror})") from None
+
+
+def _gains(fname: str, table: Any) -> dict[str, dict[str, float]]:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{fname}: [gains] must be a table of controllers")
+    out: dict[str, dict[str, float]] = {}
+    for ctrl, g in table.items():
+        if ctrl not in CONTROLLERS:
+            raise ScenarioError(f"{fname}: unknown key gains.{ctrl}; "
+                                f"known keys: {', '.join(CONTROLLERS)}")
+        for key, value in g.items():
+            if key not in GAIN_NAMES:
+                raise ScenarioError(f"{fname}: unknown key gains.{ctrl}.{key}; "
+                                    f"known keys: {', '.join(GAIN_NAMES)}")
+            if not _is_number(value) or value <= 0:
+                _fail(fname, f"gains.{ctrl}.{key}", value, "a number > 0")
+            out.setdefault(ctrl, {})[key] = float(value)
+    return out
+
+
+def _merge(fname: str, base: dict, over: dict) -> dict:
+    """``base`` updated with the validated sections of ``over`` ([paper] replaces)."""
+    out = {k: {c: dict(g) for c, g in v.items()} if k == "gains" else dict(v)
+           for k, v in base.items()}
+    for section, table in over.items():
+        if section == "gains":
+            for ctrl, g in _gains(fname, table).items():
+                out.setdefault("gains", {}).setdefault(ctrl, {}).update(g)
+            continue
+        if section not in SECTIONS:
+            known = ", ".join([*SECTIONS, "gains"])
+            raise ScenarioError(f"{fname}: unknown section [{section}]; known: {known}")
+        if not isinstance(table, dict):
+            raise ScenarioError(f"{fname}: [{section}] must be a table")
+        checked = {key: _checked(fname, section, key, value) for key, value in table.items()}
+        if section == "ekf":  # a diagonal and a full matrix name the same setting
+            for key in [k for k in checked if k in EKF_DIAGONALS]:
+                checked[EKF_DIAGONALS[key][0]] = np.diag(checked.pop(key))
+        if section == "paper":
+            out["paper"] = checked
+        else:
+            out.setdefault(section, {}).update(checked)
+    return out
+
+
+def _build(cls: type, fname: str, section: str, values: dict) -> Any:
+    missing = [f.name for f in dataclasses.fields(cls)
+               if f.name not in values and f.default is dataclasses.MISSING]
+    if missing:
+        raise ScenarioError(f"{fname}: {section}.{missing[0]} is missing")
+    return cls(**values)
+
+
+def defaults_path() -> Any:
+    return resources.files("sbr_codegen.runtime.scenarios") / "defaults.toml"
+
+
+def case_path(n: int) -> Any:
+    return resources.files("sbr_codegen.runtime.scenarios") / f"case{n}.toml"
+
+
+def load(path: Path | Any) -> Scenario:
+    """Load and validate a scenario file (over the shared defaults)."""
+    fname = getattr(path, "name", str(path))
+    data = _merge("defaults.toml", {}, _read(defaults_path()))
+    data = _merge(fname, data, _read(path))
+    for section in ("rider", "gains"):
+        if section not in data:
+            raise ScenarioError(f"{fname}: missing [{section}] (the true rider and the gains)")
+    gains = {}
+    for ctrl in CONTROLLERS:
+        table = data["gains"].get(ctrl, {})
+        missing = [k for k in GAIN_NAMES if k not in table]
+        if missing:
+            raise ScenarioError(f"{fname}: gains.{ctrl} lacks {', '.join(missing)}")
+        gains[ctrl] = np.array([table[k] for k in GAIN_NAMES])
+    sections = {s: _build(cls, fname, s, data.get(s, {})) for s, cls in SECTIONS.items()}
+    return Scenario(name=fname.removesuffix(".toml"), gains=gains, **sections)
+
+
+def load_case(n: int) -> Scenario:
+    if not 1 <= n <= 7:
+        raise ScenarioError(f"--case {n} is not allowed; expected a case number 1-7")
+    return load(case_path(n))

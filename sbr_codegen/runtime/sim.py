@@ -1,0 +1,146 @@
+"""Closed-loop simulation of ESMC and SMC on the generated functions (thin runtime).
+
+Each run is one call into the compiled rollout driver (``runtime/csrc/rollout.c``),
+which steps the generated ``rk4_step`` (true plant), ``smc`` and ``ekf_*`` functions;
+this module only prepares buffers and reads the results. The controller and the EKF
+see the nominal rider (SMC) or the EKF's estimate (ESMC), never the true one.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+import numpy as np
+
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
+from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal
+
+_P = ctypes.POINTER(ctypes.c_double)
+
+
+class Cfg(ctypes.Structure):
+    """Mirror of ``sbr_cfg`` in rollout.c."""
+
+    _fields_ = [("plant_rk4", ctypes.c_void_p), ("n_steps", ctypes.c_int),
+                ("substeps", ctypes.c_int), ("esmc", ctypes.c_int), ("saturate", ctypes.c_int),
+                ("Ts", ctypes.c_double), ("v_max", ctypes.c_double),
+                ("settle_band", ctypes.c_double), ("skip", ctypes.c_double),
+                ("p_true", _P), ("p_ctrl", _P), ("gains", _P), ("Q", _P), ("R", _P),
+                ("ref", _P), ("dist", _P), ("noise", _P)]
+
+
+class Summary(ctypes.Structure):
+    """Mirror of ``sbr_summary`` in rollout.c."""
+
+    _fields_ = [(name, ctypes.c_double) for name in (
+        "steps_done", "fell", "last_outside_band", "max_abs_v_theta",
+        "max_abs_theta_after_skip", "M_R_hat", "L_r_hat", "x_wm_end")]
+
+
+def _lib() -> ctypes.CDLL:
+    lib = g.runtime_library()
+    lib.sbr_rollout.restype = ctypes.c_int
+    lib.sbr_rollout_batch.restype = ctypes.c_int
+    return lib
+
+
+@dataclass
+class Run:
+    """One simulated run; arrays end where the run fell and never contain NaN."""
+
+    controller: str
+    t: np.ndarray        # (n+1,) s
+    x: np.ndarray        # (n+1, 6) true states
+    u: np.ndarray        # (n, 2) v_theta, v_delta (held over [t_k, t_k+1))
+    S: np.ndarray        # (n, 2) sliding surfaces
+    estimate: np.ndarray  # (n+1, 2) EKF's (M_R, L_r)
+    ref: np.ndarray      # (n, 6) reference
+    fell_at: float | None
+
+
+def p_true(sc: Scenario) -> np.ndarray:
+    """The plant's parameters: nominal, with the scenario's true rider."""
+    return g.params(M_R=sc.rider.M_R, L_r=sc.rider.L_r)
+
+
+def initial_estimate(x0: np.ndarray) -> np.ndarray:
+    """The EKF's initial augmented state: the initial state and the nominal rider."""
+    return np.r_[x0, g.NOMINAL[list(g.ESTIMATED_INDEX)]]
+
+
+@dataclass
+class Prepared:
+    """Buffers of one run, kept alive while the C code holds pointers to them."""
+
+    cfg: Cfg
+    arrays: dict[str, np.ndarray | None]
+    x0: np.ndarray
+    xa0: np.ndarray
+    P0: np.ndarray
+
+
+def _ptr(a: np.ndarray | None):
+    return None if a is None else a.ctypes.data_as(_P)
+
+
+def run_signals(sc: Scenario) -> dict[str, np.ndarray | None]:
+    """The input signals of a run (reference, disturbance, noise); shareable across runs."""
+    n = sc.n_steps
+    return {"ref": np.ascontiguousarray(reference_signal(sc, n)),
+            "dist": disturbance_signal(sc, n), "noise": noise_signal(sc, n)}
+
+
+def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
+            gains: np.ndarray | None = None, x0: np.ndarray | None = None,
+            signals: dict[str, np.ndarray | None] | None = None) -> Prepared:
+    """Build the C configuration of one run (the true rider from ``sc`` unless p_plant).
+
+    ``signals`` (from :func:`run_signals`) lets a batch share one copy of its inputs.
+    """
+    n, sim = sc.n_steps, sc.simulation
+    plant = g.model(sim.model)
+    arrays = dict(
+        p_true=np.ascontiguousarray(p_true(sc) if p_plant is None else p_plant, float),
+        p_ctrl=np.ascontiguousarray(g.NOMINAL, float),
+        gains=np.ascontiguousarray(sc.gains[controller] if gains is None else gains, float),
+        Q=np.asfortranarray(sc.ekf.Q), R=np.asfortranarray(sc.ekf.R),
+        **(run_signals(sc) if signals is None else signals))
+    cfg = Cfg(plant_rk4=ctypes.cast(plant.rk4_step._fn, ctypes.c_void_p).value,
+              n_steps=n, substeps=sim.substeps, esmc=int(controller == "ESMC"),
+              saturate=int(sc.realism.saturation), Ts=sim.Ts, v_max=sc.realism.v_max,
+              settle_band=sim.settle_band, skip=sim.skip,
+              **{k: _ptr(v) for k, v in arrays.items()})
+    x0 = np.ascontiguousarray(sc.x0 if x0 is None else x0, float)
+    return Prepared(cfg, arrays, x0, initial_estimate(x0), np.asfortranarray(sc.ekf.P0))
+
+
+def simulate(sc: Scenario, controller: str) -> Run:
+    """One closed-loop run of ``controller`` ("ESMC" or "SMC") in one compiled call."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; expected {' or '.join(CONTROLLERS)}")
+    pr = prepare(sc, controller)
+    n = sc.n_steps
+    x, u = np.empty((n + 1, 6)), np.empty((n, 2))
+    est, S = np.empty((n + 1, 2)), np.empty((n, 2))
+    done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
+                              _ptr(x), _ptr(u), _ptr(est), _ptr(S), None)
+    Ts = sc.simulation.Ts
+    t = np.arange(done + 1) * Ts
+    fell_at = None if done == n else round((done + 1) * Ts, 12)
+    ref = pr.arrays["ref"][:done].copy()
+    return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref, fell_at)
+
+
+def simulate_batch(preps: list[Prepared], n_threads: int = 2) -> list[dict[str, float]]:
+    """Summaries of many independent runs, spread over ``n_threads`` threads in C."""
+    n = len(preps)
+    cfgs = (Cfg * n)(*[p.cfg for p in preps])
+    x0 = np.ascontiguousarray(np.stack([p.x0 for p in preps]))
+    xa0 = np.ascontiguousarray(np.stack([p.xa0 for p in preps]))
+    P0 = np.ascontiguousarray(np.stack([p.P0.ravel(order="F") for p in preps]))
+    sums = (Summary * n)()
+    if _lib().sbr_rollout_batch(n, cfgs, _ptr(x0), _ptr(xa0), _ptr(P0), sums, n_threads):
+        raise RuntimeError("could not start the rollout threads")
+    return [{name: getattr(s, name) for name, _ in Summary._fields_} for s in sums]

@@ -1,0 +1,1 @@
+"""Studies: compute and return data (cases, sweep, audit, bench); nothing is written here."""

@@ -1,0 +1,102 @@
+"""Speed and memory, measured side by side in one process (`sbr-codegen bench`).
+
+Everything is timed here, on this machine, now (best of a few repetitions); targets are
+returned as ratios (measured / target), never asserted. Baselines: the plain-NumPy closed
+loop (:mod:`sbr_codegen.baselines.numpy_loop`) and the per-step Python loop over the
+generated functions (:mod:`sbr_codegen.baselines.per_step`).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+
+from sbr_codegen.baselines import call_costs, numpy_loop, per_step
+from sbr_codegen.baselines.call_costs import best_of
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+
+TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "speedup_vs_baseline": 100.0,
+           "sweep_10000x10s_seconds": 120.0, "regenerate_seconds": 30.0,
+           "derive_and_check_seconds": 20.0}
+
+
+def _subprocess_seconds(code: str) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def run_bench(quick: bool = False) -> dict:
+    """Every figure of the benchmark (``quick``: fewer repetitions and shorter runs)."""
+    reps = 1 if quick else 3
+    res: dict = {"date": date.today().isoformat(), "machine": _machine()}
+    sc = load_case(1)
+    steps = 500 if quick else 2000
+    short = sc.with_changes(duration=steps * sc.simulation.Ts)
+    base = numpy_loop.NumpyClosedLoop()
+    t_base = best_of(lambda: base.run(short, "ESMC"), reps) / steps
+    t_step = best_of(lambda: per_step.run(short, "ESMC"), reps) / steps
+    long = sc.with_changes(duration=5.0 if quick else 20.0)
+    t_roll = best_of(lambda: sim.simulate(long, "ESMC"), reps) / long.n_steps
+    res["us_per_step"] = {"baseline": t_base * 1e6, "per_step_calls": t_step * 1e6,
+                          "rollout": t_roll * 1e6}
+    res["speedup_vs_baseline"] = t_base / t_roll
+    res["speedup_vs_per_step_calls"] = t_step / t_roll
+    cases = [load_case(n) for n in range(1, 8)]
+    if quick:
+        cases = [c.with_changes(duration=5.0) for c in cases]
+    res["reproduce_seconds"] = best_of(
+        lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in CONTROLLERS], reps)
+    sweep_sc = sc.with_changes(duration=2.0 if quick else 10.0)
+    shared = sim.run_signals(sweep_sc)
+    rng = np.random.default_rng(0)
+    n_runs = 40 if quick else 200
+    preps = [sim.prepare(sweep_sc, "ESMC", p_plant=g.params(M_R=m, L_r=l),
+                          signals=shared)
+             for m, l in zip(rng.uniform(0, 250, n_runs), rng.uniform(0, 3, n_runs), strict=True)]
+    rps = {str(t): n_runs / best_of(lambda t=t: sim.simulate_batch(preps, t), reps) for t in (1, 2)}
+    res["sweep_runs_per_second"] = rps
+    res["sweep_steps_per_second"] = {t: r * sweep_sc.n_steps for t, r in rps.items()}
+    res["sweep_10000x10s_seconds_projected"] = \
+        10000 * (10.0 / sweep_sc.simulation.duration) / rps["2"]
+    res["regenerate_seconds"] = _subprocess_seconds(
+        "import tempfile, pathlib\nfrom sbr_codegen.codegen import emit\n"
+        "emit.emit_all(pathlib.Path(tempfile.mkdtemp()))")
+    res["derive_and_check_seconds"] = _subprocess_seconds(
+        "from derivation import check; check.verdict(check.compare())")
+    res["c_ns_per_call"] = call_costs.c_ns_per_call()
+    res["python_us_per_call"] = call_costs.python_us_per_call(reps)
+    res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    res["ratio_to_target"] = {
+        "rollout_us_per_step": res["us_per_step"]["rollout"] / TARGETS["rollout_us_per_step"],
+        "reproduce_seconds": res["reproduce_seconds"] / TARGETS["reproduce_seconds"],
+        "speedup_vs_baseline": res["speedup_vs_baseline"] / TARGETS["speedup_vs_baseline"],
+        "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"]
+        / TARGETS["sweep_10000x10s_seconds"],
+        "regenerate_seconds": res["regenerate_seconds"] / TARGETS["regenerate_seconds"],
+        "derive_and_check_seconds": res["derive_and_check_seconds"]
+        / TARGETS["derive_and_check_seconds"]}
+    return res
+
+
+def _machine() -> str:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.machine()}, " \
+           f"Python {platform.python_version()}"

@@ -1,0 +1,203 @@
+"""The paper's cases as data: both controllers per scenario with every metric, the verdicts
+against the paper's numbers, the EKF convergence (Figs 16-17), the rider geometry (Fig 28),
+the sensitivity sweep (Fig 29), the R alternative and the Table 7 row. Nothing is written.
+
+A paper number is "reproduced" when ours lies within a factor of :data:`FACTOR` of it
+(same size; the paper prints one or two significant digits), and a stability claim when
+the verdicts agree; everything else "differs".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import metrics, sim
+from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario, load_case
+from sbr_codegen.studies import sweep
+
+FACTOR = 2.0
+UPPER_CASE, LOWER_CASE = 1, 5  # cases whose ESMC run shows the EKF (Figs 16, 17)
+R_ALTERNATIVE = 1e-6  # (1e-3 rad or m)^2: an IMU/odometry-grade measurement variance
+EKF_KEYS = ("truth", "initial", "fraction_at_0.5s", "time_within_4pct", "time_within_1pct",
+            "overshoot_pct", "final_error")
+
+
+def ekf_convergence(run: sim.Run, sc: Scenario) -> dict[str, dict]:
+    """Convergence of the EKF's M_R and L_r estimates towards the true rider."""
+    return {name: {**metrics.ekf_metrics(run.t, run.estimate[:, k], truth),
+                   "fraction_at_0.5s": metrics.estimate_fraction_at(
+                       run.t, run.estimate[:, k], truth, 0.5),
+                   "truth": truth, "initial": float(run.estimate[0, k])}
+            for k, (name, truth) in enumerate((("M_R", sc.rider.M_R), ("L_r", sc.rider.L_r)))}
+
+
+def run_scenario(sc: Scenario) -> tuple[dict[str, sim.Run], dict]:
+    """Both controllers on one scenario, with every metric of :mod:`runtime.metrics`."""
+    runs = {c: sim.simulate(sc, c) for c in CONTROLLERS}
+    out: dict = {}
+    for c, r in runs.items():
+        n = len(r.u)
+        m = metrics.run_metrics(r.t[:n], r.x[:n], r.u[:, 0], r.ref[:, 3], r.fell_at,
+                                settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
+        m["x_wm_end"] = float(r.x[-1, 2])
+        m["steps"] = n
+        out[c] = m
+    out["ekf"] = ekf_convergence(runs["ESMC"], sc)
+    pair = {c: {"t": r.t[:len(r.u)], "x": r.x[:len(r.u)], "v_theta": r.u[:, 0]}
+            for c, r in runs.items()}
+    out["comparison"] = metrics.comparison_rows(pair["ESMC"], pair["SMC"])
+    out["comparison"]["v_theta_difference_at_0.01s"] = metrics.v_theta_difference_at(
+        pair["ESMC"], pair["SMC"], 0.01)
+    return runs, out
+
+
+def within_factor(ours: float | None, paper: float) -> bool:
+    """``ours`` within a factor FACTOR of a non-zero ``paper`` number."""
+    return ours is not None and paper != 0 and 1 / FACTOR <= abs(ours) / abs(paper) <= FACTOR
+
+
+def verdicts(paper: Paper, ours: dict) -> dict[str, dict]:
+    """Each paper claim of Tables 1-6 beside our number, with 'reproduced' / 'differs'."""
+    claims = paper.claims()
+    v: dict[str, dict] = {}
+    for key, ctrl in (("smc_stable", "SMC"), ("esmc_stable", "ESMC")):
+        if key in claims:
+            mine = not ours[ctrl]["fell"]
+            v[key] = {"paper": claims[key], "ours": mine,
+                      "verdict": "reproduced" if mine == claims[key] else "differs"}
+    rows = {k: ours["comparison"].get(k) for k, _, _ in metrics.TABLE_ROWS}
+    rows["v_theta_difference_at_0_01s"] = ours["comparison"]["v_theta_difference_at_0.01s"]
+    rows["esmc_v_theta_initial"] = ours["ESMC"]["v_theta_initial"]
+    rows["smc_v_theta_initial"] = ours["SMC"]["v_theta_initial"]
+    for key, mine in rows.items():
+        if key in claims:
+            ok = within_factor(mine, claims[key])
+            v[key] = {"paper": claims[key], "ours": mine,
+                      "verdict": "reproduced" if ok else "differs"}
+    if ours["SMC"]["fell"] or ours["ESMC"]["fell"]:
+        for key in rows:
+            if key in v and v[key]["verdict"] == "differs":
+                v[key]["note"] = "a run fell: differences are over the common span only"
+    return v
+
+
+def settings_of(sc: Scenario) -> dict:
+    """The settings a report states (the paper leaves them open)."""
+    return {"simulation": dataclasses.asdict(sc.simulation), "initial_state": sc.x0.tolist(),
+            "reference": dataclasses.asdict(sc.reference),
+            "P0_diag": np.diag(sc.ekf.P0).tolist(), "Q_diag": np.diag(sc.ekf.Q).tolist(),
+            "R_diag": np.diag(sc.ekf.R).tolist(),
+            "realism": {k: list(v) if isinstance(v, tuple) else v
+                        for k, v in dataclasses.asdict(sc.realism).items()}}
+
+
+def rider_geometry() -> dict:
+    """Fig 28: L and J_r against +10 % steps of L_r and of M_R from the nominal rider
+    (Eqs 26-27 through the generated ``geometry``)."""
+    steps = np.arange(0, 11) * 0.10
+    i_mr, i_lr = g.ESTIMATED_INDEX
+
+    def geo(**kw) -> tuple[float, float]:  # (L, J_r)
+        _, L, J_r, _ = g.geometry(g.params(**kw))
+        return L, J_r
+
+    by_lr = np.array([geo(L_r=g.NOMINAL[i_lr] * (1 + s)) for s in steps])
+    by_mr = np.array([geo(M_R=g.NOMINAL[i_mr] * (1 + s)) for s in steps])
+    return {"steps": steps, "L_vs_L_r": by_lr[:, 0], "J_r_vs_L_r": by_lr[:, 1],
+            "L_vs_M_R": by_mr[:, 0], "J_r_vs_M_R": by_mr[:, 1]}
+
+
+SENS_MR = np.r_[np.linspace(0.0, 250.0, 11), 120.0]
+SENS_LR = np.r_[np.linspace(0.0, 3.0, 7), 2.7]
+
+
+def sensitivity(duration: float | None) -> tuple[dict, dict]:
+    """Fig 29's claim from a sweep at the low gain (case 1's gains, K_theta = 2): the
+    summary and the sweep itself (grid and maps)."""
+    sc = load_case(1).with_changes(duration=duration or 20.0)
+    mr, lr = np.unique(SENS_MR), np.unique(SENS_LR)
+    res = sweep.sweep(sc, mr, lr, {"ESMC": 2.0, "SMC": 2.0})
+    i, j = int(np.flatnonzero(mr == 120.0)[0]), int(np.flatnonzero(lr == 2.7)[0])
+    esmc_ok = ~res["ESMC_fell"][mr <= 200.0]
+    summary = {"duration": sc.simulation.duration, "M_R": mr.tolist(), "L_r": lr.tolist(),
+               "SMC_fell_at_120kg_2.7m": bool(res["SMC_fell"][i, j]),
+               "ESMC_upright_everywhere_up_to_200kg": bool(esmc_ok.all()),
+               "ESMC_fell_anywhere": bool(res["ESMC_fell"].any()),
+               "SMC_boundary": sweep.stability_boundary(mr, lr, res["SMC_fell"]),
+               "ESMC_boundary": sweep.stability_boundary(mr, lr, res["ESMC_fell"])}
+    grid = {"M_R": mr, "L_r": lr, "maps": res,
+            "meta": {"k_theta": 2.0, "duration": sc.simulation.duration, "base": sc.name}}
+    return summary, grid
+
+
+def r_alternative(scenarios: dict[int, Scenario]) -> dict:
+    """The EKF tuning changes how fast the estimates converge: every case's ESMC again with
+    R = R_ALTERNATIVE * I instead of the default (reported side by side, never per case)."""
+    out = {"R_diag": R_ALTERNATIVE, "cases": {}}
+    for n, sc in scenarios.items():
+        run = sim.simulate(sc.with_changes(R=np.eye(6) * R_ALTERNATIVE), "ESMC")
+        out["cases"][str(n)] = {"ESMC_fell": run.fell_at is not None,
+                                "ESMC_fell_at": run.fell_at, **ekf_convergence(run, sc)}
+    return out
+
+
+def ekf_verdicts(paper: Paper, default: dict, alternative: dict) -> dict[str, dict]:
+    """The EKF's convergence against Figs 16-17 under the default and the alternative R.
+
+    Upper limit (``ekf_M_R_fraction_at_0_5s`` given): reproduced when M̂_R and L̂_r at 0.5 s
+    are within 3 and 5 points of the paper's fractions and L̂_r is within 1 % by twice the
+    paper's convergence time. Lower limit: reproduced when M̂_R is within 1 % of its initial
+    error no earlier than half and no later than twice the paper's time."""
+    out = {}
+    for label, res in (("default", default), ("alternative", alternative)):
+        f_m, f_l = res["M_R"]["fraction_at_0.5s"], res["L_r"]["fraction_at_0.5s"]
+        t_m, t_l = res["M_R"]["time_within_1pct"], res["L_r"]["time_within_1pct"]
+        if paper.ekf_M_R_fraction_at_0_5s is not None:
+            ok = (f_m is not None and abs(f_m - paper.ekf_M_R_fraction_at_0_5s) <= 0.03
+                  and f_l is not None and abs(f_l - paper.ekf_L_r_fraction_at_0_5s) <= 0.05
+                  and t_l is not None and t_l <= 2 * paper.ekf_convergence_time)
+        else:
+            ok = t_m is not None and within_factor(t_m, paper.ekf_convergence_time)
+        out[label] = {"fraction_M_R": f_m, "fraction_L_r": f_l, "time_M_R": t_m,
+                      "time_L_r": t_l, "verdict": "reproduced" if ok else "differs"}
+    return out
+
+
+def table7_row(sc: Scenario, result: dict) -> list[tuple[str, float, float | None]]:
+    """Table 7's "Proposed Work" row beside ours (ESMC of the case that carries it)."""
+    p, r = sc.paper, result["ESMC"]
+    return [("initial tilt [rad]", p.table7_initial_tilt, float(sc.x0[0])),
+            ("max deflection [rad]", p.table7_max_deflection, r["max_abs_theta_after_skip"]),
+            ("steady-state error [rad]", p.table7_ss_error, r["steady_state_error"]),
+            ("settling time [s]", p.table7_settling_time, r["settling_time"]),
+            ("initial control [V]", p.table7_v_initial, r["v_theta_initial"]),
+            ("maximum control [V]", p.table7_v_max, r["max_abs_v_theta"])]
+
+
+def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
+              on_case: Callable[[int, Scenario, dict[str, sim.Run], dict], None] | None = None
+              ) -> dict:
+    """Everything `sbr-codegen reproduce` reports: per case both runs, their metrics and the
+    verdicts (``on_case`` sees each case's runs as soon as they exist, e.g. to write them),
+    then Fig 28, the Fig 29 sweep, the R alternative and the EKF verdicts (Figs 16-17)."""
+    results = {}
+    for n, sc in scenarios.items():
+        runs, res = run_scenario(sc)
+        res["verdicts"] = verdicts(sc.paper, res)
+        res["paper"] = sc.paper.claims()
+        results[n] = res
+        if on_case is not None:
+            on_case(n, sc, runs, res)
+    sens, grid = sensitivity(sensitivity_duration)
+    r_alt = r_alternative(scenarios)
+    for n, sc in scenarios.items():
+        if sc.paper.ekf_convergence_time is not None:
+            results[n]["ekf_verdicts"] = ekf_verdicts(sc.paper, results[n]["ekf"],
+                                                      r_alt["cases"][str(n)])
+    first = next(iter(scenarios.values()))
+    return {"settings": settings_of(first), "cases": results, "fig28": rider_geometry(),
+            "sensitivity": sens, "sensitivity_grid": grid, "ekf_R_alternative": r_alt}

@@ -1,0 +1,96 @@
+"""Stability maps of SMC and ESMC over the rider's (M_R, L_r): data only, nothing written.
+
+Every grid point is one closed-loop run per controller, all in compiled batches spread
+over the machine's cores (C threads), or over a Dask cluster (:func:`dask_client`:
+a scheduler address, or Dask's own LocalCluster; ``pip install .[distributed]``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+import numpy as np
+
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
+
+BATCH = 256  # runs per compiled batch call (and per Dask task)
+
+
+def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
+               threads: int) -> dict[str, np.ndarray]:
+    """Summaries for (M_R, L_r) rows of ``points``: per controller fell, fell_at, settling
+    time, max |v_theta|, final estimates. Deterministic, independent of batching."""
+    Ts = sc.simulation.Ts
+    shared = sim.run_signals(sc)
+    out: dict[str, np.ndarray] = {}
+    for ctrl in CONTROLLERS:
+        gains = sc.gains[ctrl].copy()
+        gains[0] = k_theta[ctrl]
+        preps = [sim.prepare(sc, ctrl, p_plant=g.params(M_R=m, L_r=lr), gains=gains,
+                              signals=shared)
+                 for m, lr in points]
+        sums = sim.simulate_batch(preps, threads)
+        done = np.array([s["steps_done"] for s in sums])
+        fell = np.array([s["fell"] for s in sums]) > 0
+        last = np.array([s["last_outside_band"] for s in sums])
+        settle = np.where(fell | (last >= done), np.nan, (last + 1) * Ts)
+        out[f"{ctrl}_fell"] = fell
+        out[f"{ctrl}_fell_at"] = np.where(fell, (done + 1) * Ts, np.nan)
+        out[f"{ctrl}_settling_time"] = settle
+        out[f"{ctrl}_max_abs_v_theta"] = np.array([s["max_abs_v_theta"] for s in sums])
+        out[f"{ctrl}_M_R_hat"] = np.array([s["M_R_hat"] for s in sums])
+        out[f"{ctrl}_L_r_hat"] = np.array([s["L_r_hat"] for s in sums])
+    return out
+
+
+def sweep(sc: Scenario, mr: np.ndarray, lr: np.ndarray, k_theta: dict[str, float], *,
+          threads: int = 2, client=None, progress=None) -> dict[str, np.ndarray]:
+    """Run the grid (locally on ``threads`` C threads, or on a Dask ``client``, one
+    single-threaded batch per task); arrays come back shaped [M_R][L_r]."""
+    points = np.array([(m, l) for m in mr for l in lr])
+    chunks = [points[i:i + BATCH] for i in range(0, len(points), BATCH)]
+    parts: list[dict[str, np.ndarray]] = []
+    if client is None:
+        for i, chunk in enumerate(chunks):
+            parts.append(run_points(sc, chunk, k_theta, threads))
+            if progress:
+                progress(min((i + 1) * BATCH, len(points)), len(points))
+    else:
+        futures = [client.submit(run_points, sc, c, k_theta, 1, pure=False) for c in chunks]
+        for i, fut in enumerate(futures):
+            parts.append(fut.result())
+            if progress:
+                progress(min((i + 1) * BATCH, len(points)), len(points))
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return {k: v.reshape(len(mr), len(lr)) for k, v in merged.items()}
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None, workers: int | None) -> Iterator:
+    """A Dask client for ``sweep(client=...)``: None (local C threads) unless a scheduler
+    address or a LocalCluster worker count is given."""
+    if scheduler is None and workers is None:
+        yield None
+        return
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        with Client(scheduler) as client:
+            yield client
+        return
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      host="127.0.0.1", dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def stability_boundary(mr: np.ndarray, lr: np.ndarray, fell: np.ndarray) -> dict[str, float | None]:
+    """For each L_r, the smallest M_R on the grid at which the run fell (None: never)."""
+    out = {}
+    for j, l in enumerate(lr):
+        idx = np.flatnonzero(fell[:, j])
+        out[f"{l:g}"] = float(mr[idx[0]]) if idx.size else None
+    return out
