@@ -72,42 +72,23 @@ import sympy as sp
 from sympy.physics import mechanics as me
 
 from derivation import symbols as S
-from derivation.symbols import (
-    M_R,
-    M_V,
-    M_W,
-    D,
-    J_v,
-    K_e,
-    K_f,
-    K_m,
-    L_r,
-    R,
-    c_R,
-    f_dl,
-    f_dp,
-    f_dr,
-    g,
-    h,
-    r,
-)
 
-M = M_R + M_V
-L = (M_V * h / 2 + M_R * c_R * L_r) / M  # Eq 27
-J_w = M_W * R**2 / 2  # Eq 23
-J_delta = M * D**2 / 12  # Eq 5
-J_rider_cog = M_R * L_r**2 / 12
-J_chassis_axle = J_v + M_V * (h / 2) ** 2
-J_rider_axle = J_rider_cog + M_R * (c_R * L_r) ** 2
+M = S.M_R + S.M_V
+L = (S.M_V * S.h / 2 + S.M_R * S.c_R * S.L_r) / M  # Eq 27
+J_w = S.M_W * S.R**2 / 2  # Eq 23
+J_delta = M * S.D**2 / 12  # Eq 5
+J_rider_cog = S.M_R * S.L_r**2 / 12
+J_chassis_axle = S.J_v + S.M_V * (S.h / 2) ** 2
+J_rider_axle = J_rider_cog + S.M_R * (S.c_R * S.L_r) ** 2
 
 #: Every inertia choice: name -> (expression in table constants, reason).
 INERTIAS: dict[str, tuple[sp.Expr, str]] = {
-    "J_v": (J_v, "chassis about its own COG at h/2 (Eq 25, CAD value; axis not given)"),
+    "J_v": (S.J_v, "chassis about its own COG at h/2 (Eq 25, CAD value; axis not given)"),
     "J_chassis_axle": (J_chassis_axle, "chassis moved to the axle, parallel-axis theorem"),
     "J_rider_cog": (J_rider_cog, "rider as a uniform rod of length L_r about its COG"),
     "J_rider_axle": (J_rider_axle, "rider moved to the axle: COG at c_R L_r (Eq 27)"),
     "J_pitch": (J_chassis_axle + J_rider_axle, "whole body about the axle, sum of the two"),
-    "J_paper_eq36": (J_v + M_R * L_r**2 / 3 + M * L**2,
+    "J_paper_eq36": (S.J_v + S.M_R * S.L_r**2 / 3 + M * L**2,
                      "the paper's Eq 36 coefficient, for comparison: counts the rider twice"),
     "J_w": (J_w, "wheel as a uniform disc about its axle (Eq 23)"),
     "J_delta": (J_delta, "body about the vertical axis as a rod of length D (Eq 5)"),
@@ -133,7 +114,7 @@ def _to_state(expr: sp.Expr) -> sp.Expr:
 
 def _motor_torque(v: sp.Expr, omega: sp.Expr) -> sp.Expr:
     """Eqs 28-31, 43-47 with L_i = 0: C = K_m (v - K_e omega)/r - K_f omega."""
-    return K_m * (v - K_e * omega) / r - K_f * omega
+    return S.K_m * (v - S.K_e * omega) / S.r - S.K_f * omega
 
 
 @cache
@@ -144,7 +125,7 @@ def _system(back_emf: str) -> tuple[me.ReferenceFrame, list[me.RigidBody], list,
     N = me.ReferenceFrame("N")  # x forward, y up; rotations about N.z
     O = me.Point("O")
     O.set_vel(N, 0)
-    axle = O.locatenew("A", q_x * N.x + R * N.y)
+    axle = O.locatenew("A", q_x * N.x + S.R * N.y)
     axle.set_vel(N, axle.pos_from(O).dt(N))
     B = N.orientnew("B", "Axis", (-q_th, N.z))  # theta_p > 0: top towards +x
     bodies, forces = [], []
@@ -155,26 +136,26 @@ def _system(back_emf: str) -> tuple[me.ReferenceFrame, list[me.RigidBody], list,
         p.v2pt_theory(axle, N, B)
         if mass != 0:
             body = me.RigidBody(name, p, B, mass, (me.inertia(B, 0, 0, j_cog), p))
-            body.potential_energy = mass * g * p.pos_from(O).dot(N.y)
+            body.potential_energy = mass * S.g * p.pos_from(O).dot(N.y)
             bodies.append(body)
         return p
 
-    part("chassis", M_V, h / 2, J_v)
-    part("rider", M_R, c_R * L_r, J_rider_cog)
+    part("chassis", S.M_V, S.h / 2, S.J_v)
+    part("rider", S.M_R, S.c_R * S.L_r, J_rider_cog)
     cog = part("cog", 0, L, 0)  # the combined COG (Eq 27): where f_dp acts
-    forces.append((cog, f_dp * N.x))
+    forces.append((cog, S.f_dp * N.x))
 
     v_side = {+1: (S.v_theta + S.v_delta) / 2, -1: (S.v_theta - S.v_delta) / 2}  # Eqs 50-51
-    for side, f_d in ((+1, f_dl), (-1, f_dr)):
-        x_w = q_x + side * D * sp.tan(q_de) / 2  # Eq 21
-        frame = N.orientnew(f"W{side}", "Axis", (-x_w / R, N.z))  # theta_W = x_W/R
-        centre = O.locatenew(f"C{side}", x_w * N.x + R * N.y)
+    for side, f_d in ((+1, S.f_dl), (-1, S.f_dr)):
+        x_w = q_x + side * S.D * sp.tan(q_de) / 2  # Eq 21
+        frame = N.orientnew(f"W{side}", "Axis", (-x_w / S.R, N.z))  # theta_W = x_W/R
+        centre = O.locatenew(f"C{side}", x_w * N.x + S.R * N.y)
         centre.set_vel(N, centre.pos_from(O).dt(N))
-        wheel = me.RigidBody(f"wheel{side}", centre, frame, M_W,
+        wheel = me.RigidBody(f"wheel{side}", centre, frame, S.M_W,
                              (me.inertia(frame, 0, 0, J_w), centre))
-        wheel.potential_energy = M_W * g * R
+        wheel.potential_energy = S.M_W * S.g * S.R
         bodies.append(wheel)
-        omega = x_w.diff(_t) / R
+        omega = x_w.diff(_t) / S.R
         if back_emf == "relative":
             omega = omega - q_th.diff(_t)
         torque = _motor_torque(v_side[side], omega)

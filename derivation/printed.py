@@ -95,21 +95,16 @@ S_delta = (de_d - S.delta_d_dot) + S.a_delta * (de - S.delta_d)  # Eq 62
 _COEFFS = ("A", "B1", "C1", "B2", "C2", "M1", "M2", "D_theta", "D_x")
 _YAW = ("A3", "B3", "M3", "D_delta")
 
+def _closed(equation: str, **forms: sp.Expr) -> list[Printed]:
+    """The coefficient terms printed below one equation."""
+    return [Printed(name, equation, expr) for name, expr in forms.items()]
+
+
 ITEMS: tuple[Printed, ...] = (
     # Closed forms: the end of the chain (nothing printed downstream to vouch for them).
-    Printed("A", "52", A),
-    Printed("B1", "52", B1),
-    Printed("C1", "52", C1),
-    Printed("B2", "53", B2),
-    Printed("C2", "53", C2),
-    Printed("M1", "52", M1),
-    Printed("M2", "52", M2),
-    Printed("D_theta", "52", D_theta),
-    Printed("D_x", "53", D_x),
-    Printed("A3", "58", A3),
-    Printed("B3", "58", B3),
-    Printed("M3", "58", M3),
-    Printed("D_delta", "58", D_delta),
+    *_closed("52", A=A, B1=B1, C1=C1), *_closed("53", B2=B2, C2=C2),
+    *_closed("52", M1=M1, M2=M2, D_theta=D_theta), *_closed("53", D_x=D_x),
+    *_closed("58", A3=A3, B3=B3, M3=M3, D_delta=D_delta),
     Printed("theta_p_ddot", "52",
             C1 / A + B1 * M2 / A * x_d - B1 * M1 / A * S.v_theta - D_theta / A),
     Printed("x_wm_ddot", "53",

@@ -110,14 +110,18 @@ def _spd(P):
         np.linalg.eigvalsh((P + P.T) / 2).min() > 0
 
 
+def _open_loop_ekf(theta_p0: float, P_diag, Q_diag, R_diag):
+    """The true rider 200 kg / 3 m, the filter starting at the nominal rider:
+    (p_true, x, xa, P, Q, R)."""
+    x = np.r_[theta_p0, np.zeros(5)]
+    xa = np.r_[x, g.NOMINAL[list(g.ESTIMATED_INDEX)]]
+    return (g.params(M_R=200.0, L_r=3.0), x, xa, *map(np.diag, (P_diag, Q_diag, R_diag)))
+
+
 def test_ekf_covariance_stays_spd_over_10000_noisy_cycles():
     rng = np.random.default_rng(3)
-    p_true = g.params(M_R=200.0, L_r=3.0)
-    x = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0])
-    xa = np.r_[x, 80.0, 1.8]
-    P = np.diag([1e-6] * 6 + [24.0**2, 0.54**2])
-    Q = np.diag([1e-10] * 6 + [1e-2, 1e-4])
-    R = np.diag([1e-6] * 6)
+    p_true, x, xa, P, Q, R = _open_loop_ekf(0.01, [1e-6] * 6 + [24.0**2, 0.54**2],
+                                            [1e-10] * 6 + [1e-2, 1e-4], [1e-6] * 6)
     dt = 1e-3
     for k in range(10_000):
         u = np.array([np.sin(2e-3 * k), 0.3 * np.cos(1e-3 * k)])
@@ -131,12 +135,8 @@ def test_ekf_covariance_stays_spd_over_10000_noisy_cycles():
 
 
 def test_ekf_converges_with_true_model_and_exact_measurements():
-    p_true = g.params(M_R=200.0, L_r=3.0)
-    x = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
-    xa = np.r_[x, 80.0, 1.8]
-    P = np.diag([1e-8] * 6 + [40.0**2, 1.0**2])
-    Q = np.diag([1e-12] * 6 + [1e-6, 1e-8])
-    R = np.diag([1e-10] * 6)
+    p_true, x, xa, P, Q, R = _open_loop_ekf(0.05, [1e-8] * 6 + [40.0**2, 1.0**2],
+                                            [1e-12] * 6 + [1e-6, 1e-8], [1e-10] * 6)
     dt = 1e-3
     for k in range(3000):
         u = np.array([2.0 * np.sin(6e-3 * k), 0.0])

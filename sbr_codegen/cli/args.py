@@ -15,37 +15,30 @@ class UsageError(Exception):
     """Bad usage: reported as one line on stderr with exit status 2."""
 
 
+def _parsed(text: str, kind: type, what: str, ok: Callable[[float], bool], allowed: str):
+    """``kind(text)`` if it is a number and ``ok``; else one line saying what is allowed."""
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+    if not (math.isfinite(value) and ok(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected {allowed}")
+    return value
+
+
 def positive_seconds(text: str) -> float:
     """A duration > 0 s."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected a duration > 0 s")
-    return value
+    return _parsed(text, float, "a number of seconds", lambda v: v > 0, "a duration > 0 s")
 
 
 def positive_number(text: str) -> float:
     """A finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected a number > 0")
-    return value
+    return _parsed(text, float, "a number", lambda v: v > 0, "a number > 0")
 
 
 def count(text: str) -> int:
     """An integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not allowed; expected an integer >= 1")
-    return value
+    return _parsed(text, int, "an integer", lambda v: v >= 1, "an integer >= 1")
 
 
 def case_number(text: str) -> int:

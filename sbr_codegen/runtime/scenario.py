@@ -89,16 +89,10 @@ class Simulation:
     skip: float = _key("number", "a time >= 0 s", _nonneg)
 
 
-@dataclass(frozen=True)
-class Initial:
-    """[initial]: the initial state, in STATE_NAMES order."""
-
-    theta_p: float = _key("number", "a number (rad)", _any)
-    theta_p_dot: float = _key("number", "a number (rad/s)", _any)
-    x_wm: float = _key("number", "a number (m)", _any)
-    x_wm_dot: float = _key("number", "a number (m/s)", _any)
-    delta: float = _key("number", "a number (rad)", _any)
-    delta_dot: float = _key("number", "a number (rad/s)", _any)
+#: [initial]: the initial state, one key per state in STATE_NAMES order (theta_p, ...).
+Initial = dataclasses.make_dataclass(
+    "Initial", [(n, float, _key("number", "a number", _any)) for n in STATE_NAMES],
+    frozen=True, namespace={"__module__": __name__})
 
 
 @dataclass(frozen=True)
