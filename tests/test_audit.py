@@ -17,6 +17,7 @@ from sbr_codegen.cli import main
 from sbr_codegen.report import audit_md
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.studies import audit
+from tests import golden
 
 MODELS = ("paper", "lagrangian")
 RIDERS = ("nominal", "upper", "lower")
@@ -198,7 +199,7 @@ def test_ranks(run):
         assert {k: ident[k] for k in RANKS} == RANKS
 
 
-def test_out_writes_every_file(run):
+def test_out_writes_every_file(run, update_goldens):
     _, data, out = run
     for name in ("audit.md", "audit.json", *audit_md.FIGURES):
         assert (out / name).stat().st_size > 0
@@ -206,7 +207,7 @@ def test_out_writes_every_file(run):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((out / "audit.json").read_text()) == data
     md = (out / "audit.md").read_text()
-    assert all(f"## {k}." in md for k in range(1, 7))
+    golden.check("audit_2s/audit.md", md, update_goldens)
     assert not list(out.glob(".*"))  # no temp files left
 
 

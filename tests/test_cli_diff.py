@@ -5,6 +5,7 @@ import json
 
 from derivation import printed
 from sbr_codegen.cli import main
+from tests import golden
 
 
 def test_diff_exits_0_and_prints_a_table(capsys):
@@ -13,9 +14,11 @@ def test_diff_exits_0_and_prints_a_table(capsys):
     assert "eq42" in out and "misprint" in out and "0 differs" in out
 
 
-def test_diff_json_parses(capsys):
+def test_diff_json_parses(capsys, update_goldens):
     assert main(["diff", "--json"]) == 0
-    rows = json.loads(capsys.readouterr().out)
+    text = capsys.readouterr().out
+    golden.check("diff.json", text, update_goldens)
+    rows = json.loads(text)
     assert {"name", "equation", "status", "derived", "printed", "difference"} <= rows[0].keys()
     assert {r["name"]: r["status"] for r in rows}["A"] == "match"
 

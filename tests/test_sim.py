@@ -8,6 +8,7 @@ import pytest
 from sbr_codegen.cli import main
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import load_case
+from tests import golden
 
 
 def test_unstable_configuration_falls_cleanly():
@@ -59,7 +60,7 @@ def test_simulate_cli_writes_series_summary_and_figures(tmp_path, capsys):
     assert not list(out.glob(".*"))  # no temp files left behind
 
 
-def test_reproduce_end_to_end_on_a_short_duration(tmp_path):
+def test_reproduce_end_to_end_on_a_short_duration(tmp_path, update_goldens):
     out = tmp_path / "res"
     assert main(["reproduce", "--out", str(out), "--duration", "1.0"]) == 0
     s = json.loads((out / "summary.json").read_text())
@@ -68,7 +69,7 @@ def test_reproduce_end_to_end_on_a_short_duration(tmp_path):
         assert {"ESMC", "SMC", "ekf", "comparison", "verdicts"} <= case.keys()
         assert case["ESMC"]["fell"] is False and case["ESMC"]["fell_at"] is None
     report = (out / "report.md").read_text()
-    assert "## Headline" in report and "Table 7" in report and "Fig 28" in report
+    golden.check("reproduce_1s/report.md", report, update_goldens)
     for png in ("case1_states.png", "case7_states.png", "ekf_case1.png", "ekf_case5.png",
                 "fig28.png"):
         assert (out / png).stat().st_size > 10_000, png

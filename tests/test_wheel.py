@@ -1,0 +1,62 @@
+"""The package works installed as a wheel, outside the checkout: the wheel carries the
+generated C (packaged from the top-level generated/) and builds its library on first use."""
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(cmd, cwd, env, **kw):
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=True, **kw)
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """A fresh venv with the wheel installed (dependencies from this venv, offline)."""
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    tmp = tmp_path_factory.mktemp("wheel")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SBR_CODEGEN_CACHE")}
+    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+          "-w", str(tmp / "dist"), str(ROOT)], tmp, env)
+    (wheel,) = (tmp / "dist").glob("sbr_codegen-*.whl")
+    venv = tmp / "venv"
+    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp, env)
+    py = venv / "bin" / "python"
+    site = Path(_run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                     tmp, env).stdout.strip())
+    (site / "deps-from-test-venv.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps",
+          "--no-index", "-q", str(wheel)], tmp, env)
+    elsewhere = tmp / "elsewhere"
+    elsewhere.mkdir()
+    return venv, site, elsewhere, env
+
+
+def test_wheel_carries_the_generated_code_and_no_checkout_paths(installed):
+    _, site, _, _ = installed
+    names = {p.name for p in (site / "sbr_codegen" / "_generated").iterdir()}
+    assert {"manifest.json", "sbr_paper.c", "sbr_paper.h"} <= names
+    assert (site / "sbr_codegen" / "runtime" / "csrc" / "rollout.c").is_file()
+    assert (site / "sbr_codegen" / "baselines" / "c" / "bench_calls.c").is_file()
+
+
+def test_installed_commands_run_from_another_folder(installed):
+    venv, site, elsewhere, env = installed
+    code = ("from sbr_codegen.runtime import load_case, simulate\n"
+            "import sbr_codegen.runtime.build as b\n"
+            "run = simulate(load_case(1).with_changes(duration=0.5), 'ESMC')\n"
+            "print(run.fell_at, b.ensure_built())")
+    out = _run([str(venv / "bin" / "python"), "-c", code], elsewhere, env).stdout.split()
+    assert out[0] == "None" and out[1].startswith(str(site))  # built beside the package
+    _run([str(venv / "bin" / "sbr-codegen"), "simulate", "--case", "1", "--duration", "1",
+          "--out", "c1"], elsewhere, env)
+    assert (elsewhere / "c1" / "summary.json").is_file()
+    _run([str(venv / "bin" / "sbr-codegen"), "bench", "--quick", "--json"], elsewhere, env)
