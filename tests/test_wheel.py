@@ -24,8 +24,11 @@ def installed(tmp_path_factory):
         pytest.skip("no C compiler")
     tmp = tmp_path_factory.mktemp("wheel")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SBR_CODEGEN_CACHE")}
+    src = tmp / "src"  # build from a copy: the build leaves nothing in the checkout
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "*.egg-info", "results", "__pycache__", ".*_cache"))
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-          "-w", str(tmp / "dist"), str(ROOT)], tmp, env)
+          "-w", str(tmp / "dist"), str(src)], tmp, env)
     (wheel,) = (tmp / "dist").glob("sbr_codegen-*.whl")
     venv = tmp / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp, env)

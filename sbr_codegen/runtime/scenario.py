@@ -383,6 +383,7 @@ def load(path: Path | Any) -> Scenario:
 
 
 def load_case(n: int) -> Scenario:
+    """The paper's case ``n`` (1-7)."""
     if not 1 <= n <= 7:
-        raise ScenarioError(f"--case {n} is not allowed; expected a case number 1-7")
+        raise ScenarioError(f"case {n} is not one of the paper's cases 1-7")
     return load(case_path(n))
