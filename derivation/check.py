@@ -124,6 +124,18 @@ def printed_value(item: Printed) -> sp.Expr:
     return item.expr
 
 
+#: (derived, printed) -> decide(derived, printed): each item is decided once per process,
+#: however many times it is compared (the diff command, its tests, a corrupted transcription).
+_DECIDED: dict[tuple[sp.Expr, sp.Expr], tuple[bool, sp.Expr, sp.Expr]] = {}
+
+
+def decide(derived: sp.Expr, printed: sp.Expr) -> tuple[bool, sp.Expr, sp.Expr]:
+    """(derived == printed, the derived form tidied, the difference tidied (0 if equal))."""
+    diff = derived - printed
+    equal = is_zero(diff)
+    return equal, tidy(derived), sp.Integer(0) if equal else tidy(diff)
+
+
 def compare(printed: tuple[Printed, ...] | None = None,
             errata: dict[str, str] | None = None) -> list[Result]:
     """Compare every printed item with its derived counterpart and classify it.
@@ -135,13 +147,15 @@ def compare(printed: tuple[Printed, ...] | None = None,
     errata = printed_forms.DOCUMENTED_ERRATA if errata is None else errata
     derived = derived_items()
     equal: dict[str, bool] = {}
-    raw: dict[str, tuple[sp.Expr, sp.Expr, sp.Expr]] = {}
+    raw: dict[str, tuple[sp.Expr, sp.Expr, sp.Expr]] = {}  # printed, tidied derived, diff
     for item in printed:
         der = derived[item.name].subs(PAPER_ASSUMPTIONS)
         pri = printed_value(item)
-        diff = der - pri
-        equal[item.name] = is_zero(diff)
-        raw[item.name] = (der, pri, diff)
+        key = (der, pri)
+        if key not in _DECIDED:
+            _DECIDED[key] = decide(der, pri)
+        equal[item.name], tidy_der, tidy_diff = _DECIDED[key]
+        raw[item.name] = (pri, tidy_der, tidy_diff)
     by_name = {p.name: p for p in printed}
 
     def downstream_ok(name: str, seen: frozenset = frozenset()) -> bool:
@@ -152,13 +166,12 @@ def compare(printed: tuple[Printed, ...] | None = None,
 
     results = []
     for item in printed:
-        der, pri, diff = raw[item.name]
+        pri, tidy_der, diff = raw[item.name]
         if equal[item.name]:
-            status, diff = "match", sp.Integer(0)
+            status = "match"
         else:
             status = "misprint" if downstream_ok(item.name) else "differs"
-            diff = tidy(diff)
-        results.append(Result(item.name, item.equation, status, tidy(der), pri, diff,
+        results.append(Result(item.name, item.equation, status, tidy_der, pri, diff,
                               item.name in errata))
     return results
 

@@ -7,11 +7,14 @@ facts are re-derived here independently of sbr_codegen.studies.audit where possi
 import contextlib
 import io
 import json
+from functools import cache
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from derivation import lagrange as La
+from derivation import newton as Nw
 from derivation import symbols as S
 from sbr_codegen.cli import main
 from sbr_codegen.report import audit_md
@@ -66,31 +69,51 @@ def test_exit_status_and_sections(run):
     assert list(data) == list(audit.SECTIONS)
 
 
+@cache
+def _sympy_linearization(model: str):
+    """(A, B)(p) at the upright from the SymPy model, independently of the generated code."""
+    xdot = sp.Matrix(Nw.state_derivative() if model == "paper" else La.state_derivative())
+    upright = dict.fromkeys(S.STATE + S.INPUT + S.DISTURBANCE, 0)
+    A, B = (xdot.jacobian(v).subs(upright) for v in (S.STATE, S.INPUT))
+    f = sp.lambdify([S.PARAMS], [A, B], "numpy")
+    return lambda p: tuple(np.array(m, dtype=float) for m in f(list(p)))
+
+
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("rider", RIDERS)
-def test_linearization_is_the_generated_jacobian(run, model, rider):
+def test_linearization_is_the_models_jacobian(run, model, rider):
+    """Against the SymPy Jacobian at the upright, and central differences of dynamics."""
     _, data, _ = run
     p = _rider_params(rider)
     A = np.array(data["linearization"][model][rider]["A"])
     B = np.array(data["linearization"][model][rider]["B"])
     assert A.shape == (6, 6) and B.shape == (6, 2)
-    A_gen, B_gen, _ = g.model(model).dynamics_jacobians(Z6, Z2, p, Z3)
-    assert np.array_equal(A, A_gen) and np.array_equal(B, B_gen)
+    A_sym, B_sym = _sympy_linearization(model)(p)
+    np.testing.assert_allclose(A, A_sym, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(B, B_sym, rtol=1e-12, atol=1e-14)
     A_fd, B_fd = _central_differences(model, p)
     for J, fd in ((A, A_fd), (B, B_fd)):
         np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.abs(J).max())
 
 
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("rider", RIDERS)
+def test_poles_are_the_roots_of_the_characteristic_polynomial(run, model, rider):
+    """The reported poles against the roots of det(sI - A) of the SymPy linearization
+    (Berkowitz's characteristic polynomial, not an eigenvalue solver)."""
+    ev = run[1]["poles"][model][rider]
+    assert len(ev) == 6 and all(len(z) == 2 for z in ev)
+    A_sym, _ = _sympy_linearization(model)(_rider_params(rider))
+    coeffs = [float(c) for c in sp.Matrix(A_sym).charpoly().all_coeffs()]
+    want = np.sort_complex(np.roots(coeffs))
+    got = np.sort_complex(np.array([complex(*z) for z in ev]))
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-7 * np.abs(want).max())
+    assert ev[0][0] == max(z[0] for z in ev) > 0  # the unstable pole first
+
+
 def test_json_shapes(run):
     _, data, _ = run
     for model in MODELS:
-        for rider in RIDERS:
-            ev = data["poles"][model][rider]
-            assert len(ev) == 6 and all(len(z) == 2 for z in ev)
-            A = np.array(data["linearization"][model][rider]["A"])
-            got = np.sort(np.array([complex(*z) for z in ev]))
-            np.testing.assert_allclose(got, np.sort(np.linalg.eigvals(A)), atol=1e-9)
-            assert ev[0][0] == max(z[0] for z in ev)  # the unstable pole first
         ident = data["identifiability"][model]
         assert all(type(ident[k]) is int for k in RANKS)
         assert set(ident["singular_values"]) == set(RANKS)
@@ -188,9 +211,17 @@ def test_passivity(run):
     for v in ps.values():
         assert v["within_bound"]  # ... but never more than its bound
         assert v["motor_off_max_relative_rate"] < 1e-12  # E is the model's own energy
+    # Energy balance at the worst state: with v = 0 the only power source is the two motor
+    # couples, C_i = -(K_m K_e / r + K_f) w_i between wheel i (speed w_i) and the chassis,
+    # so dE/dt = sum C_i (w_i - theta_p_dot), w_i = (x_wm_dot +- D/2 sec^2(delta) delta_dot)/R.
     w = ps["lagrangian"]["worst_state"]
-    b = S.NOMINAL["K_m"] * S.NOMINAL["K_e"] / S.NOMINAL["r"] + S.NOMINAL["K_f"]
-    assert ps["lagrangian"]["worst_power"] <= b * w["theta_p_dot"] ** 2 / 2 + 1e-12
+    n = S.NOMINAL
+    b = n["K_m"] * n["K_e"] / n["r"] + n["K_f"]
+    sway = n["D"] / 2 * w["delta_dot"] / np.cos(w["delta"]) ** 2
+    wheels = [(w["x_wm_dot"] + side * sway) / n["R"] for side in (1, -1)]
+    power = sum(-b * wi * (wi - w["theta_p_dot"]) for wi in wheels)
+    assert ps["lagrangian"]["worst_power"] == pytest.approx(power, rel=1e-9)
+    assert power > 0  # the absolute-speed EMF injects energy at this state
 
 
 def test_ranks(run):
@@ -211,11 +242,10 @@ def test_out_writes_every_file(run, update_goldens):
     assert not list(out.glob(".*"))  # no temp files left
 
 
-def test_terminal_summary(run):
+def test_terminal_summary(run, update_goldens):
+    """Every number of the terminal summary, to its printed digits (a golden file)."""
     text = audit_md.summary(run[1], audit.riders())
-    for word in ("linearization", "poles", "large_angle", "passivity", "closed_loop",
-                 "identifiability"):
-        assert word in text
+    golden.check("audit_2s/summary.txt", text, update_goldens)
 
 
 @pytest.mark.parametrize("argv", [["--closed-loop-duration", "-1"],

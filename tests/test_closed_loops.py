@@ -8,11 +8,15 @@ Each reference must reproduce the compiled run (same fall step, same samples) to
 tolerance, on the paper's cases and with noise, saturation and a disturbance on.
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
+from sbr_codegen.baselines import numpy_loop as numpy_loop_module
 from sbr_codegen.baselines import per_step
 from sbr_codegen.baselines.numpy_loop import NumpyClosedLoop, main, us_per_step
+from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 
@@ -88,6 +92,18 @@ def test_reference_with_noise_saturation_and_disturbance(loops, impl):
         assert np.abs(wheels).max() <= 4.0 + 1e-12
 
 
+@pytest.mark.parametrize("impl", sorted(TOLERANCE))
+def test_reference_with_friction_in_the_plant(loops, impl):
+    """The robot has motor friction (K_f, zero at nominal); the controller and the EKF
+    assume none. The same run in every loop, and one that friction changes."""
+    sc = load_case(1).with_changes(duration=2.0)
+    p_plant = sim.p_true(sc)
+    p_plant[g.PARAM_NAMES.index("K_f")] = 0.2
+    fast = sim.simulate(sc, "ESMC", p_plant=p_plant)
+    _assert_same_run(loops[impl](sc, "ESMC", p_plant=p_plant), fast, TOLERANCE[impl])
+    assert np.abs(fast.x[:, 3] - sim.simulate(sc, "ESMC").x[:, 3]).max() > 1e-4
+
+
 @pytest.mark.parametrize("case", range(1, 8))
 def test_per_step_reference_on_every_case_over_2_s(loops, case):
     sc = load_case(case).with_changes(duration=2.0)
@@ -96,9 +112,16 @@ def test_per_step_reference_on_every_case_over_2_s(loops, case):
                          TOLERANCE["per_step"])
 
 
-def test_timing_helper_and_main(numpy_loop, capsys):
-    sc = load_case(1)
-    us = us_per_step(sc, "ESMC", steps=50, loop=numpy_loop)
-    assert 0 < us < 1e5
+def test_timing_helper_and_main(numpy_loop, monkeypatch, capsys):
+    """The best of three runs per step: on a clock on which the three runs of 50 steps take
+    5, 3 and 4 s, 3 s / 50 = 60,000 us."""
+    ticks = iter([0.0, 5.0, 10.0, 13.0, 20.0, 24.0])
+    clock = SimpleNamespace(perf_counter=lambda: next(ticks))
+    monkeypatch.setattr(numpy_loop_module, "time", clock)
+    assert us_per_step(load_case(1), "ESMC", steps=50, loop=numpy_loop) == pytest.approx(6e4)
+    monkeypatch.undo()
+    with pytest.raises(RuntimeError, match="fell at its first step"):
+        falling = load_case(1).with_changes(theta_p=1.57, theta_p_dot=5.0)  # past pi/2 in 1 ms
+        us_per_step(falling, "ESMC", steps=5, loop=numpy_loop)
     assert main(["--steps", "20"]) == 0
     assert "us/step" in capsys.readouterr().out

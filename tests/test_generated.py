@@ -106,8 +106,12 @@ def test_smc_generated_vs_sympy(pts):
 
 
 def _spd(P):
-    return np.allclose(P, P.T, rtol=0, atol=1e-12 * np.abs(P).max()) and \
-        np.linalg.eigvalsh((P + P.T) / 2).min() > 0
+    """Positive definite (P is symmetric by construction: symmetric_from_upper)."""
+    try:
+        np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _open_loop_ekf(theta_p0: float, P_diag, Q_diag, R_diag):

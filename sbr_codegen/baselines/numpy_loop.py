@@ -123,9 +123,10 @@ class NumpyClosedLoop:
 
     # -- the loop ------------------------------------------------------------------------
 
-    def run(self, sc: Scenario, controller: str) -> Run:
+    def run(self, sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
         """One closed-loop run, the same :class:`~sbr_codegen.runtime.sim.Run` as the
-        compiled path (arrays cut at a fall)."""
+        compiled path (arrays cut at a fall; the plant's parameters ``p_plant``, by default
+        the nominal ones with the scenario's rider)."""
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; expected {CONTROLLERS}")
         if sc.simulation.model != self.model:
@@ -137,8 +138,9 @@ class NumpyClosedLoop:
         esmc, saturate, v_max = controller == "ESMC", sc.realism.saturation, sc.realism.v_max
         ref = reference_signal(sc, n)
         dist, noise = disturbance_signal(sc, n), noise_signal(sc, n)
-        p_true = NOMINAL_P.copy()
-        p_true[EST_INDEX[0]], p_true[EST_INDEX[1]] = sc.rider.M_R, sc.rider.L_r
+        p_true = NOMINAL_P.copy() if p_plant is None else np.asarray(p_plant, float)
+        if p_plant is None:
+            p_true[EST_INDEX[0]], p_true[EST_INDEX[1]] = sc.rider.M_R, sc.rider.L_r
         p_true_l = p_true.tolist()
         p_ctrl = NOMINAL_P
         gains = [float(v) for v in sc.gains[controller]]

@@ -17,14 +17,17 @@ from sbr_codegen.runtime.scenario import Scenario
 HALF_PI = np.pi / 2
 
 
-def run(sc: Scenario, controller: str, n_steps: int | None = None) -> sim.Run:
+def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
+        n_steps: int | None = None) -> sim.Run:
     """One closed-loop run, the same :class:`~sbr_codegen.runtime.sim.Run` as the
-    compiled path (cut at a fall)."""
+    compiled path (cut at a fall; the plant's parameters ``p_plant``, by default
+    :func:`sim.p_true`)."""
     n = sc.n_steps if n_steps is None else n_steps
     plant, paper = g.model(sc.simulation.model), g.model("paper")
     Ts, sub = sc.simulation.Ts, sc.simulation.substeps
     v_max = sc.realism.v_max
-    p_true, p_ctrl = sim.p_true(sc), g.NOMINAL.copy()
+    p_true = sim.p_true(sc) if p_plant is None else np.asarray(p_plant, float)
+    p_ctrl = g.NOMINAL.copy()
     i_mr, i_lr = g.ESTIMATED_INDEX
     gains = sc.gains[controller]
     ref = signals.reference_signal(sc, n)

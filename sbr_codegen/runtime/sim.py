@@ -116,11 +116,12 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     return Prepared(cfg, arrays, x0, initial_estimate(x0), np.asfortranarray(sc.ekf.P0))
 
 
-def simulate(sc: Scenario, controller: str) -> Run:
-    """One closed-loop run of ``controller`` ("ESMC" or "SMC") in one compiled call."""
+def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
+    """One closed-loop run of ``controller`` ("ESMC" or "SMC") in one compiled call (the
+    plant's parameters ``p_plant``, by default :func:`p_true`)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected {' or '.join(CONTROLLERS)}")
-    pr = prepare(sc, controller)
+    pr = prepare(sc, controller, p_plant=p_plant)
     n = sc.n_steps
     x, u = np.empty((n + 1, 6)), np.empty((n, 2))
     est, S = np.empty((n + 1, 2)), np.empty((n, 2))

@@ -1,0 +1,144 @@
+"""`make mutate`: mutation scores of the core, per module, and the hand-written mutants.
+
+Usage: python -m tests.mutation [--modules metrics,scenario] [--all] [--no-hand | --hand-only]
+                                [--jobs 2] [--source DIR] [--work DIR] [--json FILE]
+
+Exit 0 when every mutant is killed or listed as equivalent (tests/mutation/equivalent.md),
+1 when one survives unexplained (its diff is printed), 2 for bad usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from tests.mutation import equivalent, hand, plan
+from tests.mutation.mutmut_run import ModuleResult, run_module
+from tests.mutation.workspace import ROOT
+
+TARGET = 0.90
+
+
+def _args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m tests.mutation",
+                                description=__doc__.splitlines()[0])
+    p.add_argument("--modules", help="comma-separated module stems (default: all but the slow "
+                   f"ones: {', '.join(plan.SLOW)}); known: {', '.join(plan.SHORT)}")
+    p.add_argument("--all", action="store_true", help="every module, the slow ones included")
+    p.add_argument("--hand", help="comma-separated hand mutant ids (default: all)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--no-hand", action="store_true", help="mutmut only")
+    mode.add_argument("--hand-only", action="store_true", help="hand-written mutants only")
+    p.add_argument("--jobs", type=int, default=2, help="mutants run at once (default 2)")
+    p.add_argument("--source", type=Path, default=ROOT, help="the checkout to mutate")
+    p.add_argument("--work", type=Path, default=ROOT / "build" / "mutation",
+                   help="where the copies go (default build/mutation)")
+    p.add_argument("--json", type=Path, help="also write the results as JSON")
+    a = p.parse_args(argv)
+    if a.jobs < 1:
+        p.error("--jobs must be >= 1")
+    if a.modules:
+        unknown = [m for m in a.modules.split(",") if m not in plan.SHORT]
+        if unknown:
+            p.error(f"unknown module {unknown[0]!r}; known: {', '.join(plan.SHORT)}")
+    if a.hand:
+        ids = {m.id for m in hand.MUTANTS}
+        unknown = [h for h in a.hand.split(",") if h not in ids]
+        if unknown:
+            p.error(f"unknown hand mutant {unknown[0]!r}")
+    return a
+
+
+def _selected(a: argparse.Namespace) -> list[str]:
+    if a.modules:
+        return [plan.SHORT[m] for m in a.modules.split(",")]
+    return [path for stem, path in plan.SHORT.items() if a.all or stem not in plan.SLOW]
+
+
+def _pct(num: int, den: int) -> str:
+    return f"{100 * num / den:.1f} %" if den else "-"
+
+
+def module_table(results: list[ModuleResult]) -> str:
+    rows = ["| module | mutants | killed | survived (equivalent) | no tests | score | "
+            "score without equivalent |", "|---|---|---|---|---|---|---|"]
+    tot = {"n": 0, "k": 0, "s": 0, "e": 0, "z": 0}
+    for r in results:
+        if r.error:
+            rows.append(f"| {r.module} | error: {r.error} | | | | | |")
+            continue
+        s, e, z = len(r.survivors), r.equivalent, r.counts.get("no tests", 0)
+        rows.append(f"| {r.module} | {r.total} | {r.killed} | {s} ({e}) | {z} | "
+                    f"{_pct(r.killed, r.total)} | {_pct(r.killed, r.total - e)} |")
+        for k, v in zip("nksez", (r.total, r.killed, s, e, z), strict=True):
+            tot[k] += v
+    rows.append(f"| all | {tot['n']} | {tot['k']} | {tot['s']} ({tot['e']}) | {tot['z']} | "
+                f"{_pct(tot['k'], tot['n'])} | {_pct(tot['k'], tot['n'] - tot['e'])} |")
+    return "\n".join(rows)
+
+
+def hand_table(results: list[hand.HandResult]) -> str:
+    rows = ["| hand mutant | file | stands for | result |", "|---|---|---|---|"]
+    for r in results:
+        rows.append(f"| {r.mutant.id} | {r.mutant.path} | {r.mutant.bug} | {r.status}"
+                    f"{' (' + r.detail + ')' if r.status == 'error' else ''} |")
+    killed = sum(r.status == "killed" for r in results)
+    rows.append(f"| all | | | {killed} of {len(results)} killed |")
+    return "\n".join(rows)
+
+
+def _unexplained(results: list[ModuleResult]) -> list[str]:
+    out = []
+    for r in results:
+        for s in r.survivors:
+            if s.reason is None:
+                out.append(f"{r.module} :: {s.function} ({s.name})\n  - {s.removed.strip()}\n"
+                           f"  + {s.added.strip()}")
+        out.extend(f"{r.module} :: {n} (no test reaches it)" for n in r.no_tests)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = _args(argv)
+    a.work.mkdir(parents=True, exist_ok=True)
+    entries = equivalent.load()
+    modules: list[ModuleResult] = []
+    if not a.hand_only:
+        for module in _selected(a):
+            work = a.work / Path(module).stem
+            shutil.rmtree(work, ignore_errors=True)
+            print(f"mutmut: {module} ...", flush=True)
+            r = run_module(a.source, work, module, list(plan.MODULES[module]), a.jobs, entries)
+            modules.append(r)
+            print(f"  {r.killed} of {r.total} killed, {len(r.survivors)} survived "
+                  f"({r.equivalent} equivalent), {len(r.no_tests)} without tests, "
+                  f"{r.seconds:.0f} s{'; ' + r.error if r.error else ''}", flush=True)
+    hands: list[hand.HandResult] = []
+    if not a.no_hand:
+        print(f"hand-written mutants ({len(hand.MUTANTS)}) ...", flush=True)
+        hands = hand.run_all(a.source, a.work, a.jobs, tuple(a.hand.split(",")) if a.hand else None)
+    if modules:
+        print("\n" + module_table(modules))
+    if hands:
+        print("\n" + hand_table(hands))
+    bad = _unexplained(modules) + [f"hand mutant {h.mutant.id}: {h.status} {h.detail}"
+                                   for h in hands if h.status != "killed"]
+    bad += [f"{r.module}: {r.error}" for r in modules if r.error]
+    if bad:
+        print("\nnot killed and not listed in tests/mutation/equivalent.md:")
+        print("\n".join(bad))
+    if a.json:
+        a.json.write_text(json.dumps({
+            "modules": [{"module": r.module, "counts": r.counts, "seconds": r.seconds,
+                         "error": r.error, "no_tests": r.no_tests,
+                         "survivors": [vars(s) for s in r.survivors]} for r in modules],
+            "hand": [{"id": h.mutant.id, "status": h.status, "seconds": h.seconds,
+                      "detail": h.detail} for h in hands]}, indent=1) + "\n")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

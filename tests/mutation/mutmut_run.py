@@ -1,0 +1,158 @@
+"""mutmut 3 over one module at a time, with that module's tests, in a copy of the tree.
+
+Each module gets its own copy (``<work>/<stem>``) with a ``[tool.mutmut]`` section naming
+the module (``only_mutate``) and its tests (``pytest_add_cli_args_test_selection``). The
+mutants run in a fork server (``process_isolation = "forkserver"``) that has collected the
+tests (imported them and the project) but run none, so nothing an unmutated run computes
+or caches (the derivation, ``functools.cache`` results) leaks into a mutant, while the
+imports are paid once. Code that runs at import time is therefore never mutated in a
+mutant's process; mutmut reports it as reached by no test. The time limit per mutant is
+mutmut's: ``(expected test time + constant) * multiplier`` of CPU time, half that of wall
+time (generous: the machine is shared).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tests.mutation.equivalent import Entry, explain
+from tests.mutation.workspace import copy_tree
+
+TIMEOUT_MULTIPLIER = 8.0
+TIMEOUT_CONSTANT = 10.0  # s
+STATUSES = ("killed", "timeout", "survived", "no tests", "suspicious", "segfault",
+            "not checked")
+
+
+@dataclass
+class Survivor:
+    name: str
+    function: str
+    removed: str  # the source lines the mutant removes ...
+    added: str    # ... and the ones it puts in their place
+    reason: str | None = None  # why it is equivalent (tests/mutation/equivalent.md)
+
+
+@dataclass
+class ModuleResult:
+    module: str
+    counts: dict[str, int] = field(default_factory=dict)
+    survivors: list[Survivor] = field(default_factory=list)
+    no_tests: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+    error: str | None = None
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    @property
+    def killed(self) -> int:
+        return self.counts.get("killed", 0) + self.counts.get("timeout", 0)
+
+    @property
+    def equivalent(self) -> int:
+        return sum(s.reason is not None for s in self.survivors)
+
+
+def _config(module: str, tests: list[str], also_copy: list[str]) -> str:
+    return "\n".join([
+        "", "[tool.mutmut]",
+        'source_paths = ["derivation", "sbr_codegen"]',
+        f"only_mutate = {json.dumps([module])}",
+        f"also_copy = {json.dumps(also_copy)}",
+        f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
+        'pytest_add_cli_args = ["-p", "no:cacheprovider"]',
+        'process_isolation = "forkserver"',
+        'forkserver_warmup = "collect"',
+        f"timeout_multiplier = {TIMEOUT_MULTIPLIER}",
+        f"timeout_constant = {TIMEOUT_CONSTANT}",
+        "use_git_change_detection = false", ""])
+
+
+def prepare(source: Path, work: Path, module: str, tests: list[str]) -> Path:
+    """A copy of ``source`` in ``work`` configured to mutate ``module`` with ``tests``."""
+    copy_tree(source, work)
+    also_copy = sorted(p.name for p in work.iterdir()
+                       if p.name not in ("derivation", "sbr_codegen", "tests", "pyproject.toml"))
+    with open(work / "pyproject.toml", "a") as f:
+        f.write(_config(module, tests, also_copy))
+    return work
+
+
+def _mutmut(*args: str, cwd: Path, log=None) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("mutmut")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MUTANT_UNDER_TEST", "PYTEST_ADDOPTS", "SBR_CODEGEN_CACHE")}
+    return subprocess.run([str(exe), *args], cwd=cwd, env=env, text=True,
+                          stdout=log or subprocess.PIPE, stderr=subprocess.STDOUT)
+
+
+_RESULT = re.compile(r"^\s+(\S+): (.+)$")
+
+
+def _diff(work: Path, name: str) -> tuple[str, str]:
+    out = _mutmut("show", name, cwd=work).stdout.splitlines()
+    removed = [ln[1:] for ln in out if ln.startswith("-") and not ln.startswith("---")]
+    added = [ln[1:] for ln in out if ln.startswith("+") and not ln.startswith("+++")]
+    return "\n".join(removed), "\n".join(added)
+
+
+def count_mutants(work: Path, module: str) -> int:
+    """How many mutants mutmut makes of ``module`` (without running anything)."""
+    code = ("import sys; from pathlib import Path; from mutmut.mutation.file_mutation import "
+            "mutate_file_contents as m; p = sys.argv[1]; "
+            "print(len(m(p, Path(p).read_text()).mutant_names))")
+    out = subprocess.run([sys.executable, "-c", code, module], cwd=work, check=True,
+                         capture_output=True, text=True).stdout
+    return int(out.split()[-1])
+
+
+def function_of(name: str) -> str:
+    """``pkg.mod.x_func__mutmut_3`` -> ``func``; ``pkg.mod.xǁClassǁmeth__mutmut_1`` ->
+    ``Class.meth``."""
+    mangled = name.rsplit(".", 1)[1].rsplit("__mutmut_", 1)[0]
+    if mangled.startswith("xǁ"):
+        return mangled[2:].replace("ǁ", ".")
+    return mangled.removeprefix("x_")
+
+
+def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: int,
+               equivalents: list[Entry]) -> ModuleResult:
+    """Mutate ``module`` in a fresh copy at ``work`` and collect what survived."""
+    result = ModuleResult(module)
+    present = [t for t in tests if (source / t).is_file()]
+    prepare(source, work, module, present)
+    if not present:  # no tests at all: every mutant survives untested
+        n = count_mutants(work, module)
+        result.counts["no tests"] = n
+        result.no_tests = [f"all {n} mutants (none of {', '.join(tests)} exists)"]
+        return result
+    t0 = time.perf_counter()
+    with open(work / "mutmut.log", "w") as log:
+        proc = _mutmut("run", "--max-children", str(jobs), cwd=work, log=log)
+    result.seconds = time.perf_counter() - t0
+    listing = _mutmut("results", "--all", "True", cwd=work).stdout
+    statuses = {m.group(1): m.group(2) for m in map(_RESULT.match, listing.splitlines()) if m}
+    if proc.returncode != 0 or not statuses:
+        tail = (work / "mutmut.log").read_text(errors="replace").replace("\r", "\n")
+        result.error = f"mutmut exited {proc.returncode}: " + " | ".join(
+            ln.strip() for ln in tail.splitlines()[-6:] if ln.strip())
+        return result
+    for name, status in sorted(statuses.items()):
+        result.counts[status] = result.counts.get(status, 0) + 1
+        if status == "survived":
+            removed, added = _diff(work, name)
+            func = function_of(name)
+            result.survivors.append(Survivor(name, func, removed, added,
+                                             explain(equivalents, module, func, removed, added)))
+        elif status == "no tests":
+            result.no_tests.append(name)
+    return result

@@ -1,0 +1,66 @@
+"""Which modules are mutated, with which tests, and what is left out (and why).
+
+Each module is mutated with its own test files only: a mutant then runs the few tests that
+call the mutated function (mutmut 3 records which tests reach which function), not the
+whole suite, which keeps a run practical on two cores.
+
+The inputs of the generated code (``derivation/``, ``codegen/``) are tested here without
+the committed ``generated/`` C: a mutant of them does not change the compiled library
+until ``make regenerate``, so a test comparing the compiled code with SymPy would kill
+every such mutant for the wrong reason (staleness), and a test using only the compiled
+code could kill none. Their tests therefore check the SymPy and CasADi objects built in
+the test process; the end-to-end path (mutate, regenerate, test) is covered by the hand
+mutants of :mod:`tests.mutation.hand`.
+"""
+
+from __future__ import annotations
+
+#: module -> its test files (paths relative to the checkout).
+MODULES: dict[str, tuple[str, ...]] = {
+    # runtime
+    "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py",),
+    "sbr_codegen/runtime/signals.py": ("tests/test_signals.py",),
+    "sbr_codegen/runtime/scenario.py": ("tests/test_scenarios.py", "tests/test_scenario_rules.py"),
+    "sbr_codegen/runtime/sim.py": ("tests/test_sim.py", "tests/test_rollout.py",
+                                   "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
+    "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py",),
+    # studies
+    "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py", "tests/test_sim.py"),
+    "sbr_codegen/studies/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py"),
+    # codegen: the CasADi functions built in the test process
+    "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
+    "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
+                                            "tests/test_codegen_functions.py"),
+    # derivation: SymPy only, exact checks against the paper and symbolic identities
+    "derivation/newton.py": ("tests/test_derivation.py", "tests/test_friction.py"),
+    "derivation/smc.py": ("tests/test_derivation.py",),
+    "derivation/check.py": ("tests/test_derivation.py", "tests/test_cli_diff.py"),
+    "derivation/printed.py": ("tests/test_derivation.py",),
+    "derivation/symbols.py": ("tests/test_derivation.py", "tests/test_friction.py"),
+    "derivation/lagrange.py": ("tests/test_lagrange.py", "tests/test_friction.py"),
+    "derivation/observability.py": ("tests/test_observability.py",),
+    # slow: every mutant reruns the whole audit
+    "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
+    "derivation/variants.py": ("tests/test_audit.py",),
+}
+
+#: Modules left out of the default run (every mutant reruns the whole audit); --all or
+#: --modules audit,variants includes them.
+SLOW = ("audit", "variants")
+
+#: Modules of the core that are not mutated, and why.
+LEFT_OUT: dict[str, str] = {
+    "sbr_codegen/studies/bench.py":
+        "measures time; the project never asserts a timing, so no test can tell a changed "
+        "repetition count or timer from the real one",
+    "sbr_codegen/codegen/emit.py":
+        "writes files; checked byte for byte by the staleness gate and for determinism "
+        "(tests/test_codegen_golden.py), where every mutant is killed for staleness alone",
+    "sbr_codegen/codegen/header.py": "part of the emitted header, as emit.py",
+    "sbr_codegen/codegen/models.py":
+        "names the SymPy sources of each model; a change only shows after make regenerate, "
+        "so it is covered by the hand mutants (regenerated) and the closed-loop tests",
+}
+
+#: Short names for --modules (the file's stem).
+SHORT = {path.rsplit("/", 1)[1].removesuffix(".py"): path for path in MODULES}

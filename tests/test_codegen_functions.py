@@ -1,0 +1,199 @@
+"""``codegen/functions.py`` on its own: the CasADi functions it assembles, built here in the
+test process from a small made-up plant and control law, against NumPy written out by hand.
+
+The paper's model goes through the same assembly (``emit.build_functions``); what is
+checked here is the assembly itself (argument order, names, the RK4 step, the Jacobians,
+the EKF's prediction and Joseph update with the estimate projection, the SMC outputs),
+independently of the derivation and of the committed ``generated/`` code.
+"""
+
+import casadi as ca
+import numpy as np
+import pytest
+import sympy as sp
+
+from derivation import symbols as S
+from sbr_codegen.codegen import functions as F
+
+NX, NXA = F.NX, F.NXA
+I_MR, I_LR = F.EST_INDEX
+P_NOM = np.array([c.nominal for c in S.TABLE])
+
+
+def _toy_x_dot() -> list[sp.Expr]:
+    """A plant in the project's symbols using every argument vector (and M_R, L_r)."""
+    th, thd, xw, xwd, de, ded = S.STATE
+    return [thd,
+            S.g * sp.sin(th) / (S.h + S.L_r) - S.K_m * S.v_theta / (S.M_R + S.M_V) + S.f_dp / S.M_V,
+            xwd,
+            -S.K_e * xwd + S.R * S.v_theta + S.M_R * th / 100,
+            ded,
+            S.v_delta / (S.J_v + S.M_R * S.L_r**2) - S.K_f * ded + S.f_dl - 2 * S.f_dr]
+
+
+def toy_f(x, u, p, d) -> np.ndarray:
+    """The same plant, by hand."""
+    P = dict(zip(S.names(S.PARAMS), p, strict=True))
+    th, thd, _, xwd, _, ded = x
+    return np.array([
+        thd,
+        P["g"] * np.sin(th) / (P["h"] + P["L_r"]) - P["K_m"] * u[0] / (P["M_R"] + P["M_V"])
+        + d[0] / P["M_V"],
+        xwd,
+        -P["K_e"] * xwd + P["R"] * u[0] + P["M_R"] * th / 100,
+        ded,
+        u[1] / (P["J_v"] + P["M_R"] * P["L_r"] ** 2) - P["K_f"] * ded + d[1] - 2 * d[2]])
+
+
+def toy_rk4(x, u, p, d, dt) -> np.ndarray:
+    k1 = toy_f(x, u, p, d)
+    k2 = toy_f(x + dt / 2 * k1, u, p, d)
+    k3 = toy_f(x + dt / 2 * k2, u, p, d)
+    k4 = toy_f(x + dt * k3, u, p, d)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def toy_law() -> dict[str, sp.Expr]:
+    return {"v_theta": S.K_theta * S.theta_p + S.a_theta * S.theta_d_dot + S.M_R,
+            "v_delta": S.K_delta * (S.delta - S.delta_d) + S.a_delta * S.delta_d_ddot * S.L_r,
+            "S_theta": S.theta_p_dot + S.theta_d, "S_delta": S.delta_dot - S.delta_d_dot,
+            "v_l": (S.v_theta + S.v_delta) / 2, "v_r": (S.v_theta - 3 * S.v_delta) / 2}
+
+
+@pytest.fixture(scope="module")
+def fns() -> dict[str, ca.Function]:
+    plant = F.Plant.from_sympy(_toy_x_dot())
+    funcs = [*F.plant_functions("toy", plant), F.smc_function("toy", toy_law()),
+             *F.ekf_functions("toy", plant),
+             F.geometry_function("toy", {"M": S.M_R + S.M_V, "L": S.h * S.L_r,
+                                         "J_r": S.M_R * S.L_r**2, "J": S.J_v - S.M_R})]
+    return {f.name().removeprefix("toy_"): f for f in funcs}
+
+
+def _np(*outs) -> list[np.ndarray]:
+    return [np.array(o, dtype=float) for o in outs]
+
+
+def _point(seed: int):
+    rng = np.random.default_rng(seed)
+    p = P_NOM.copy()
+    p[I_MR], p[I_LR] = rng.uniform(0, 250), rng.uniform(0.1, 3)
+    p[list(S.PARAMS).index(S.K_f)] = rng.uniform(0, 0.5)
+    return rng.uniform(-1, 1, NX), rng.uniform(-10, 10, 2), p, rng.uniform(-5, 5, 3), rng
+
+
+def test_names_signatures_and_dense_outputs(fns):
+    assert set(fns) == set(F.SIGNATURES)
+    for name, f in fns.items():
+        args, outs = F.SIGNATURES[name]
+        assert f.name() == f"toy_{name}"
+        assert f.name_in() == [a for a, _, _ in args]
+        assert f.name_out() == [o for o, _, _ in outs]
+        for k, (_, r, c) in enumerate(args):
+            assert (f.size1_in(k), f.size2_in(k)) == (r, c)
+        for k, (_, r, c) in enumerate(outs):
+            assert (f.size1_out(k), f.size2_out(k)) == (r, c) and f.nnz_out(k) == r * c
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_dynamics_rk4_and_jacobians(fns, seed):
+    x, u, p, d, _ = _point(seed)
+    (xdot,) = _np(fns["dynamics"](x, u, p, d))
+    np.testing.assert_allclose(xdot.ravel(), toy_f(x, u, p, d), rtol=1e-14, atol=1e-14)
+    (xn,) = _np(fns["rk4_step"](x, u, p, d, 0.01))
+    np.testing.assert_allclose(xn.ravel(), toy_rk4(x, u, p, d, 0.01), rtol=1e-14, atol=1e-15)
+    jx, ju, jt = _np(*fns["dynamics_jacobians"](x, u, p, d))
+    for jac, vec, arg in ((jx, x, 0), (ju, u, 1), (jt, p[[I_MR, I_LR]], 2)):
+        for j in range(vec.size):
+            args = [x.copy(), u.copy(), p.copy(), d]
+            h = 1e-6 * max(1.0, abs(vec[j]))
+            target, idx = (args[arg], j) if arg < 2 else (args[2], (I_MR, I_LR)[j])
+            target[idx] += h
+            up = toy_f(*args)
+            target[idx] -= 2 * h
+            fd = (up - toy_f(*args)) / (2 * h)
+            np.testing.assert_allclose(jac[:, j], fd, rtol=1e-6, atol=1e-7)
+
+
+def test_smc_outputs_in_order_with_the_wheel_voltages_of_the_law(fns):
+    x, _, p, _, rng = _point(7)
+    ref, gains = rng.uniform(-1, 1, 6), rng.uniform(0.5, 5, 4)
+    v_th, v_de, s_th, s_de, v_l, v_r = (float(o) for o in fns["smc"](x, ref, p, gains))
+    assert v_th == pytest.approx(gains[0] * x[0] + gains[1] * ref[1] + p[I_MR], rel=1e-14)
+    assert v_de == pytest.approx(gains[2] * (x[4] - ref[3]) + gains[3] * ref[5] * p[I_LR],
+                                 rel=1e-14)
+    assert (s_th, s_de) == pytest.approx((x[1] + ref[0], x[5] - ref[4]), rel=1e-14)
+    assert (v_l, v_r) == pytest.approx(((v_th + v_de) / 2, (v_th - 3 * v_de) / 2), rel=1e-14)
+
+
+def test_geometry_outputs_in_order(fns):
+    p = P_NOM.copy()
+    M, L, J_r, J = (float(o) for o in fns["geometry"](p))
+    P = dict(zip(S.names(S.PARAMS), p, strict=True))
+    assert (M, L, J_r, J) == pytest.approx((P["M_R"] + P["M_V"], P["h"] * P["L_r"],
+                                            P["M_R"] * P["L_r"] ** 2, P["J_v"] - P["M_R"]))
+
+
+def _augmented(xa, u, p, dt):
+    q = p.copy()
+    q[[I_MR, I_LR]] = xa[NX:]
+    return np.r_[toy_rk4(xa[:NX], u, q, np.zeros(3), dt), xa[NX:]]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_ekf_prediction(fns, seed):
+    """xa_pred = RK4 map with (M_R, L_r) from xa and d = 0; P_pred = F P F^T + Q."""
+    x, u, p, _, rng = _point(seed)
+    xa = np.r_[x, rng.uniform(1, 250), rng.uniform(0.1, 3)]
+    A = rng.normal(size=(NXA, NXA))
+    P, Q = A @ A.T, np.diag(rng.uniform(0, 0.1, NXA))
+    Q[0, 1] = Q[1, 0] = 0.01
+    xa_pred, P_pred = _np(*fns["ekf_predict"](xa, P, u, p, Q, 0.01))
+    np.testing.assert_allclose(xa_pred.ravel(), _augmented(xa, u, p, 0.01), rtol=1e-13)
+    Fd = np.empty((NXA, NXA))
+    for j in range(NXA):
+        h = 1e-6 * max(1.0, abs(xa[j]))
+        e = np.zeros(NXA)
+        e[j] = h
+        Fd[:, j] = (_augmented(xa + e, u, p, 0.01) - _augmented(xa - e, u, p, 0.01)) / (2 * h)
+    np.testing.assert_allclose(P_pred, Fd @ P @ Fd.T + Q, rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_ekf_update_joseph_form_with_projection(fns, seed):
+    rng = np.random.default_rng(seed)
+    A, B = rng.normal(size=(NXA, NXA)), rng.normal(size=(NX, NX))
+    P, R = A @ A.T + 0.1 * np.eye(NXA), B @ B.T + 0.1 * np.eye(NX)
+    xa, y = np.r_[rng.normal(size=NX), 0.3, 0.2], rng.normal(size=NX) * 3
+    xa_new, P_new, innov = _np(*fns["ekf_update"](xa, P, y, R))
+    H = np.hstack([np.eye(NX), np.zeros((NX, 2))])
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+    I_KH = np.eye(NXA) - K @ H
+    corrected = xa + K @ (y - xa[:NX])
+    np.testing.assert_allclose(innov.ravel(), y - xa[:NX], rtol=1e-15)
+    np.testing.assert_allclose(xa_new.ravel(), np.r_[corrected[:NX], np.maximum(corrected[NX:], 0)],
+                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(P_new, I_KH @ P @ I_KH.T + K @ R @ K.T, rtol=1e-10, atol=1e-12)
+
+
+def test_spd_solve_and_symmetric_from_upper():
+    rng = np.random.default_rng(9)
+    A = rng.normal(size=(5, 5))
+    S_num, B_num = A @ A.T + np.eye(5), rng.normal(size=(5, 3))
+    Ssym, Bsym = ca.SX.sym("S", 5, 5), ca.SX.sym("B", 5, 3)
+    solve = ca.Function("s", [Ssym, Bsym], [F.spd_solve(Ssym, Bsym)])
+    np.testing.assert_allclose(np.array(solve(S_num, B_num)), np.linalg.solve(S_num, B_num),
+                               rtol=1e-12)
+    M = ca.SX.sym("M", 4, 4)
+    sym = ca.Function("u", [M], [F.symmetric_from_upper(M)])
+    X = rng.normal(size=(4, 4))  # not symmetric: the upper triangle wins
+    np.testing.assert_array_equal(np.array(sym(X)), np.triu(X) + np.triu(X, 1).T)
+
+
+def test_with_estimates_replaces_exactly_the_rider():
+    p, theta = ca.SX.sym("p", F.NP), ca.SX.sym("t", 2)
+    f = ca.Function("w", [p, theta], [F.with_estimates(p, theta)])
+    out = np.array(f(P_NOM, [7.0, 9.0])).ravel()
+    want = P_NOM.copy()
+    want[[I_MR, I_LR]] = 7.0, 9.0
+    np.testing.assert_array_equal(out, want)

@@ -1,0 +1,173 @@
+"""Every validation rule of the scenario loader, parametrised over the rules themselves.
+
+The rules live on the fields of the section dataclasses (``runtime/scenario.py``); a new
+field is tested here without a new line. What a rule must enforce is read from the words
+it shows the user (``Rule.allowed``: "a voltage > 0 V", "a list of 8 variances >= 0",
+"one of paper, lagrangian", "a symmetric positive-definite 8x8 matrix"), never from its
+check, so a rule whose check is removed or loosened fails here: its words promise what
+the loader no longer enforces.
+"""
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+from sbr_codegen.runtime import scenario
+from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
+
+BASE = """
+[rider]
+M_R = 100.0
+L_r = 2.0
+[gains.ESMC]
+K_theta = 2.0
+a_theta = 1.0
+K_delta = 1.0
+a_delta = 1.0
+[gains.SMC]
+K_theta = 2.0
+a_theta = 1.0
+K_delta = 1.0
+a_delta = 1.0
+"""
+RULES = [(section, key, rule) for section in scenario.SECTIONS
+         for key, rule in scenario.rules(section).items()]
+_BOUND = re.compile(r"(>=|>)\s*(-?\d+(?:\.\d+)?)")
+
+
+def toml(value) -> str:
+    """A TOML literal (nan and inf included)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") \
+            if math.isinf(value) else repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml(v) for v in value) + "]"
+    if isinstance(value, str):
+        return json.dumps(value)
+    return repr(value)
+
+
+def _load(tmp_path, section: str, key: str, value):
+    """Load BASE with ``section.key = value`` (replacing BASE's own line if it has one)."""
+    line = f"{key} = {toml(value)}"
+    if f"[{section}]\n" in BASE:
+        text = re.sub(rf"^{key} = .*$", lambda _: line, BASE, count=1, flags=re.M)
+    else:
+        text = BASE + f"[{section}]\n{line}\n"
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    return load(path)
+
+
+def _numbers(allowed: str, integer: bool) -> tuple[list, list]:
+    """(accepted, rejected) numbers for the bound the words state (none: any number)."""
+    m = _BOUND.search(allowed)
+    if m is None:
+        return ([-1.5, 0.0, 1e6] if not integer else [-3, 0, 7]), []
+    op, bound = m.group(1), float(m.group(2))
+    if integer:
+        b = int(bound)
+        return ([b + 1, b + 5], [b]) if op == ">" else ([b, b + 5], [b - 1])
+    eps = 1e-9 * max(1.0, abs(bound))
+    return ([bound + eps, bound + 5.0], [bound, bound - 1.0]) if op == ">" else \
+        ([bound, bound + 5.0], [bound - eps, bound - 1.0])
+
+
+def probes(rule: scenario.Rule) -> tuple[list, list]:
+    """Values the rule's words accept and values they reject."""
+    text = rule.allowed
+    if rule.kind == "number":
+        ok, bad = _numbers(text, integer=False)
+        return ok, bad + [math.nan, math.inf, -math.inf, "1.0", True, [1.0]]
+    if rule.kind == "integer":
+        ok, bad = _numbers(text, integer=True)
+        return ok, bad + [2.5, float(ok[0]), True, "1"]
+    if rule.kind == "flag":
+        return [True, False], [1, 0, "true"]
+    if rule.kind == "text":
+        if text.startswith("one of "):
+            choices = text.removeprefix("one of ").split(", ")
+            return choices, ["no-such-" + choices[0], 1]
+        return ["any text", ""], [1, True]
+    if rule.kind == "vector":
+        n = rule.size
+        assert f"list of {n} " in text
+        ok, bad = _numbers(text, integer=False)
+        return [[ok[0]] * n, [ok[1]] * n], [
+            [ok[0]] * (n - 1), [ok[0]] * (n + 1), ok[0],
+            *([ok[0]] * (n - 1) + [b] for b in bad),
+            *([ok[0]] * (n - 1) + [v] for v in (math.nan, math.inf, "x"))]
+    assert rule.kind == "matrix", rule.kind
+    return _matrices(rule.size, semidefinite="semidefinite" in text)
+
+
+def _matrices(n: int, semidefinite: bool) -> tuple[list, list]:
+    eye = np.eye(n)
+    rank_deficient = np.diag([0.0] + [1.0] * (n - 1))
+    indefinite = np.diag([-1e-3] + [1.0] * (n - 1))
+    skew = eye.copy()
+    skew[0, 1] = 0.5  # not symmetric
+    nan, inf = eye.copy(), eye.copy()
+    nan[1, 1], inf[0, 0] = math.nan, math.inf
+    ok = [eye, 2.0 * eye + 0.1 * (np.ones((n, n)))]  # full, with correlations
+    bad = [indefinite, skew, nan, inf, np.eye(n - 1), np.eye(n + 1), 1.0, [1.0] * n]
+    (ok if semidefinite else bad).append(rank_deficient)
+    return [m.tolist() for m in ok], [m.tolist() if isinstance(m, np.ndarray) else m
+                                      for m in bad]
+
+
+def test_every_section_has_rules():
+    assert {s for s, _, _ in RULES} == set(scenario.SECTIONS)
+    assert len(RULES) >= 50
+
+
+@pytest.mark.parametrize("section,key,rule", RULES, ids=[f"{s}.{k}" for s, k, _ in RULES])
+def test_rule_enforces_what_it_says(tmp_path, section, key, rule):
+    accepted, rejected = probes(rule)
+    assert accepted and rejected
+    for value in accepted:
+        _load(tmp_path, section, key, value)  # no error
+    for value in rejected:
+        with pytest.raises(ScenarioError) as err:
+            _load(tmp_path, section, key, value)
+        msg = str(err.value)
+        assert msg.startswith("bad.toml: ") and "\n" not in msg, msg
+        assert f"{section}.{key}" in msg and f"expected {rule.allowed}" in msg, msg
+
+
+def test_every_settable_key_is_validated_by_with_changes_too():
+    sc = load_case(1)
+    for section, key, rule in RULES:
+        if key not in scenario.KEY_SECTION or section == "ekf":
+            continue
+        _, rejected = probes(rule)
+        with pytest.raises(ScenarioError, match=re.escape(f"{section}.{key}")):
+            sc.with_changes(**{key: rejected[0]})
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf, True, "2.0"])
+def test_gains_must_be_numbers_above_zero(tmp_path, value):
+    path = tmp_path / "bad.toml"
+    path.write_text(BASE.replace("K_delta = 1.0", f"K_delta = {toml(value)}", 1))
+    with pytest.raises(ScenarioError, match=r"gains\.ESMC\.K_delta = .* expected a number > 0"):
+        load(path)
+
+
+def test_smallest_gain_above_zero_is_accepted(tmp_path):
+    path = tmp_path / "ok.toml"
+    path.write_text(BASE.replace("K_delta = 1.0", "K_delta = 1e-12", 1))
+    assert load(path).gains["ESMC"][2] == 1e-12
+
+
+@pytest.mark.parametrize("gains", [[1.0, 1.0, 1.0], [1.0, 0.0, 1.0, 1.0], [1.0, -1, 1, 1],
+                                   [1.0, math.nan, 1.0, 1.0], [math.inf, 1.0, 1.0, 1.0]])
+def test_with_gains_refuses_what_the_loader_refuses(gains):
+    with pytest.raises(ScenarioError, match="gains.SMC"):
+        load_case(1).with_gains("SMC", gains)
+    assert list(load_case(1).with_gains("SMC", [3.0, 1.0, 2.0, 1.0]).gains["SMC"]) == \
+        [3.0, 1.0, 2.0, 1.0]

@@ -1,0 +1,176 @@
+"""The report's verdicts (``studies/cases.py``) on constructed numbers: inside, on and
+outside the factor-2 band, and the EKF's convergence thresholds. No simulation runs
+here except where a function needs one; the inputs are made up so the answers are known."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.metrics import TABLE_ROWS
+from sbr_codegen.runtime.scenario import Paper, load_case
+from sbr_codegen.studies import cases
+
+
+@pytest.mark.parametrize("ours,paper,inside", [
+    (1.0, 1.0, True),
+    (1.5, 1.0, True), (0.7, 1.0, True),            # inside the band
+    (2.0, 1.0, True), (0.5, 1.0, True),            # on its edges (inclusive)
+    (2.0 * (1 + 1e-12), 1.0, False),               # just outside, above ...
+    (0.5 * (1 - 1e-12), 1.0, False),               # ... and below
+    (3.0, 1.0, False), (0.1, 1.0, False),
+    (-1.5, 1.0, True), (1.5, -1.0, True), (-3.0, -1.0, False),  # sizes: signs do not count
+    (4e-4, 2e-4, True), (4.0001e-4, 2e-4, False),  # scale free
+    (0.0, 1.0, False), (None, 1.0, False), (1.0, 0.0, False),   # nothing to compare
+])
+def test_within_factor_two(ours, paper, inside):
+    assert cases.FACTOR == 2.0
+    assert cases.within_factor(ours, paper) is inside
+
+
+def _ours(esmc_fell=False, smc_fell=False, **rows):
+    comparison = {k: 1.0 for k, _, _ in TABLE_ROWS}
+    comparison["v_theta_difference_at_0.01s"] = 1.0
+    comparison.update({k: v for k, v in rows.items() if k in comparison})
+    return {"ESMC": {"fell": esmc_fell, "v_theta_initial": rows.get("esmc_v0", 0.8)},
+            "SMC": {"fell": smc_fell, "v_theta_initial": rows.get("smc_v0", 9.8)},
+            "comparison": comparison}
+
+
+def test_stability_claims():
+    paper = Paper(smc_stable=False, esmc_stable=True)
+    v = cases.verdicts(paper, _ours(smc_fell=True))
+    assert v["smc_stable"] == {"paper": False, "ours": False, "verdict": "reproduced"}
+    assert v["esmc_stable"] == {"paper": True, "ours": True, "verdict": "reproduced"}
+    v = cases.verdicts(paper, _ours(esmc_fell=True))
+    assert v["smc_stable"]["verdict"] == v["esmc_stable"]["verdict"] == "differs"
+    assert (v["smc_stable"]["ours"], v["esmc_stable"]["ours"]) == (True, False)
+
+
+def test_every_table_row_gets_a_verdict_from_its_own_number():
+    """Each row with a paper claim is judged on its own value: one row at a time is moved
+    outside the band, and only that row's verdict changes."""
+    keys = [k for k, _, _ in TABLE_ROWS]
+    paper = Paper(**{k: 1.0 for k in keys}, v_theta_difference_at_0_01s=1.0,
+                  esmc_v_theta_initial=0.8, smc_v_theta_initial=9.8)
+    base = cases.verdicts(paper, _ours())
+    judged = [*keys, "v_theta_difference_at_0_01s", "esmc_v_theta_initial",
+              "smc_v_theta_initial"]
+    assert {k: base[k]["verdict"] for k in judged} == dict.fromkeys(judged, "reproduced")
+    for key in keys:
+        v = cases.verdicts(paper, _ours(**{key: 2.5}))
+        assert v[key] == {"paper": 1.0, "ours": 2.5, "verdict": "differs"}
+        assert all(v[k]["verdict"] == "reproduced" for k in judged if k != key)
+    v = cases.verdicts(paper, _ours(**{"v_theta_difference_at_0.01s": 0.4}))
+    assert v["v_theta_difference_at_0_01s"]["verdict"] == "differs"
+    v = cases.verdicts(paper, _ours(esmc_v0=0.3, smc_v0=19.0))
+    assert v["esmc_v_theta_initial"] == {"paper": 0.8, "ours": 0.3, "verdict": "differs"}
+    assert v["smc_v_theta_initial"] == {"paper": 9.8, "ours": 19.0, "verdict": "reproduced"}
+
+
+def test_rows_without_a_claim_get_no_verdict():
+    v = cases.verdicts(Paper(max_delta_difference=1.0), _ours())
+    assert list(v) == ["max_delta_difference"]
+
+
+@pytest.mark.parametrize("fell", ["ESMC", "SMC"])
+def test_a_fall_is_noted_on_differing_rows_only(fell):
+    paper = Paper(max_theta_p_difference=1.0, max_delta_difference=1.0, smc_stable=True)
+    v = cases.verdicts(paper, _ours(esmc_fell=fell == "ESMC", smc_fell=fell == "SMC",
+                                    max_theta_p_difference=10.0))
+    assert v["max_theta_p_difference"]["note"].startswith("a run fell")
+    assert "note" not in v["max_delta_difference"]  # reproduced: nothing to excuse
+    assert "note" not in v["smc_stable"]  # a stability verdict needs no excuse
+    assert "note" not in cases.verdicts(paper, _ours(max_theta_p_difference=10.0))[
+        "max_theta_p_difference"]  # nothing fell
+
+
+UPPER = Paper(ekf_M_R_fraction_at_0_5s=0.96, ekf_L_r_fraction_at_0_5s=0.866,
+              ekf_convergence_time=3.3)
+LOWER = Paper(ekf_convergence_time=2.0)
+
+
+def _ekf(f_m=0.96, f_l=0.866, t_m=1.0, t_l=3.3):
+    return {"M_R": {"fraction_at_0.5s": f_m, "time_within_1pct": t_m},
+            "L_r": {"fraction_at_0.5s": f_l, "time_within_1pct": t_l}}
+
+
+@pytest.mark.parametrize("result,verdict", [
+    (_ekf(), "reproduced"),
+    (_ekf(f_m=0.9899), "reproduced"), (_ekf(f_m=0.9301), "reproduced"),  # 3 points either way
+    (_ekf(f_m=0.9901), "differs"), (_ekf(f_m=0.9299), "differs"),
+    (_ekf(f_l=0.9159), "reproduced"), (_ekf(f_l=0.8161), "reproduced"),  # 5 points
+    (_ekf(f_l=0.9161), "differs"), (_ekf(f_l=0.8159), "differs"),
+    (_ekf(t_l=6.6), "reproduced"), (_ekf(t_l=6.61), "differs"),       # by twice 3.3 s
+    (_ekf(t_l=None), "differs"), (_ekf(f_m=None), "differs"), (_ekf(f_l=None), "differs"),
+])
+def test_ekf_verdict_at_the_upper_limit(result, verdict):
+    out = cases.ekf_verdicts(UPPER, result, _ekf())
+    assert out["default"]["verdict"] == verdict
+    assert out["alternative"]["verdict"] == "reproduced"
+    assert out["default"] == {"fraction_M_R": result["M_R"]["fraction_at_0.5s"],
+                              "fraction_L_r": result["L_r"]["fraction_at_0.5s"],
+                              "time_M_R": result["M_R"]["time_within_1pct"],
+                              "time_L_r": result["L_r"]["time_within_1pct"],
+                              "verdict": verdict}
+
+
+@pytest.mark.parametrize("t_m,verdict", [(2.0, "reproduced"), (1.0, "reproduced"),
+                                         (4.0, "reproduced"), (0.99, "differs"),
+                                         (4.01, "differs"), (None, "differs")])
+def test_ekf_verdict_at_the_lower_limit(t_m, verdict):
+    out = cases.ekf_verdicts(LOWER, _ekf(t_m=t_m, f_m=None, f_l=None, t_l=None), _ekf())
+    assert out["default"]["verdict"] == verdict
+
+
+def test_ekf_convergence_of_a_constructed_run():
+    """An estimate that closes its error exponentially (time constant 0.25 s)."""
+    t = np.arange(3001) * 1e-3
+    sc = load_case(1)
+    est = np.c_[200 - 120 * np.exp(-t / 0.25), 3.0 - 1.2 * np.exp(-t / 0.25)]
+    run = sim.Run("ESMC", t, np.zeros((3001, 6)), np.zeros((3000, 2)), np.zeros((3000, 2)),
+                  est, np.zeros((3000, 6)), None)
+    out = cases.ekf_convergence(run, sc)
+    # at 0.5 s: 1 - (initial error / truth) e^-2
+    assert out["M_R"]["truth"] == 200.0 and out["L_r"]["truth"] == 3.0
+    assert out["M_R"]["initial"] == 80.0 and out["L_r"]["initial"] == pytest.approx(1.8)
+    assert out["M_R"]["fraction_at_0.5s"] == pytest.approx(1 - 0.6 * np.exp(-2), rel=1e-6)
+    assert out["L_r"]["fraction_at_0.5s"] == pytest.approx(1 - 0.4 * np.exp(-2), rel=1e-6)
+    # within 1 % of the truth once 0.6 e^(-t/0.25) <= 0.01: t = 0.25 ln 60 (one step late)
+    assert out["M_R"]["time_within_1pct"] == pytest.approx(0.25 * np.log(60), abs=1e-3)
+    assert out["M_R"]["final_error"] == pytest.approx(-120 * np.exp(-12), rel=1e-9)
+
+
+def test_table7_row_pairs_each_paper_number_with_ours():
+    paper = Paper(table7_initial_tilt=0.0, table7_max_deflection=1.9e-4, table7_ss_error=1e-5,
+                  table7_settling_time=2.0, table7_v_initial=0.8, table7_v_max=1.1)
+    sc = dataclasses.replace(load_case(1), paper=paper)
+    ours = {"ESMC": {"max_abs_theta_after_skip": 1.0, "steady_state_error": 2.0,
+                     "settling_time": 3.0, "v_theta_initial": 4.0, "max_abs_v_theta": 5.0}}
+    rows = cases.table7_row(sc, ours)
+    assert [(p, o) for _, p, o in rows] == [(0.0, sc.x0[0]), (1.9e-4, 1.0), (1e-5, 2.0),
+                                            (2.0, 3.0), (0.8, 4.0), (1.1, 5.0)]
+    assert [label.split(" [")[0] for label, _, _ in rows] == [
+        "initial tilt", "max deflection", "steady-state error", "settling time",
+        "initial control", "maximum control"]
+
+
+def test_rider_geometry_follows_eqs_26_and_27():
+    """Fig 28: L (Eq 27) and J_r (Eq 26) at +10 % steps, against the equations by hand."""
+    from sbr_codegen.runtime import compiled as g
+
+    nominal = dict(zip(g.PARAM_NAMES, g.NOMINAL, strict=True))
+    geo = cases.rider_geometry()
+    steps = np.arange(11) * 0.1
+    np.testing.assert_allclose(geo["steps"], steps)
+
+    def L(m_r, l_r):
+        return (nominal["M_V"] * nominal["h"] / 2 + m_r * nominal["c_R"] * l_r) / (
+            m_r + nominal["M_V"])
+
+    m0, l0 = nominal["M_R"], nominal["L_r"]
+    np.testing.assert_allclose(geo["L_vs_L_r"], L(m0, l0 * (1 + steps)), rtol=1e-14)
+    np.testing.assert_allclose(geo["L_vs_M_R"], L(m0 * (1 + steps), l0), rtol=1e-14)
+    np.testing.assert_allclose(geo["J_r_vs_L_r"], m0 * (l0 * (1 + steps)) ** 2 / 3, rtol=1e-14)
+    np.testing.assert_allclose(geo["J_r_vs_M_R"], m0 * (1 + steps) * l0**2 / 3, rtol=1e-14)
