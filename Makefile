@@ -5,8 +5,9 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-stamp
+MSTAMP  := $(VENV)/.mutate-stamp
 
-.PHONY: install test regenerate reproduce bench lint clean
+.PHONY: install test regenerate reproduce bench lint clean mutate
 
 # Create .venv and install the project (editable) with its dev extra; redone when
 # pyproject.toml changes.
@@ -38,6 +39,17 @@ reproduce: install
 # sweep throughput, reproduction time, regenerate time, memory), as ratios to targets.
 bench: install
 	$(BIN)/sbr-codegen bench
+
+# Mutation testing of the core (tests/mutation): mutmut over each core module with its own
+# tests, then the hand-written mutants (C runtime, generated-code inputs, regenerated);
+# prints the score per module. Long: MODULES=metrics,scenario for a subset, MUTATE_ARGS=--all
+# to include the audit, --hand-only / --no-hand for one half.
+$(MSTAMP): pyproject.toml $(STAMP)
+	$(BIN)/pip install --quiet -e '.[dev,distributed,mutate]'
+	touch $(MSTAMP)
+
+mutate: $(MSTAMP)
+	$(BIN)/python -m tests.mutation $(if $(MODULES),--modules $(MODULES)) $(MUTATE_ARGS)
 
 # Static checks.
 lint: install

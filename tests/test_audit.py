@@ -73,10 +73,9 @@ def test_exit_status_and_sections(run):
 def _sympy_linearization(model: str):
     """(A, B)(p) at the upright from the SymPy model, independently of the generated code."""
     xdot = sp.Matrix(Nw.state_derivative() if model == "paper" else La.state_derivative())
-    upright = dict.fromkeys(S.STATE + S.INPUT + S.DISTURBANCE, 0)
-    A, B = (xdot.jacobian(v).subs(upright) for v in (S.STATE, S.INPUT))
-    f = sp.lambdify([S.PARAMS], [A, B], "numpy")
-    return lambda p: tuple(np.array(m, dtype=float) for m in f(list(p)))
+    f = sp.lambdify([S.STATE, S.INPUT, S.PARAMS, S.DISTURBANCE],
+                    [xdot.jacobian(S.STATE), xdot.jacobian(S.INPUT)], "numpy")
+    return lambda p: tuple(np.array(m, dtype=float) for m in f(Z6, Z2, list(p), Z3))
 
 
 @pytest.mark.parametrize("model", MODELS)

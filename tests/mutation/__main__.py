@@ -1,7 +1,8 @@
 """`make mutate`: mutation scores of the core, per module, and the hand-written mutants.
 
 Usage: python -m tests.mutation [--modules metrics,scenario] [--all] [--no-hand | --hand-only]
-                                [--jobs 2] [--source DIR] [--work DIR] [--json FILE]
+                                [--hand IDS] [--hand-tests own|suite] [--jobs 2]
+                                [--source DIR] [--work DIR] [--json FILE]
 
 Exit 0 when every mutant is killed or listed as equivalent (tests/mutation/equivalent.md),
 1 when one survives unexplained (its diff is printed), 2 for bad usage.
@@ -32,6 +33,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--no-hand", action="store_true", help="mutmut only")
     mode.add_argument("--hand-only", action="store_true", help="hand-written mutants only")
+    p.add_argument("--hand-tests", choices=("own", "suite"), default="own",
+                   help="run each hand mutant's own tests (default) or the whole suite "
+                        "(minus the wheel and bench tests; to measure an older suite)")
     p.add_argument("--jobs", type=int, default=2, help="mutants run at once (default 2)")
     p.add_argument("--source", type=Path, default=ROOT, help="the checkout to mutate")
     p.add_argument("--work", type=Path, default=ROOT / "build" / "mutation",
@@ -118,8 +122,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r.seconds:.0f} s{'; ' + r.error if r.error else ''}", flush=True)
     hands: list[hand.HandResult] = []
     if not a.no_hand:
-        print(f"hand-written mutants ({len(hand.MUTANTS)}) ...", flush=True)
-        hands = hand.run_all(a.source, a.work, a.jobs, tuple(a.hand.split(",")) if a.hand else None)
+        only = tuple(a.hand.split(",")) if a.hand else None
+        print(f"hand-written mutants ({len(only or hand.MUTANTS)}) ...", flush=True)
+        hands = hand.run_all(a.source, a.work, a.jobs, only,
+                             hand.SUITE if a.hand_tests == "suite" else None)
     if modules:
         print("\n" + module_table(modules))
     if hands:

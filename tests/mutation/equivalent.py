@@ -5,8 +5,11 @@ mutant removes and adds, each as a fragment of the source lines::
 
     - `settling_time`: `dtype=float` → `dtype=None` — why no input can tell them apart
 
-A survivor is explained by an entry of its module and function whose two fragments occur
-in the lines the mutant removes and adds. Every other survivor is reported as unexplained.
+A survivor is explained by an entry of its module and function whose fragments occur in
+the lines the mutant removes and adds and contain what it changes there (the removed and
+added text without their common start and end): ``dtype=float`` → ``dtype=None`` covers
+that change only, not another mutant of the same line. An empty fragment stands for a
+deletion. Every other survivor is reported as unexplained.
 """
 
 from __future__ import annotations
@@ -46,10 +49,23 @@ def load(path: Path = FILE) -> list[Entry]:
     return entries
 
 
+def changed(removed: str, added: str) -> tuple[str, str]:
+    """What a mutant changes: ``removed`` and ``added`` without their common start and end."""
+    start = 0
+    while start < min(len(removed), len(added)) and removed[start] == added[start]:
+        start += 1
+    end = 0
+    while end < min(len(removed), len(added)) - start and removed[-1 - end] == added[-1 - end]:
+        end += 1
+    return removed[start:len(removed) - end], added[start:len(added) - end]
+
+
 def explain(entries: list[Entry], module: str, function: str, removed: str,
             added: str) -> str | None:
     """The reason of the first entry that covers this survivor, else None."""
+    old, new = changed(removed, added)
     for e in entries:
-        if (e.module, e.function) == (module, function) and e.old in removed and e.new in added:
+        if ((e.module, e.function) == (module, function) and e.old in removed
+                and e.new in added and old in e.old and new in e.new):
             return e.reason
     return None

@@ -31,6 +31,9 @@ NONFINITE = "tests/test_nonfinite.py"
 SUMMARIES = "tests/test_sweep_summaries.py"
 RULES = "tests/test_scenario_rules.py"
 TEST_TIMEOUT = 900  # s per mutant (regeneration, rebuild and tests)
+#: What ``--hand-tests suite`` runs instead of each mutant's own tests: the whole suite but
+#: for the installed-wheel and benchmark tests, which can kill none of these mutants.
+SUITE = ("tests", "--ignore=tests/test_wheel.py", "--ignore=tests/test_bench.py")
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,7 @@ MUTANTS: tuple[HandMutant, ...] = (
     HandMutant("rollout_fall_angle", ROLLOUT, "fabs(xn[0]) >= HALF_PI",
                "fabs(xn[0]) >= 2 * HALF_PI",
                (f"{CLOSED}::test_reference_falls_at_the_same_step",),
-               "the fall threshold |theta_p| >= pi/2 moved"),
+               "the fall threshold abs(theta_p) >= pi/2 moved"),
     # --- the C runtime: one controller period -------------------------------------------
     HandMutant("rollout_noise_not_per_step", ROLLOUT, "c->noise[k * NX + i]", "c->noise[i]",
                (f"{CLOSED}::test_reference_with_noise_saturation_and_disturbance",),
@@ -83,7 +86,7 @@ MUTANTS: tuple[HandMutant, ...] = (
                "each RK4 substep integrates a whole period"),
     HandMutant("rollout_ekf_predicts_with_true_plant", ROLLOUT,
                "{xa_u, P_u, u, c->p_ctrl, c->Q, &c->Ts}", "{xa_u, P_u, u, c->p_true, c->Q, &c->Ts}",
-               ("tests/test_friction.py",),
+               (f"{CLOSED}::test_reference_with_friction_in_the_plant",),
                "the EKF predicts with the true plant's parameters"),
     # --- the C runtime: the online summary of a sweep -----------------------------------
     HandMutant("summary_settling_off_by_one", ROLLOUT,
@@ -96,9 +99,9 @@ MUTANTS: tuple[HandMutant, ...] = (
     HandMutant("summary_v_theta_from_wrong_input", ROLLOUT,
                "if (fabs(u[0]) > s.max_abs_v_theta) s.max_abs_v_theta = fabs(u[0]);",
                "if (fabs(u[1]) > s.max_abs_v_theta) s.max_abs_v_theta = fabs(u[1]);", (SUMMARIES,),
-               "max |v_theta| taken from u[1] (v_delta)"),
+               "max abs(v_theta) taken from u[1] (v_delta)"),
     HandMutant("summary_skip_exclusive", ROLLOUT, "k * c->Ts >= c->skip", "k * c->Ts > c->skip",
-               (SUMMARIES,), "the sample at t = skip left out of max |theta_p| after skip"),
+               (SUMMARIES,), "the sample at t = skip left out of max abs(theta_p) after skip"),
     HandMutant("summary_x_wm_end_wrong_state", ROLLOUT, "s.x_wm_end = x[2];", "s.x_wm_end = x[3];",
                (SUMMARIES,), "x_wm at the end read from x_wm_dot"),
     HandMutant("batch_skips_runs", ROLLOUT, "i < j->n; i += j->stride)",
@@ -179,12 +182,16 @@ def _python(args: list[str], cwd: Path, timeout: float) -> subprocess.CompletedP
                           text=True, timeout=timeout)
 
 
-def run_one(source: Path, work: Path, m: HandMutant) -> HandResult:
-    """Apply ``m`` in a fresh copy at ``work``, regenerate if needed, run its tests."""
+def run_one(source: Path, work: Path, m: HandMutant,
+            tests: tuple[str, ...] | None = None) -> HandResult:
+    """Apply ``m`` in a fresh copy at ``work``, regenerate if needed, run its tests (or
+    ``tests``, e.g. :data:`SUITE`)."""
     t0 = time.perf_counter()
-    missing = [t for t in m.tests if not (source / t.split("::")[0]).is_file()]
+    tests = m.tests if tests is None else tests
+    missing = [t for t in tests if not t.startswith("-")
+               and not (source / t.split("::")[0]).exists()]
     if missing:
-        return HandResult(m, "error", 0.0, f"missing test files {missing}")
+        return HandResult(m, "error", 0.0, f"missing tests {missing}")
     copy_tree(source, work)
     try:
         replace_once(work / m.path, m.old, m.new)
@@ -193,7 +200,7 @@ def run_one(source: Path, work: Path, m: HandMutant) -> HandResult:
                           TEST_TIMEOUT)
             if gen.returncode != 0:  # the generator itself rejects the mutant: killed
                 return HandResult(m, "killed", time.perf_counter() - t0, "make regenerate failed")
-        proc = _python(["-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *m.tests], work,
+        proc = _python(["-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests], work,
                        TEST_TIMEOUT)
     except subprocess.TimeoutExpired:
         return HandResult(m, "killed", time.perf_counter() - t0, "timeout")
@@ -207,10 +214,10 @@ def run_one(source: Path, work: Path, m: HandMutant) -> HandResult:
     return HandResult(m, "killed", seconds, last)
 
 
-def run_all(source: Path, work: Path, jobs: int,
-            only: tuple[str, ...] | None = None) -> list[HandResult]:
+def run_all(source: Path, work: Path, jobs: int, only: tuple[str, ...] | None = None,
+            tests: tuple[str, ...] | None = None) -> list[HandResult]:
     """Every hand mutant (or those named in ``only``), ``jobs`` at a time."""
     chosen = [m for m in MUTANTS if only is None or m.id in only]
     with tempfile.TemporaryDirectory(dir=work) as tmp, ThreadPoolExecutor(jobs) as pool:
-        futures = [pool.submit(run_one, source, Path(tmp) / m.id, m) for m in chosen]
+        futures = [pool.submit(run_one, source, Path(tmp) / m.id, m, tests) for m in chosen]
         return [f.result() for f in futures]

@@ -18,7 +18,7 @@ from __future__ import annotations
 #: module -> its test files (paths relative to the checkout).
 MODULES: dict[str, tuple[str, ...]] = {
     # runtime
-    "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py",),
+    "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py", "tests/test_metrics_edges.py"),
     "sbr_codegen/runtime/signals.py": ("tests/test_signals.py",),
     "sbr_codegen/runtime/scenario.py": ("tests/test_scenarios.py", "tests/test_scenario_rules.py"),
     "sbr_codegen/runtime/sim.py": ("tests/test_sim.py", "tests/test_rollout.py",
@@ -57,6 +57,9 @@ LEFT_OUT: dict[str, str] = {
         "writes files; checked byte for byte by the staleness gate and for determinism "
         "(tests/test_codegen_golden.py), where every mutant is killed for staleness alone",
     "sbr_codegen/codegen/header.py": "part of the emitted header, as emit.py",
+    "sbr_codegen/codegen/changes.py":
+        "diff --against-generated: compares the derivation with the committed manifest, "
+        "so every derivation mutant changes its output; checked by the staleness gate",
     "sbr_codegen/codegen/models.py":
         "names the SymPy sources of each model; a change only shows after make regenerate, "
         "so it is covered by the hand mutants (regenerated) and the closed-loop tests",

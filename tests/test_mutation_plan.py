@@ -1,0 +1,69 @@
+"""`make mutate` stays runnable as the code changes: every module and test it names exists,
+every hand-written mutant still applies (its text occurs exactly once) and every entry of
+the equivalent-mutant list is well formed. (Running the mutants is `make mutate`.)"""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from tests.mutation import equivalent, hand, plan
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = sorted({*ROOT.glob("derivation/*.py"), *ROOT.glob("sbr_codegen/codegen/*.py"),
+               *ROOT.glob("sbr_codegen/studies/*.py"),
+               *(ROOT / "sbr_codegen/runtime" / f"{m}.py"
+                 for m in ("sim", "scenario", "metrics", "signals", "compiled"))})
+
+
+def _test_exists(spec: str) -> bool:
+    path, _, name = spec.partition("::")
+    file = ROOT / path
+    return file.is_file() and (not name or re.search(rf"^def {name}\(", file.read_text(),
+                                                     re.M) is not None)
+
+
+def test_every_core_module_is_mutated_or_left_out_with_a_reason():
+    named = set(plan.MODULES) | set(plan.LEFT_OUT)
+    missing = [str(p.relative_to(ROOT)) for p in CORE
+               if p.name != "__init__.py" and str(p.relative_to(ROOT)) not in named]
+    assert not missing
+    assert not set(plan.MODULES) & set(plan.LEFT_OUT)
+    assert all(plan.LEFT_OUT.values())
+
+
+@pytest.mark.parametrize("module", sorted(plan.MODULES))
+def test_module_and_its_tests_exist(module):
+    assert (ROOT / module).is_file()
+    assert plan.MODULES[module] and all(_test_exists(t) for t in plan.MODULES[module])
+
+
+@pytest.mark.parametrize("m", hand.MUTANTS, ids=[m.id for m in hand.MUTANTS])
+def test_hand_mutant_still_applies(m):
+    assert (ROOT / m.path).read_text().count(m.old) == 1, f"{m.id}: update its text"
+    assert m.old != m.new and m.tests and all(_test_exists(t) for t in m.tests)
+
+
+def test_hand_mutant_ids_are_unique():
+    assert len({m.id for m in hand.MUTANTS}) == len(hand.MUTANTS)
+
+
+def test_equivalent_list_is_well_formed():
+    entries = equivalent.load()
+    assert all(e.module in plan.MODULES and e.reason for e in entries)
+    assert len(set(entries)) == len(entries)
+
+
+def test_equivalent_list_rejects_a_malformed_entry(tmp_path):
+    bad = tmp_path / "e.md"
+    bad.write_text("## sbr_codegen/runtime/metrics.py\n\n- `f`: `a` -> `b` because\n")
+    with pytest.raises(ValueError, match="e.md:3"):
+        equivalent.load(bad)
+    good = tmp_path / "g.md"
+    good.write_text("## sbr_codegen/runtime/metrics.py\n\n- `f`: `a` → `b` — why\n")
+    (e,) = equivalent.load(good)
+    assert equivalent.explain([e], e.module, "f", "x = a + 1", "x = b + 1") == "why"
+    assert equivalent.explain([e], e.module, "g", "x = a + 1", "x = b + 1") is None
+    # another mutant of the same line is not covered
+    assert equivalent.explain([e], e.module, "f", "x = a + 1", "x = a - 1") is None
+    assert equivalent.changed("f(y, dtype=float)", "f(y, )") == ("dtype=float", "")
