@@ -11,6 +11,7 @@ the loader no longer enforces.
 import json
 import math
 import re
+import tomllib
 
 import numpy as np
 import pytest
@@ -171,3 +172,10 @@ def test_with_gains_refuses_what_the_loader_refuses(gains):
         load_case(1).with_gains("SMC", gains)
     assert list(load_case(1).with_gains("SMC", [3.0, 1.0, 2.0, 1.0]).gains["SMC"]) == \
         [3.0, 1.0, 2.0, 1.0]
+
+
+@pytest.mark.parametrize("n", range(1, 8))
+def test_paper_claims_are_the_case_files_paper_table(n):
+    """What a case says the paper reports is its file's [paper] table, key for key."""
+    table = tomllib.loads(scenario.case_path(n).read_text())["paper"]
+    assert load_case(n).paper.claims() == table

@@ -99,3 +99,13 @@ def test_yaw_tracking_error_of_a_real_run_is_within_the_design_bound():
     ratio = err / _yaw_error_bound(sc, "SMC", t)
     assert ratio.max() <= 1 + 1e-6
     assert ratio[t >= 1.0].min() >= 0.95
+
+
+def test_disturbance_window_is_closed_at_its_start_and_open_at_its_end():
+    """Start 0.5 s, 0.25 s long at 1 kHz: samples 500-749; t = 0.75 s (exactly the end,
+    in floating point too) is already off."""
+    sc = load_case(1).with_changes(disturbance_f_dp=1.0, disturbance_start=0.5,
+                                   disturbance_duration=0.25)
+    d = signals.disturbance_signal(sc, 1000)[:, 0]
+    assert np.arange(1000)[750] * sc.simulation.Ts == 0.5 + 0.25
+    np.testing.assert_array_equal(np.flatnonzero(d), np.arange(500, 750))

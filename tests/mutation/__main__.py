@@ -67,14 +67,14 @@ def _pct(num: int, den: int) -> str:
 
 
 def module_table(results: list[ModuleResult]) -> str:
-    rows = ["| module | mutants | killed | survived (equivalent) | no tests | score | "
+    rows = ["| module | mutants | killed | survived (equivalent) | not tested | score | "
             "score without equivalent |", "|---|---|---|---|---|---|---|"]
     tot = {"n": 0, "k": 0, "s": 0, "e": 0, "z": 0}
     for r in results:
         if r.error:
             rows.append(f"| {r.module} | error: {r.error} | | | | | |")
             continue
-        s, e, z = len(r.survivors), r.equivalent, r.counts.get("no tests", 0)
+        s, e, z = len(r.survivors), r.equivalent, r.total - r.killed - len(r.survivors)
         rows.append(f"| {r.module} | {r.total} | {r.killed} | {s} ({e}) | {z} | "
                     f"{_pct(r.killed, r.total)} | {_pct(r.killed, r.total - e)} |")
         for k, v in zip("nksez", (r.total, r.killed, s, e, z), strict=True):
@@ -101,7 +101,7 @@ def _unexplained(results: list[ModuleResult]) -> list[str]:
             if s.reason is None:
                 out.append(f"{r.module} :: {s.function} ({s.name})\n  - {s.removed.strip()}\n"
                            f"  + {s.added.strip()}")
-        out.extend(f"{r.module} :: {n} (no test reaches it)" for n in r.no_tests)
+        out.extend(f"{r.module} :: {n}" for n in r.untested)
     return out
 
 
@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
             r = run_module(a.source, work, module, list(plan.MODULES[module]), a.jobs, entries)
             modules.append(r)
             print(f"  {r.killed} of {r.total} killed, {len(r.survivors)} survived "
-                  f"({r.equivalent} equivalent), {len(r.no_tests)} without tests, "
+                  f"({r.equivalent} equivalent), {len(r.untested)} not tested, "
                   f"{r.seconds:.0f} s{'; ' + r.error if r.error else ''}", flush=True)
     hands: list[hand.HandResult] = []
     if not a.no_hand:
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         a.json.write_text(json.dumps({
             "modules": [{"module": r.module, "counts": r.counts, "seconds": r.seconds,
-                         "error": r.error, "no_tests": r.no_tests,
+                         "error": r.error, "untested": r.untested,
                          "survivors": [vars(s) for s in r.survivors]} for r in modules],
             "hand": [{"id": h.mutant.id, "status": h.status, "seconds": h.seconds,
                       "detail": h.detail} for h in hands]}, indent=1) + "\n")

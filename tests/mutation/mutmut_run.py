@@ -5,10 +5,12 @@ the module (``only_mutate``) and its tests (``pytest_add_cli_args_test_selection
 mutants run in a fork server (``process_isolation = "forkserver"``) that has collected the
 tests (imported them and the project) but run none, so nothing an unmutated run computes
 or caches (the derivation, ``functools.cache`` results) leaks into a mutant, while the
-imports are paid once. Code that runs at import time is therefore never mutated in a
-mutant's process; mutmut reports it as reached by no test. The time limit per mutant is
-mutmut's: ``(expected test time + constant) * multiplier`` of CPU time, half that of wall
-time (generous: the machine is shared).
+imports are paid once. Code that runs at import time (the scenario rules' ``_key``, the
+symbol table's ``_c``) is then never mutated in a mutant's process, so the survivors are
+run once more by a fork server that preloads only third-party modules: each of them
+imports the project afresh with its mutant active. The time limit per mutant is mutmut's:
+``(expected test time + constant) * multiplier`` of CPU time, half that of wall time
+(generous: the machine is shared).
 """
 
 from __future__ import annotations
@@ -25,10 +27,11 @@ from pathlib import Path
 from tests.mutation.equivalent import Entry, explain
 from tests.mutation.workspace import copy_tree
 
+#: What the second pass's fork server imports before forking (never the project itself).
+PRELOAD = ("numpy", "scipy", "scipy.optimize", "sympy", "casadi", "matplotlib",
+           "matplotlib.pyplot", "hypothesis", "mpmath")
 TIMEOUT_MULTIPLIER = 8.0
 TIMEOUT_CONSTANT = 10.0  # s
-STATUSES = ("killed", "timeout", "survived", "no tests", "suspicious", "segfault",
-            "not checked")
 
 
 @dataclass
@@ -45,7 +48,7 @@ class ModuleResult:
     module: str
     counts: dict[str, int] = field(default_factory=dict)
     survivors: list[Survivor] = field(default_factory=list)
-    no_tests: list[str] = field(default_factory=list)
+    untested: list[str] = field(default_factory=list)  # "name (status)": no test, not run
     seconds: float = 0.0
     error: str | None = None
 
@@ -55,7 +58,8 @@ class ModuleResult:
 
     @property
     def killed(self) -> int:
-        return self.counts.get("killed", 0) + self.counts.get("timeout", 0)
+        """Mutants whose tests failed, ran out of time or crashed the test process."""
+        return sum(self.counts.get(k, 0) for k in ("killed", "timeout", "segfault"))
 
     @property
     def equivalent(self) -> int:
@@ -98,6 +102,12 @@ def _mutmut(*args: str, cwd: Path, log=None) -> subprocess.CompletedProcess:
 _RESULT = re.compile(r"^\s+(\S+): (.+)$")
 
 
+def _statuses(work: Path) -> dict[str, str]:
+    """mutant name -> mutmut's status of it (killed, survived, no tests, timeout, ...)."""
+    listing = _mutmut("results", "--all", "True", cwd=work).stdout
+    return {m.group(1): m.group(2) for m in map(_RESULT.match, listing.splitlines()) if m}
+
+
 def _diff(work: Path, name: str) -> tuple[str, str]:
     out = _mutmut("show", name, cwd=work).stdout.splitlines()
     removed = [ln[1:] for ln in out if ln.startswith("-") and not ln.startswith("---")]
@@ -128,19 +138,28 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
                equivalents: list[Entry]) -> ModuleResult:
     """Mutate ``module`` in a fresh copy at ``work`` and collect what survived."""
     result = ModuleResult(module)
-    present = [t for t in tests if (source / t).is_file()]
+    present = [t for t in tests if (source / t.split("::")[0]).is_file()]
     prepare(source, work, module, present)
     if not present:  # no tests at all: every mutant survives untested
         n = count_mutants(work, module)
         result.counts["no tests"] = n
-        result.no_tests = [f"all {n} mutants (none of {', '.join(tests)} exists)"]
+        result.untested = [f"all {n} mutants (none of {', '.join(tests)} exists)"]
         return result
     t0 = time.perf_counter()
     with open(work / "mutmut.log", "w") as log:
         proc = _mutmut("run", "--max-children", str(jobs), cwd=work, log=log)
+    statuses = _statuses(work)
+    survived = [n for n, st in statuses.items() if st == "survived"]
+    if proc.returncode == 0 and survived:  # second pass: the project imported per mutant
+        config = work / "pyproject.toml"
+        config.write_text(config.read_text().replace(
+            'forkserver_warmup = "collect"', 'forkserver_warmup = "import"\n'
+            'preload_modules_file = "mutmut_preload.txt"'))
+        (work / "mutmut_preload.txt").write_text("\n".join(PRELOAD) + "\n")
+        with open(work / "mutmut-second-pass.log", "w") as log:
+            proc = _mutmut("run", "--max-children", str(jobs), *survived, cwd=work, log=log)
+        statuses = _statuses(work)
     result.seconds = time.perf_counter() - t0
-    listing = _mutmut("results", "--all", "True", cwd=work).stdout
-    statuses = {m.group(1): m.group(2) for m in map(_RESULT.match, listing.splitlines()) if m}
     if proc.returncode != 0 or not statuses:
         tail = (work / "mutmut.log").read_text(errors="replace").replace("\r", "\n")
         result.error = f"mutmut exited {proc.returncode}: " + " | ".join(
@@ -153,6 +172,6 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
             func = function_of(name)
             result.survivors.append(Survivor(name, func, removed, added,
                                              explain(equivalents, module, func, removed, added)))
-        elif status == "no tests":
-            result.no_tests.append(name)
+        elif status not in ("killed", "timeout", "segfault"):  # no tests, suspicious, ...
+            result.untested.append(f"{name} ({status})")
     return result

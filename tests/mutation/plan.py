@@ -15,17 +15,25 @@ mutants of :mod:`tests.mutation.hand`.
 
 from __future__ import annotations
 
-#: module -> its test files (paths relative to the checkout).
+#: module -> its tests (files, or test ids where a file's other tests only reach the module
+#: through slow end-to-end runs; paths relative to the checkout).
 MODULES: dict[str, tuple[str, ...]] = {
     # runtime
     "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py", "tests/test_metrics_edges.py"),
     "sbr_codegen/runtime/signals.py": ("tests/test_signals.py",),
-    "sbr_codegen/runtime/scenario.py": ("tests/test_scenarios.py", "tests/test_scenario_rules.py"),
-    "sbr_codegen/runtime/sim.py": ("tests/test_sim.py", "tests/test_rollout.py",
-                                   "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
+    "sbr_codegen/runtime/scenario.py": ("tests/test_scenarios.py", "tests/test_scenario_rules.py",
+                                        "tests/test_scenario_errors.py"),
+    "sbr_codegen/runtime/sim.py": (*(f"tests/test_sim.py::{t}" for t in (
+        "test_unstable_configuration_falls_cleanly",
+        "test_open_loop_unstable_plant_falls_with_zero_gains_on_the_pitch",
+        "test_ekf_mass_converges_at_upper_limit_and_esmc_stays_bounded",
+        "test_smc_never_sees_the_true_rider")),
+        "tests/test_rollout.py::test_batch_results_independent_of_batch_size_and_threads",
+        "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
     "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py",),
     # studies
-    "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py", "tests/test_sim.py"),
+    "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py",
+                                     "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
     "sbr_codegen/studies/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
