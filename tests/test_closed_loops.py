@@ -49,9 +49,11 @@ def _assert_same_run(ref: sim.Run, fast: sim.Run, tol: float) -> None:
 
 
 def _realistic(sc):
+    """Every input away from its default: noise, clip, a pulse, the EKF's Q and R."""
     return sc.with_changes(noise_std=[1e-7] * 6, saturation=True, v_max=4.0,
                            disturbance_f_dp=20.0, disturbance_start=0.2,
-                           disturbance_duration=0.1)
+                           disturbance_duration=0.1, R=np.eye(6) * 1e-12,
+                           Q=np.diag([1e-12] * 6 + [1e-1, 1e-4]))
 
 
 SHARED = [(1, "ESMC", 5.0), (1, "SMC", 5.0), (5, "ESMC", 5.0)]

@@ -3,6 +3,7 @@
 Usage: python -m tests.mutation [--modules metrics,scenario] [--all] [--no-hand | --hand-only]
                                 [--hand IDS] [--hand-tests own|suite] [--jobs 2]
                                 [--source DIR] [--work DIR] [--json FILE]
+       python -m tests.mutation --report saved.json [more.json ...]
 
 Exit 0 when every mutant is killed or listed as equivalent (tests/mutation/equivalent.md),
 1 when one survives unexplained (its diff is printed), 2 for bad usage.
@@ -17,7 +18,7 @@ import sys
 from pathlib import Path
 
 from tests.mutation import equivalent, hand, plan
-from tests.mutation.mutmut_run import ModuleResult, run_module
+from tests.mutation.mutmut_run import ModuleResult, Survivor, run_module
 from tests.mutation.workspace import ROOT
 
 TARGET = 0.90
@@ -41,6 +42,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--work", type=Path, default=ROOT / "build" / "mutation",
                    help="where the copies go (default build/mutation)")
     p.add_argument("--json", type=Path, help="also write the results as JSON")
+    p.add_argument("--report", type=Path, nargs="+", metavar="JSON",
+                   help="run nothing: the tables of saved --json results (later files win), "
+                        "explained with the current equivalent.md")
     a = p.parse_args(argv)
     if a.jobs < 1:
         p.error("--jobs must be >= 1")
@@ -105,10 +109,63 @@ def _unexplained(results: list[ModuleResult]) -> list[str]:
     return out
 
 
+def _to_json(modules: list[ModuleResult], hands: list[hand.HandResult]) -> dict:
+    return {"modules": [{"module": r.module, "counts": r.counts, "seconds": r.seconds,
+                         "error": r.error, "untested": r.untested,
+                         "survivors": [vars(s) for s in r.survivors]} for r in modules],
+            "hand": [{"id": h.mutant.id, "status": h.status, "seconds": h.seconds,
+                      "detail": h.detail} for h in hands]}
+
+
+def _from_json(paths: list[Path], entries: list[equivalent.Entry]
+               ) -> tuple[list[ModuleResult], list[hand.HandResult]]:
+    """Results saved by --json (a later file replaces a module or hand mutant of an earlier
+    one), every survivor explained again with the current equivalent.md."""
+    modules: dict[str, ModuleResult] = {}
+    hands: dict[str, hand.HandResult] = {}
+    by_id = {m.id: m for m in hand.MUTANTS}
+    for path in paths:
+        data = json.loads(path.read_text())
+        for d in data["modules"]:
+            r = ModuleResult(d["module"], d["counts"], seconds=d["seconds"], error=d["error"],
+                             untested=d.get("untested", []))
+            for s in d["survivors"]:
+                s["reason"] = equivalent.explain(entries, r.module, s["function"],
+                                                 s["removed"], s["added"])
+                r.survivors.append(Survivor(**s))
+            modules[r.module] = r
+        for h in data["hand"]:
+            hands[h["id"]] = hand.HandResult(by_id[h["id"]], h["status"], h["seconds"],
+                                             h["detail"])
+    order = list(plan.MODULES)
+    return sorted(modules.values(), key=lambda r: order.index(r.module)), list(hands.values())
+
+
 def main(argv: list[str] | None = None) -> int:
     a = _args(argv)
-    a.work.mkdir(parents=True, exist_ok=True)
     entries = equivalent.load()
+    if a.report:
+        modules, hands = _from_json(a.report, entries)
+    else:
+        modules, hands = _run(a, entries)
+    if modules:
+        print("\n" + module_table(modules))
+    if hands:
+        print("\n" + hand_table(hands))
+    bad = _unexplained(modules) + [f"hand mutant {h.mutant.id}: {h.status} {h.detail}"
+                                   for h in hands if h.status != "killed"]
+    bad += [f"{r.module}: {r.error}" for r in modules if r.error]
+    if bad:
+        print("\nnot killed and not listed in tests/mutation/equivalent.md:")
+        print("\n".join(bad))
+    if a.json:
+        a.json.write_text(json.dumps(_to_json(modules, hands), indent=1) + "\n")
+    return 1 if bad else 0
+
+
+def _run(a: argparse.Namespace, entries: list[equivalent.Entry]
+         ) -> tuple[list[ModuleResult], list[hand.HandResult]]:
+    a.work.mkdir(parents=True, exist_ok=True)
     modules: list[ModuleResult] = []
     if not a.hand_only:
         for module in _selected(a):
@@ -126,24 +183,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hand-written mutants ({len(only or hand.MUTANTS)}) ...", flush=True)
         hands = hand.run_all(a.source, a.work, a.jobs, only,
                              hand.SUITE if a.hand_tests == "suite" else None)
-    if modules:
-        print("\n" + module_table(modules))
-    if hands:
-        print("\n" + hand_table(hands))
-    bad = _unexplained(modules) + [f"hand mutant {h.mutant.id}: {h.status} {h.detail}"
-                                   for h in hands if h.status != "killed"]
-    bad += [f"{r.module}: {r.error}" for r in modules if r.error]
-    if bad:
-        print("\nnot killed and not listed in tests/mutation/equivalent.md:")
-        print("\n".join(bad))
-    if a.json:
-        a.json.write_text(json.dumps({
-            "modules": [{"module": r.module, "counts": r.counts, "seconds": r.seconds,
-                         "error": r.error, "untested": r.untested,
-                         "survivors": [vars(s) for s in r.survivors]} for r in modules],
-            "hand": [{"id": h.mutant.id, "status": h.status, "seconds": h.seconds,
-                      "detail": h.detail} for h in hands]}, indent=1) + "\n")
-    return 1 if bad else 0
+    return modules, hands
 
 
 if __name__ == "__main__":

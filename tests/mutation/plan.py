@@ -29,8 +29,11 @@ MODULES: dict[str, tuple[str, ...]] = {
         "test_ekf_mass_converges_at_upper_limit_and_esmc_stays_bounded",
         "test_smc_never_sees_the_true_rider")),
         "tests/test_rollout.py::test_batch_results_independent_of_batch_size_and_threads",
+        *(f"tests/test_closed_loops.py::{t}" for t in (
+            "test_reference_with_noise_saturation_and_disturbance",
+            "test_reference_falls_at_the_same_step", "test_reference_with_friction_in_the_plant")),
         "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
-    "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py",),
+    "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py", "tests/test_compiled_face.py"),
     # studies
     "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py",
                                      "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
