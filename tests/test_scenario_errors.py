@@ -141,3 +141,18 @@ def test_unknown_setting_names_every_known_one():
     msg = str(err.value)
     assert msg.startswith("case1: unknown setting 'bogus'; known: M_R, L_r, Ts, substeps, ")
     assert re.findall(r"\w+", msg.split("known: ")[1]) == list(scenario.KEY_SECTION)
+
+
+def test_integer_entries_are_stored_as_floats(tmp_path):
+    """TOML integers (and integer lists) become float64: the rollout reads doubles."""
+    ints = "[" + ", ".join(str([int(i == j) for j in range(6)]) for i in range(6)) + "]"
+    sc = load(_file(tmp_path, BASE + f"[ekf]\nR = {ints}\n"))
+    assert sc.ekf.R.dtype == np.float64
+    np.testing.assert_array_equal(sc.ekf.R, np.eye(6))
+    g = load_case(1).with_gains("SMC", [3, 1, 2, 1]).gains["SMC"]
+    assert g.dtype == np.float64 and list(g) == [3.0, 1.0, 2.0, 1.0]
+
+
+def test_with_changes_refusal_names_the_scenario():
+    with pytest.raises(ScenarioError, match=r"^case2: simulation\.Ts = -1\.0 is not allowed"):
+        load_case(2).with_changes(Ts=-1.0)

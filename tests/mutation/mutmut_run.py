@@ -8,7 +8,8 @@ or caches (the derivation, ``functools.cache`` results) leaks into a mutant, whi
 imports are paid once. Code that runs at import time (the scenario rules' ``_key``, the
 symbol table's ``_c``) is then never mutated in a mutant's process, so the survivors are
 run once more by a fork server that preloads only third-party modules: each of them
-imports the project afresh with its mutant active. The time limit per mutant is mutmut's:
+imports the project afresh with its mutant active, under every test of the module (mutmut
+credits what runs at import to whichever test ran first). The time limit per mutant is mutmut's:
 ``(expected test time + constant) * multiplier`` of CPU time, half that of wall time
 (generous: the machine is shared).
 """
@@ -115,6 +116,17 @@ def _diff(work: Path, name: str) -> tuple[str, str]:
     return "\n".join(removed), "\n".join(added)
 
 
+def _every_test_for(work: Path, mutants: list[str]) -> None:
+    """Let mutmut run every collected test on ``mutants`` (its stats file: mangled function
+    name -> the tests that reached it)."""
+    path = work / "mutants" / "mutmut-stats.json"
+    stats = json.loads(path.read_text())
+    every = sorted(stats["duration_by_test"])
+    for name in mutants:
+        stats["tests_by_mangled_function_name"][name.rsplit("__mutmut_", 1)[0]] = every
+    path.write_text(json.dumps(stats))
+
+
 def count_mutants(work: Path, module: str) -> int:
     """How many mutants mutmut makes of ``module`` (without running anything)."""
     code = ("import sys; from pathlib import Path; from mutmut.mutation.file_mutation import "
@@ -156,6 +168,7 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
             'forkserver_warmup = "collect"', 'forkserver_warmup = "import"\n'
             'preload_modules_file = "mutmut_preload.txt"'))
         (work / "mutmut_preload.txt").write_text("\n".join(PRELOAD) + "\n")
+        _every_test_for(work, survived)
         with open(work / "mutmut-second-pass.log", "w") as log:
             proc = _mutmut("run", "--max-children", str(jobs), *survived, cwd=work, log=log)
         statuses = _statuses(work)
