@@ -10,12 +10,13 @@ import math
 import numpy as np
 import pytest
 
+from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import metrics, signals, sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 from sbr_codegen.studies import sweep
 
 MR, LR = np.array([0.0, 120.0, 250.0]), np.array([0.5, 3.0])
-K_THETA = {"ESMC": 2.0, "SMC": 2.0}
+K_THETA = {"ESMC": 3.0, "SMC": 2.0}  # ESMC's differs from case 1's gains
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +90,22 @@ def test_batch_summary_equals_metrics_of_the_full_runs(base, full_runs):
         last, n = s["last_outside_band"], len(run.u)
         settled = None if fell or last >= n else (last + 1) * sc.simulation.Ts
         assert settled == _metrics(sc, run)["settling_time"], k
+
+
+def test_a_batch_run_from_another_state_with_other_gains_is_that_run(base):
+    """prepare's overrides (initial state, gains, plant) are what the batch runs."""
+    x0 = np.array([2e-3, -1e-2, 0.1, 0.0, 0.05, 0.0])
+    gains = np.array([4.0, 1.5, 2.0, 0.5])
+    p_plant = sim.p_true(base.with_changes(M_R=150.0, L_r=2.0))
+    (s,) = sim.simulate_batch([sim.prepare(base, "ESMC", p_plant=p_plant, gains=gains,
+                                           x0=x0)], 1)
+    initial = dict(zip(g.STATE_NAMES, x0, strict=True))
+    sc = base.with_changes(M_R=150.0, L_r=2.0, **initial).with_gains("ESMC", gains)
+    run = sim.simulate(sc, "ESMC")
+    assert s["x_wm_end"] == run.x[-1, 2] and s["M_R_hat"] == run.estimate[-1, 0]
+    assert s["max_abs_v_theta"] == np.abs(run.u[:, 0]).max()
+
+
+def test_unknown_controller_is_refused():
+    with pytest.raises(ValueError, match="^unknown controller 'PID'; expected ESMC or SMC$"):
+        sim.simulate(load_case(1), "PID")
