@@ -32,6 +32,7 @@ from tests.mutation.workspace import copy_tree
 PRELOAD = ("numpy", "scipy", "scipy.optimize", "sympy", "casadi", "matplotlib",
            "matplotlib.pyplot", "hypothesis", "mpmath")
 TIMEOUT_MULTIPLIER = 8.0
+KILLED = ("killed", "timeout", "segfault", "suspicious")
 TIMEOUT_CONSTANT = 10.0  # s
 
 
@@ -59,8 +60,10 @@ class ModuleResult:
 
     @property
     def killed(self) -> int:
-        """Mutants whose tests failed, ran out of time or crashed the test process."""
-        return sum(self.counts.get(k, 0) for k in ("killed", "timeout", "segfault"))
+        """Mutants whose tests failed, ran out of time or crashed the test process (mutmut's
+        "segfault", and "suspicious" for other signals such as glibc's abort on a heap the
+        mutant corrupted)."""
+        return sum(self.counts.get(k, 0) for k in KILLED)
 
     @property
     def equivalent(self) -> int:
@@ -185,6 +188,6 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
             func = function_of(name)
             result.survivors.append(Survivor(name, func, removed, added,
                                              explain(equivalents, module, func, removed, added)))
-        elif status not in ("killed", "timeout", "segfault"):  # no tests, suspicious, ...
+        elif status not in KILLED:  # no tests, not checked, ...
             result.untested.append(f"{name} ({status})")
     return result
