@@ -84,14 +84,18 @@ def render(scenarios: dict[int, Scenario], results: dict[int, dict], summary: di
 
 def _sensitivity_section(s: dict) -> list[str]:
     yes = {True: "yes", False: "no"}
-    L = ["", "## Sensitivity to the rider (Fig 29 text), K_θ = 2", "",
-         "Paper: with low gains SMC becomes unstable at M_R = 120 kg (150 % of nominal) with "
-         "L_r = 2.7 m, while ESMC stays stable up to 250 % of the nominal M_R (200 kg).", "",
+    (m0, l0), m_max = s["paper"]["smc_unstable_at"], s["paper"]["esmc_stable_up_to"]
+    L = ["", f"## Sensitivity to the rider (Fig 29 text), K_θ = {s['K_theta']['SMC']:g}", "",
+         f"Paper: with low gains SMC becomes unstable at M_R = {m0:g} kg "
+         f"({100 * m0 / cases.NOMINAL_M_R:.0f} % of nominal) with L_r = {l0:g} m, while ESMC "
+         f"stays stable up to {100 * m_max / cases.NOMINAL_M_R:.0f} % of the nominal M_R "
+         f"({m_max:g} kg).", "",
          f"Ours (sweep over M_R {s['M_R'][0]:g}-{s['M_R'][-1]:g} kg, L_r {s['L_r'][0]:g}-"
          f"{s['L_r'][-1]:g} m, {s['duration']:g} s per run; maps in `sweep/sweep.png`):", "",
-         f"- SMC falls at 120 kg, 2.7 m: **{yes[s['SMC_fell_at_120kg_2.7m']]}**",
-         f"- ESMC upright at every grid point up to 200 kg: "
-         f"**{yes[s['ESMC_upright_everywhere_up_to_200kg']]}** (anywhere on the grid it fell: "
+         f"- SMC falls at {m0:g} kg, {l0:g} m: **{yes[s[f'SMC_fell_at_{m0:g}kg_{l0:g}m']]}**",
+         f"- ESMC upright at every grid point up to {m_max:g} kg: "
+         f"**{yes[s[f'ESMC_upright_everywhere_up_to_{m_max:g}kg']]}** (anywhere on the grid "
+         "it fell: "
          f"{yes[s['ESMC_fell_anywhere']]})", "",
          "| L_r [m] | smallest M_R where SMC falls [kg] | smallest M_R where ESMC falls [kg] |",
          "|---|---|---|"]

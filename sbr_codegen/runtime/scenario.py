@@ -163,6 +163,10 @@ class Paper:
     ekf_L_r_fraction_at_0_5s: float | None = _claim()
     ekf_convergence_time: float | None = _claim()
     ekf_L_r_overshoot_pct: float | None = _claim()
+    # Fig 29: sensitivity to the rider at low gains.
+    fig29_smc_unstable_M_R: float | None = _claim()
+    fig29_smc_unstable_L_r: float | None = _claim()
+    fig29_esmc_stable_up_to_M_R: float | None = _claim()
     # Table 7, "Proposed Work" row (ESMC).
     table7_initial_tilt: float | None = _claim()
     table7_max_deflection: float | None = _claim()

@@ -20,6 +20,7 @@ from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario, load_case
 from sbr_codegen.studies import sweep
 
 FACTOR = 2.0
+NOMINAL_M_R = float(g.NOMINAL[g.ESTIMATED_INDEX[0]])  # kg, the paper's nominal rider
 UPPER_CASE, LOWER_CASE = 1, 5  # cases whose ESMC run shows the EKF (Figs 16, 17)
 R_ALTERNATIVE = 1e-6  # (1e-3 rad or m)^2: an IMU/odometry-grade measurement variance
 EKF_KEYS = ("truth", "initial", "fraction_at_0.5s", "time_within_4pct", "time_within_1pct",
@@ -111,26 +112,30 @@ def rider_geometry() -> dict:
             "L_vs_M_R": by_mr[:, 0], "J_r_vs_M_R": by_mr[:, 1]}
 
 
-SENS_MR = np.r_[np.linspace(0.0, 250.0, 11), 120.0]
-SENS_LR = np.r_[np.linspace(0.0, 3.0, 7), 2.7]
+SENS_MR = np.linspace(0.0, 250.0, 11)  # kg: the grid of the Fig 29 sweep, plus the paper's
+SENS_LR = np.linspace(0.0, 3.0, 7)     # m   point (case 1's [paper] fig29_* claims)
 
 
 def sensitivity(duration: float | None) -> tuple[dict, dict]:
-    """Fig 29's claim from a sweep at the low gain (case 1's gains, K_theta = 2): the
-    summary and the sweep itself (grid and maps)."""
+    """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2): the summary and
+    the sweep itself (grid and maps)."""
     sc = load_case(1).with_changes(duration=duration or 20.0)
-    mr, lr = np.unique(SENS_MR), np.unique(SENS_LR)
-    res = sweep.sweep(sc, mr, lr, {"ESMC": 2.0, "SMC": 2.0})
-    i, j = int(np.flatnonzero(mr == 120.0)[0]), int(np.flatnonzero(lr == 2.7)[0])
-    esmc_ok = ~res["ESMC_fell"][mr <= 200.0]
+    p, k = sc.paper, {c: float(sc.gains[c][0]) for c in CONTROLLERS}
+    m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
+        p.fig29_esmc_stable_up_to_M_R
+    mr, lr = np.unique(np.r_[SENS_MR, m0]), np.unique(np.r_[SENS_LR, l0])
+    res = sweep.sweep(sc, mr, lr, k)
+    i, j = int(np.flatnonzero(mr == m0)[0]), int(np.flatnonzero(lr == l0)[0])
+    esmc_ok = ~res["ESMC_fell"][mr <= m_max]
     summary = {"duration": sc.simulation.duration, "M_R": mr.tolist(), "L_r": lr.tolist(),
-               "SMC_fell_at_120kg_2.7m": bool(res["SMC_fell"][i, j]),
-               "ESMC_upright_everywhere_up_to_200kg": bool(esmc_ok.all()),
+               "K_theta": k, "paper": {"smc_unstable_at": [m0, l0], "esmc_stable_up_to": m_max},
+               f"SMC_fell_at_{m0:g}kg_{l0:g}m": bool(res["SMC_fell"][i, j]),
+               f"ESMC_upright_everywhere_up_to_{m_max:g}kg": bool(esmc_ok.all()),
                "ESMC_fell_anywhere": bool(res["ESMC_fell"].any()),
                "SMC_boundary": sweep.stability_boundary(mr, lr, res["SMC_fell"]),
                "ESMC_boundary": sweep.stability_boundary(mr, lr, res["ESMC_fell"])}
     grid = {"M_R": mr, "L_r": lr, "maps": res,
-            "meta": {"k_theta": 2.0, "duration": sc.simulation.duration, "base": sc.name}}
+            "meta": {"k_theta": k["SMC"], "duration": sc.simulation.duration, "base": sc.name}}
     return summary, grid
 
 
