@@ -71,7 +71,8 @@ def render(scenarios: dict[int, Scenario], results: dict[int, dict], summary: di
     L += _sensitivity_section(summary["sensitivity"])
     L += _table7(scenarios, results)
     L += ["", "## Fig 28: rider height and mass against L and J_r", "", "![fig28](fig28.png)", "",
-          "L and J_r at +0 %, +50 %, +100 % of L_r (1.8 m) and of M_R (80 kg):", "",
+          f"L and J_r at +0 %, +50 %, +100 % of L_r ({cases.NOMINAL_L_R:g} m) and of M_R "
+          f"({cases.NOMINAL_M_R:g} kg):", "",
           "| step | L (L_r steps) | J_r (L_r steps) | L (M_R steps) | J_r (M_R steps) |",
           "|---|---|---|---|---|"]
     f = summary["fig28"]

@@ -20,7 +20,7 @@ from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario, load_case
 from sbr_codegen.studies import sweep
 
 FACTOR = 2.0
-NOMINAL_M_R = float(g.NOMINAL[g.ESTIMATED_INDEX[0]])  # kg, the paper's nominal rider
+NOMINAL_M_R, NOMINAL_L_R = (float(g.NOMINAL[i]) for i in g.ESTIMATED_INDEX)  # the nominal rider
 UPPER_CASE, LOWER_CASE = 1, 5  # cases whose ESMC run shows the EKF (Figs 16, 17)
 R_ALTERNATIVE = 1e-6  # (1e-3 rad or m)^2: an IMU/odometry-grade measurement variance
 EKF_KEYS = ("truth", "initial", "fraction_at_0.5s", "time_within_4pct", "time_within_1pct",
