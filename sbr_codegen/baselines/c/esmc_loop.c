@@ -1,0 +1,108 @@
+/* Closed loop of an exported controller (sbr-codegen export) on the project's plant, and
+ * the controller's cost per step. Not part of the export: a host harness for tests and
+ * the benchmark. Links the export's sources and the generated plant (sbr_paper_rk4_step,
+ * the true robot of the simulations).
+ *
+ * stdin (native binary): int32 n_steps, int32 substeps, int32 timing_reps, double Ts,
+ *   double p_true[14], double x0[6], double ref[n_steps * 6].
+ * stdout (native binary): int32 steps_done, double x[(done + 1) * 6], u[done * 2],
+ *   est[(done + 1) * 2], double ns_per_step (best of timing_reps replays of the recorded
+ *   measurements through a fresh state; -1 if timing_reps = 0).
+ * The controller is initialised with sbr_esmc_init_default; y = x (no noise), d = 0.
+ * A run stops when |theta_p| >= pi/2, a value is non-finite or a step fails.
+ * Exit status 0, 2 on malformed input. */
+#define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "sbr_esmc.h"
+
+typedef long long int casadi_int;
+extern int sbr_paper_rk4_step(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+
+enum { NX = 6, NU = 2, NP = 14, NREF = 6 };
+
+static int read_all(void *dst, size_t size, size_t n) { return fread(dst, size, n, stdin) == n; }
+
+static double seconds(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+int main(void) {
+  int32_t n, substeps, reps;
+  double Ts, p[NP], x[NX], d[3] = {0.0, 0.0, 0.0};
+  if (!read_all(&n, sizeof n, 1) || !read_all(&substeps, sizeof substeps, 1) ||
+      !read_all(&reps, sizeof reps, 1) || !read_all(&Ts, sizeof Ts, 1) ||
+      !read_all(p, sizeof(double), NP) || !read_all(x, sizeof(double), NX) || n < 1 ||
+      substeps < 1 || reps < 0)
+    return 2;
+  double *ref = malloc(sizeof(double) * (size_t)n * NREF);
+  double *xs = malloc(sizeof(double) * (size_t)(n + 1) * NX);
+  double *us = malloc(sizeof(double) * (size_t)n * NU);
+  double *est = malloc(sizeof(double) * (size_t)(n + 1) * 2);
+  sbr_real *ys = malloc(sizeof(sbr_real) * (size_t)n * NX);
+  sbr_real *refs = malloc(sizeof(sbr_real) * (size_t)n * NREF);
+  void *state = malloc(sbr_esmc_state_size());
+  if (!ref || !xs || !us || !est || !ys || !refs || !state) return 3;
+  if (!read_all(ref, sizeof(double), (size_t)n * NREF)) return 2;
+  for (int32_t i = 0; i < n * NREF; ++i) refs[i] = (sbr_real)ref[i];
+
+  sbr_real e[2], u[NU];
+  sbr_esmc_init_default(state);
+  sbr_esmc_estimate(state, e);
+  for (int i = 0; i < NX; ++i) xs[i] = x[i];
+  est[0] = (double)e[0];
+  est[1] = (double)e[1];
+  const double half_pi = acos(0.0), h = Ts / substeps;
+  int32_t done = 0;
+  for (int32_t k = 0; k < n; ++k) {
+    double ud[NU], xn[NX];
+    for (int i = 0; i < NX; ++i) ys[k * NX + i] = (sbr_real)x[i];
+    if (sbr_esmc_step(state, ys + k * NX, refs + k * NREF, u) != SBR_ESMC_OK) break;
+    ud[0] = (double)u[0];
+    ud[1] = (double)u[1];
+    for (int s = 0; s < substeps; ++s) {
+      const double *arg[5] = {x, ud, p, d, &h};
+      double *res[1] = {xn};
+      sbr_paper_rk4_step(arg, res, 0, 0, 0);
+      for (int i = 0; i < NX; ++i) x[i] = xn[i];
+    }
+    int ok = fabs(x[0]) < half_pi;
+    for (int i = 0; i < NX; ++i) ok = ok && isfinite(x[i]);
+    if (!ok) break;
+    sbr_esmc_estimate(state, e);
+    for (int i = 0; i < NX; ++i) xs[(k + 1) * NX + i] = x[i];
+    us[k * NU] = ud[0];
+    us[k * NU + 1] = ud[1];
+    est[(k + 1) * 2] = (double)e[0];
+    est[(k + 1) * 2 + 1] = (double)e[1];
+    done = k + 1;
+  }
+
+  double best = -1.0;
+  for (int32_t r = 0; r < reps; ++r) { /* replay the recorded measurements */
+    sbr_esmc_init_default(state);
+    double t0 = seconds();
+    for (int32_t k = 0; k < done; ++k) sbr_esmc_step(state, ys + k * NX, refs + k * NREF, u);
+    double ns = (seconds() - t0) * 1e9 / (done > 0 ? done : 1);
+    if (best < 0 || ns < best) best = ns;
+  }
+  fwrite(&done, sizeof done, 1, stdout);
+  fwrite(xs, sizeof(double), (size_t)(done + 1) * NX, stdout);
+  fwrite(us, sizeof(double), (size_t)done * NU, stdout);
+  fwrite(est, sizeof(double), (size_t)(done + 1) * 2, stdout);
+  fwrite(&best, sizeof best, 1, stdout);
+  free(ref);
+  free(xs);
+  free(us);
+  free(est);
+  free(ys);
+  free(refs);
+  free(state);
+  return 0;
+}
