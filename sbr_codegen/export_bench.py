@@ -57,14 +57,6 @@ def compile_objects(folder: Path, flags: tuple[str, ...] = STRICT, cc: str | Non
     return objs
 
 
-def build_shared(folder: Path, flags: tuple[str, ...] = STRICT) -> Path:
-    """The export as a shared library (for ctypes)."""
-    lib = folder / "libsbr_esmc.so"
-    _run([find_compiler(), *flags, "-fPIC", "-shared", *(str(folder / s) for s in SOURCES),
-          "-lm", "-o", str(lib)])
-    return lib
-
-
 def build_harness(folder: Path, flags: tuple[str, ...] = STRICT) -> Path:
     """The closed-loop harness over the export and the runtime library's plant."""
     exe, runtime = folder / "esmc_loop", ensure_built()

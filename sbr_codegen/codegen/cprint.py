@@ -77,7 +77,14 @@ def signature(f: ca.Function, name: str, real: str = "sbr_real") -> str:
                     else f"const {real} {f.name_in(i)}[{sp.numel()}]")
     for i in range(f.n_out()):
         args.append(f"{real} *restrict {f.name_out(i)}")
-    return f"void {name}({', '.join(args)})"
+    lines, line = [], f"void {name}("
+    for k, arg in enumerate(args):
+        piece = arg + (", " if k < len(args) - 1 else ")")
+        if len(line) + len(piece.rstrip()) > 92:
+            lines.append(line.rstrip())
+            line = "    "
+        line += piece
+    return "\n".join([*lines, line])
 
 
 def shape_comment(f: ca.Function) -> str:

@@ -21,6 +21,7 @@ import shutil
 import tempfile
 import textwrap
 from dataclasses import dataclass
+from functools import cache
 from importlib import resources
 from pathlib import Path
 from string import Template
@@ -108,9 +109,12 @@ class ControllerSettings:
         return hashlib.sha256(repr(values).encode()).hexdigest()
 
 
-def controller_functions(model: ModelSource) -> dict[str, ca.Function]:
-    """The model's generated SMC and EKF Functions (those of ``generated/``), by short name."""
-    funcs = {f.name().removeprefix(model.prefix + "_"): f for f in build_functions(model)}
+@cache
+def controller_functions(model: str) -> dict[str, ca.Function]:
+    """The model's generated SMC and EKF Functions (those of ``generated/``), by short
+    name (built once per process; printing only reads them)."""
+    src = MODELS[model]
+    funcs = {f.name().removeprefix(src.prefix + "_"): f for f in build_functions(src)}
     return {name: funcs[name] for name in STEP_FUNCTIONS}
 
 
@@ -237,7 +241,7 @@ def render(settings: ControllerSettings, precision: str = "double", model: str =
         raise ExportError(f"--model {model!r} is not allowed; expected one of "
                           f"{', '.join(CONTROLLER_MODELS)} (models with a controller)")
     src, prec = MODELS[model], cprint.PRECISIONS[precision]
-    funcs = controller_functions(src)
+    funcs = controller_functions(model)
     head = header_lines(src, settings, precision)
     comment = _c_comment(head)
     tables = _tables()

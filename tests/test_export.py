@@ -1,0 +1,340 @@
+"""`sbr-codegen export`: the exported C controller balances the project's plant.
+
+The export is compiled as a user would (-std=c99 -Wall -Wextra -Werror -pedantic -O2,
+plus -Wdouble-promotion) and closes the loop on the generated plant (true rider
+200 kg / 3 m, case 1's 60 s): from Python through ctypes, and in C under the address
+and undefined-behaviour sanitizers. In double it must reproduce the compiled rollout's
+ESMC; in float32 it must balance the robot and estimate the rider as well.
+"""
+
+import ctypes
+import os
+import shutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sbr_codegen import export_bench as B
+from sbr_codegen import generated as g
+from sbr_codegen import sim
+from sbr_codegen.cli import main
+from sbr_codegen.codegen import export as E
+from sbr_codegen.codegen import functions as F
+from sbr_codegen.scenario import load_case
+from sbr_codegen.signals import reference_signal
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
+_P = ctypes.POINTER(ctypes.c_double)
+
+
+@pytest.fixture(scope="module")
+def case1():
+    return load_case(1)
+
+
+@pytest.fixture(scope="module")
+def settings(case1):
+    return E.ControllerSettings.from_scenario(case1)
+
+
+@pytest.fixture(scope="module")
+def exports(tmp_path_factory, settings):
+    """Both precisions rendered and written; the files of each by name."""
+    root = tmp_path_factory.mktemp("export")
+    files = {p: E.render(settings, p) for p in E.PRECISIONS}
+    for p, f in files.items():
+        E.write_folder(root / p, f)
+    return {p: (root / p, f) for p, f in files.items()}
+
+
+def make_shared(folder: Path) -> Path:
+    """`make` as shipped (its own -std=c99 -Wall -Wextra -Werror -pedantic -O2
+    -Wdouble-promotion; position-independent), then its objects as a shared library."""
+    subprocess.run(["make", "-s", "ARCHFLAGS=-fPIC"], cwd=folder, check=True,
+                   capture_output=True)
+    lib = folder / "libsbr_esmc.so"
+    subprocess.run(["cc", "-shared", "sbr_esmc.o", "sbr_esmc_math.o", "-lm", "-o", lib.name],
+                   cwd=folder, check=True, capture_output=True)
+    return lib
+
+
+@pytest.fixture(scope="module")
+def builds(exports, tmp_path_factory):
+    """Per precision: the Makefile's build as a shared library (for ctypes) and the
+    sanitized closed-loop harness, each from its own copy of the sources, in parallel."""
+    jobs = {}
+    with ThreadPoolExecutor(2) as pool:
+        for p, (folder, _) in exports.items():
+            for kind in ("strict", "sanitized"):
+                work = tmp_path_factory.mktemp(f"{p}-{kind}")
+                shutil.copytree(folder, work, dirs_exist_ok=True)
+                jobs[p, kind] = (pool.submit(make_shared, work) if kind == "strict" else
+                                 pool.submit(B.build_harness, work, (*B.STRICT, *B.SANITIZE)))
+        return {key: job.result() for key, job in jobs.items()}
+
+
+def _lib(path: Path, precision: str) -> ctypes.CDLL:
+    lib = ctypes.CDLL(str(path))
+    lib.sbr_esmc_state_size.restype = ctypes.c_size_t
+    return lib
+
+
+def ctypes_loop(lib: ctypes.CDLL, precision: str, sc):
+    """Close the loop in Python: the export's step, then the plant's generated RK4
+    substeps (sbr_paper_rk4_step of the runtime library), as the compiled rollout does."""
+    real, dtype = REAL[precision]
+    rp = ctypes.POINTER(real)
+    n, substeps = sc.n_steps, sc.sim["substeps"]
+    ref = reference_signal(sc, n).astype(dtype)
+    state = ctypes.create_string_buffer(lib.sbr_esmc_state_size())
+    lib.sbr_esmc_init_default(state)
+    y, r, u, est = (np.zeros(k, dtype) for k in (6, 6, 2, 2))
+    x, xn, u_d = sc.x0.copy(), np.zeros(6), np.zeros(2)
+    p, d, h = sim.p_true(sc), np.zeros(3), np.array([sc.sim["Ts"] / substeps])
+    arg = (_P * 5)(*(a.ctypes.data_as(_P) for a in (x, u_d, p, d, h)))
+    res = (_P * 1)(xn.ctypes.data_as(_P))
+    rk4 = g.runtime_library().sbr_paper_rk4_step
+    step, estimate = lib.sbr_esmc_step, lib.sbr_esmc_estimate
+    y_p, r_p, u_p, est_p = (a.ctypes.data_as(rp) for a in (y, r, u, est))
+    xs, us, ests = np.empty((n + 1, 6)), np.empty((n, 2)), np.empty((n + 1, 2))
+    xs[0] = x
+    estimate(state, est_p)
+    ests[0] = est
+    for k in range(n):
+        y[:], r[:] = x, ref[k]
+        if step(state, y_p, r_p, u_p) != 0 or abs(x[0]) >= np.pi / 2:
+            return xs[:k + 1], us[:k], ests[:k + 1]
+        u_d[:] = u
+        for _ in range(substeps):
+            rk4(arg, res, None, None, 0)
+            x[:] = xn
+        estimate(state, est_p)
+        xs[k + 1], us[k], ests[k + 1] = x, u_d, est
+    return xs, us, ests
+
+
+@pytest.fixture(scope="module")
+def rollout(case1):
+    return sim.simulate(case1, "ESMC")
+
+
+@pytest.fixture(scope="module")
+def loops(builds, case1):
+    return {p: ctypes_loop(_lib(builds[p, "strict"], p), p, case1) for p in E.PRECISIONS}
+
+
+def test_double_export_reproduces_the_compiled_rollout(loops, rollout):
+    x, u, est = loops["double"]
+    assert rollout.fell_at is None and len(x) == len(rollout.x)
+    assert np.abs(x - rollout.x).max() <= 1e-9
+    assert np.abs(u - rollout.u).max() <= 1e-9
+    assert np.abs(est - rollout.estimate).max() <= 1e-9
+
+
+def test_float_export_balances_the_robot_and_finds_the_rider(loops, case1):
+    """Upright for 60 s; pitch within 1 % of the double controller's; the EKF's rider
+    within 1 % of the truth (what double reaches)."""
+    (x_f, _, est_f), (x_d, _, _) = loops["float"], loops["double"]
+    assert len(x_f) == case1.n_steps + 1
+    theta_diff = np.abs(x_f[:, 0] - x_d[:, 0]).max()
+    assert theta_diff <= 0.01 * np.abs(x_d[:, 0]).max()
+    m_r_err, l_r_err = est_f[-1, 0] - case1.M_R, est_f[-1, 1] - case1.L_r
+    assert abs(m_r_err) <= 0.01 * case1.M_R and abs(l_r_err) <= 0.01 * case1.L_r
+    print(f"float32 vs double: max |theta_P| difference {theta_diff:.3g} rad; final "
+          f"M_R error {m_r_err:.3g} kg, L_r error {l_r_err:.3g} m")
+
+
+def test_sanitized_closed_loop_in_c_is_clean_and_agrees(builds, case1, rollout, loops):
+    for p in E.PRECISIONS:
+        run = B.run_loop(builds[p, "sanitized"], case1)  # raises on a sanitizer abort
+        assert "runtime error" not in run.stderr and "Sanitizer" not in run.stderr
+        assert len(run.u) == case1.n_steps
+        np.testing.assert_allclose(run.x, loops[p][0], rtol=0, atol=1e-9)
+        if p == "double":
+            assert np.abs(run.x - rollout.x).max() <= 1e-9
+
+
+def test_float_build_calls_only_single_precision_libm(builds):
+    """The same libm routines as the double build, each in its f variant, no other."""
+    def libm(p):
+        out = subprocess.run(["nm", "-D", "--undefined-only", str(builds[p, "strict"])],
+                             capture_output=True, text=True, check=True).stdout
+        names = {line.split()[-1].split("@")[0] for line in out.splitlines() if line.strip()}
+        return {n for n in names if n in B.DOUBLE_LIBM or n[:-1] in B.DOUBLE_LIBM}
+
+    double, single = libm("double"), libm("float")
+    assert {"sqrt", "tanh", "tan", "fmax"} <= double <= B.DOUBLE_LIBM
+    assert single == {n + "f" for n in double}
+
+
+def test_double_precision_call_counter_sees_the_double_build(builds):
+    """The counter behind the Cortex-M4F figure, on the host objects: it finds the
+    double build's libm calls and none in the float build."""
+    calls = {p: B.double_precision_calls([builds[p, "strict"].parent / o
+                                          for o in ("sbr_esmc.o", "sbr_esmc_math.o")])
+             for p in E.PRECISIONS}
+    assert calls["double"] > 0 and calls["float"] == 0
+
+
+@pytest.mark.skipif(shutil.which(B.ARM_CC) is None, reason=f"{B.ARM_CC} not installed")
+def test_cortex_m4f_float_build_has_no_double_precision_calls(exports, tmp_path):
+    shutil.copytree(exports["float"][0], tmp_path / "float")
+    fig = B.cortex_m4f({"float": tmp_path / "float"})
+    assert fig["reason"] is None and fig["double_precision_calls"] == {"float": 0}
+    assert fig["text_bytes"]["float"] > 0
+
+
+def test_cortex_m4f_figures_are_null_with_a_reason_without_the_cross_compiler(monkeypatch):
+    monkeypatch.setattr(B.shutil, "which", lambda name: None)
+    fig = B.cortex_m4f({"float": Path("unused")})
+    assert fig["text_bytes"] is None and fig["double_precision_calls"] is None
+    assert B.ARM_CC in fig["reason"] and "not found" in fig["reason"]
+
+
+def test_defaults_are_the_single_sources_values(builds, settings, case1):
+    """sbr_esmc_default_config reads back the nominal table, defaults.toml and case 1."""
+    for p in E.PRECISIONS:
+        real, dtype = REAL[p]
+
+        class Config(ctypes.Structure):
+            _fields_ = [("p", real * F.NP), ("gains", real * F.NGAINS),
+                        ("P0", real * F.NXA**2), ("Q", real * F.NXA**2), ("R", real * F.NX**2),
+                        ("Ts", real), ("saturate", ctypes.c_int), ("v_max", real)]
+
+        cfg = Config()
+        _lib(builds[p, "strict"], p).sbr_esmc_default_config(ctypes.byref(cfg))
+
+        def same(got, want, dtype=dtype):
+            np.testing.assert_array_equal(np.array(got, dtype), np.array(want, dtype))
+
+        same(cfg.p, g.NOMINAL)
+        same(cfg.gains, case1.gains["ESMC"])
+        for name in ("P0", "Q", "R"):
+            same(getattr(cfg, name), getattr(case1, name).ravel(order="F"))
+        same([cfg.Ts, cfg.v_max], [case1.sim["Ts"], case1.realism["v_max"]])
+        assert cfg.saturate == int(case1.realism["saturation"])
+
+
+def test_state_size_bad_config_and_non_finite_values(builds):
+    for p in E.PRECISIONS:
+        real, dtype = REAL[p]
+        rp = ctypes.POINTER(real)
+        lib = _lib(builds[p, "strict"], p)
+        assert lib.sbr_esmc_state_size() == E.state_bytes(p)
+        state = ctypes.create_string_buffer(lib.sbr_esmc_state_size())
+        lib.sbr_esmc_init_default(state)
+        y, ref, u = np.full(6, 1e-3, dtype), np.zeros(6, dtype), np.ones(2, dtype)
+        assert lib.sbr_esmc_step(state, y.ctypes.data_as(rp), ref.ctypes.data_as(rp),
+                                 u.ctypes.data_as(rp)) == 0
+        before = state.raw
+        for bad, code in ((np.nan, 2), (np.inf, 2), (1e300 if p == "double" else 1e30, 3)):
+            y_bad, u[:] = y.copy(), 1.0
+            y_bad[1] = bad
+            rc = lib.sbr_esmc_step(state, y_bad.ctypes.data_as(rp), ref.ctypes.data_as(rp),
+                                   u.ctypes.data_as(rp))
+            assert (rc, list(u), state.raw) == (code, [0.0, 0.0], before), (p, bad)
+        cfg = ctypes.create_string_buffer(4096)
+        lib.sbr_esmc_default_config(cfg)
+        good = cfg.raw
+        assert lib.sbr_esmc_init(state, cfg) == 0
+        ts_offset = (F.NP + F.NGAINS + 2 * F.NXA**2 + F.NX**2) * ctypes.sizeof(real)
+        for value in (0.0, -1e-3, np.nan):
+            ctypes.memmove(ctypes.addressof(cfg) + ts_offset,
+                           np.array([value], dtype).tobytes(), ctypes.sizeof(real))
+            before = state.raw
+            assert lib.sbr_esmc_init(state, cfg) == 1 and state.raw == before
+        ctypes.memmove(cfg, good, len(good))
+        assert lib.sbr_esmc_init(state, cfg) == 0
+
+
+def test_makefile_builds_the_library_and_the_example(exports, builds, loops, case1):
+    """The Makefile's flags are the checked ones; its example prints the ctypes run's
+    voltages to the bit; a malformed line is refused with its number."""
+    make = exports["float"][1]["Makefile"]
+    assert f"CFLAGS    ?= {' '.join(B.STRICT)}\n" in make
+    folder = builds["float", "strict"].parent
+    assert (folder / "libsbr_esmc.a").is_file()
+    _, u, _ = loops["float"]
+    x, n = loops["float"][0], 300
+    ref = reference_signal(case1, n)
+    lines = ["theta_p,theta_p_dot,x_wm,x_wm_dot,delta,delta_dot,ref..."] + [
+        ",".join(f"{v:.17g}" for v in np.r_[x[k], ref[k]]) for k in range(n)]
+    out = subprocess.run([str(folder / "example")], input="\n".join(lines) + "\n",
+                         capture_output=True, text=True, check=True).stdout
+    got = np.array([line.split(",") for line in out.split()], float).astype(np.float32)
+    np.testing.assert_array_equal(got, u[:n].astype(np.float32))  # %.9g: exact for float32
+    bad = subprocess.run([str(folder / "example")], input="1,2,x\n", capture_output=True,
+                         text=True)
+    assert bad.returncode == 2 and "line 1" in bad.stderr
+
+
+def test_cli_export_is_deterministic_across_processes(exports, tmp_path):
+    """A second process (another hash seed) writes the same bytes; every file says it is
+    generated, from what, and how to regenerate it."""
+    out = tmp_path / "again"
+    env = dict(os.environ, PYTHONHASHSEED="4321")
+    subprocess.run([sys.executable, "-m", "sbr_codegen", "export", "--out", str(out),
+                    "--precision", "float"], check=True, cwd=ROOT, env=env, capture_output=True)
+    folder, files = exports["float"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(E.FILES) == sorted(files)
+    for name in E.FILES:
+        assert (out / name).read_bytes() == (folder / name).read_bytes(), name
+        head = (out / name).read_text().splitlines()[:4]
+        assert any("DO NOT EDIT" in line and "sbr-codegen export" in line for line in head)
+        assert any("sbr-codegen export --out <this folder> --precision float" in line
+                   for line in head)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--precision", "quad"], "invalid choice: 'quad'"),
+    (["--model", "lagrangian"], "invalid choice: 'lagrangian'"),
+])
+def test_cli_bad_options_exit_2_and_write_nothing(tmp_path, capsys, argv, message):
+    out = tmp_path / "pkg"
+    assert main(["export", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_cli_refuses_to_replace_a_foreign_folder_or_a_file(tmp_path, capsys):
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    afile = tmp_path / "a_file"
+    afile.write_text("x")
+    for out, message in ((foreign, "not a previous export"), (afile, "not a folder")):
+        assert main(["export", "--out", str(out)]) == 2
+        assert message in capsys.readouterr().err
+    assert (foreign / "notes.txt").read_text() == "keep me" and afile.read_text() == "x"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "mine"]
+
+
+def test_a_previous_export_is_replaced_whole(exports, settings, tmp_path):
+    out = tmp_path / "pkg"
+    shutil.copytree(exports["double"][0], out)
+    (out / "sbr_esmc.o").write_text("stale build product")
+    E.write_folder(out, exports["float"][1])
+    assert sorted(p.name for p in out.iterdir()) == sorted(E.FILES)
+    assert "typedef float sbr_real;" in (out / "sbr_esmc.h").read_text()
+    assert [p.name for p in tmp_path.iterdir()] == ["pkg"]  # no temporary folder left
+
+
+def test_printer_refuses_what_it_cannot_print():
+    import casadi as ca
+
+    from sbr_codegen.codegen import cprint
+
+    x = ca.SX.sym("x")
+    with pytest.raises(ValueError, match="no rule for CasADi operation 'atan2'"):
+        cprint.print_function(ca.Function("f", [x], [ca.atan2(x, 2 * x)]), "f",
+                              cprint.PRECISIONS["float"])
+    with pytest.raises(ValueError, match="non-finite constant"):
+        cprint.PRECISIONS["float"].literal(float("inf"))
+    assert cprint.PRECISIONS["float"].literal(1 / 6) == "0.16666667f"
+    assert cprint.PRECISIONS["double"].literal(2.0) == "2.0"
