@@ -73,7 +73,9 @@ class LoopRun:
     x: np.ndarray         # (done + 1, 6)
     u: np.ndarray         # (done, 2)
     estimate: np.ndarray  # (done + 1, 2)
-    ns_per_step: float | None
+    ns_per_step: float | None      # None when not timed
+    ns_per_step_ftz: float | None  # subnormals flushed to zero (x86 only)
+    ftz_same_u: bool | None        # flushing changed no voltage of the run
     stderr: str
 
 
@@ -93,11 +95,13 @@ def run_loop(exe: Path, sc: Scenario, timing_reps: int = 0) -> LoopRun:
                            f"{proc.stderr.decode(errors='replace')}")
     out = proc.stdout
     done = int(np.frombuffer(out[:4], np.int32)[0])
-    vals = np.frombuffer(out[4:], np.float64)
+    vals = np.frombuffer(out[4:-4], np.float64)
     sizes = np.cumsum([(done + 1) * 6, done * 2, (done + 1) * 2])
-    x, u, est, rest = np.split(vals, sizes)
+    x, u, est, (ns, ns_ftz) = np.split(vals, sizes)
+    same = int(np.frombuffer(out[-4:], np.int32)[0])
     return LoopRun(x.reshape(-1, 6), u.reshape(-1, 2), est.reshape(-1, 2),
-                   None if rest[0] < 0 else float(rest[0]), proc.stderr.decode(errors="replace"))
+                   None if ns < 0 else float(ns), None if ns_ftz < 0 else float(ns_ftz),
+                   None if same < 0 else bool(same), proc.stderr.decode(errors="replace"))
 
 
 def section_bytes(objs: list[Path], size_tool: str = "size") -> dict[str, int]:
@@ -158,7 +162,10 @@ def measure_precision(folder: Path, precision: str, sc: Scenario, timing_reps: i
     sections = section_bytes(objs)
     figures = {"text_bytes": sections[".text"], "rodata_bytes": sections[".rodata"],
                "state_bytes": E.state_bytes(precision), "stack_bytes": stack_bytes(folder),
-               "ns_per_step": run.ns_per_step, "upright": len(run.u) == sc.n_steps,
+               "ns_per_step": run.ns_per_step,
+               "ns_per_step_subnormals_flushed": run.ns_per_step_ftz,
+               "flushing_subnormals_changes_no_voltage": run.ftz_same_u,
+               "upright": len(run.u) == sc.n_steps,
                "final_M_R_error": float(run.estimate[-1, 0] - sc.M_R),
                "final_L_r_error": float(run.estimate[-1, 1] - sc.L_r)}
     return figures, run
@@ -228,6 +235,11 @@ def markdown(fig: dict) -> str:
 
     host = fig["host"].values()
     row("ns per `sbr_esmc_step` (host)", (f"{h['ns_per_step']:.0f}" for h in host))
+    row("ns per step, subnormals flushed to zero (x86 FTZ/DAZ)",
+        ("n/a" if h["ns_per_step_subnormals_flushed"] is None
+         else f"{h['ns_per_step_subnormals_flushed']:.0f}" for h in host))
+    row("flushing subnormals changes no voltage of the run",
+        (str(h["flushing_subnormals_changes_no_voltage"]).lower() for h in host))
     row("`.text` bytes, host", (str(h["text_bytes"]) for h in host))
     row("`.rodata` bytes, host", (str(h["rodata_bytes"]) for h in host))
     row("state bytes", (str(h["state_bytes"]) for h in host))

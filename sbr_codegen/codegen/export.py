@@ -268,6 +268,7 @@ def render(settings: ControllerSettings, precision: str = "double", model: str =
         md_operations=_md_operations(funcs, n_bytes),
         work_bytes=max(work.values()) * n_bytes,
         measured=measured or _NOT_MEASURED,
+        precision_note=_SUBNORMALS if precision == "float" else "",
     )
     math_h, math_c = _math_files(funcs, prec, comment)
     readme_head = "<!--\n" + "\n".join(head) + "\n-->\n"
@@ -285,6 +286,16 @@ def render(settings: ControllerSettings, precision: str = "double", model: str =
 _NOT_MEASURED = ("Not measured in this export (so that its bytes are deterministic). "
                  "`sbr-codegen export --measure` writes this machine's numbers here, "
                  "and `sbr-codegen bench --json` reports them under `\"export\"`.")
+
+
+_SUBNORMALS = """
+In float32, some entries of the EKF covariance decay into the subnormal range during a
+long run (in the project's case 1, within seconds). x86 processors compute far slower on
+subnormals (the measured figures give the step time both ways); flushing them to zero
+(x86 FTZ/DAZ, Cortex-M FPSCR.FZ) left every voltage of that run identical bit for bit.
+Whether your FPU is slow on subnormals, and whether flushing is harmless on your runs,
+is for you to check.
+"""
 
 
 def _md_defaults(st: ControllerSettings) -> str:

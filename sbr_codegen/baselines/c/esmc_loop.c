@@ -6,8 +6,11 @@
  * stdin (native binary): int32 n_steps, int32 substeps, int32 timing_reps, double Ts,
  *   double p_true[14], double x0[6], double ref[n_steps * 6].
  * stdout (native binary): int32 steps_done, double x[(done + 1) * 6], u[done * 2],
- *   est[(done + 1) * 2], double ns_per_step (best of timing_reps replays of the recorded
- *   measurements through a fresh state; -1 if timing_reps = 0).
+ *   est[(done + 1) * 2], double ns_per_step, double ns_per_step_ftz, int32 ftz_same_u.
+ *   ns_per_step: best of timing_reps replays of the recorded measurements through a fresh
+ *   state (-1 if timing_reps = 0). ns_per_step_ftz: the same with subnormal numbers
+ *   flushed to zero (x86 FTZ/DAZ; -1 where unavailable); ftz_same_u: 1 if those replays
+ *   gave the closed loop's voltages bit for bit, 0 if not, -1 if not run.
  * The controller is initialised with sbr_esmc_init_default; y = x (no noise), d = 0.
  * A run stops when |theta_p| >= pi/2, a value is non-finite or a step fails.
  * Exit status 0, 2 on malformed input. */
@@ -20,6 +23,18 @@
 
 #include "sbr_esmc.h"
 
+#if defined(__SSE2__)
+#include <xmmintrin.h>
+enum { HAVE_FTZ = 1 };
+static void flush_subnormals(int on) { /* MXCSR bits FTZ (15) and DAZ (6) */
+  unsigned csr = _mm_getcsr();
+  _mm_setcsr(on ? (csr | 0x8040u) : (csr & ~0x8040u));
+}
+#else
+enum { HAVE_FTZ = 0 };
+static void flush_subnormals(int on) { (void)on; }
+#endif
+
 typedef long long int casadi_int;
 extern int sbr_paper_rk4_step(const double **arg, double **res, casadi_int *iw, double *w, int mem);
 
@@ -31,6 +46,26 @@ static double seconds(void) {
   struct timespec t;
   clock_gettime(CLOCK_MONOTONIC, &t);
   return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Best ns per step of `reps` replays of `done` recorded steps; sets *same to whether the
+ * voltages equal `us` (the closed loop's) bit for bit. */
+static double replay(void *state, int32_t reps, int32_t done, const sbr_real *ys,
+                     const sbr_real *refs, const double *us, int *same) {
+  double best = -1.0;
+  sbr_real u[NU];
+  *same = 1;
+  for (int32_t r = 0; r < reps; ++r) {
+    sbr_esmc_init_default(state);
+    double t0 = seconds();
+    for (int32_t k = 0; k < done; ++k) {
+      sbr_esmc_step(state, ys + k * NX, refs + k * NREF, u);
+      if ((double)u[0] != us[k * NU] || (double)u[1] != us[k * NU + 1]) *same = 0;
+    }
+    double ns = (seconds() - t0) * 1e9 / (done > 0 ? done : 1);
+    if (best < 0 || ns < best) best = ns;
+  }
+  return best;
 }
 
 int main(void) {
@@ -84,19 +119,23 @@ int main(void) {
     done = k + 1;
   }
 
-  double best = -1.0;
-  for (int32_t r = 0; r < reps; ++r) { /* replay the recorded measurements */
-    sbr_esmc_init_default(state);
-    double t0 = seconds();
-    for (int32_t k = 0; k < done; ++k) sbr_esmc_step(state, ys + k * NX, refs + k * NREF, u);
-    double ns = (seconds() - t0) * 1e9 / (done > 0 ? done : 1);
-    if (best < 0 || ns < best) best = ns;
+  int same, same_ftz;
+  double ns = replay(state, reps, done, ys, refs, us, &same), ns_ftz = -1.0;
+  int32_t ftz_same_u = -1;
+  if (HAVE_FTZ && reps > 0) {
+    flush_subnormals(1);
+    ns_ftz = replay(state, reps, done, ys, refs, us, &same_ftz);
+    flush_subnormals(0);
+    ftz_same_u = same_ftz;
   }
+  if (reps > 0 && !same) return 4; /* a replay must repeat the closed loop exactly */
   fwrite(&done, sizeof done, 1, stdout);
   fwrite(xs, sizeof(double), (size_t)(done + 1) * NX, stdout);
   fwrite(us, sizeof(double), (size_t)done * NU, stdout);
   fwrite(est, sizeof(double), (size_t)(done + 1) * 2, stdout);
-  fwrite(&best, sizeof best, 1, stdout);
+  fwrite(&ns, sizeof ns, 1, stdout);
+  fwrite(&ns_ftz, sizeof ns_ftz, 1, stdout);
+  fwrite(&ftz_same_u, sizeof ftz_same_u, 1, stdout);
   free(ref);
   free(xs);
   free(us);
