@@ -176,8 +176,9 @@ def cortex_m4f(folders: dict[str, Path]) -> dict:
     nulls with the reason when the cross compiler is absent."""
     if shutil.which(ARM_CC) is None:
         reason = f"{ARM_CC} not found (Debian: apt-get install gcc-arm-none-eabi)"
-        return {"text_bytes": None, "double_precision_calls": None, "reason": reason}
-    text, calls = {}, {}
+        return {"text_bytes": None, "double_precision_calls": None, "stack_bytes": None,
+                "reason": reason}
+    text, calls, stack = {}, {}, {}
     for precision, folder in folders.items():
         arm = folder / "arm"
         arm.mkdir(exist_ok=True)
@@ -188,9 +189,10 @@ def cortex_m4f(folders: dict[str, Path]) -> dict:
         objs = compile_objects(arm, (*CORTEX_M4F, *STRICT), cc=ARM_CC)
         text[precision] = section_bytes(objs, "arm-none-eabi-size")[".text"]
         calls[precision] = double_precision_calls(objs, "arm-none-eabi-readelf")
-    version = _run([ARM_CC, "-dumpversion"]).stdout.strip()
-    return {"text_bytes": text, "double_precision_calls": calls, "reason": None,
-            "compiler": f"{ARM_CC} {version}", "flags": " ".join((*CORTEX_M4F, *STRICT))}
+        stack[precision] = stack_bytes(arm)
+    return {"text_bytes": text, "double_precision_calls": calls, "stack_bytes": stack,
+            "reason": None, "compiler": _version(ARM_CC),
+            "flags": " ".join((*CORTEX_M4F, *STRICT))}
 
 
 def _version(cc: str) -> str:
@@ -255,7 +257,9 @@ def markdown(fig: dict) -> str:
         row("`.text` bytes, Cortex-M4F", (str(arm["text_bytes"][p]) for p in fig["host"]))
         row("double-precision call sites, Cortex-M4F",
             (str(arm["double_precision_calls"][p]) for p in fig["host"]))
-        cross = f"Cortex-M4F: {arm['compiler']} {arm['flags']}."
+        row("stack bytes of one step, Cortex-M4F",
+            (str(arm["stack_bytes"][p]) for p in fig["host"]))
+        cross = f"Cortex-M4F: {arm['compiler']}, {arm['flags']}."
     else:
         cross = f"Cortex-M4F not measured: {arm['reason']}."
     return "\n".join([

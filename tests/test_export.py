@@ -193,6 +193,7 @@ def test_cortex_m4f_figures_are_null_with_a_reason_without_the_cross_compiler(mo
     monkeypatch.setattr(B.shutil, "which", lambda name: None)
     fig = B.cortex_m4f({"float": Path("unused")})
     assert fig["text_bytes"] is None and fig["double_precision_calls"] is None
+    assert fig["stack_bytes"] is None
     assert B.ARM_CC in fig["reason"] and "not found" in fig["reason"]
 
 

@@ -289,8 +289,9 @@ _NOT_MEASURED = ("Not measured in this export (so that its bytes are determinist
 
 
 _SUBNORMALS = """
-In float32, some entries of the EKF covariance decay into the subnormal range during a
-long run (in the project's case 1, within seconds). x86 processors compute far slower on
+In float32, products of the EKF's smallest covariance entries (down to about 1e-32 in
+the project's case 1, with the default Q and R of 1e-14) fall below 1.2e-38, into the
+subnormal range, within seconds of a run. x86 processors compute far slower on
 subnormals (the measured figures give the step time both ways); flushing them to zero
 (x86 FTZ/DAZ, Cortex-M FPSCR.FZ) left every voltage of that run identical bit for bit.
 Whether your FPU is slow on subnormals, and whether flushing is harmless on your runs,
