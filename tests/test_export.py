@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sbr_codegen import export_bench as B
-from sbr_codegen import generated as g
-from sbr_codegen import sim
 from sbr_codegen.cli import main
 from sbr_codegen.codegen import export as E
 from sbr_codegen.codegen import functions as F
-from sbr_codegen.scenario import load_case
-from sbr_codegen.signals import reference_signal
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.runtime.signals import reference_signal
+from sbr_codegen.studies import export_bench as B
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
@@ -89,13 +89,13 @@ def ctypes_loop(lib: ctypes.CDLL, precision: str, sc):
     substeps (sbr_paper_rk4_step of the runtime library), as the compiled rollout does."""
     real, dtype = REAL[precision]
     rp = ctypes.POINTER(real)
-    n, substeps = sc.n_steps, sc.sim["substeps"]
+    n, substeps = sc.n_steps, sc.simulation.substeps
     ref = reference_signal(sc, n).astype(dtype)
     state = ctypes.create_string_buffer(lib.sbr_esmc_state_size())
     lib.sbr_esmc_init_default(state)
     y, r, u, est = (np.zeros(k, dtype) for k in (6, 6, 2, 2))
     x, xn, u_d = sc.x0.copy(), np.zeros(6), np.zeros(2)
-    p, d, h = sim.p_true(sc), np.zeros(3), np.array([sc.sim["Ts"] / substeps])
+    p, d, h = sim.p_true(sc), np.zeros(3), np.array([sc.simulation.Ts / substeps])
     arg = (_P * 5)(*(a.ctypes.data_as(_P) for a in (x, u_d, p, d, h)))
     res = (_P * 1)(xn.ctypes.data_as(_P))
     rk4 = g.runtime_library().sbr_paper_rk4_step
@@ -143,8 +143,9 @@ def test_float_export_balances_the_robot_and_finds_the_rider(loops, case1):
     assert len(x_f) == case1.n_steps + 1
     theta_diff = np.abs(x_f[:, 0] - x_d[:, 0]).max()
     assert theta_diff <= 0.01 * np.abs(x_d[:, 0]).max()
-    m_r_err, l_r_err = est_f[-1, 0] - case1.M_R, est_f[-1, 1] - case1.L_r
-    assert abs(m_r_err) <= 0.01 * case1.M_R and abs(l_r_err) <= 0.01 * case1.L_r
+    rider = case1.rider
+    m_r_err, l_r_err = est_f[-1, 0] - rider.M_R, est_f[-1, 1] - rider.L_r
+    assert abs(m_r_err) <= 0.01 * rider.M_R and abs(l_r_err) <= 0.01 * rider.L_r
     print(f"float32 vs double: max |theta_P| difference {theta_diff:.3g} rad; final "
           f"M_R error {m_r_err:.3g} kg, L_r error {l_r_err:.3g} m")
 
@@ -216,9 +217,9 @@ def test_defaults_are_the_single_sources_values(builds, settings, case1):
         same(cfg.p, g.NOMINAL)
         same(cfg.gains, case1.gains["ESMC"])
         for name in ("P0", "Q", "R"):
-            same(getattr(cfg, name), getattr(case1, name).ravel(order="F"))
-        same([cfg.Ts, cfg.v_max], [case1.sim["Ts"], case1.realism["v_max"]])
-        assert cfg.saturate == int(case1.realism["saturation"])
+            same(getattr(cfg, name), getattr(case1.ekf, name).ravel(order="F"))
+        same([cfg.Ts, cfg.v_max], [case1.simulation.Ts, case1.realism.v_max])
+        assert cfg.saturate == int(case1.realism.saturation)
 
 
 def test_state_size_bad_config_and_non_finite_values(builds):

@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "audit": "audit the paper's model against the independent Lagrangian model",
     "sweep": "stability maps of SMC and ESMC over (M_R, L_r)",
     "bench": "benchmarks: generated code against a NumPy baseline",
+    "export": "the ESMC controller step as a C99 package for a microcontroller",
 }
 
 

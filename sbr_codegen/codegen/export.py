@@ -5,8 +5,8 @@ microcontroller: ``sbr_esmc_math.c`` holds the SMC law and the EKF of the model'
 generated code (the same CasADi Functions as ``generated/``, from
 :func:`sbr_codegen.codegen.emit.build_functions`), printed by :mod:`cprint` in double or
 float32; ``sbr_esmc.c`` (from a template) carries the EKF between steps in the order of
-``sbr_closed_loop_step`` (rollout.c) and holds the defaults, read here from the single
-sources (the symbol table and the scenario files) and written in as literals.
+``sbr_closed_loop_step`` (runtime/csrc/rollout.c) and holds the defaults, read here from
+the single sources (the symbol table and the scenario files) and written in as literals.
 
 Every file says it is generated and from what; the bytes depend only on the derivation,
 the settings, the precision and these sources (never on the output path or the time),
@@ -38,7 +38,7 @@ from sbr_codegen.codegen.emit import ROOT, build_functions, sources_sha256
 from sbr_codegen.codegen.models import MODELS, ModelSource
 
 if TYPE_CHECKING:
-    from sbr_codegen.scenario import Scenario
+    from sbr_codegen.runtime.scenario import Scenario
 
 FILES = ("sbr_esmc.h", "sbr_esmc.c", "sbr_esmc_math.h", "sbr_esmc_math.c", "main.c",
          "Makefile", "README.md")
@@ -91,17 +91,20 @@ class ControllerSettings:
         """The settings of ``controller`` in a scenario, with the nominal rider of the
         symbol table (the controller never sees the scenario's true rider)."""
 
+        from sbr_codegen.runtime.scenario import defaults_path
+
         def flat(m: np.ndarray) -> tuple[float, ...]:
             return tuple(float(v) for v in np.asarray(m, float).ravel(order="F"))
 
+        defaults = Path(str(defaults_path())).relative_to(ROOT)
         return cls(p=tuple(c.nominal for c in S.TABLE),
                    gains=tuple(float(v) for v in sc.gains[controller]),
-                   P0=flat(sc.P0), Q=flat(sc.Q), R=flat(sc.R), Ts=float(sc.sim["Ts"]),
-                   saturate=bool(sc.realism["saturation"]),
-                   v_max=float(sc.realism["v_max"]),
+                   P0=flat(sc.ekf.P0), Q=flat(sc.ekf.Q), R=flat(sc.ekf.R),
+                   Ts=sc.simulation.Ts, saturate=sc.realism.saturation,
+                   v_max=sc.realism.v_max,
                    origin=f"the nominal rider of derivation/symbols.py; P0, Q, R, Ts, "
-                          f"saturation and gains.{controller} of "
-                          f"sbr_codegen/scenarios/defaults.toml + {sc.name}.toml")
+                          f"saturation and gains.{controller} of {defaults.as_posix()} + "
+                          f"{sc.name}.toml")
 
     def sha256(self) -> str:
         values = (self.p, self.gains, self.P0, self.Q, self.R, self.Ts, self.saturate,
@@ -188,6 +191,14 @@ def _tables() -> dict[str, list[tuple[str, ...]]]:
     return {"signals": signals, "params": params}
 
 
+def _index_defines() -> str:
+    """``#define SBR_ESMC_<GROUP>_<name> <index>`` for every named entry of the API's arrays."""
+    groups = (("Y", S.STATE), ("REF", S.REFERENCE), ("U", S.INPUT), ("P", S.PARAMS),
+              ("GAINS", S.GAINS))
+    return "\n".join(f"#define SBR_ESMC_{group}_{name} {i}" for group, vec in groups
+                     for i, name in enumerate(S.names(vec)))
+
+
 def _c_table(rows: list[tuple[str, ...]]) -> str:
     widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]) - 1)]
     return "\n".join(" *   " + "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=False))
@@ -253,7 +264,8 @@ def render(settings: ControllerSettings, precision: str = "double", model: str =
         header=comment, precision=precision, ctype=prec.ctype,
         digits=17 if precision == "double" else 9, nx=F.NX, nref=F.NREF, nu=F.NU, np=F.NP,
         nxa=F.NXA, ngains=F.NGAINS, state_reals=n_reals, idx_m_r=idx_m_r, idx_l_r=idx_l_r,
-        signal_table=_c_table(tables["signals"]), param_table=_c_table(tables["params"]),
+        index_defines=_index_defines(), signal_table=_c_table(tables["signals"]),
+        param_table=_c_table(tables["params"]),
         gain_names=", ".join(S.names(S.GAINS)), settings_origin=settings.origin,
         c_settings_origin=_wrap(settings.origin, " * "),
         c_positive_names=_wrap(", ".join(positive), " *   "),

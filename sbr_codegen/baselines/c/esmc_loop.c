@@ -1,11 +1,12 @@
 /* Closed loop of an exported controller (sbr-codegen export) on the project's plant, and
  * the controller's cost per step. Not part of the export: a host harness for tests and
- * the benchmark. Links the export's sources and the generated plant (sbr_paper_rk4_step,
- * the true robot of the simulations).
+ * the benchmark. Links the export's sources and the runtime library's generated plant
+ * (sbr_paper_rk4_step, the true robot of the simulations).
  *
  * stdin (native binary): int32 n_steps, int32 substeps, int32 timing_reps, double Ts,
- *   double p_true[14], double x0[6], double ref[n_steps * 6].
- * stdout (native binary): int32 steps_done, double x[(done + 1) * 6], u[done * 2],
+ *   double p_true[NP], double x0[NX], double ref[n_steps * NREF] (NREF = 6).
+ * stdout (native binary): int32 state_size (sbr_esmc_state_size()), int32 steps_done,
+ *   double x[(done + 1) * 6], u[done * 2],
  *   est[(done + 1) * 2], double ns_per_step, double ns_per_step_ftz, int32 ftz_same_u.
  *   ns_per_step: best of timing_reps replays of the recorded measurements through a fresh
  *   state (-1 if timing_reps = 0). ns_per_step_ftz: the same with subnormal numbers
@@ -22,6 +23,7 @@
 #include <time.h>
 
 #include "sbr_esmc.h"
+#include "sbr_paper.h" /* generated: the plant's prototypes and dimensions */
 
 #if defined(__SSE2__)
 #include <xmmintrin.h>
@@ -35,10 +37,10 @@ enum { HAVE_FTZ = 0 };
 static void flush_subnormals(int on) { (void)on; }
 #endif
 
-typedef long long int casadi_int;
-extern int sbr_paper_rk4_step(const double **arg, double **res, casadi_int *iw, double *w, int mem);
-
-enum { NX = 6, NU = 2, NP = 14, NREF = 6 };
+enum { NX = SBR_PAPER_NX, NU = SBR_PAPER_NU, NP = SBR_PAPER_NP, ND = SBR_PAPER_ND };
+enum { NREF = SBR_ESMC_NREF };
+/* y = x and u feed the plant: the controller's sizes must be the plant's. */
+typedef char same_sizes[SBR_ESMC_NX == SBR_PAPER_NX && SBR_ESMC_NU == SBR_PAPER_NU ? 1 : -1];
 
 static int read_all(void *dst, size_t size, size_t n) { return fread(dst, size, n, stdin) == n; }
 
@@ -70,7 +72,7 @@ static double replay(void *state, int32_t reps, int32_t done, const sbr_real *ys
 
 int main(void) {
   int32_t n, substeps, reps;
-  double Ts, p[NP], x[NX], d[3] = {0.0, 0.0, 0.0};
+  double Ts, p[NP], x[NX], d[ND] = {0};
   if (!read_all(&n, sizeof n, 1) || !read_all(&substeps, sizeof substeps, 1) ||
       !read_all(&reps, sizeof reps, 1) || !read_all(&Ts, sizeof Ts, 1) ||
       !read_all(p, sizeof(double), NP) || !read_all(x, sizeof(double), NX) || n < 1 ||
@@ -129,6 +131,8 @@ int main(void) {
     ftz_same_u = same_ftz;
   }
   if (reps > 0 && !same) return 4; /* a replay must repeat the closed loop exactly */
+  int32_t state_size = (int32_t)sbr_esmc_state_size();
+  fwrite(&state_size, sizeof state_size, 1, stdout);
   fwrite(&done, sizeof done, 1, stdout);
   fwrite(xs, sizeof(double), (size_t)(done + 1) * NX, stdout);
   fwrite(us, sizeof(double), (size_t)done * NU, stdout);
