@@ -78,7 +78,7 @@ def builds(exports, tmp_path_factory):
         return {key: job.result() for key, job in jobs.items()}
 
 
-def _lib(path: Path, precision: str) -> ctypes.CDLL:
+def _lib(path: Path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(path))
     lib.sbr_esmc_state_size.restype = ctypes.c_size_t
     return lib
@@ -125,7 +125,7 @@ def rollout(case1):
 
 @pytest.fixture(scope="module")
 def loops(builds, case1):
-    return {p: ctypes_loop(_lib(builds[p, "strict"], p), p, case1) for p in E.PRECISIONS}
+    return {p: ctypes_loop(_lib(builds[p, "strict"]), p, case1) for p in E.PRECISIONS}
 
 
 def test_double_export_reproduces_the_compiled_rollout(loops, rollout):
@@ -209,7 +209,7 @@ def test_defaults_are_the_single_sources_values(builds, settings, case1):
                         ("Ts", real), ("saturate", ctypes.c_int), ("v_max", real)]
 
         cfg = Config()
-        _lib(builds[p, "strict"], p).sbr_esmc_default_config(ctypes.byref(cfg))
+        _lib(builds[p, "strict"]).sbr_esmc_default_config(ctypes.byref(cfg))
 
         def same(got, want, dtype=dtype):
             np.testing.assert_array_equal(np.array(got, dtype), np.array(want, dtype))
@@ -226,7 +226,7 @@ def test_state_size_bad_config_and_non_finite_values(builds):
     for p in E.PRECISIONS:
         real, dtype = REAL[p]
         rp = ctypes.POINTER(real)
-        lib = _lib(builds[p, "strict"], p)
+        lib = _lib(builds[p, "strict"])
         assert lib.sbr_esmc_state_size() == E.state_bytes(p)
         state = ctypes.create_string_buffer(lib.sbr_esmc_state_size())
         lib.sbr_esmc_init_default(state)
