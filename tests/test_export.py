@@ -39,7 +39,7 @@ def case1():
 
 @pytest.fixture(scope="module")
 def settings(case1):
-    return E.ControllerSettings.from_scenario(case1)
+    return B.controller_settings(case1)
 
 
 @pytest.fixture(scope="module")

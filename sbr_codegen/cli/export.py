@@ -10,7 +10,9 @@ from pathlib import Path
 
 from sbr_codegen.cli.args import UsageError
 from sbr_codegen.codegen import export
+from sbr_codegen.report.export_md import timing_section
 from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.studies.export_bench import controller_settings, measure
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -29,12 +31,9 @@ def run(args: argparse.Namespace) -> int:
         export.check_out(args.out)
     except export.ExportError as exc:
         raise UsageError(f"sbr-codegen export: error: {exc}") from None
-    settings = export.ControllerSettings.from_scenario(load_case(1))
+    settings = controller_settings(load_case(1))
     files = export.render(settings, args.precision, args.model)
     if args.measure:
-        from sbr_codegen.report.export_md import timing_section
-        from sbr_codegen.studies.export_bench import measure
-
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp) / args.precision
             export.write_folder(folder, files)

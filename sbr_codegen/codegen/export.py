@@ -25,7 +25,6 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 from string import Template
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -36,9 +35,6 @@ from sbr_codegen.codegen import cprint
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen.emit import ROOT, build_functions, sources_sha256
 from sbr_codegen.codegen.models import MODELS, ModelSource
-
-if TYPE_CHECKING:
-    from sbr_codegen.runtime.scenario import Scenario
 
 FILES = ("sbr_esmc.h", "sbr_esmc.c", "sbr_esmc_math.h", "sbr_esmc_math.c", "main.c",
          "Makefile", "README.md")
@@ -74,7 +70,9 @@ class ExportError(ValueError):
 
 @dataclass(frozen=True)
 class ControllerSettings:
-    """Every number the exported controller starts from; matrices column-major."""
+    """Every number the exported controller starts from; matrices column-major
+    (:func:`sbr_codegen.studies.export_bench.controller_settings` reads them from a
+    scenario)."""
 
     p: tuple[float, ...]      # PARAMS order; M_R, L_r are the EKF's initial rider
     gains: tuple[float, ...]  # GAINS order
@@ -85,26 +83,6 @@ class ControllerSettings:
     saturate: bool
     v_max: float
     origin: str               # where the values come from, for the generated comments
-
-    @classmethod
-    def from_scenario(cls, sc: Scenario, controller: str = "ESMC") -> ControllerSettings:
-        """The settings of ``controller`` in a scenario, with the nominal rider of the
-        symbol table (the controller never sees the scenario's true rider)."""
-
-        from sbr_codegen.runtime.scenario import defaults_path
-
-        def flat(m: np.ndarray) -> tuple[float, ...]:
-            return tuple(float(v) for v in np.asarray(m, float).ravel(order="F"))
-
-        defaults = Path(str(defaults_path())).relative_to(ROOT)
-        return cls(p=tuple(c.nominal for c in S.TABLE),
-                   gains=tuple(float(v) for v in sc.gains[controller]),
-                   P0=flat(sc.ekf.P0), Q=flat(sc.ekf.Q), R=flat(sc.ekf.R),
-                   Ts=sc.simulation.Ts, saturate=sc.realism.saturation,
-                   v_max=sc.realism.v_max,
-                   origin=f"the nominal rider of derivation/symbols.py; P0, Q, R, Ts, "
-                          f"saturation and gains.{controller} of {defaults.as_posix()} + "
-                          f"{sc.name}.toml")
 
     def sha256(self) -> str:
         values = (self.p, self.gains, self.P0, self.Q, self.R, self.Ts, self.saturate,

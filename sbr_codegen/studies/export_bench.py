@@ -20,13 +20,18 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.build import ensure_built, find_compiler, generated_dir
-from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.runtime.manifest import NOMINAL
+from sbr_codegen.runtime.scenario import Scenario, defaults_path, load_case
 from sbr_codegen.runtime.signals import reference_signal
+
+if TYPE_CHECKING:
+    from sbr_codegen.codegen.export import ControllerSettings
 
 HARNESS = Path(__file__).resolve().parents[1] / "baselines" / "c" / "esmc_loop.c"
 SOURCES = ("sbr_esmc.c", "sbr_esmc_math.c")
@@ -42,6 +47,25 @@ DOUBLE_LIBM = frozenset({"sin", "cos", "tan", "tanh", "sqrt", "fabs", "exp", "lo
                          "fmin", "sincos", "pow"})
 #: ARM EABI soft-float routines: double arithmetic and float <-> double conversions
 _AEABI_DOUBLE = re.compile(r"^__aeabi_(d\w+|f2d|[iu]2d|[lu]l2d)$")
+
+
+def controller_settings(sc: Scenario, controller: str = "ESMC") -> ControllerSettings:
+    """The exported controller's defaults from a scenario: the controller's gains, the
+    EKF's P0, Q, R, Ts and the saturation, with the nominal rider of the symbol table
+    (the controller never sees the scenario's true rider)."""
+    from sbr_codegen.codegen.export import ControllerSettings  # SymPy/CasADi only here
+
+    def flat(m: np.ndarray) -> tuple[float, ...]:
+        return tuple(float(v) for v in np.asarray(m, float).ravel(order="F"))
+
+    package_root = Path(__file__).resolve().parents[2]
+    defaults = Path(str(defaults_path())).relative_to(package_root).as_posix()
+    return ControllerSettings(
+        p=tuple(float(v) for v in NOMINAL), gains=flat(sc.gains[controller]),
+        P0=flat(sc.ekf.P0), Q=flat(sc.ekf.Q), R=flat(sc.ekf.R), Ts=sc.simulation.Ts,
+        saturate=sc.realism.saturation, v_max=sc.realism.v_max,
+        origin=f"the nominal rider of derivation/symbols.py; P0, Q, R, Ts, saturation and "
+               f"gains.{controller} of {defaults} + {sc.name}.toml")
 
 
 def _run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
