@@ -24,6 +24,7 @@ from sbr_codegen.baselines.call_costs import best_of
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.studies import export_bench
 
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "speedup_vs_baseline": 100.0,
            "sweep_10000x10s_seconds": 120.0, "regenerate_seconds": 30.0,
@@ -76,6 +77,7 @@ def run_bench(quick: bool = False) -> dict:
         "from derivation import check; check.verdict(check.compare())")
     res["c_ns_per_call"] = call_costs.c_ns_per_call()
     res["python_us_per_call"] = call_costs.python_us_per_call(reps)
+    res["export"] = export_bench.run_export_bench(quick)
     res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     res["ratio_to_target"] = {
         "rollout_us_per_step": res["us_per_step"]["rollout"] / TARGETS["rollout_us_per_step"],
