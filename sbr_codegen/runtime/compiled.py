@@ -15,6 +15,8 @@ Module-level functions are the paper's model; ``model("lagrangian")`` gives anot
 from __future__ import annotations
 
 import ctypes
+import os
+import threading
 from functools import cache
 from pathlib import Path
 
@@ -40,15 +42,50 @@ __all__ = ["STATE_NAMES", "INPUT_NAMES", "DISTURBANCE_NAMES", "PARAM_NAMES", "RE
            "runtime_library", "CompilerNotFound", "dynamics", "dynamics_jacobians", "rk4_step",
            "smc", "ekf_predict", "ekf_update", "geometry"]
 
-_real_p = ctypes.POINTER(ctypes.c_double)
 CASADI_INT = ctypes.c_longlong  # generated/<prefix>.h: #define casadi_int long long int
+_void_p = ctypes.c_void_p
+_ndarray, _float = np.ndarray, float
+#: Threads a batch call uses unless told (batch.c keeps to one below 2,048 points each).
+THREADS: int = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+    (os.cpu_count() or 1)
+
+
+def _dims(rows: int, cols: int) -> str:
+    return "" if rows == cols == 1 else f"[{rows}]" if cols == 1 else f"[{rows}x{cols}]"
+
+
+def _block(items: list[tuple[str, int, int]]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """One zeroed buffer for one point of every item, and each item's view of it
+    (matrices column-major, as CasADi stores them)."""
+    block = np.zeros(sum(r * c for _, r, c in items))
+    views, k = [], 0
+    for _, r, c in items:
+        views.append(block[k:k + r * c].reshape((r, c), order="F") if c > 1 else block[k:k + r])
+        k += r * c
+    return block, views
+
+
+class _PointBuffers(threading.local):
+    """One thread's buffers for single-point calls and the pointer arrays to them, built
+    once: a call copies the values in (cheaper than reading an array's address) and
+    passes nothing but two prebuilt arrays; being per thread, calls never share them."""
+
+    def __init__(self, args: list, outs: list):
+        self.in_block, self.ins = _block(args)
+        self.out_block, self.outs = _block(outs)
+        self.arg = (_void_p * max(len(args), 1))(*[a.ctypes.data for a in self.ins])
+        self.res = (_void_p * len(outs))(*[o.ctypes.data for o in self.outs])
 
 
 class GeneratedFunction:
     """One compiled function called through its C API (no CasADi in the call path).
 
-    Arguments are shape-checked and passed as contiguous float64 buffers; outputs are
-    fresh NumPy arrays (column vectors flattened, scalars as float).
+    ``f(*args)`` evaluates one point: arguments are shape-checked, outputs are fresh NumPy
+    arrays (column vectors flattened, matrices 2-D, scalars as float). Any argument may
+    instead carry a leading batch axis of N points (``(N, rows)`` for a vector, ``(N,)``
+    for a scalar, ``(N, rows, cols)`` for a matrix); the others are broadcast to every
+    point, all N points are evaluated in one C call (``runtime/csrc/batch.c``, on up to
+    ``threads`` threads) and every output gains the same leading axis.
     """
 
     def __init__(self, lib: ctypes.CDLL, full_name: str, name: str):
@@ -56,49 +93,123 @@ class GeneratedFunction:
         sig = SIGNATURES[name]
         self.args = [tuple(a) for a in sig["args"]]
         self.outs = [tuple(o) for o in sig["outs"]]
-        self._fn = getattr(lib, full_name)
+        self._fn = getattr(lib, full_name)  # restype int, argtypes unset: the cheapest call
         self._fn.restype = ctypes.c_int
+        self.address: int = ctypes.cast(self._fn, _void_p).value
         sizes = [CASADI_INT() for _ in range(4)]
         getattr(lib, full_name + "_work")(*map(ctypes.byref, sizes))
-        n_arg, n_res, n_iw, n_w = (s.value for s in sizes)
-        self._arg = (_real_p * max(n_arg, 1))()
-        self._res = (_real_p * max(n_res, 1))()
-        self._iw = (CASADI_INT * max(n_iw, 1))()
-        self._w = (ctypes.c_double * max(n_w, 1))()
+        if sizes[2].value or sizes[3].value:  # batch.c and _PointBuffers rely on this
+            raise RuntimeError(f"{full_name} needs work memory; the runtime passes none")
+        self._batch = _batch_entry(lib)
+        self._shapes = [(r, c) if c > 1 else (r,) for _, r, c in self.args]
+        self._scalar_out = [r == c == 1 for _, r, c in self.outs]
+        self._all_scalar = all(self._scalar_out)
+        self._one_vector = len(self.outs) == 1 and self.outs[0][2] == 1 and \
+            not self._scalar_out[0]
+        self._local = _PointBuffers(self.args, self.outs)
+        self.__doc__ = (f"{name}({', '.join(a + _dims(r, c) for a, r, c in self.args)}) -> "
+                        f"{', '.join(o + _dims(r, c) for o, r, c in self.outs)}")
 
-    def _check(self, values) -> list[np.ndarray]:
+    def __repr__(self) -> str:
+        return f"<generated {self.__doc__}>"
+
+    def __call__(self, *values, threads: int | None = None):
+        b = self._local
+        if len(values) == len(self._shapes):  # fast path: one point, arrays of its shape
+            for v, buf, shape in zip(values, b.ins, self._shapes):  # noqa: B905 (lengths equal)
+                if v.__class__ is _ndarray and v.shape == shape:
+                    buf[...] = v
+                elif v.__class__ is _float and shape == (1,):
+                    buf[0] = v  # ten times cheaper than buf[...] = v for a float
+                else:
+                    return self._general(values, threads)
+            return self._call_point(b)
+        return self._general(values, threads)
+
+    def _call_point(self, b: _PointBuffers):
+        if self._fn(b.arg, b.res, None, None, 0):
+            raise RuntimeError(f"{self.name}: generated function returned an error")
+        if self._one_vector:  # the block is the output
+            return b.out_block.copy()
+        if self._all_scalar:
+            out = b.out_block.tolist()
+            return out[0] if len(out) == 1 else tuple(out)
+        outs = [float(o[0]) if s else o.copy()
+                for o, s in zip(b.outs, self._scalar_out, strict=True)]
+        return outs[0] if len(outs) == 1 else tuple(outs)
+
+    def _general(self, values: tuple, threads: int | None):
+        """Any call the fast path does not take: lists, other shapes, batches."""
         if len(values) != len(self.args):
             raise TypeError(f"{self.name}() takes {len(self.args)} arguments "
                             f"({', '.join(a for a, _, _ in self.args)}), got {len(values)}")
-        out = []
-        for v, (arg, rows, cols) in zip(values, self.args, strict=True):
+        arrays, n, first = [], None, None
+        for v, (arg, rows, cols), shape in zip(values, self.args, self._shapes, strict=True):
             a = np.asarray(v, dtype=float)
-            if rows == cols == 1:
-                ok = a.size == 1
-            elif cols == 1:
-                ok = a.shape in ((rows,), (rows, 1))
-            else:
-                ok = a.shape == (rows, cols)
-            if not ok:
-                want = f"({rows},)" if cols == 1 else f"({rows}, {cols})"
+            if a.shape in _point_shapes(rows, cols):
+                arrays.append((a, False))
+                continue
+            core = () if rows == cols == 1 else shape
+            if a.ndim != len(core) + 1 or a.shape[1:] != core:
+                one = str(shape) if core else "a scalar"
+                many = "(N" + "".join(f", {k}" for k in core) + ("" if core else ",") + ")"
+                raise ValueError(f"{self.name}: argument {arg!r} has shape {a.shape}, expected "
+                                 f"{one} or {many} for N points")
+            if n is None:
+                n, first = a.shape[0], arg
+            elif a.shape[0] != n:
                 raise ValueError(f"{self.name}: argument {arg!r} has shape {a.shape}, "
-                                 f"expected {want}")
-            out.append(np.asfortranarray(a.reshape(rows, cols)) if cols > 1
-                       else np.ascontiguousarray(a.reshape(-1)))
-        return out
+                                 f"{a.shape[0]} points, but {first!r} has {n}; batched "
+                                 "arguments must have the same N")
+            arrays.append((a, True))
+        if n is None:
+            b = self._local
+            for (a, _), buf in zip(arrays, b.ins, strict=True):
+                buf[...] = a.reshape(buf.shape)
+            return self._call_point(b)
+        return self._call_batch(arrays, n, THREADS if threads is None else threads)
 
-    def __call__(self, *values):
-        ins = self._check(values)
-        outs = [np.empty((r, c), order="F") if c > 1 else np.empty(r) for _, r, c in self.outs]
-        for k, a in enumerate(ins):
-            self._arg[k] = a.ctypes.data_as(_real_p)
-        for k, o in enumerate(outs):
-            self._res[k] = o.ctypes.data_as(_real_p)
-        if self._fn(self._arg, self._res, self._iw, self._w, 0) != 0:
-            raise RuntimeError(f"{self.name}: generated function returned an error")
-        outs = [float(o[0]) if r == c == 1 else o
-                for o, (_, r, c) in zip(outs, self.outs, strict=True)]
+    def _call_batch(self, arrays: list[tuple[np.ndarray, bool]], n: int, threads: int):
+        if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
+            raise ValueError(f"{self.name}: threads must be a positive integer, got {threads!r}")
+        ins, strides = [], []
+        for (a, batched), (_, rows, cols) in zip(arrays, self.args, strict=True):
+            if batched:  # each point's block contiguous, matrices column-major
+                ins.append(np.ascontiguousarray(a.transpose(0, 2, 1) if cols > 1 else a))
+                strides.append(rows * cols)
+            else:
+                ins.append(np.asfortranarray(a.reshape(rows, cols)) if cols > 1
+                           else np.ascontiguousarray(a.reshape(-1)))
+                strides.append(0)
+        outs = [np.empty((n, c, r) if c > 1 else (n, r) if r > 1 else (n,))
+                for _, r, c in self.outs]
+        status = self._batch(
+            self.address, len(ins), (_void_p * len(ins))(*[a.ctypes.data for a in ins]),
+            (ctypes.c_longlong * len(ins))(*strides), len(outs),
+            (_void_p * len(outs))(*[o.ctypes.data for o in outs]),
+            (ctypes.c_longlong * len(outs))(*[r * c for _, r, c in self.outs]), n, threads)
+        if status:
+            raise RuntimeError(f"{self.name}: batch evaluation failed (status {status})")
+        outs = [o.transpose(0, 2, 1) if c > 1 else o
+                for o, (_, _, c) in zip(outs, self.outs, strict=True)]
         return outs[0] if len(outs) == 1 else tuple(outs)
+
+
+def _point_shapes(rows: int, cols: int) -> tuple[tuple[int, ...], ...]:
+    """The shapes one point of a (rows, cols) argument may have."""
+    if rows == cols == 1:
+        return (), (1,), (1, 1)
+    return ((rows,), (rows, 1)) if cols == 1 else ((rows, cols),)
+
+
+@cache
+def _batch_entry(lib: ctypes.CDLL):
+    """``sbr_batch_eval`` of runtime/csrc/batch.c with its argument types."""
+    f = lib.sbr_batch_eval
+    f.restype = ctypes.c_int
+    f.argtypes = [_void_p, ctypes.c_int, _void_p, _void_p, ctypes.c_int, _void_p, _void_p,
+                  ctypes.c_longlong, ctypes.c_int]
+    return f
 
 
 class GeneratedModel:
