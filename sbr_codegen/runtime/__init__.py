@@ -1,9 +1,11 @@
 """The runtime: NumPy + ctypes over the compiled generated code, never SymPy.
 
 ``build`` (compile the library), ``manifest`` (names and orders), ``compiled`` (the NumPy
-face of every generated function), ``scenario`` (TOML settings), ``signals``, ``sim``
-(compiled closed-loop rollouts) and ``metrics``. The names below load lazily, so importing
-the package builds nothing::
+face of every generated function, single points or batches), ``scenario`` (TOML settings),
+``signals``, ``sim`` (compiled closed-loop rollouts), ``metrics``, and the faces for other
+tools: ``scipy_face`` (``ode``: a solve_ivp right-hand side) and ``control_face``
+(``linearize``, ``nonlinear_system``: python-control systems). The names below load
+lazily, so importing the package builds nothing::
 
     from sbr_codegen.runtime import load_case, simulate
     run = simulate(load_case(1), "ESMC")
@@ -13,10 +15,11 @@ from __future__ import annotations
 
 import importlib
 
-_MODULES = ("compiled", "metrics", "scenario", "signals", "sim")
+_MODULES = ("compiled", "control_face", "metrics", "scenario", "scipy_face", "signals", "sim")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
           "load_case": "scenario", "CONTROLLERS": "scenario", "Run": "sim",
-          "simulate": "sim", "simulate_batch": "sim"}
+          "simulate": "sim", "simulate_batch": "sim", "ode": "scipy_face",
+          "linearize": "control_face", "nonlinear_system": "control_face"}
 __all__ = sorted((*_MODULES, *_NAMES))
 
 

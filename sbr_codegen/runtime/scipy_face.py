@@ -1,0 +1,71 @@
+"""The generated dynamics as a right-hand side for ``scipy.integrate.solve_ivp``.
+
+``ode(u=..., p=..., d=...)`` returns ``f(t, x)`` = dx/dt of Eqs 52, 53, 58 (the compiled
+``<model>_dynamics``) in solve_ivp's convention: ``x`` of shape (6,) gives (6,), and with
+``vectorized=True`` solve_ivp's ``x`` of shape (6, k) is evaluated in one batched C call
+and gives (6, k)::
+
+    from scipy.integrate import solve_ivp
+    from sbr_codegen.runtime import compiled as g, scipy_face
+    rhs = scipy_face.ode(u=[0.5, 0.0], p=g.params(M_R=200.0, L_r=3.0))
+    sol = solve_ivp(rhs, (0.0, 1.0), x0, method="Radau", vectorized=True)
+
+``u`` may be a callable ``u(t, x)`` (a closed loop: it receives ``x`` exactly as solve_ivp
+passes it, (6,) or (6, k), and returns (2,) or (2, k)); ``d`` may be a callable ``d(t)``.
+The input is then continuous in time, not held over a sampling period as in the compiled
+rollout. Nothing here imports scipy: the right-hand side is a plain function.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from sbr_codegen.runtime import compiled as g
+
+Input = Callable[[float, np.ndarray], np.ndarray] | np.ndarray | list | tuple | None
+
+
+class RightHandSide:
+    """f(t, x) = dynamics(x, u(t, x), p, d(t)) for solve_ivp (see the module docstring)."""
+
+    def __init__(self, u: Input, p, d, model: str):
+        self.model = model
+        self._f = g.model(model).dynamics
+        self.p = np.array(g.NOMINAL if p is None else p, dtype=float)
+        self._u = u if callable(u) else _constant(u, len(g.INPUT_NAMES), "u")
+        self._d = d if callable(d) else _constant(d, len(g.DISTURBANCE_NAMES), "d")
+        self.closed_loop = callable(u)
+
+    def __repr__(self) -> str:
+        kind = "closed loop u(t, x)" if self.closed_loop else f"u = {self._u.tolist()}"
+        return f"<sbr_codegen ode: {self.model} model, {kind}>"
+
+    def __call__(self, t: float, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(self._u(t, x) if callable(self._u) else self._u, dtype=float)
+        d = np.asarray(self._d(t) if callable(self._d) else self._d, dtype=float)
+        if x.ndim == 1:
+            return self._f(x, u, self.p, d)
+        if x.ndim != 2 or x.shape[0] != len(g.STATE_NAMES):
+            raise ValueError(f"ode: x has shape {x.shape}, expected (6,) or (6, k)")
+        return self._f(x.T, _columns(u), self.p, _columns(d)).T
+
+
+def _constant(v, n: int, name: str) -> np.ndarray:
+    a = np.zeros(n) if v is None else np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (n,):
+        raise ValueError(f"ode: {name} has {a.size} values, expected {n} or a callable")
+    return a
+
+
+def _columns(v: np.ndarray) -> np.ndarray:
+    """An input in solve_ivp's layout, (n,) or (n, k), as the batch path wants it."""
+    return v.T if v.ndim == 2 else v
+
+
+def ode(u: Input = None, p=None, d=None, model: str = "paper") -> RightHandSide:
+    """Right-hand side f(t, x) for solve_ivp: u (2,) or u(t, x), p (14,) (nominal if
+    None), d (3,) or d(t) (zero if None), ``model`` as in :func:`compiled.model`."""
+    return RightHandSide(u, p, d, model)
