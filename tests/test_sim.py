@@ -73,3 +73,4 @@ def test_reproduce_end_to_end_on_a_short_duration(tmp_path, update_goldens):
     for png in ("case1_states.png", "case7_states.png", "ekf_case1.png", "ekf_case5.png",
                 "fig28.png"):
         assert (out / png).stat().st_size > 10_000, png
+    assert (out / "case1.gif").stat().st_size > 10_000

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.cli.args import case_list, out_folder, positive_seconds
-from sbr_codegen.report import files, plots, reproduce_md
+from sbr_codegen.report import animation, files, plots, reproduce_md
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 from sbr_codegen.studies import cases
 
@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
                                                f"EKF, case {n} ({sc.title})"),
                               out / f"ekf_case{n}.png")
         files.write_timeseries(runs, out / f"case{n}")
+        if n == 1:  # the README's animation: SMC falling beside ESMC holding
+            animation.save_case_gif(runs, sc, out / "case1.gif")
         fell = ", ".join(f"{c} fell at {res[c]['fell_at']:.3f} s" for c in CONTROLLERS
                          if res[c]["fell"]) or "both upright"
         done, now = list(scenarios).index(n) + 1, time.perf_counter()

@@ -59,6 +59,26 @@ class Run:
     ref: np.ndarray      # (n, 6) reference
     fell_at: float | None
 
+    def __repr__(self) -> str:
+        end = "upright" if self.fell_at is None else f"fell at {self.fell_at:.3f} s"
+        return (f"Run({self.controller}, {len(self.t)} samples over {self.t[-1]:.3f} s, {end}, "
+                f"M_R_hat {self.estimate[-1, 0]:.1f} kg, L_r_hat {self.estimate[-1, 1]:.2f} m)")
+
+    def to_dataframe(self):
+        """A pandas DataFrame indexed by t [s]: the states, u, S and the reference (held
+        over [t_k, t_k+1): NaN at the last sample), the EKF estimate. Needs pandas,
+        which sbr-codegen does not depend on."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Run.to_dataframe needs pandas (pip install pandas)") from None
+        held = np.full((len(self.t), 10), np.nan)
+        held[:-1] = np.c_[self.u, self.S, self.ref]
+        cols = [*g.STATE_NAMES, *g.INPUT_NAMES, "S_theta", "S_delta", *g.REFERENCE_NAMES,
+                "M_R_hat", "L_r_hat"]
+        return pd.DataFrame(np.c_[self.x, held, self.estimate], columns=cols,
+                            index=pd.Index(self.t, name="t"))
+
 
 def p_true(sc: Scenario) -> np.ndarray:
     """The plant's parameters: nominal, with the scenario's true rider."""
