@@ -18,3 +18,11 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert abs(res["speedup_vs_baseline"] - u["baseline"] / u["rollout"]) < 1e-9 * u["baseline"]
     assert set(res["c_ns_per_call"]) == {"dynamics", "dynamics_jacobians", "rk4_step", "smc",
                                          "ekf_predict", "ekf_update"}
+    face = res["python_face"]
+    for tool in ("compiled", "lambdify", "casadi_function"):
+        for key in ("single_call_us", "batch_ns_per_point"):
+            assert set(face[tool][key]) == {"dynamics", "rk4_step"}, (tool, key)
+    assert set(face["casadi_map_thread"]["batch_ns_per_point"]) == {"dynamics", "rk4_step"}
+    assert face["batch_points"] == 10_000
+    single = face["compiled"]["single_call_us"]["dynamics"]
+    assert abs(face["ratio_to_target"]["single_call_us"]["dynamics"] - single / 2.0) < 1e-12

@@ -34,6 +34,13 @@ def run(args: argparse.Namespace) -> int:
     print("C ns/call: " + ", ".join(f"{k} {v:.0f}" for k, v in res["c_ns_per_call"].items()))
     print("Python µs/call: " + ", ".join(f"{k} {v:.1f}"
                                          for k, v in res["python_us_per_call"].items()))
+    f = res["python_face"]
+    for tool, row in (("compiled face", f["compiled"]), ("lambdify", f["lambdify"]),
+                      ("CasADi Function", f["casadi_function"])):
+        print(f"{tool}: single call [µs] " + ", ".join(
+            f"{k} {v:.2f}" for k, v in row["single_call_us"].items()) + f"; batch of "
+            f"{f['batch_points']} [ns/point] " + ", ".join(
+            f"{k} {v:.0f}" for k, v in row["batch_ns_per_point"].items()))
     print("measured / target: " + ", ".join(f"{k} {v:.2f}"
                                              for k, v in res["ratio_to_target"].items()))
     return 0

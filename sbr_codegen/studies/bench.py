@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sbr_codegen.baselines import call_costs, numpy_loop, per_step
+from sbr_codegen.baselines import call_costs, face_costs, numpy_loop, per_step
 from sbr_codegen.baselines.call_costs import best_of
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
@@ -78,6 +78,7 @@ def run_bench(quick: bool = False) -> dict:
     res["c_ns_per_call"] = call_costs.c_ns_per_call()
     res["python_us_per_call"] = call_costs.python_us_per_call(reps)
     res["export"] = export_bench.run_export_bench(quick)
+    res["python_face"] = face_costs.python_face(reps, res["c_ns_per_call"])
     res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     res["ratio_to_target"] = {
         "rollout_us_per_step": res["us_per_step"]["rollout"] / TARGETS["rollout_us_per_step"],
