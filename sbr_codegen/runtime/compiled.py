@@ -68,13 +68,17 @@ def _block(items: list[tuple[str, int, int]]) -> tuple[np.ndarray, list[np.ndarr
 class _PointBuffers(threading.local):
     """One thread's buffers for single-point calls and the pointer arrays to them, built
     once: a call copies the values in (cheaper than reading an array's address) and
-    passes nothing but two prebuilt arrays; being per thread, calls never share them."""
+    passes nothing but two prebuilt arrays; being per thread, calls never share them.
+
+    ``bufs`` = (input views, arg pointers, res pointers, output block, output views), one
+    tuple because each attribute read of a thread-local costs as much as a copy."""
 
     def __init__(self, args: list, outs: list):
-        self.in_block, self.ins = _block(args)
-        self.out_block, self.outs = _block(outs)
-        self.arg = (_void_p * max(len(args), 1))(*[a.ctypes.data for a in self.ins])
-        self.res = (_void_p * len(outs))(*[o.ctypes.data for o in self.outs])
+        _, ins = _block(args)
+        out_block, out_views = _block(outs)
+        arg = (_void_p * max(len(args), 1))(*[a.ctypes.data for a in ins])
+        res = (_void_p * len(outs))(*[o.ctypes.data for o in out_views])
+        self.bufs = (ins, arg, res, out_block, out_views)
 
 
 class GeneratedFunction:
@@ -102,6 +106,7 @@ class GeneratedFunction:
             raise RuntimeError(f"{full_name} needs work memory; the runtime passes none")
         self._batch = _batch_entry(lib)
         self._shapes = [(r, c) if c > 1 else (r,) for _, r, c in self.args]
+        self._n_args = len(self._shapes)
         self._scalar_out = [r == c == 1 for _, r, c in self.outs]
         self._all_scalar = all(self._scalar_out)
         self._one_vector = len(self.outs) == 1 and self.outs[0][2] == 1 and \
@@ -114,29 +119,28 @@ class GeneratedFunction:
         return f"<generated {self.__doc__}>"
 
     def __call__(self, *values, threads: int | None = None):
-        b = self._local
-        if len(values) == len(self._shapes):  # fast path: one point, arrays of its shape
-            for v, buf, shape in zip(values, b.ins, self._shapes):  # noqa: B905 (lengths equal)
-                if v.__class__ is _ndarray and v.shape == shape:
-                    buf[...] = v
-                elif v.__class__ is _float and shape == (1,):
-                    buf[0] = v  # ten times cheaper than buf[...] = v for a float
-                else:
-                    return self._general(values, threads)
-            return self._call_point(b)
-        return self._general(values, threads)
-
-    def _call_point(self, b: _PointBuffers):
-        if self._fn(b.arg, b.res, None, None, 0):
+        if len(values) != self._n_args:
+            return self._general(values, threads)
+        ins, arg, res, out_block, outs = self._local.bufs
+        for v, buf, shape in zip(values, ins, self._shapes):  # noqa: B905 (lengths equal)
+            if v.__class__ is _ndarray and v.shape == shape:  # fast path: one point
+                buf[...] = v
+            elif v.__class__ is _float and shape == (1,):
+                buf[0] = v  # ten times cheaper than buf[...] = v for a float
+            else:
+                return self._general(values, threads)
+        if self._fn(arg, res, None, None, 0):
             raise RuntimeError(f"{self.name}: generated function returned an error")
-        if self._one_vector:  # the block is the output
-            return b.out_block.copy()
+        return out_block.copy() if self._one_vector else self._unpack(out_block, outs)
+
+    def _unpack(self, block: np.ndarray, outs: list[np.ndarray]):
+        """Fresh outputs of a single-point call: floats for scalars, arrays otherwise."""
         if self._all_scalar:
-            out = b.out_block.tolist()
-            return out[0] if len(out) == 1 else tuple(out)
-        outs = [float(o[0]) if s else o.copy()
-                for o, s in zip(b.outs, self._scalar_out, strict=True)]
-        return outs[0] if len(outs) == 1 else tuple(outs)
+            values = block.tolist()
+            return values[0] if len(values) == 1 else tuple(values)
+        values = [float(o[0]) if s else o.copy()
+                  for o, s in zip(outs, self._scalar_out, strict=True)]
+        return values[0] if len(values) == 1 else tuple(values)
 
     def _general(self, values: tuple, threads: int | None):
         """Any call the fast path does not take: lists, other shapes, batches."""
@@ -162,11 +166,9 @@ class GeneratedFunction:
                                  f"{a.shape[0]} points, but {first!r} has {n}; batched "
                                  "arguments must have the same N")
             arrays.append((a, True))
-        if n is None:
-            b = self._local
-            for (a, _), buf in zip(arrays, b.ins, strict=True):
-                buf[...] = a.reshape(buf.shape)
-            return self._call_point(b)
+        if n is None:  # one point: now in the exact shapes of the fast path
+            return self(*[a.reshape(shape) for (a, _), shape in
+                          zip(arrays, self._shapes, strict=True)])
         return self._call_batch(arrays, n, THREADS if threads is None else threads)
 
     def _call_batch(self, arrays: list[tuple[np.ndarray, bool]], n: int, threads: int):
