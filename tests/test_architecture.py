@@ -58,6 +58,7 @@ def test_runtime_never_loads_sympy_or_casadi():
     code = ("import sys\n"
             "import sbr_codegen.runtime as r\n"
             "from sbr_codegen.runtime import compiled, manifest, metrics, scenario, signals, sim\n"
+            "from sbr_codegen.runtime import control_face, scipy_face\n"
             "r.simulate(r.load_case(1).with_changes(duration=0.01), 'ESMC')\n"
             "print(sorted(m for m in ('sympy', 'casadi') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -7,9 +7,12 @@ returns NumPy arrays::
 
     from sbr_codegen.runtime import compiled as g
     p = g.params(M_R=200.0, L_r=3.0)
-    x_dot = g.dynamics(x, u, p, d)
+    x_dot = g.dynamics(x, u, p, d)            # one point: (6,)
+    X_next = g.rk4_step(X, u, p, d, 1e-3)     # X of shape (N, 6): (N, 6), one C call
 
 Module-level functions are the paper's model; ``model("lagrangian")`` gives another.
+A single-point call costs about 2 µs (per-thread prebuilt buffers, one ctypes call); a
+batch loops in C (``runtime/csrc/batch.c``) at close to the C cost per point.
 """
 
 from __future__ import annotations
