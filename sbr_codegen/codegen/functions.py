@@ -9,7 +9,8 @@ Functions (the shapes are in :data:`SIGNATURES`):
 - dynamics(x, u, p, d) -> x_dot                          Eqs 52, 53, 58 + kinematic rows
 - dynamics_jacobians(x, u, p, d) -> (df/dx, df/du, df/d(M_R, L_r))
 - rk4_step(x, u, p, d, dt) -> x_next                     one classical RK4 step
-- smc(x, ref, p_hat, gains) -> (v_theta, v_delta, S_theta, S_delta, v_l, v_r)  Eqs 50-51, 61-70
+- <law>(x, ref, p_hat, gains) -> (v_theta, v_delta, diag_0, diag_1, v_l, v_r)  one per file of
+  derivation/controllers/ (smc: Eqs 61-70, diagnostics S_theta, S_delta); v_l, v_r Eqs 50-51
 - ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, AD Jacobian
 - ekf_update(xa_pred, P_pred, y, R_meas) -> (xa, P, innovation)  Joseph form, y = x
 - geometry(p) -> (M, L, J_r, J)                          Eqs 24, 26, 27 (rider effect, Fig 28)
@@ -23,11 +24,12 @@ import casadi as ca
 import sympy as sp
 
 from derivation import symbols as S
+from derivation.controllers import ControlLaw
 from sbr_codegen.codegen.sympy2casadi import Translator, bind
 
 NX, NU, ND, NP = len(S.STATE), len(S.INPUT), len(S.DISTURBANCE), len(S.PARAMS)
 NXA = NX + len(S.ESTIMATED)
-NREF, NGAINS = len(S.REFERENCE), len(S.GAINS)
+NREF = len(S.REFERENCE)
 EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # where M_R, L_r sit in p
 
 #: name -> ((argument, rows, cols), ...), ((output, rows, cols), ...)
@@ -38,9 +40,6 @@ SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, i
                            (("df_dx", NX, NX), ("df_du", NX, NU), ("df_dtheta", NX, 2))),
     "rk4_step": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1), ("dt", 1, 1)),
                  (("x_next", NX, 1),)),
-    "smc": ((("x", NX, 1), ("ref", NREF, 1), ("p_hat", NP, 1), ("gains", NGAINS, 1)),
-            (("v_theta", 1, 1), ("v_delta", 1, 1), ("S_theta", 1, 1), ("S_delta", 1, 1),
-             ("v_l", 1, 1), ("v_r", 1, 1))),
     "ekf_predict": ((("xa", NXA, 1), ("P", NXA, NXA), ("u", NU, 1), ("p", NP, 1),
                      ("Q", NXA, NXA), ("dt", 1, 1)),
                     (("xa_pred", NXA, 1), ("P_pred", NXA, NXA))),
@@ -52,13 +51,27 @@ SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, i
 }
 
 
-def _args(name: str) -> list[ca.SX]:
-    return [ca.SX.sym(a, r, c) for a, r, c in SIGNATURES[name][0]]
+def controller_signature(law: ControlLaw) -> tuple:
+    """The one signature of every control law: (x, ref, p_hat, gains) -> (v_theta, v_delta,
+    its two diagnostics, v_l, v_r); only the number of gains differs between laws."""
+    return ((("x", NX, 1), ("ref", NREF, 1), ("p_hat", NP, 1), ("gains", len(law.gains), 1)),
+            (("v_theta", 1, 1), ("v_delta", 1, 1), *((n, 1, 1) for n, _ in law.diagnostics),
+             ("v_l", 1, 1), ("v_r", 1, 1)))
 
 
-def _function(prefix: str, name: str, args: list[ca.SX], outs: list[ca.SX]) -> ca.Function:
-    arg_names = [a for a, _, _ in SIGNATURES[name][0]]
-    out_names = [o for o, _, _ in SIGNATURES[name][1]]
+def signatures(laws: dict[str, ControlLaw]) -> dict:
+    """SIGNATURES with one entry per control law."""
+    return {**SIGNATURES, **{name: controller_signature(law) for name, law in laws.items()}}
+
+
+def _args(name: str, sig: tuple | None = None) -> list[ca.SX]:
+    return [ca.SX.sym(a, r, c) for a, r, c in (sig or SIGNATURES[name])[0]]
+
+
+def _function(prefix: str, name: str, args: list[ca.SX], outs: list[ca.SX],
+              sig: tuple | None = None) -> ca.Function:
+    arg_names = [a for a, _, _ in (sig or SIGNATURES[name])[0]]
+    out_names = [o for o, _, _ in (sig or SIGNATURES[name])[1]]
     # Dense outputs: the C API then writes every entry, column-major, so callers can
     # hand it plain buffers.
     return ca.Function(f"{prefix}_{name}", args, [ca.densify(o) for o in outs],
@@ -113,18 +126,21 @@ def plant_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     ]
 
 
-def smc_function(prefix: str, law: dict[str, sp.Expr]) -> ca.Function:
-    """The SMC law (Eqs 61-70, 50-51) from its SymPy expressions."""
-    x, ref, p_hat, gains = _args("smc")
+def controller_function(prefix: str, name: str, law: ControlLaw,
+                        wheels: dict[str, sp.Expr]) -> ca.Function:
+    """One control law from its SymPy expressions; ``wheels`` are v_l, v_r in v_theta,
+    v_delta (Eqs 50-51). A symbol outside x, ref, p_hat and the law's gains is an error."""
+    sig = controller_signature(law)
+    x, ref, p_hat, gains = _args(name, sig)
     binding = {**bind(S.STATE, x), **bind(S.REFERENCE, ref), **bind(S.PARAMS, p_hat),
-               **bind(S.GAINS, gains)}
+               **bind(law.gains, gains)}
     tr = Translator(binding)
-    v_th, v_de = tr(law["v_theta"]), tr(law["v_delta"])
+    v_th, v_de = tr(law.v_theta), tr(law.v_delta)
     volts = {S.v_theta: v_th, S.v_delta: v_de}
     tr_v = Translator({**binding, **volts})
-    outs = [v_th, v_de, tr(law["S_theta"]), tr(law["S_delta"]), tr_v(law["v_l"]),
-            tr_v(law["v_r"])]
-    return _function(prefix, "smc", [x, ref, p_hat, gains], outs)
+    outs = [v_th, v_de, *(tr(e) for _, e in law.diagnostics), tr_v(wheels["v_l"]),
+            tr_v(wheels["v_r"])]
+    return _function(prefix, name, [x, ref, p_hat, gains], outs, sig)
 
 
 def symmetric_from_upper(M: ca.SX) -> ca.SX:

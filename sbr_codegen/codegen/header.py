@@ -14,7 +14,8 @@ import re
 import casadi as ca
 
 from derivation import symbols as S
-from sbr_codegen.codegen.functions import SIGNATURES
+from derivation.controllers import ControlLaw
+from sbr_codegen.codegen.functions import signatures
 
 #: Vectors whose entries have names, by the argument names that carry them.
 _ENTRIES: dict[str, tuple[str, ...]] = {
@@ -35,21 +36,24 @@ def _shape(rows: int, cols: int) -> str:
     return f"[{rows}]" if cols == 1 else f"[{rows}x{cols}, column-major]"
 
 
-def _function_doc(full_name: str, short: str) -> list[str]:
-    args, outs = SIGNATURES[short]
+def _function_doc(full_name: str, short: str, laws: dict[str, ControlLaw]) -> list[str]:
+    args, outs = signatures(laws)[short]
+    own = {"gains": S.names(laws[short].gains)} if short in laws else {}
     lines = [f" * int {full_name}(const casadi_real **arg, casadi_real **res, "
              "casadi_int *iw, casadi_real *w, int mem)"]
     for label, items in (("arg", args), ("res", outs)):
         for k, (name, rows, cols) in enumerate(items):
-            entries = _ENTRIES.get(name)
+            entries = own.get(name, _ENTRIES.get(name))
             what = f" = ({', '.join(entries)})" if entries and cols == 1 and rows > 1 else ""
             lines.append(f" *   {label}[{k}] {name}{_shape(rows, cols)}{what}")
     return lines
 
 
-def describe(prefix: str, funcs: list[ca.Function], casadi_header: str) -> str:
+def describe(prefix: str, funcs: list[ca.Function], casadi_header: str,
+             laws: dict[str, ControlLaw]) -> str:
     """The C text inserted after the DO NOT EDIT comment of ``<prefix>.h``
-    (``casadi_header`` is the header CasADi wrote, checked for work-memory needs)."""
+    (``casadi_header`` is the header CasADi wrote, checked for work-memory needs;
+    ``laws`` the control laws among ``funcs``)."""
     busy = re.findall(r"#define (\w+)_SZ_I?W ([1-9]\d*)", casadi_header)
     if busy:  # rollout.c and the compiled face pass no work memory
         raise ValueError(f"generated functions need work memory: {busy}")
@@ -65,10 +69,16 @@ def describe(prefix: str, funcs: list[ca.Function], casadi_header: str) -> str:
               f"#define {up}_NOMINAL_P {{{nominal}}}"]
     lines.append("/* Index of the EKF's estimated parameters in the augmented state xa. */")
     lines += [f"#define {up}_XA_{s.name} {len(S.STATE) + k}" for k, s in enumerate(S.ESTIMATED)]
+    if laws:
+        lines += ["/* Control laws (derivation/controllers/): each returns (v_theta, v_delta, "
+                  f"diag[{up}_NDIAG], v_l, v_r);", " * the number of gains of each. */",
+                  f"#define {up}_NDIAG 2"]
+        lines += [f"#define {up}_{n.upper()}_NGAINS {len(law.gains)}" for n, law in laws.items()]
+        lines.append(f"#define {up}_MAX_NGAINS {max(len(law.gains) for law in laws.values())}")
     lines += ["#endif", "", "/* Functions (all take arguments in the order x, u, p, d, then "
               "extras; iw and w may be NULL:", " * every function needs no work memory)."]
     for f in funcs:
         lines.append(" *")
-        lines += _function_doc(f.name(), f.name().removeprefix(prefix + "_"))
+        lines += _function_doc(f.name(), f.name().removeprefix(prefix + "_"), laws)
     lines.append(" */")
     return "\n".join(lines) + "\n"

@@ -1,8 +1,9 @@
 """The models that go through code generation, and what each is made from.
 
-A model is a plant (its continuous dynamics in STATE order); the SMC law and the EKF
-are always the paper's (the controller is designed on the paper's model, as in the
-article), so only the paper's model also emits ``smc`` and ``ekf_*``.
+A model is a plant (its continuous dynamics in STATE order); the control laws
+(``derivation/controllers/``: the paper's SMC, the LQR, any user law) and the EKF are
+designed on the paper's model, as in the article, so only the paper's model also emits
+them and ``ekf_*``.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from derivation import controllers
+
 
 @dataclass(frozen=True)
 class ModelSource:
@@ -20,7 +23,7 @@ class ModelSource:
     sources: tuple[str, ...]  # derivation files (hashed into the generated header)
     x_dot: Callable[[], list[sp.Expr]]
     coefficients: Callable[[], dict[str, sp.Expr]]  # recorded in the manifest
-    controller: bool  # emits smc + ekf (paper only)
+    controller: bool  # emits the control laws + ekf (paper only)
 
 
 def _paper_x_dot() -> list[sp.Expr]:
@@ -41,21 +44,31 @@ def _paper_coefficients() -> dict[str, sp.Expr]:
     return out
 
 
+def wheel_voltages() -> dict[str, sp.Expr]:
+    """v_l, v_r in v_theta, v_delta (Eqs 50-51 inverted), appended to every law's outputs."""
+    from derivation.newton import derive
+
+    d = derive()
+    return {"v_l": d["v_l"], "v_r": d["v_r"]}
+
+
+def law_outputs(law: controllers.ControlLaw) -> dict[str, sp.Expr]:
+    """A law's outputs by name, in its generated order (v_theta, v_delta, the two
+    diagnostics, v_l, v_r)."""
+    return {"v_theta": law.v_theta, "v_delta": law.v_delta, **dict(law.diagnostics),
+            **wheel_voltages()}
+
+
 def smc_law() -> dict[str, sp.Expr]:
     """The paper's SMC law in table constants: v_theta, v_delta, S_theta, S_delta, v_l, v_r."""
-    from derivation import smc
-    from derivation.newton import derive, expand_aux
+    from derivation.controllers import smc
 
-    law = smc.derive_smc()
-    d = derive()
-    return {
-        "v_theta": expand_aux(law["v_theta"]),
-        "v_delta": expand_aux(law["v_delta"]),
-        "S_theta": smc.S_theta,
-        "S_delta": smc.S_delta,
-        "v_l": d["v_l"],
-        "v_r": d["v_r"],
-    }
+    return law_outputs(smc.law())
+
+
+#: The files the control laws are read from (hashed into the paper model's header).
+CONTROLLER_SOURCES = tuple(f"derivation/controllers/{n}.py"
+                           for n in ("__init__", *controllers.names()))
 
 
 def _lagrange_x_dot(back_emf: str) -> Callable[[], list[sp.Expr]]:
@@ -82,7 +95,8 @@ MODELS: dict[str, ModelSource] = {
     "paper": ModelSource(
         name="paper",
         prefix="sbr_paper",
-        sources=("derivation/symbols.py", "derivation/newton.py", "derivation/smc.py"),
+        sources=("derivation/symbols.py", "derivation/newton.py", "derivation/smc.py",
+                 *CONTROLLER_SOURCES),
         x_dot=_paper_x_dot,
         coefficients=_paper_coefficients,
         controller=True,
