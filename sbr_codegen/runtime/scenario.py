@@ -22,9 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from sbr_codegen.runtime.manifest import GAIN_NAMES, MODELS, STATE_NAMES
+from sbr_codegen.runtime.controllers import KNOWN, PAPER
+from sbr_codegen.runtime.manifest import INPUT_NAMES, MODELS, STATE_NAMES
 
-CONTROLLERS = ("ESMC", "SMC")
+#: The paper's two controllers (Tables 1-6); every selectable one: ``controllers.KNOWN``.
+CONTROLLERS = PAPER
 N_XA = len(STATE_NAMES) + 2  # the EKF's state: x + (M_R, L_r)
 
 
@@ -36,7 +38,7 @@ class ScenarioError(ValueError):
 class Rule:
     """How one key is validated: its kind, an extra check and the words for what is allowed."""
 
-    kind: str  # number | integer | flag | text | vector | matrix
+    kind: str  # number | integer | flag | text | names | vector | matrix
     allowed: str
     check: Callable[[Any], bool] | None = None
     size: int = 0  # vector length / matrix order
@@ -79,7 +81,8 @@ class Rider:
 
 @dataclass(frozen=True)
 class Simulation:
-    """[simulation]: time grid, integrator, plant and the settling band of the metrics."""
+    """[simulation]: time grid, integrator, plant, the settling band of the metrics and the
+    controllers to run."""
 
     Ts: float = _key("number", "a sampling time > 0 s", _pos)
     substeps: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
@@ -87,6 +90,8 @@ class Simulation:
     model: str = _key("text", f"one of {', '.join(MODELS)}", lambda v: v in MODELS)
     settle_band: float = _key("number", "a band > 0 rad", _pos)
     skip: float = _key("number", "a time >= 0 s", _nonneg)
+    controllers: tuple[str, ...] = _key(
+        "names", f"a list of distinct controllers out of {', '.join(KNOWN)}", KNOWN.__contains__)
 
 
 #: [initial]: the initial state, one key per state in STATE_NAMES order (theta_p, ...).
@@ -137,6 +142,18 @@ class Realism:
     disturbance_duration: float = _key("number", "a duration >= 0 s", _nonneg)
 
 
+#: [lqr]: Bryson's rule, Q = diag(1 / max_state^2), R = diag(1 / max_input^2), one
+#: ``max_<name>`` per state and input; and the grid of ELQR's gain table (runtime/lqr.py).
+Lqr = dataclasses.make_dataclass(
+    "Lqr", [*((f"max_{n}", float, _key("number", "a maximum deviation > 0", _pos))
+              for n in (*STATE_NAMES, *INPUT_NAMES)),
+            ("schedule_M_R_max", float, _key("number", "a mass > 0 kg", _pos)),
+            ("schedule_L_r_max", float, _key("number", "a height > 0 m", _pos)),
+            ("schedule_n_M_R", int, _key("integer", "an integer >= 2", lambda v: v >= 2)),
+            ("schedule_n_L_r", int, _key("integer", "an integer >= 2", lambda v: v >= 2))],
+    frozen=True, namespace={"__module__": __name__})
+
+
 def _claim(allowed: str = "a number (the paper's value)"):
     return _key("number", allowed, _any, optional=True)
 
@@ -183,7 +200,7 @@ class Paper:
 
 SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
-                             "realism": Realism, "paper": Paper}
+                             "realism": Realism, "lqr": Lqr, "paper": Paper}
 #: Every settable key -> its section (keys are unique across sections).
 KEY_SECTION: dict[str, str] = {f.name: s for s, cls in SECTIONS.items()
                                for f in dataclasses.fields(cls) if s not in ("case", "paper")}
@@ -204,13 +221,20 @@ class Scenario:
     name: str
     case: Case
     rider: Rider
-    gains: Mapping[str, np.ndarray]  # controller -> (K_theta, a_theta, K_delta, a_delta)
+    gains: Mapping[str, np.ndarray]  # controller -> its set gains (SMC: K_theta, a_theta, ...)
     simulation: Simulation
     initial: Initial
     reference: Reference
     ekf: Ekf
     realism: Realism
+    lqr: Lqr
     paper: Paper
+
+    def __post_init__(self):
+        for c in self.simulation.controllers:
+            if not KNOWN[c].designed and c not in self.gains:
+                raise ScenarioError(f"{self.name}: controller {c} has no [gains.{c}] "
+                                    f"({', '.join(KNOWN[c].gain_names)})")
 
     @property
     def title(self) -> str:
@@ -237,11 +261,12 @@ class Scenario:
             s: dataclasses.replace(getattr(self, s), **v) for s, v in by_section.items()})
 
     def with_gains(self, controller: str, gains: np.ndarray) -> Scenario:
-        """A copy with one controller's four gains replaced (each > 0)."""
+        """A copy with one controller's set gains replaced (each > 0)."""
         g = np.asarray(gains, dtype=float)
-        if g.shape != (len(GAIN_NAMES),) or not (np.isfinite(g).all() and (g > 0).all()):
+        n = len(KNOWN[controller].gain_names)
+        if g.shape != (n,) or not (np.isfinite(g).all() and (g > 0).all()):
             raise ScenarioError(f"{self.name}: gains.{controller} = {g.tolist()} is not "
-                                f"allowed; expected {len(GAIN_NAMES)} numbers > 0")
+                                f"allowed; expected {n} numbers > 0")
         return dataclasses.replace(self, gains={**self.gains, controller: g})
 
 
@@ -263,6 +288,11 @@ def _checked(fname: str, section: str, key: str, value: Any) -> Any:
     where = f"{section}.{key}"
     if rule.kind == "matrix":
         return _matrix(fname, where, value, rule, semidefinite=key == "Q")
+    if rule.kind == "names":
+        if not (isinstance(value, list | tuple) and value and len(set(value)) == len(value)
+                and all(isinstance(v, str) and rule.check(v) for v in value)):
+            _fail(fname, where, value, rule.allowed)
+        return tuple(value)
     if rule.kind == "vector":
         if isinstance(value, np.ndarray):
             value = value.tolist()
@@ -312,14 +342,16 @@ def _gains(fname: str, table: Any) -> dict[str, dict[str, float]]:
     if not isinstance(table, dict):
         raise ScenarioError(f"{fname}: [gains] must be a table of controllers")
     out: dict[str, dict[str, float]] = {}
+    settable = [c for c, k in KNOWN.items() if not k.designed]
     for ctrl, g in table.items():
-        if ctrl not in CONTROLLERS:
+        if ctrl not in settable:
             raise ScenarioError(f"{fname}: unknown key gains.{ctrl}; "
-                                f"known keys: {', '.join(CONTROLLERS)}")
+                                f"known keys: {', '.join(settable)}")
+        names = KNOWN[ctrl].gain_names
         for key, value in g.items():
-            if key not in GAIN_NAMES:
+            if key not in names:
                 raise ScenarioError(f"{fname}: unknown key gains.{ctrl}.{key}; "
-                                    f"known keys: {', '.join(GAIN_NAMES)}")
+                                    f"known keys: {', '.join(names)}")
             if not _is_number(value) or value <= 0:
                 _fail(fname, f"gains.{ctrl}.{key}", value, "a number > 0")
             out.setdefault(ctrl, {})[key] = float(value)
@@ -376,12 +408,12 @@ def load(path: Path | Any) -> Scenario:
         if section not in data:
             raise ScenarioError(f"{fname}: missing [{section}] (the true rider and the gains)")
     gains = {}
-    for ctrl in CONTROLLERS:
-        table = data["gains"].get(ctrl, {})
-        missing = [k for k in GAIN_NAMES if k not in table]
+    for ctrl, table in data["gains"].items():
+        names = KNOWN[ctrl].gain_names
+        missing = [k for k in names if k not in table]
         if missing:
             raise ScenarioError(f"{fname}: gains.{ctrl} lacks {', '.join(missing)}")
-        gains[ctrl] = np.array([table[k] for k in GAIN_NAMES])
+        gains[ctrl] = np.array([table[k] for k in names])
     sections = {s: _build(cls, fname, s, data.get(s, {})) for s, cls in SECTIONS.items()}
     return Scenario(name=fname.removesuffix(".toml"), gains=gains, **sections)
 

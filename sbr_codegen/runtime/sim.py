@@ -1,9 +1,11 @@
-"""Closed-loop simulation of ESMC and SMC on the generated functions (thin runtime).
+"""Closed-loop simulation of any controller on the generated functions (thin runtime).
 
 Each run is one call into the compiled rollout driver (``runtime/csrc/rollout.c``),
-which steps the generated ``rk4_step`` (true plant), ``smc`` and ``ekf_*`` functions;
-this module only prepares buffers and reads the results. The controller and the EKF
-see the nominal rider (SMC) or the EKF's estimate (ESMC), never the true one.
+which steps the generated ``rk4_step`` (true plant), the controller's generated law
+(``smc``, ``lqr``, ...; :mod:`sbr_codegen.runtime.controllers`) and the ``ekf_*``
+functions; this module only prepares buffers and reads the results. The controller and
+the EKF see the nominal rider (SMC, LQR) or the EKF's estimate (ESMC, ELQR), never the
+true one.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
+from sbr_codegen.runtime import lqr
+from sbr_codegen.runtime.controllers import controller as controller_named
+from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal
 
 _P = ctypes.POINTER(ctypes.c_double)
@@ -23,12 +27,14 @@ _P = ctypes.POINTER(ctypes.c_double)
 class Cfg(ctypes.Structure):
     """Mirror of ``sbr_cfg`` in rollout.c."""
 
-    _fields_ = [("plant_rk4", ctypes.c_void_p), ("n_steps", ctypes.c_int),
-                ("substeps", ctypes.c_int), ("esmc", ctypes.c_int), ("saturate", ctypes.c_int),
+    _fields_ = [("plant_rk4", ctypes.c_void_p), ("control", ctypes.c_void_p),
+                ("n_steps", ctypes.c_int), ("substeps", ctypes.c_int),
+                ("estimate", ctypes.c_int), ("saturate", ctypes.c_int),
                 ("Ts", ctypes.c_double), ("v_max", ctypes.c_double),
                 ("settle_band", ctypes.c_double), ("skip", ctypes.c_double),
                 ("p_true", _P), ("p_ctrl", _P), ("gains", _P), ("Q", _P), ("R", _P),
-                ("ref", _P), ("dist", _P), ("noise", _P)]
+                ("ref", _P), ("dist", _P), ("noise", _P),
+                ("schedule", ctypes.POINTER(lqr.Schedule))]
 
 
 class Summary(ctypes.Structure):
@@ -54,7 +60,7 @@ class Run:
     t: np.ndarray        # (n+1,) s
     x: np.ndarray        # (n+1, 6) true states
     u: np.ndarray        # (n, 2) v_theta, v_delta (held over [t_k, t_k+1))
-    S: np.ndarray        # (n, 2) sliding surfaces
+    S: np.ndarray        # (n, 2) the law's diagnostics (SMC: the sliding surfaces)
     estimate: np.ndarray  # (n+1, 2) EKF's (M_R, L_r)
     ref: np.ndarray      # (n, 6) reference
     fell_at: float | None
@@ -85,6 +91,13 @@ def _ptr(a: np.ndarray | None):
     return None if a is None else a.ctypes.data_as(_P)
 
 
+def gains_of(sc: Scenario, controller: str) -> np.ndarray:
+    """A controller's gains: set in the scenario ([gains.<name>]), or designed (LQR: K at
+    the nominal rider, :func:`sbr_codegen.runtime.lqr.nominal_gain`)."""
+    c = controller_named(controller)
+    return lqr.nominal_gain(sc) if c.designed else sc.gains[controller]
+
+
 def run_signals(sc: Scenario) -> dict[str, np.ndarray | None]:
     """The input signals of a run (reference, disturbance, noise); shareable across runs."""
     n = sc.n_steps
@@ -97,29 +110,34 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
             signals: dict[str, np.ndarray | None] | None = None) -> Prepared:
     """Build the C configuration of one run (the true rider from ``sc`` unless p_plant).
 
-    ``signals`` (from :func:`run_signals`) lets a batch share one copy of its inputs.
+    ``signals`` (from :func:`run_signals`) lets a batch share one copy of its inputs. An
+    estimated controller with designed gains (ELQR) interpolates them in the gain table of
+    :func:`sbr_codegen.runtime.lqr.schedule` at the EKF's estimate.
     """
     n, sim = sc.n_steps, sc.simulation
-    plant = g.model(sim.model)
+    plant, ctrl = g.model(sim.model), controller_named(controller)
+    law = getattr(g.model("paper"), ctrl.law)
+    table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
     arrays = dict(
         p_true=np.ascontiguousarray(p_true(sc) if p_plant is None else p_plant, float),
         p_ctrl=np.ascontiguousarray(g.NOMINAL, float),
-        gains=np.ascontiguousarray(sc.gains[controller] if gains is None else gains, float),
+        gains=np.ascontiguousarray(gains_of(sc, controller) if gains is None else gains, float),
         Q=np.asfortranarray(sc.ekf.Q), R=np.asfortranarray(sc.ekf.R),
         **(run_signals(sc) if signals is None else signals))
     cfg = Cfg(plant_rk4=ctypes.cast(plant.rk4_step._fn, ctypes.c_void_p).value,
-              n_steps=n, substeps=sim.substeps, esmc=int(controller == "ESMC"),
+              control=ctypes.cast(law._fn, ctypes.c_void_p).value,
+              n_steps=n, substeps=sim.substeps, estimate=int(ctrl.estimated),
               saturate=int(sc.realism.saturation), Ts=sim.Ts, v_max=sc.realism.v_max,
               settle_band=sim.settle_band, skip=sim.skip,
+              schedule=None if table is None else ctypes.pointer(table.c),
               **{k: _ptr(v) for k, v in arrays.items()})
     x0 = np.ascontiguousarray(sc.x0 if x0 is None else x0, float)
     return Prepared(cfg, arrays, x0, initial_estimate(x0), np.asfortranarray(sc.ekf.P0))
 
 
 def simulate(sc: Scenario, controller: str) -> Run:
-    """One closed-loop run of ``controller`` ("ESMC" or "SMC") in one compiled call."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; expected {' or '.join(CONTROLLERS)}")
+    """One closed-loop run of ``controller`` (ESMC, SMC, LQR, ELQR, ...) in one compiled
+    call (ValueError for an unknown name)."""
     pr = prepare(sc, controller)
     n = sc.n_steps
     x, u = np.empty((n + 1, 6)), np.empty((n, 2))

@@ -3,8 +3,10 @@
  * One controller period Ts (sbr_closed_loop_step), in this order:
  *   y_k      = x_k + noise_k                      (measurement: the six states)
  *   EKF      update with y_k (the prediction came from the previous period)
- *   p_hat    = p_ctrl, with (M_R, L_r) <- the EKF estimate for ESMC
- *   u_k      = smc(y_k, ref_k, p_hat, gains)      (Eqs 61-70), optional wheel-voltage clip
+ *   p_hat    = p_ctrl, with (M_R, L_r) <- the EKF estimate for an E-controller (ESMC, ELQR)
+ *   gains    = fixed, or interpolated at p_hat's (M_R, L_r) in a gain table (ELQR)
+ *   u_k      = control(y_k, ref_k, p_hat, gains)  (a generated law of derivation/controllers/:
+ *              SMC Eqs 61-70, LQR, ...), optional wheel-voltage clip
  *   x_{k+1}  = substeps x rk4_step(x, u_k, p_true, d_k, Ts/substeps)   (zero-order hold)
  *   EKF      predict with u_k over Ts
  * A run falls when |theta_p| >= pi/2 or any value is non-finite: the state is frozen,
@@ -28,18 +30,31 @@ enum {
   IDX_MR = SBR_PAPER_P_M_R,
   IDX_LR = SBR_PAPER_P_L_r,
   XA_MR = SBR_PAPER_XA_M_R,
-  XA_LR = SBR_PAPER_XA_L_r
+  XA_LR = SBR_PAPER_XA_L_r,
+  MAX_GAINS = SBR_PAPER_MAX_NGAINS
 };
 static const double HALF_PI = 1.57079632679489661923;
 
+/* Gains as a function of the rider: a table on a grid uniform in sqrt(M_R) and sqrt(L_r),
+ * nodes from 0 to the maxima, [M_R][L_r][gain] row-major, interpolated bilinearly in the
+ * square roots and clamped to the grid (lqr.py explains the choice). */
+typedef struct {
+  const double *table;
+  int n_M_R, n_L_r, n_gains;
+  double sqrt_M_R_max, sqrt_L_r_max;
+} sbr_schedule;
+
 typedef struct {
   sbr_fn plant_rk4;          /* <model>_rk4_step of the true plant */
-  int n_steps, substeps, esmc, saturate;
+  sbr_fn control;            /* <prefix>_<law>(y, ref, p_hat, gains) -> (v_theta, v_delta,
+                                diag[NDIAG], v_l, v_r): one generated control law */
+  int n_steps, substeps, estimate, saturate; /* estimate: p_hat's rider from the EKF */
   double Ts, v_max, settle_band, skip;
-  const double *p_true, *p_ctrl, *gains, *Q, *R; /* p: NP; gains: 4; Q: 8x8; R: 6x6 (col-major) */
+  const double *p_true, *p_ctrl, *gains, *Q, *R; /* p: NP; Q: 8x8; R: 6x6 (col-major) */
   const double *ref;         /* n_steps x 6 */
   const double *dist;        /* n_steps x 3, or NULL */
   const double *noise;       /* (n_steps + 1) x 6, or NULL */
+  const sbr_schedule *schedule; /* NULL: the fixed gains */
 } sbr_cfg;
 
 typedef struct {             /* online summary (what a sweep keeps of a run) */
@@ -53,10 +68,29 @@ static int finite_all(const double *v, int n) {
   return 1;
 }
 
+static double grid_position(double value, double sqrt_max, int n, int *cell) {
+  double f = sqrt(fmax(value, 0.0)) / sqrt_max * (n - 1);
+  f = fmin(f, n - 1.0);
+  *cell = (int)f < n - 2 ? (int)f : n - 2;
+  return f - *cell;
+}
+
+/* The scheduled gains at rider (M_R, L_r) (n_M_R, n_L_r >= 2). */
+void sbr_scheduled_gains(const sbr_schedule *s, double M_R, double L_r, double *gains) {
+  int i, j;
+  double a = grid_position(M_R, s->sqrt_M_R_max, s->n_M_R, &i);
+  double b = grid_position(L_r, s->sqrt_L_r_max, s->n_L_r, &j);
+  const double *g00 = s->table + ((size_t)i * s->n_L_r + j) * s->n_gains;
+  const double *g01 = g00 + s->n_gains, *g10 = g00 + (size_t)s->n_L_r * s->n_gains;
+  const double *g11 = g10 + s->n_gains;
+  for (int k = 0; k < s->n_gains; ++k)
+    gains[k] = (1 - a) * ((1 - b) * g00[k] + b * g01[k]) + a * ((1 - b) * g10[k] + b * g11[k]);
+}
+
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
 int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
                          double *u, double *S) {
-  double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[6];
+  double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[6], scheduled[MAX_GAINS];
   for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
   {
     const double *arg[4] = {xa, P, y, c->R};
@@ -64,14 +98,19 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
     sbr_paper_ekf_update(arg, res, 0, 0, 0);
   }
   memcpy(p_hat, c->p_ctrl, sizeof p_hat);
-  if (c->esmc) { /* ekf_update keeps the estimates physical (M_R, L_r >= 0) */
+  if (c->estimate) { /* ekf_update keeps the estimates physical (M_R, L_r >= 0) */
     p_hat[IDX_MR] = xa_u[XA_MR];
     p_hat[IDX_LR] = xa_u[XA_LR];
   }
+  const double *gains = c->gains;
+  if (c->schedule) {
+    sbr_scheduled_gains(c->schedule, p_hat[IDX_MR], p_hat[IDX_LR], scheduled);
+    gains = scheduled;
+  }
   {
-    const double *arg[4] = {y, c->ref + (size_t)k * 6, p_hat, c->gains};
+    const double *arg[4] = {y, c->ref + (size_t)k * 6, p_hat, gains};
     double *res[6] = {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5]};
-    sbr_paper_smc(arg, res, 0, 0, 0);
+    c->control(arg, res, 0, 0, 0);
   }
   if (c->saturate) { /* clip each wheel's voltage, then recombine (Eqs 50-51) */
     double vl = fmin(fmax(v[4], -c->v_max), c->v_max), vr = fmin(fmax(v[5], -c->v_max), c->v_max);

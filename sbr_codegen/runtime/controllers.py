@@ -1,0 +1,72 @@
+"""The controllers a scenario can run, read off ``generated/manifest.json`` (no SymPy).
+
+Each control law of ``derivation/controllers/`` (generated as ``<prefix>_<law>``) runs as
+the controller named by the law in capitals with the nominal rider in p_hat (``SMC``,
+``LQR``, ``PD``), and -- when its voltages depend on the rider or its gains are designed --
+also with the EKF's estimate (``E`` + name: ``ESMC`` feeds the estimate to the SMC law,
+``ELQR`` re-designs the LQR gain for it through the gain table of
+:mod:`sbr_codegen.runtime.lqr`). The paper's ESMC and SMC come first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sbr_codegen.runtime.manifest import MANIFEST
+
+#: The paper's two controllers, compared in its Tables 1-6 (the default of a scenario).
+PAPER = ("ESMC", "SMC")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """One selectable controller: a generated law, and whether it uses the EKF."""
+
+    name: str
+    law: str
+    function: str             # the generated C function, <prefix>_<law>
+    gain_names: tuple[str, ...]
+    diagnostics: tuple[str, ...]
+    design: str               # "set": gains from [gains.<name>]; "lqr": designed
+    estimated: bool           # p_hat's rider (and a designed gain) from the EKF estimate
+
+    @property
+    def designed(self) -> bool:
+        return self.design != "set"
+
+
+def _known() -> dict[str, Controller]:
+    laws = MANIFEST.get("controllers", {})
+    out: dict[str, Controller] = {}
+    for law in sorted(laws, key=lambda n: (n != "smc", n)):
+        info = laws[law]
+        variants = (True, False) if law == "smc" else (False, True)
+        for estimated in variants:
+            if estimated and not (info["uses_rider"] or info["design"] != "set"):
+                continue  # the estimate would change nothing
+            name = ("E" if estimated else "") + law.upper()
+            out[name] = Controller(name, law, info["function"], tuple(info["gains"]),
+                                   tuple(info["diagnostics"]), info["design"], estimated)
+    return out
+
+
+#: Every selectable controller by name, the paper's first (ESMC, SMC, LQR, ELQR, ...).
+KNOWN: dict[str, Controller] = _known()
+
+
+def controller(name: str) -> Controller:
+    """The controller called ``name``; ValueError (one line) naming the known ones."""
+    try:
+        return KNOWN[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(KNOWN)}") from None
+
+
+def parse(text: str) -> tuple[str, ...]:
+    """'ESMC,SMC,LQR' -> the names, each known, none twice (ValueError otherwise)."""
+    names = tuple(n.strip() for n in text.split(","))
+    for n in names:
+        controller(n)
+    if len(set(names)) != len(names) or not names:
+        raise ValueError(f"{text!r}: name each controller once")
+    return names
