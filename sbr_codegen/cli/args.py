@@ -64,6 +64,16 @@ def case_list(text: str) -> list[int]:
     return out
 
 
+def controller_list(text: str) -> tuple[str, ...]:
+    """'ESMC,SMC,LQR,ELQR' -> the controller names (each known, none twice)."""
+    from sbr_codegen.runtime.controllers import parse
+
+    try:
+        return parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def grid(low: float = 0.0) -> Callable[[str], np.ndarray]:
     """'start:stop:count' -> count points from start to stop inclusive (start >= low)."""
 

@@ -1,15 +1,16 @@
-"""`sbr-codegen simulate --case N | --scenario FILE.toml [--out DIR]`: ESMC and SMC side by
-side on one scenario; writes the time series, summary.json and the figures."""
+"""`sbr-codegen simulate --case N | --scenario FILE.toml [--out DIR] [--controllers LIST]`: the
+scenario's controllers (ESMC and SMC by default) side by side on one scenario; writes the
+time series, summary.json and the figures."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from sbr_codegen.cli.args import case_number, out_folder, positive_seconds
+from sbr_codegen.cli.args import case_number, controller_list, out_folder, positive_seconds
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime.manifest import MODELS
-from sbr_codegen.runtime.scenario import CONTROLLERS, load, load_case
+from sbr_codegen.runtime.scenario import load, load_case
 from sbr_codegen.studies import cases
 
 
@@ -20,12 +21,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, help="output folder (default results/caseN)")
     p.add_argument("--duration", type=positive_seconds, help="override the duration [s]")
     p.add_argument("--model", choices=MODELS, help="override the plant model")
+    p.add_argument("--controllers", type=controller_list,
+                   help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
 
 
 def run(args: argparse.Namespace) -> int:
     sc = load_case(args.case) if args.case is not None else load(args.scenario)
-    changes = {k: v for k, v in (("duration", args.duration), ("model", args.model))
-               if v is not None}
+    changes = {k: v for k, v in (("duration", args.duration), ("model", args.model),
+                                 ("controllers", args.controllers)) if v is not None}
     sc = sc.with_changes(**changes)
     out = out_folder(args.out or Path("results") / (f"case{args.case}" if args.case else sc.name))
     runs, result = cases.run_scenario(sc)
@@ -33,10 +36,11 @@ def run(args: argparse.Namespace) -> int:
                "verdicts": cases.verdicts(sc.paper, result)}
     files.write_timeseries(runs, out)
     files.save_figure(plots.case_figure(runs, sc.title), out / "states.png")
-    files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
-                                       f"{sc.title}: EKF"), out / "ekf.png")
+    if "ESMC" in runs:
+        files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
+                                           f"{sc.title}: EKF"), out / "ekf.png")
     files.write_json(out / "summary.json", summary)
-    for c in CONTROLLERS:
+    for c in runs:
         m = summary[c]
         state = f"fell at t = {m['fell_at']:.3f} s" if m["fell"] else "upright"
         print(f"{c:<4}: {state}; max|theta_P| after {sc.simulation.skip:g} s = "

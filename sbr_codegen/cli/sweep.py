@@ -1,6 +1,6 @@
 """`sbr-codegen sweep --mr 0:250:26 --lr 0:3:16 --k-theta 2 --duration 10`: stability maps
-of SMC and ESMC over the rider's (M_R, L_r); C threads, or Dask (``--scheduler ADDRESS``,
-``--workers N``; ``pip install .[distributed]``)."""
+of SMC and ESMC (or ``--controllers LIST``) over the rider's (M_R, L_r); C threads, or Dask
+(``--scheduler ADDRESS``, ``--workers N``; ``pip install .[distributed]``)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from pathlib import Path
 
 from sbr_codegen.cli.args import (
     UsageError,
+    controller_list,
     count,
     grid,
     out_folder,
@@ -19,7 +20,8 @@ from sbr_codegen.cli.args import (
     positive_seconds,
 )
 from sbr_codegen.report import files, plots
-from sbr_codegen.runtime.scenario import CONTROLLERS, load, load_case
+from sbr_codegen.runtime.controllers import controller
+from sbr_codegen.runtime.scenario import load, load_case
 from sbr_codegen.studies import sweep
 
 
@@ -27,7 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mr", type=grid(), default="0:250:26", help="M_R grid start:stop:count [kg]")
     p.add_argument("--lr", type=grid(), default="0:3:16", help="L_r grid start:stop:count [m]")
     p.add_argument("--k-theta", type=positive_number, default=2.0,
-                   help="K_theta for both controllers")
+                   help="K_theta of every controller that has one (SMC, ESMC)")
+    p.add_argument("--controllers", type=controller_list,
+                   help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
     p.add_argument("--duration", type=positive_seconds, default=10.0, help="run length [s]")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--case", type=int, default=1, help="base scenario: paper case (default 1)")
@@ -40,7 +44,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     base = load(args.scenario) if args.scenario else load_case(args.case)
-    sc = base.with_changes(duration=args.duration)
+    sc = base.with_changes(duration=args.duration, **(
+        {"controllers": args.controllers} if args.controllers else {}))
     out = out_folder(args.out)
     if args.scheduler is not None or args.workers is not None:
         try:
@@ -55,13 +60,15 @@ def run(args: argparse.Namespace) -> int:
               end="", file=sys.stderr, flush=True)
 
     with sweep.dask_client(args.scheduler, args.workers) as client:
-        res = sweep.sweep(sc, args.mr, args.lr, {c: args.k_theta for c in CONTROLLERS},
+        k_theta = {c: args.k_theta for c in sc.simulation.controllers
+                   if "K_theta" in controller(c).gain_names}
+        res = sweep.sweep(sc, args.mr, args.lr, k_theta,
                           threads=args.threads, client=client, progress=progress)
     elapsed = time.perf_counter() - t0
     print(file=sys.stderr)
     meta = {"k_theta": args.k_theta, "duration": args.duration, "base": sc.name,
             "elapsed_seconds": elapsed}
     files.write_sweep(out, args.mr, args.lr, res, meta, plots.sweep_figure(args.mr, args.lr, res))
-    n = 2 * res["SMC_fell"].size
+    n = len(sc.simulation.controllers) * args.mr.size * args.lr.size
     print(f"{n} runs in {elapsed:.2f} s ({n / elapsed:.0f} runs/s); wrote {out}")
     return 0

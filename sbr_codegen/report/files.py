@@ -17,7 +17,6 @@ from matplotlib.figure import Figure
 
 from sbr_codegen import atomic
 from sbr_codegen.runtime.manifest import STATE_NAMES
-from sbr_codegen.runtime.scenario import CONTROLLERS
 from sbr_codegen.runtime.sim import Run
 
 
@@ -94,7 +93,7 @@ def write_sweep(out: Path, mr: np.ndarray, lr: np.ndarray, res: dict[str, np.nda
             w.writerow([f"{m:g}", f"{l:g}", *(_cell(res[k][i, j]) for k in keys)])
     atomic.write_text(out / "sweep.csv", buf.getvalue())
     summary = {"grid": {"M_R": mr.tolist(), "L_r": lr.tolist()}, "settings": meta}
-    for ctrl in CONTROLLERS:
+    for ctrl in [k.removesuffix("_fell") for k in res if k.endswith("_fell")]:
         summary[ctrl] = {k.removeprefix(ctrl + "_"): [[_json_cell(v) for v in row] for row in a]
                          for k, a in res.items() if k.startswith(ctrl + "_")}
     write_json(out / "summary.json", summary)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from sbr_codegen.runtime.scenario import CONTROLLERS
 from sbr_codegen.runtime.sim import Run
 
 COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
@@ -24,8 +23,8 @@ def case_figure(runs: dict[str, Run], title: str) -> Figure:
     for name, run in runs.items():
         label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
         for ax, (_, col) in zip(axes, panels, strict=False):
-            ax.plot(run.t, run.x[:, col], color=COLORS[name], lw=1, label=label)
-        axes[4].plot(run.t[:-1], run.u[:, 0], color=COLORS[name], lw=1, label=label)
+            ax.plot(run.t, run.x[:, col], color=COLORS.get(name), lw=1, label=label)
+        axes[4].plot(run.t[:-1], run.u[:, 0], color=COLORS.get(name), lw=1, label=label)
     first = next(iter(runs.values()))
     axes[1].plot(first.t[:-1], first.ref[:, 3], "k--", lw=0.8, label="delta_d")
     for ax, (ylabel, _) in zip(axes, [*panels, ("v_theta [V]", None)], strict=True):
@@ -77,13 +76,16 @@ def rider_figure(geometry: dict) -> Figure:
 
 
 def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> Figure:
-    """Heatmaps over (M_R, L_r): fell, settling time, max |v_theta|; SMC and ESMC side by side."""
+    """Heatmaps over (M_R, L_r): fell, settling time, max |v_theta|; one column per
+    controller (SMC, ESMC, ...)."""
     rows = [("fell", "fell (1) / upright (0)"), ("settling_time", "settling time [s]"),
             ("max_abs_v_theta", "max |v_theta| [V]")]
-    fig = Figure(figsize=(10, 11))
-    axes = fig.subplots(len(rows), 2, sharex=True, sharey=True)
+    ctrls = sorted((k.removesuffix("_fell") for k in res if k.endswith("_fell")),
+                   key=lambda c: (c != "SMC", c != "ESMC"))
+    fig = Figure(figsize=(5 * len(ctrls), 11))
+    axes = fig.subplots(len(rows), len(ctrls), sharex=True, sharey=True, squeeze=False)
     lr_edges, mr_edges = _edges(lr), _edges(mr)  # grids may be non-uniform
-    for j, ctrl in enumerate(reversed(CONTROLLERS)):
+    for j, ctrl in enumerate(ctrls):
         for i, (key, label) in enumerate(rows):
             data = res[f"{ctrl}_{key}"].astype(float)
             if key == "max_abs_v_theta":

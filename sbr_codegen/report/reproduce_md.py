@@ -3,6 +3,7 @@ summary.json (:mod:`sbr_codegen.studies.cases` computes them)."""
 
 from __future__ import annotations
 
+from sbr_codegen.report import table7_md
 from sbr_codegen.runtime import metrics
 from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
 from sbr_codegen.studies import cases
@@ -70,6 +71,7 @@ def render(scenarios: dict[int, Scenario], results: dict[int, dict], summary: di
     L += _ekf_section(scenarios, results, summary["ekf_R_alternative"])
     L += _sensitivity_section(summary["sensitivity"])
     L += _table7(scenarios, results)
+    L += table7_md.section(summary.get("table7"))
     L += ["", "## Fig 28: rider height and mass against L and J_r", "", "![fig28](fig28.png)", "",
           f"L and J_r at +0 %, +50 %, +100 % of L_r ({cases.NOMINAL_L_R:g} m) and of M_R "
           f"({cases.NOMINAL_M_R:g} kg):", "",

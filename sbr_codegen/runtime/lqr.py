@@ -5,8 +5,8 @@
   ``linearize`` (which returns a ``control.StateSpace`` of the same matrices).
 - :func:`weights`: Bryson's rule from the scenario's [lqr] maxima,
   Q = diag(1 / max_state^2), R = diag(1 / max_input^2).
-- :func:`lqr_gain`: K of u = -K x from ``control.lqr`` (python-control, the ``[control]``
-  extra) or, without it, SciPy's ``solve_continuous_are`` (K = R^-1 B^T X).
+- :func:`lqr_gain`: K of u = -K x from SciPy's ``solve_continuous_are`` (K = R^-1 B^T X),
+  or from ``control.lqr`` (python-control, the ``[control]`` extra), which agrees.
 - :func:`schedule`: ELQR's gains as a function of the rider, a table of exact LQR gains
   over (M_R, L_r), interpolated in C (``rollout.c``, ``sbr_scheduled_gains``). It is solved
   at run time, not at generation time, because Q and R are scenario settings (and the
@@ -49,17 +49,19 @@ def weights(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
 
 
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
-             backend: str | None = None) -> np.ndarray:
-    """The LQR gain K (u = -K x): ``control.lqr`` if python-control is installed (or
-    ``backend="control"``), else (or ``backend="scipy"``) SciPy's Riccati solver."""
-    if backend in (None, "control"):
-        try:
-            import control
-        except ImportError:
-            if backend == "control":
-                raise
-        else:
-            return np.asarray(control.lqr(A, B, Q, R)[0], dtype=float)
+             backend: str = "scipy") -> np.ndarray:
+    """The LQR gain K (u = -K x, K = R^-1 B^T X with X the stabilising solution of the
+    continuous algebraic Riccati equation): SciPy's ``solve_continuous_are``, or
+    ``control.lqr`` (python-control, the ``[control]`` extra) with ``backend="control"``.
+    python-control solves the same equation with the same SciPy routine (without slycot)
+    and its gain agrees to rounding (tests/test_controllers.py), but importing it costs
+    about 1.5 s against SciPy's 0.5 s, so SciPy is the default."""
+    if backend == "control":
+        import control
+
+        return np.asarray(control.lqr(A, B, Q, R)[0], dtype=float)
+    if backend != "scipy":
+        raise ValueError(f"unknown LQR backend {backend!r}; expected scipy or control")
     from scipy.linalg import solve_continuous_are
 
     return np.linalg.solve(R, B.T @ solve_continuous_are(A, B, Q, R))

@@ -1,4 +1,5 @@
-"""The paper's cases as data: both controllers per scenario with every metric, the verdicts
+"""The paper's cases as data: the scenario's controllers (the paper's ESMC and SMC, and
+LQR, ELQR, ... when selected) per scenario with every metric, the verdicts
 against the paper's numbers, the EKF convergence (Figs 16-17), the rider geometry (Fig 28),
 the sensitivity sweep (Fig 29), the R alternative and the Table 7 row. Nothing is written.
 
@@ -36,18 +37,26 @@ def ekf_convergence(run: sim.Run, sc: Scenario) -> dict[str, dict]:
             for k, (name, truth) in enumerate((("M_R", sc.rider.M_R), ("L_r", sc.rider.L_r)))}
 
 
+def controller_metrics(r: sim.Run, sc: Scenario) -> dict:
+    """Every metric of :func:`runtime.metrics.run_metrics` of one run, and its length."""
+    n = len(r.u)
+    m = metrics.run_metrics(r.t[:n], r.x[:n], r.u[:, 0], r.ref[:, 3], r.fell_at,
+                            settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
+    m["x_wm_end"] = float(r.x[-1, 2])
+    m["steps"] = n
+    return m
+
+
 def run_scenario(sc: Scenario) -> tuple[dict[str, sim.Run], dict]:
-    """Both controllers on one scenario, with every metric of :mod:`runtime.metrics`."""
-    runs = {c: sim.simulate(sc, c) for c in CONTROLLERS}
-    out: dict = {}
-    for c, r in runs.items():
-        n = len(r.u)
-        m = metrics.run_metrics(r.t[:n], r.x[:n], r.u[:, 0], r.ref[:, 3], r.fell_at,
-                                settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
-        m["x_wm_end"] = float(r.x[-1, 2])
-        m["steps"] = n
-        out[c] = m
-    out["ekf"] = ekf_convergence(runs["ESMC"], sc)
+    """The scenario's controllers (``simulation.controllers``) on one scenario, with every
+    metric of :mod:`runtime.metrics`; the EKF's convergence (from ESMC's run) and the
+    ESMC-SMC comparison of Tables 1-6 when those two ran."""
+    runs = {c: sim.simulate(sc, c) for c in sc.simulation.controllers}
+    out: dict = {c: controller_metrics(r, sc) for c, r in runs.items()}
+    if "ESMC" in runs:
+        out["ekf"] = ekf_convergence(runs["ESMC"], sc)
+    if not set(CONTROLLERS) <= runs.keys():
+        return runs, out
     pair = {c: {"t": r.t[:len(r.u)], "x": r.x[:len(r.u)], "v_theta": r.u[:, 0]}
             for c, r in runs.items()}
     out["comparison"] = metrics.comparison_rows(pair["ESMC"], pair["SMC"])
@@ -66,10 +75,12 @@ def verdicts(paper: Paper, ours: dict) -> dict[str, dict]:
     claims = paper.claims()
     v: dict[str, dict] = {}
     for key, ctrl in (("smc_stable", "SMC"), ("esmc_stable", "ESMC")):
-        if key in claims:
+        if key in claims and ctrl in ours:
             mine = not ours[ctrl]["fell"]
             v[key] = {"paper": claims[key], "ours": mine,
                       "verdict": "reproduced" if mine == claims[key] else "differs"}
+    if "comparison" not in ours:  # ESMC or SMC did not run: no Tables 1-6 rows
+        return v
     rows = {k: ours["comparison"].get(k) for k, _, _ in metrics.TABLE_ROWS}
     rows["v_theta_difference_at_0_01s"] = ours["comparison"]["v_theta_difference_at_0.01s"]
     rows["esmc_v_theta_initial"] = ours["ESMC"]["v_theta_initial"]
@@ -92,6 +103,7 @@ def settings_of(sc: Scenario) -> dict:
             "reference": dataclasses.asdict(sc.reference),
             "P0_diag": np.diag(sc.ekf.P0).tolist(), "Q_diag": np.diag(sc.ekf.Q).tolist(),
             "R_diag": np.diag(sc.ekf.R).tolist(),
+            "lqr": dataclasses.asdict(sc.lqr),
             "realism": {k: list(v) if isinstance(v, tuple) else v
                         for k, v in dataclasses.asdict(sc.realism).items()}}
 

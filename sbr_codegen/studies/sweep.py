@@ -1,4 +1,5 @@
-"""Stability maps of SMC and ESMC over the rider's (M_R, L_r): data only, nothing written.
+"""Stability maps of the scenario's controllers (SMC and ESMC unless selected otherwise) over
+the rider's (M_R, L_r): data only, nothing written.
 
 Every grid point is one closed-loop run per controller, all in compiled batches spread
 over the machine's cores (C threads), or over a Dask cluster (:func:`dask_client`:
@@ -14,21 +15,24 @@ import numpy as np
 
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
+from sbr_codegen.runtime.controllers import controller
+from sbr_codegen.runtime.scenario import Scenario
 
 BATCH = 256  # runs per compiled batch call (and per Dask task)
 
 
 def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
                threads: int) -> dict[str, np.ndarray]:
-    """Summaries for (M_R, L_r) rows of ``points``: per controller fell, fell_at, settling
-    time, max |v_theta|, final estimates. Deterministic, independent of batching."""
+    """Summaries for (M_R, L_r) rows of ``points``: per controller of the scenario fell,
+    fell_at, settling time, max |v_theta|, final estimates; ``k_theta`` replaces the
+    K_theta gain of the controllers it names. Deterministic, independent of batching."""
     Ts = sc.simulation.Ts
     shared = sim.run_signals(sc)
     out: dict[str, np.ndarray] = {}
-    for ctrl in CONTROLLERS:
-        gains = sc.gains[ctrl].copy()
-        gains[0] = k_theta[ctrl]
+    for ctrl in sc.simulation.controllers:
+        gains = sim.gains_of(sc, ctrl).copy()
+        if ctrl in k_theta:
+            gains[controller(ctrl).gain_names.index("K_theta")] = k_theta[ctrl]
         preps = [sim.prepare(sc, ctrl, p_plant=g.params(M_R=m, L_r=lr), gains=gains,
                               signals=shared)
                  for m, lr in points]

@@ -1,0 +1,125 @@
+"""Table 7, measured: every controller on the same plant and the same case, instead of the
+paper's numbers quoted from other robots. Data only, nothing written.
+
+One row per controller (ESMC, SMC, LQR, ELQR, ...): the metrics of its run on the case that
+carries the paper's "Proposed Work" row (case 4: 200 kg, 3 m; ESMC at K_theta = 2, SMC at
+K_theta = 50, as the case file sets them), the fraction of a payload grid over
+M_R 0-250 kg x L_r 0-3 m where it stays upright, and the same with the wheel voltages
+clipped at :data:`SATURATED_V_MAX`. The payload sweeps run in the compiled batches on every
+core.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.scenario import Scenario
+from sbr_codegen.studies import cases, sweep
+
+CASE = 4  # the case file with the paper's Table 7 numbers ([paper] table7_*)
+#: V per wheel: the paper's ESMC needs at most 3.3 V of v_theta (Table 7), i.e. 1.65 V per
+#: wheel; a clip at 3.3 V per wheel (6.6 V on v_theta) leaves that run untouched and limits
+#: any controller that asks for more than twice what the paper's ESMC does.
+SATURATED_V_MAX = 3.3
+PAYLOAD_M_R = np.linspace(0.0, 250.0, 6)  # kg: the paper's range (Fig 29's sweep reaches 250)
+PAYLOAD_L_R = np.linspace(0.0, 3.0, 4)    # m
+PAYLOAD_DURATION = 10.0                   # s per payload run (the case's, if shorter)
+#: (metric key of runtime.metrics, label); smaller magnitude is better for each.
+METRICS = (("max_abs_theta_after_skip", "max deflection [rad]"),
+           ("settling_time", "settling time [s]"),
+           ("steady_state_error", "steady-state error [rad]"),
+           ("v_theta_initial", "initial control [V]"),
+           ("max_abs_v_theta", "maximum control [V]"),
+           ("chattering", "chattering [V/s]"))
+MODES = ("unsaturated", "saturated")
+
+#: The paper's Table 7 rows for earlier techniques, as printed (quoted from other robots,
+#: other riders; "-" where the paper gives nothing): technique (year), payload,
+#: controller, tilt angle (initial, max deflection, steady-state error [rad], settling time
+#: [s], undershoot [rad]), control effort (initial, maximum). The "Proposed Work" row is
+#: the case file's [paper] table7_* numbers (``paper_proposed``).
+QUOTED_COLUMNS = ("technique", "payload", "controller", "initial tilt", "max deflection",
+                  "steady-state error", "settling time [s]", "undershoot", "initial control",
+                  "maximum control")
+QUOTED = (
+    ("Butler and Bright 2010", "dynamic, max 70 kg", "LQR",
+     "0", "0.02", "-", "10", "0.02", "-", "-"),
+    ("Shui-Chun Lin 2011", "dynamic, max 85 kg", "linear adaptive robust",
+     "0.3", "-", "-", "0.3", "5e-3", "-", "-"),
+    ("Zhao-Qin Guo 2014", "static 1.6 kg", "SMC + sliding mode observer",
+     "0.1", "-", "-", "8", "0.02", "0.06 V", "0.06 V"),
+    ("Nguyen Ngoc Son 2014", "static 26 kg", "adaptive backstepping",
+     "0.15", "-", "-", "0.4", "-", "-", "200 Nm"),
+    ("Byung Woo Kim 2016", "dynamic, max 85 kg", "backstepping",
+     "0.35", "-", "-", "3", "0.17", "-", "150 Nm"),
+    ("Nasim Esmaeili 2017", "static 0.38 kg", "backstepping + two-layer SMC",
+     "0", "0.3", "-", "1", "0.025", "4 V", "4 V"),
+    ("Ji-Hyun Park 2018", "-", "LQR + disturbance observer (CMG)",
+     "0", "-", "-", "1.5", "-", "-", "-"),
+    ("Thomas Johnson 2020", "static 0.5 kg", "perceptual control",
+     "-", "-", "0.035", "5", "0.07", "-", "-"),
+)
+
+
+def _row(m: dict) -> dict:
+    return {"fell": m["fell"], "fell_at": m["fell_at"], **{k: m[k] for k, _ in METRICS}}
+
+
+def payload_held(sc: Scenario, threads: int) -> dict[str, float]:
+    """Per controller, the fraction of the payload grid where it stays up."""
+    short = sc.with_changes(duration=min(PAYLOAD_DURATION, sc.simulation.duration))
+    res = sweep.sweep(short, PAYLOAD_M_R, PAYLOAD_L_R, {}, threads=threads)
+    return {c: float(1.0 - res[f"{c}_fell"].mean()) for c in sc.simulation.controllers}
+
+
+def _better(a: float | bool | None, b: float | bool | None, higher: bool) -> bool:
+    """``a`` strictly better than ``b`` (None: the run fell, never better)."""
+    if a is None:
+        return False
+    if b is None:
+        return True
+    return abs(a) > abs(b) if higher else abs(a) < abs(b)
+
+
+def esmc_standing(rows: dict[str, dict]) -> list[dict]:
+    """Per mode and metric (payload included): who beats ESMC, and whether ESMC is best."""
+    out = []
+    for mode in MODES:
+        for key, label in (("payload_held", "payload range held"), *METRICS):
+            values = {c: r[mode][key] for c, r in rows.items()}
+            better = [c for c, v in values.items()
+                      if c != "ESMC" and _better(v, values["ESMC"], key == "payload_held")]
+            out.append({"mode": mode, "metric": key, "label": label, "ESMC": values["ESMC"],
+                        "better": {c: values[c] for c in better}, "esmc_wins": not better})
+    return out
+
+
+def measure(scenarios: dict[int, Scenario], results: dict[int, dict],
+            threads: int | None = None) -> dict | None:
+    """Table 7 from the case runs already in ``results`` (unsaturated) plus the saturated
+    runs and the payload sweeps; None when the carrying case did not run."""
+    if CASE not in scenarios:
+        return None
+    sc = scenarios[CASE]
+    threads = threads or os.cpu_count() or 1
+    saturated = sc.with_changes(saturation=True, v_max=SATURATED_V_MAX)
+    held = {"unsaturated": payload_held(sc, threads),
+            "saturated": payload_held(saturated, threads)}
+    rows = {}
+    for c in sc.simulation.controllers:
+        sat = cases.controller_metrics(sim.simulate(saturated, c), saturated)
+        rows[c] = {"unsaturated": {**_row(results[CASE][c]),
+                                   "payload_held": held["unsaturated"][c]},
+                   "saturated": {**_row(sat), "payload_held": held["saturated"][c]}}
+    return {"case": CASE, "rider": {"M_R": sc.rider.M_R, "L_r": sc.rider.L_r},
+            "K_theta": {c: float(g[0]) for c, g in sc.gains.items()},
+            "v_max_saturated": SATURATED_V_MAX,
+            "payload_grid": {"M_R": PAYLOAD_M_R.tolist(), "L_r": PAYLOAD_L_R.tolist(),
+                             "duration": min(PAYLOAD_DURATION, sc.simulation.duration)},
+            "rows": rows, "esmc_standing": esmc_standing(rows) if "ESMC" in rows else [],
+            "paper_proposed": {**{name: p for name, p, _ in cases.table7_row(sc, results[CASE])},
+                               "undershoot [rad]": sc.paper.table7_undershoot},
+            "quoted": QUOTED}
