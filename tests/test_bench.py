@@ -10,6 +10,9 @@ def test_bench_json_has_the_promised_keys(capsys):
     res = json.loads(capsys.readouterr().out)
     assert set(res["us_per_step"]) == {"baseline", "per_step_calls", "rollout"}
     assert set(res["sweep_runs_per_second"]) == {"1", "2"}
+    for key in ("us_per_step_by_controller", "sweep_runs_per_second_by_controller"):
+        assert list(res[key])[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
+        assert all(v > 0 for v in res[key].values())
     for key in ("speedup_vs_baseline", "reproduce_seconds", "regenerate_seconds",
                 "peak_memory_mb", "c_ns_per_call", "python_us_per_call", "ratio_to_target"):
         assert key in res

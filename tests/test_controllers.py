@@ -47,6 +47,16 @@ def test_interface_is_bit_identical_to_calling_smc_by_name(case, controller):
         np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
 
 
+@pytest.mark.parametrize("controller", ["LQR", "ELQR"])
+def test_lqr_rollouts_equal_the_per_step_loop(controller):
+    """The same wiring check for the designed controllers (ELQR: the estimate into the C
+    gain interpolation, step by step)."""
+    sc = load_case(1).with_changes(duration=0.5)
+    fast, ref = sim.simulate(sc, controller), per_step.run(sc, controller)
+    for name in ("x", "u", "S", "estimate"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+
+
 def test_known_controllers_come_from_the_manifest():
     assert list(controllers.KNOWN)[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
     assert controllers.KNOWN["ESMC"].estimated and not controllers.KNOWN["SMC"].estimated

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import signals, sim
+from sbr_codegen.runtime import lqr, signals, sim
+from sbr_codegen.runtime.controllers import controller as controller_named
 from sbr_codegen.runtime.scenario import Scenario
 
 HALF_PI = np.pi / 2
@@ -26,7 +27,10 @@ def run(sc: Scenario, controller: str, n_steps: int | None = None) -> sim.Run:
     v_max = sc.realism.v_max
     p_true, p_ctrl = sim.p_true(sc), g.NOMINAL.copy()
     i_mr, i_lr = g.ESTIMATED_INDEX
-    gains = sc.gains[controller]
+    ctrl = controller_named(controller)
+    law = getattr(paper, ctrl.law)
+    gains = sim.gains_of(sc, controller)
+    table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
     ref = signals.reference_signal(sc, n)
     dist = signals.disturbance_signal(sc, n)
     noise = signals.noise_signal(sc, n)
@@ -39,9 +43,11 @@ def run(sc: Scenario, controller: str, n_steps: int | None = None) -> sim.Run:
         y = x + (noise[k] if noise is not None else 0.0)
         xa_u, P_u, _ = paper.ekf_update(xa, P, y, sc.ekf.R)
         p_hat = p_ctrl.copy()
-        if controller == "ESMC":
+        if ctrl.estimated:
             p_hat[i_mr], p_hat[i_lr] = xa_u[6], xa_u[7]
-        v = paper.smc(y, ref[k], p_hat, gains)
+        if table is not None:
+            gains = lqr.interpolated(table, p_hat[i_mr], p_hat[i_lr])
+        v = law(y, ref[k], p_hat, gains)
         if sc.realism.saturation:
             vl, vr = (min(max(vi, -v_max), v_max) for vi in v[4:6])
             u = np.array([vl + vr, vl - vr])

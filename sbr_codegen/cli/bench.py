@@ -29,6 +29,10 @@ def run(args: argparse.Namespace) -> int:
     r = res["sweep_runs_per_second"]
     print(f"sweep: {r['1']:.1f} runs/s on 1 core, {r['2']:.1f} runs/s on 2; 10,000 x 10 s "
           f"projected {res['sweep_10000x10s_seconds_projected']:.0f} s")
+    print("per controller (case 4), µs/step: " + ", ".join(
+        f"{c} {v:.2f}" for c, v in res["us_per_step_by_controller"].items())
+        + "; sweep runs/s on 2 cores: " + ", ".join(
+        f"{c} {v:.1f}" for c, v in res["sweep_runs_per_second_by_controller"].items()))
     print(f"make regenerate: {res['regenerate_seconds']:.1f} s; derivation + check: "
           f"{res['derive_and_check_seconds']:.1f} s; peak memory {res['peak_memory_mb']:.0f} MB")
     print("C ns/call: " + ", ".join(f"{k} {v:.0f}" for k, v in res["c_ns_per_call"].items()))

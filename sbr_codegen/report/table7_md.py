@@ -47,9 +47,17 @@ def section(t: dict | None) -> list[str]:
             m = r[mode]
             L.append(f"| {c} | {mode} | {_state(m)} | {100 * m['payload_held']:.0f} % | "
                      + " | ".join(_fmt(m[k]) for k, _ in table7.METRICS) + " |")
+    later = [f"{c} (fell at {r[m]['fell_at']:.2f} s, {m})" for c, r in t["rows"].items()
+             for m in table7.MODES
+             if r[m]["fell"] and r[m]["fell_at"] > g["duration"] and r[m]["payload_held"] == 1]
+    if later:
+        L += ["", f"The payload runs last {g['duration']:g} s: a controller that falls later in "
+              "the case run still counts as holding the whole grid there: "
+              + ", ".join(later) + "."]
     if t["esmc_standing"]:
         L += ["", "Where ESMC wins and where it does not (smaller magnitudes are better, "
-              "a larger payload range is better; a controller that fell has no value):", ""]
+              "a larger payload range is better; within 5 % or 1e-9 is a tie; a controller "
+              "that fell has no value):", ""]
         for mode in table7.MODES:
             L += _standing(t["esmc_standing"], mode)
     L += ["", "The paper's Table 7, **quoted from other robots** (other plants, riders and "

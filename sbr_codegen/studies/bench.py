@@ -25,6 +25,7 @@ from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 from sbr_codegen.studies import export_bench
+from sbr_codegen.studies.bench_controllers import controller_figures
 
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "speedup_vs_baseline": 100.0,
            "sweep_10000x10s_seconds": 120.0, "regenerate_seconds": 30.0,
@@ -70,6 +71,7 @@ def run_bench(quick: bool = False) -> dict:
     res["sweep_steps_per_second"] = {t: r * sweep_sc.n_steps for t, r in rps.items()}
     res["sweep_10000x10s_seconds_projected"] = \
         10000 * (10.0 / sweep_sc.simulation.duration) / rps["2"]
+    res.update(controller_figures(reps, quick))
     res["regenerate_seconds"] = _subprocess_seconds(
         "import tempfile, pathlib\nfrom sbr_codegen.codegen import emit\n"
         "emit.emit_all(pathlib.Path(tempfile.mkdtemp()))")

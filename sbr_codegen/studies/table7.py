@@ -35,6 +35,9 @@ METRICS = (("max_abs_theta_after_skip", "max deflection [rad]"),
            ("max_abs_v_theta", "maximum control [V]"),
            ("chattering", "chattering [V/s]"))
 MODES = ("unsaturated", "saturated")
+#: Two values within 5 % (or 1e-9 in their unit: a steady-state error of 1e-22 rad is zero
+#: to rounding) are a tie when the report says where ESMC wins.
+TIE, FLOOR = 0.05, 1e-9
 
 #: The paper's Table 7 rows for earlier techniques, as printed (quoted from other robots,
 #: other riders; "-" where the paper gives nothing): technique (year), payload,
@@ -76,12 +79,14 @@ def payload_held(sc: Scenario, threads: int) -> dict[str, float]:
 
 
 def _better(a: float | bool | None, b: float | bool | None, higher: bool) -> bool:
-    """``a`` strictly better than ``b`` (None: the run fell, never better)."""
+    """``a`` better than ``b`` by more than :data:`TIE` (relative) and :data:`FLOOR`
+    (absolute); None (the run fell) is never better."""
     if a is None:
         return False
     if b is None:
         return True
-    return abs(a) > abs(b) if higher else abs(a) < abs(b)
+    a, b = (abs(b), abs(a)) if higher else (abs(a), abs(b))
+    return b - a > max(TIE * b, FLOOR)
 
 
 def esmc_standing(rows: dict[str, dict]) -> list[dict]:
