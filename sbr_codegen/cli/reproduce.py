@@ -29,17 +29,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="override every case's duration [s]")
     p.add_argument("--cases", type=case_list, default=list(range(1, 8)),
                    help="cases to run, e.g. 1-7 or 1,4,7")
-    p.add_argument("--controllers", type=controller_list, default=tuple(KNOWN),
-                   help=f"controllers to run (default all: {','.join(KNOWN)}); "
-                        "ESMC and SMC always, for the paper's comparison")
+    p.add_argument("--controllers", type=controller_list,
+                   help=f"controllers to run (default every one with gains: {','.join(KNOWN)}"
+                        "); ESMC and SMC always, for the paper's comparison")
 
 
 def run(args: argparse.Namespace) -> int:
-    if not set(CONTROLLERS) <= set(args.controllers):
+    if args.controllers and not set(CONTROLLERS) <= set(args.controllers):
         raise UsageError(f"--controllers {','.join(args.controllers)}: reproduce needs "
                          f"{' and '.join(CONTROLLERS)} (the paper's comparison)")
-    scenarios = {n: load_case(n).with_changes(controllers=args.controllers)
-                 for n in args.cases}
+    scenarios = {}
+    for n in args.cases:  # default: every controller that has its gains (designed or set)
+        sc = load_case(n)
+        every = [c for c, k in KNOWN.items() if k.designed or c in sc.gains]
+        scenarios[n] = sc.with_changes(controllers=args.controllers or every)
     if args.duration is not None:
         scenarios = {n: sc.with_changes(duration=args.duration) for n, sc in scenarios.items()}
     out = out_folder(args.out)

@@ -12,6 +12,7 @@ core.
 from __future__ import annotations
 
 import os
+from importlib import resources
 
 import numpy as np
 
@@ -39,32 +40,15 @@ MODES = ("unsaturated", "saturated")
 #: to rounding) are a tie when the report says where ESMC wins.
 TIE, FLOOR = 0.05, 1e-9
 
-#: The paper's Table 7 rows for earlier techniques, as printed (quoted from other robots,
-#: other riders; "-" where the paper gives nothing): technique (year), payload,
-#: controller, tilt angle (initial, max deflection, steady-state error [rad], settling time
-#: [s], undershoot [rad]), control effort (initial, maximum). The "Proposed Work" row is
-#: the case file's [paper] table7_* numbers (``paper_proposed``).
-QUOTED_COLUMNS = ("technique", "payload", "controller", "initial tilt", "max deflection",
-                  "steady-state error", "settling time [s]", "undershoot", "initial control",
-                  "maximum control")
-QUOTED = (
-    ("Butler and Bright 2010", "dynamic, max 70 kg", "LQR",
-     "0", "0.02", "-", "10", "0.02", "-", "-"),
-    ("Shui-Chun Lin 2011", "dynamic, max 85 kg", "linear adaptive robust",
-     "0.3", "-", "-", "0.3", "5e-3", "-", "-"),
-    ("Zhao-Qin Guo 2014", "static 1.6 kg", "SMC + sliding mode observer",
-     "0.1", "-", "-", "8", "0.02", "0.06 V", "0.06 V"),
-    ("Nguyen Ngoc Son 2014", "static 26 kg", "adaptive backstepping",
-     "0.15", "-", "-", "0.4", "-", "-", "200 Nm"),
-    ("Byung Woo Kim 2016", "dynamic, max 85 kg", "backstepping",
-     "0.35", "-", "-", "3", "0.17", "-", "150 Nm"),
-    ("Nasim Esmaeili 2017", "static 0.38 kg", "backstepping + two-layer SMC",
-     "0", "0.3", "-", "1", "0.025", "4 V", "4 V"),
-    ("Ji-Hyun Park 2018", "-", "LQR + disturbance observer (CMG)",
-     "0", "-", "-", "1.5", "-", "-", "-"),
-    ("Thomas Johnson 2020", "static 0.5 kg", "perceptual control",
-     "-", "-", "0.035", "5", "0.07", "-", "-"),
-)
+def _quoted() -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...]]:
+    """The paper's Table 7 rows of earlier techniques, as printed (``table7_quoted.tsv``)."""
+    text = (resources.files("sbr_codegen.studies") / "table7_quoted.tsv").read_text("utf-8")
+    rows = [tuple(line.split("\t")) for line in text.splitlines() if not line.startswith("#")]
+    return rows[0], tuple(rows[1:])
+
+
+#: Its columns and rows (quoted from other robots, other riders: not comparable).
+QUOTED_COLUMNS, QUOTED = _quoted()
 
 
 def _row(m: dict) -> dict:
