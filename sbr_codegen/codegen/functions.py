@@ -29,7 +29,7 @@ from sbr_codegen.codegen.sympy2casadi import Translator, bind
 
 NX, NU, ND, NP = len(S.STATE), len(S.INPUT), len(S.DISTURBANCE), len(S.PARAMS)
 NXA = NX + len(S.ESTIMATED)
-NREF = len(S.REFERENCE)
+NREF, NGAINS = len(S.REFERENCE), len(S.GAINS)  # NGAINS: the SMC law's gains
 EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # where M_R, L_r sit in p
 
 #: name -> ((argument, rows, cols), ...), ((output, rows, cols), ...)
