@@ -1,8 +1,9 @@
 """The runtime: NumPy + ctypes over the compiled generated code, never SymPy.
 
 ``build`` (compile the library), ``manifest`` (names and orders), ``compiled`` (the NumPy
-face of every generated function), ``scenario`` (TOML settings), ``signals``, ``sim``
-(compiled closed-loop rollouts) and ``metrics``. The names below load lazily, so importing
+face of every generated function), ``scenario`` (TOML settings), ``controllers`` (the
+selectable ones), ``lqr`` (LQR design, ELQR gain table), ``signals``, ``sim`` (compiled
+closed-loop rollouts) and ``metrics``. The names below load lazily, so importing
 the package builds nothing::
 
     from sbr_codegen.runtime import load_case, simulate
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 import importlib
 
-_MODULES = ("compiled", "metrics", "scenario", "signals", "sim")
+_MODULES = ("compiled", "controllers", "lqr", "metrics", "scenario", "signals", "sim")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
           "load_case": "scenario", "CONTROLLERS": "scenario", "Run": "sim",
           "simulate": "sim", "simulate_batch": "sim"}

@@ -141,12 +141,10 @@ def schedule(sc: Scenario) -> GainTable:
 def _table(q: bytes, r: bytes, mr_b: bytes, lr_b: bytes) -> GainTable:
     Q, R = _matrices(q, r)
     mr, lr = np.frombuffer(mr_b), np.frombuffer(lr_b)
-    i_mr, i_lr = g.ESTIMATED_INDEX
     table = np.empty((len(mr), len(lr), NU, NX))
     previous = None
     for i, m in enumerate(mr):  # each M_R row from the row before it, all L_r at once
-        AB = [linearize(g.params(**{g.PARAM_NAMES[i_mr]: m, g.PARAM_NAMES[i_lr]: l}))
-              for l in lr]
+        AB = [linearize(g.params(M_R=m, L_r=l)) for l in lr]
         A, B = (np.array(x) for x in zip(*AB, strict=True))
         if previous is None:
             previous = np.array([lqr_gain(A[0], B[0], Q, R)] * len(lr))
@@ -166,6 +164,7 @@ def interpolated(tab: GainTable, M_R: float, L_r: float) -> np.ndarray:
     """The C interpolation of ``tab`` at one rider (``sbr_scheduled_gains``), for tests
     and the error measurement."""
     lib = g.runtime_library()
+    lib.sbr_scheduled_gains.restype = None
     out = np.empty(tab.gains.shape[-1])
     lib.sbr_scheduled_gains(ctypes.byref(tab.c), ctypes.c_double(M_R), ctypes.c_double(L_r),
                             out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
