@@ -2,10 +2,11 @@
 
 ``build`` (compile the library), ``manifest`` (names and orders), ``compiled`` (the NumPy
 face of every generated function, single points or batches), ``scenario`` (TOML settings),
-``signals``, ``sim`` (compiled closed-loop rollouts), ``metrics``, and the faces for other
-tools: ``scipy_face`` (``ode``: a solve_ivp right-hand side) and ``control_face``
-(``linearize``, ``nonlinear_system``: python-control systems). The names below load
-lazily, so importing the package builds nothing::
+``controllers`` (the selectable ones), ``lqr`` (LQR design, ELQR gain table), ``signals``,
+``sim`` (compiled closed-loop rollouts), ``metrics``, and the faces for other tools:
+``scipy_face`` (``ode``: a solve_ivp right-hand side) and ``control_face`` (``linearize``,
+``nonlinear_system``: python-control systems). The names below load lazily, so importing
+the package builds nothing::
 
     from sbr_codegen.runtime import load_case, simulate
     run = simulate(load_case(1), "ESMC")
@@ -15,7 +16,8 @@ from __future__ import annotations
 
 import importlib
 
-_MODULES = ("compiled", "control_face", "metrics", "scenario", "scipy_face", "signals", "sim")
+_MODULES = ("compiled", "control_face", "controllers", "lqr", "metrics", "scenario",
+            "scipy_face", "signals", "sim")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
           "load_case": "scenario", "CONTROLLERS": "scenario", "Run": "sim",
           "simulate": "sim", "simulate_batch": "sim", "ode": "scipy_face",
