@@ -22,8 +22,9 @@ def _matrix(rng, k: int, n: int) -> np.ndarray:
     return a @ a.transpose(0, 2, 1) / k + np.eye(k) + 0.1 * rng.normal(size=(n, k, k))
 
 
-def sample(arg: str, n: int, seed: int) -> np.ndarray:
-    """n physically sensible values of one generated function's argument."""
+def sample(arg: str, n: int, seed: int, rows: int = 1) -> np.ndarray:
+    """n physically sensible values of one generated function's argument (``rows`` long,
+    where the length depends on the function: a control law's gains)."""
     rng = np.random.default_rng(seed)
     pts = physical_points(n, seed)
     if arg in ("x", "y"):
@@ -43,12 +44,12 @@ def sample(arg: str, n: int, seed: int) -> np.ndarray:
     if arg == "ref":
         return rng.uniform(-0.5, 0.5, (n, 6))
     if arg == "gains":
-        return rng.uniform(0.5, 50, (n, 4))
+        return rng.uniform(0.5, 50, (n, rows))
     raise KeyError(arg)
 
 
 def _batch_args(fn, seed: int) -> list[np.ndarray]:
-    return [sample(arg, N, seed + k) for k, (arg, _, _) in enumerate(fn.args)]
+    return [sample(arg, N, seed + k, rows) for k, (arg, rows, _) in enumerate(fn.args)]
 
 
 def _loop(fn, args: list[np.ndarray], batched: list[bool]) -> list[np.ndarray]:
@@ -142,8 +143,8 @@ def _wrong_shapes(rows: int, cols: int) -> list[tuple[int, ...]]:
 
 @pytest.mark.parametrize("name", sorted(g.SIGNATURES))
 def test_every_wrong_shape_is_a_one_line_error_naming_the_argument(name):
-    fn = getattr(g, name)
-    good = [sample(arg, 1, k)[0] for k, (arg, _, _) in enumerate(fn.args)]
+    fn = getattr(g.model("paper"), name)
+    good = [sample(arg, 1, k, rows)[0] for k, (arg, rows, _) in enumerate(fn.args)]
     for k, (arg, rows, cols) in enumerate(fn.args):
         for shape in _wrong_shapes(rows, cols):
             call = list(good)
