@@ -11,7 +11,7 @@ Functions (the shapes are in :data:`SIGNATURES`):
 - rk4_step(x, u, p, d, dt) -> x_next                     one classical RK4 step
 - <law>(x, ref, p_hat, gains) -> (v_theta, v_delta, diag_0, diag_1, v_l, v_r)  one per file of
   derivation/controllers/ (smc: Eqs 61-70, diagnostics S_theta, S_delta); v_l, v_r Eqs 50-51
-- ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, AD Jacobian
+- ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, exact Jacobian
 - ekf_update(xa_pred, P_pred, y, R_meas) -> (xa, P, innovation)  Joseph form, y = x
 - geometry(p) -> (M, L, J_r, J)                          Eqs 24, 26, 27 (rider effect, Fig 28)
 """
@@ -86,11 +86,15 @@ class Plant:
 
     @classmethod
     def from_sympy(cls, x_dot: list[sp.Expr]) -> Plant:
+        """Each row is translated in the shorter of its two exact forms, as derived or
+        ``sp.cancel``-ed (one fraction): the paper's yaw row (Eq 58 as derived, 867
+        operations) cancels to 85, the other rows stay as derived."""
         x, u, p, d = _args("dynamics")
         binding = {**bind(S.STATE, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
                    **bind(S.DISTURBANCE, d)}
         tr = Translator(binding)
-        return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in x_dot])]))
+        rows = [min((e, sp.cancel(e)), key=sp.count_ops) for e in x_dot]
+        return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in rows])]))
 
     def rk4(self, x, u, p, d, dt):
         """One classical Runge-Kutta 4 step of the continuous dynamics."""
@@ -99,6 +103,37 @@ class Plant:
         k3 = self.f(x + dt / 2 * k2, u, p, d)
         k4 = self.f(x + dt * k3, u, p, d)
         return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def rk4_augmented(self, x, theta, u, p, dt):
+        """The RK4 step of the augmented model (x, theta), theta = (M_R, L_r) held constant
+        with d = 0, and its Jacobian [A B] = d x_next / d(x, theta) (NX x NXA).
+
+        The sensitivities go stage by stage (the exact chain rule of the four stages):
+        with S_1 = [I 0] and z_1 = x, stage i gives k_i = f(z_i) and
+        dk_i = df/dx(z_i) S_i + df/dtheta(z_i) [0 I]; then z_i+1 = x + c_i dt k_i,
+        S_i+1 = [I 0] + c_i dt dk_i (c = 1/2, 1/2, 1), and
+        [A B] = [I 0] + dt/6 (dk_1 + 2 dk_2 + 2 dk_3 + dk_4). Each stage differentiates f
+        once at one point (sparse, 16 entries) instead of pushing every direction through
+        the whole RK4 graph as AD of the map would.
+        """
+        z, th = ca.SX.sym("z", NX), ca.SX.sym("theta", 2)
+        us, ps = ca.SX.sym("u", NU), ca.SX.sym("p", NP)
+        f_z = self.f(z, us, with_estimates(ps, th), ca.SX.zeros(ND))
+        stage = ca.Function("stage", [z, th, us, ps],
+                            [f_z, ca.jacobian(f_z, z), ca.jacobian(f_z, th)])
+        E = ca.horzcat(ca.SX.eye(NX), ca.SX(NX, 2))       # d x / d(x, theta)
+        E_theta = ca.horzcat(ca.SX(2, NX), ca.SX.eye(2))  # d theta / d(x, theta)
+        z_i, S_i, ks, dks = x, E, [], []
+        for c in (0.5, 0.5, 1.0, None):
+            k, df_dx, df_dtheta = stage(z_i, theta, u, p)
+            dk = df_dx @ S_i + df_dtheta @ E_theta
+            ks.append(k)
+            dks.append(dk)
+            if c is not None:
+                z_i, S_i = x + c * dt * k, E + c * dt * dk
+        x_next = x + dt / 6 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
+        jac = E + dt / 6 * (dks[0] + 2 * dks[1] + 2 * dks[2] + dks[3])
+        return x_next, jac
 
 
 def with_estimates(p: ca.SX, theta: ca.SX) -> ca.SX:
@@ -179,8 +214,10 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     """EKF on xa = x + (M_R, L_r) with random-walk parameters and y = x (six states).
 
     Prediction: xa_pred = Phi(xa) with Phi the RK4 map of the augmented model (no
-    disturbance, d = 0, as the paper assumes), F = dPhi/dxa by CasADi AD of that map,
-    P_pred = F P F^T + Q (Q is the covariance added per step).
+    disturbance, d = 0, as the paper assumes), F = dPhi/dxa = [[A, B], [0, I]] exactly
+    (:meth:`Plant.rk4_augmented`; the parameter rows are identity),
+    P_pred = F P F^T + Q (Q is the covariance added per step), formed from the blocks:
+    with M = [A B] P, P_pred = [[M [A B]^T, M[:, 6:]], [., P_theta]] + Q.
     Update (Joseph form): K = P H^T (H P H^T + R)^-1, xa = xa_pred + K (y - H xa_pred),
     P = (I - K H) P (I - K H)^T + K R K^T, H = [I_6 0].
     The corrected (M_R, L_r) are then projected onto the physical set M_R >= 0, L_r >= 0
@@ -189,12 +226,12 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     """
     xa, P, u, p, Q, dt = _args("ekf_predict")
     x, theta = xa[:NX], xa[NX:]
-    p_est = with_estimates(p, theta)
-    d0 = ca.SX.zeros(ND)
-    xa_next = ca.vertcat(plant.rk4(x, u, p_est, d0, dt), theta)
-    F = ca.jacobian(xa_next, xa)
+    x_next, AB = plant.rk4_augmented(x, theta, u, p, dt)
+    M = AB @ P  # the state rows of F P
+    P_pred = ca.vertcat(ca.horzcat(M @ AB.T, M[:, NX:]),
+                        ca.horzcat(M[:, NX:].T, P[NX:, NX:])) + Q
     predict = _function(prefix, "ekf_predict", [xa, P, u, p, Q, dt],
-                        [xa_next, symmetric_from_upper(F @ P @ F.T + Q)])
+                        [ca.vertcat(x_next, theta), symmetric_from_upper(P_pred)])
 
     xp, Pp, y, Rm = _args("ekf_update")
     H = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NXA - NX))
