@@ -14,7 +14,8 @@ def test_bench_json_has_the_promised_keys(capsys):
         assert list(res[key])[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
         assert all(v > 0 for v in res[key].values())
     for key in ("speedup_vs_baseline", "reproduce_seconds", "regenerate_seconds",
-                "peak_memory_mb", "c_ns_per_call", "python_us_per_call", "ratio_to_target"):
+                "peak_memory_mb", "c_ns_per_call", "python_us_per_call", "ratio_to_target",
+                "substeps", "convergence"):
         assert key in res
     # ratios are consistent with the figures they are made of (no timing asserted)
     u = res["us_per_step"]
@@ -29,3 +30,6 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert face["batch_points"] == 10_000
     single = face["compiled"]["single_call_us"]["dynamics"]
     assert abs(face["ratio_to_target"]["single_call_us"]["dynamics"] - single / 2.0) < 1e-12
+    conv = res["convergence"]
+    assert set(conv["worst"]) == {"substeps", "ekf_substeps"}
+    assert set(conv["smallest_within_tolerance"]) == {"substeps", "ekf_substeps"}

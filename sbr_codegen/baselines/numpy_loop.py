@@ -12,7 +12,8 @@ the EKF of ``sbr_codegen/codegen/functions.py`` exactly, so the trajectory agree
   p_hat   = nominal p, with (M_R, L_r) <- the estimate for ESMC
   u_k     = smc(y_k, ref_k, p_hat, gains), optional wheel-voltage clip
   x_{k+1} = substeps x RK4(x, u_k, p_true, d_k, Ts/substeps)
-  EKF     predict with u_k over Ts: RK4 map of xa = x + (M_R, L_r) with d = 0; its
+  EKF     predict with u_k over Ts (ekf_substeps maps of Ts/ekf_substeps, Q added at
+          the last): RK4 map of xa = x + (M_R, L_r) with d = 0; its
           Jacobian F by the exact chain rule through the four RK4 stages (the 8x8
           sensitivity propagated with the lambdified SymPy Jacobians of the augmented
           dynamics at each stage), P_pred = F P F^T + Q
@@ -132,7 +133,7 @@ class NumpyClosedLoop:
             raise ValueError(f"scenario plant {sc.simulation.model!r} but this loop was "
                              f"built for {self.model!r}")
         n = sc.n_steps
-        Ts, substeps = sc.simulation.Ts, sc.simulation.substeps
+        Ts, substeps, m = sc.simulation.Ts, sc.simulation.substeps, sc.simulation.ekf_substeps
         h = Ts / substeps
         esmc, saturate, v_max = controller == "ESMC", sc.realism.saturation, sc.realism.v_max
         ref = reference_signal(sc, n)
@@ -170,7 +171,10 @@ class NumpyClosedLoop:
             xn = x
             for _ in range(substeps):
                 xn = self._plant_rk4(xn, u, p_true_l, d, h)
-            xa_p, P_p = self.ekf_predict(xa_u, P_u, u, p_ctrl, Q, Ts)
+            xa_p, P_p = xa_u, P_u
+            for s in range(m):  # ekf_substeps maps of Ts / m; Q added at the last only
+                xa_p, P_p = self.ekf_predict(xa_p, P_p, u, p_ctrl, Q if s == m - 1 else 0 * Q,
+                                             Ts / m)
             if (not np.isfinite(xn).all() or abs(xn[0]) >= HALF_PI
                     or not (math.isfinite(u[0]) and math.isfinite(u[1]))
                     or not np.isfinite(xa_p).all() or not np.isfinite(P_p).all()):

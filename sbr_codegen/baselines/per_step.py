@@ -23,7 +23,8 @@ def run(sc: Scenario, controller: str, n_steps: int | None = None) -> sim.Run:
     compiled path (cut at a fall)."""
     n = sc.n_steps if n_steps is None else n_steps
     plant, paper = g.model(sc.simulation.model), g.model("paper")
-    Ts, sub = sc.simulation.Ts, sc.simulation.substeps
+    Ts, sub, m = sc.simulation.Ts, sc.simulation.substeps, sc.simulation.ekf_substeps
+    Qs = (np.zeros_like(sc.ekf.Q), sc.ekf.Q)  # the EKF's Q: none, then at the last substep
     v_max = sc.realism.v_max
     p_true, p_ctrl = sim.p_true(sc), g.NOMINAL.copy()
     i_mr, i_lr = g.ESTIMATED_INDEX
@@ -57,7 +58,9 @@ def run(sc: Scenario, controller: str, n_steps: int | None = None) -> sim.Run:
         xn = x
         for _ in range(sub):
             xn = plant.rk4_step(xn, u, p_true, d, Ts / sub)
-        xa_p, P_p = paper.ekf_predict(xa_u, P_u, u, p_ctrl, sc.ekf.Q, Ts)
+        xa_p, P_p = xa_u, P_u
+        for s in range(m):  # Q once per Ts, at the last substep
+            xa_p, P_p = paper.ekf_predict(xa_p, P_p, u, p_ctrl, Qs[s == m - 1], Ts / m)
         ok = all(np.isfinite(a).all() for a in (xn, u, xa_p, P_p)) and abs(xn[0]) < HALF_PI
         if not ok:
             fell_at = round((k + 1) * Ts, 12)

@@ -19,10 +19,11 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(res, indent=1, allow_nan=False))
         return 0
-    u = res["us_per_step"]
+    u, sub = res["us_per_step"], res["substeps"]
     print(f"{res['date']} on {res['machine']}")
     print(f"closed-loop step [µs]: baseline {u['baseline']:.1f}, per-step calls "
-          f"{u['per_step_calls']:.1f}, rollout {u['rollout']:.2f}  "
+          f"{u['per_step_calls']:.1f}, rollout {u['rollout']:.2f} at {sub['substeps']} plant "
+          f"/ {sub['ekf_substeps']} EKF substeps  "
           f"(speed-up {res['speedup_vs_baseline']:.0f}x vs baseline, "
           f"{res['speedup_vs_per_step_calls']:.0f}x vs per-step calls)")
     print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s")
@@ -45,6 +46,23 @@ def run(args: argparse.Namespace) -> int:
             f"{k} {v:.2f}" for k, v in row["single_call_us"].items()) + f"; batch of "
             f"{f['batch_points']} [ns/point] " + ", ".join(
             f"{k} {v:.0f}" for k, v in row["batch_ns_per_point"].items()))
+    _print_convergence(res["convergence"])
     print("measured / target: " + ", ".join(f"{k} {v:.2f}"
                                              for k, v in res["ratio_to_target"].items()))
     return 0
+
+
+def _print_convergence(conv: dict) -> None:
+    """The worst error over the cases per substep count, against the reference runs."""
+    tol = conv["tolerance"]
+    print(f"substep convergence vs {conv['reference_substeps']} substeps (worst over cases; "
+          f"tolerance {tol['theta_p_rad']:g} rad on theta_P, {tol['estimate_of_nominal']:g} "
+          "of nominal on the estimates):")
+    for setting, by_count in conv["worst"].items():
+        for n, w in by_count.items():
+            print(f"  {setting} = {n}: theta_P {w['theta_p_error_max']:.1e} rad (max along the "
+                  f"run), state {w['state_error_end']:.1e} at the end, M_R_hat "
+                  f"{w['M_R_hat_error_end']:.1e}, L_r_hat {w['L_r_hat_error_end']:.1e}, same "
+                  f"falls {'yes' if w['same_fall'] else 'no'} -> "
+                  f"{'within' if w['within_tolerance'] else 'outside'} tolerance")
+    print(f"  smallest within tolerance: {conv['smallest_within_tolerance']}")

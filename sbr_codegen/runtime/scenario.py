@@ -81,11 +81,12 @@ class Rider:
 
 @dataclass(frozen=True)
 class Simulation:
-    """[simulation]: time grid, integrator, plant, the settling band of the metrics and the
-    controllers to run."""
+    """[simulation]: time grid, integrators (plant, EKF prediction), plant, the settling
+    band of the metrics and the controllers to run."""
 
     Ts: float = _key("number", "a sampling time > 0 s", _pos)
     substeps: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
+    ekf_substeps: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
     duration: float = _key("number", "a duration > 0 s", _pos)
     model: str = _key("text", f"one of {', '.join(MODELS)}", lambda v: v in MODELS)
     settle_band: float = _key("number", "a band > 0 rad", _pos)

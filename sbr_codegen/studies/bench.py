@@ -26,6 +26,7 @@ from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 from sbr_codegen.studies import export_bench
 from sbr_codegen.studies.bench_controllers import controller_figures
+from sbr_codegen.studies.convergence import convergence_study
 
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "speedup_vs_baseline": 100.0,
            "sweep_10000x10s_seconds": 120.0, "regenerate_seconds": 30.0,
@@ -52,6 +53,7 @@ def run_bench(quick: bool = False) -> dict:
     t_roll = best_of(lambda: sim.simulate(long, "ESMC"), reps) / long.n_steps
     res["us_per_step"] = {"baseline": t_base * 1e6, "per_step_calls": t_step * 1e6,
                           "rollout": t_roll * 1e6}
+    res["substeps"] = {k: getattr(sc.simulation, k) for k in ("substeps", "ekf_substeps")}
     res["speedup_vs_baseline"] = t_base / t_roll
     res["speedup_vs_per_step_calls"] = t_step / t_roll
     cases = [load_case(n) for n in range(1, 8)]
@@ -81,6 +83,8 @@ def run_bench(quick: bool = False) -> dict:
     res["python_us_per_call"] = call_costs.python_us_per_call(reps)
     res["export"] = export_bench.run_export_bench(quick)
     res["python_face"] = face_costs.python_face(reps, res["c_ns_per_call"])
+    res["convergence"] = convergence_study(
+        [cases[0].with_changes(duration=1.0)] if quick else None)
     res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     res["ratio_to_target"] = {
         "rollout_us_per_step": res["us_per_step"]["rollout"] / TARGETS["rollout_us_per_step"],

@@ -8,12 +8,14 @@
  *   u_k      = control(y_k, ref_k, p_hat, gains)  (a generated law of derivation/controllers/:
  *              SMC Eqs 61-70, LQR, ...), optional wheel-voltage clip
  *   x_{k+1}  = substeps x rk4_step(x, u_k, p_true, d_k, Ts/substeps)   (zero-order hold)
- *   EKF      predict with u_k over Ts
+ *   EKF      predict with u_k over Ts: ekf_substeps x ekf_predict(.., Ts/ekf_substeps),
+ *            Q added once, at the last one (so P_pred = F P F^T + Q, F the whole map's)
  * A run falls when |theta_p| >= pi/2 or any value is non-finite: the state is frozen,
  * the step index is returned, and nothing non-finite is written to the outputs.
  * Batches of independent runs are spread over POSIX threads; the generated functions
  * use no work memory (SZ_W = SZ_IW = 0), so concurrent calls are safe.
  */
+#include <float.h>
 #include <math.h>
 #include <pthread.h>
 #include <stddef.h>
@@ -48,7 +50,8 @@ typedef struct {
   sbr_fn plant_rk4;          /* <model>_rk4_step of the true plant */
   sbr_fn control;            /* <prefix>_<law>(y, ref, p_hat, gains) -> (v_theta, v_delta,
                                 diag[NDIAG], v_l, v_r): one generated control law */
-  int n_steps, substeps, estimate, saturate; /* estimate: p_hat's rider from the EKF */
+  int n_steps, substeps, ekf_substeps, estimate, saturate; /* estimate: p_hat's rider
+                                                              from the EKF */
   double Ts, v_max, settle_band, skip;
   const double *p_true, *p_ctrl, *gains, *Q, *R; /* p: NP; Q: 8x8; R: 6x6 (col-major) */
   const double *ref;         /* n_steps x 6 */
@@ -62,10 +65,10 @@ typedef struct {             /* online summary (what a sweep keeps of a run) */
       M_R_hat, L_r_hat, x_wm_end;
 } sbr_summary;
 
-static int finite_all(const double *v, int n) {
-  for (int i = 0; i < n; ++i)
-    if (!isfinite(v[i])) return 0;
-  return 1;
+static int finite_all(const double *v, int n) { /* branch-free: the compiler vectorises it */
+  int ok = 1;
+  for (int i = 0; i < n; ++i) ok &= fabs(v[i]) <= DBL_MAX; /* false for NaN and +-Inf */
+  return ok;
 }
 
 static double grid_position(double value, double sqrt_max, int n, int *cell) {
@@ -132,11 +135,17 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
     c->plant_rk4(arg, res, 0, 0, 0);
     memcpy(xn, tmp, sizeof xn);
   }
-  double xa_p[NXA], P_p[NXA * NXA];
-  {
-    const double *arg[6] = {xa_u, P_u, u, c->p_ctrl, c->Q, &c->Ts};
+  double xa_p[NXA], P_p[NXA * NXA], h_ekf = c->Ts / c->ekf_substeps;
+  for (int s = 0; s < c->ekf_substeps; ++s) {
+    static const double no_Q[NXA * NXA] = {0};
+    const double *Q = s + 1 < c->ekf_substeps ? no_Q : c->Q; /* Q once per Ts, at the end */
+    const double *arg[6] = {xa_u, P_u, u, c->p_ctrl, Q, &h_ekf};
     double *res[2] = {xa_p, P_p};
     sbr_paper_ekf_predict(arg, res, 0, 0, 0);
+    if (s + 1 < c->ekf_substeps) { /* the next substep starts where this one ended */
+      memcpy(xa_u, xa_p, sizeof xa_p);
+      memcpy(P_u, P_p, sizeof P_p);
+    }
   }
   if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||
       !finite_all(xa_p, NXA) || !finite_all(P_p, NXA * NXA))
