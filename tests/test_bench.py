@@ -15,7 +15,7 @@ def test_bench_json_has_the_promised_keys(capsys):
         assert all(v > 0 for v in res[key].values())
     for key in ("speedup_vs_baseline", "reproduce_seconds", "regenerate_seconds",
                 "peak_memory_mb", "c_ns_per_call", "python_us_per_call", "ratio_to_target",
-                "substeps", "convergence"):
+                "substeps", "convergence", "reproduce_wall_seconds"):
         assert key in res
     # ratios are consistent with the figures they are made of (no timing asserted)
     u = res["us_per_step"]
@@ -33,3 +33,5 @@ def test_bench_json_has_the_promised_keys(capsys):
     conv = res["convergence"]
     assert set(conv["worst"]) == {"substeps", "ekf_substeps"}
     assert set(conv["smallest_within_tolerance"]) == {"substeps", "ekf_substeps"}
+    assert set(res["reproduce_profile_seconds"]) == {"simulate", "metrics", "files", "figures",
+                                                     "sweep"}

@@ -49,7 +49,7 @@ def test_smc_never_sees_the_true_rider():
 
 def test_simulate_cli_writes_series_summary_and_figures(tmp_path, capsys):
     out = tmp_path / "c4"
-    assert main(["simulate", "--case", "4", "--duration", "2", "--out", str(out)]) == 0
+    assert main(["simulate", "--case", "4", "--duration", "2", "--out", str(out), "--csv"]) == 0
     for name in ("timeseries.npz", "timeseries.csv", "summary.json", "states.png", "ekf.png"):
         assert (out / name).stat().st_size > 0, name
     s = json.loads((out / "summary.json").read_text())
@@ -60,9 +60,12 @@ def test_simulate_cli_writes_series_summary_and_figures(tmp_path, capsys):
     assert not list(out.glob(".*"))  # no temp files left behind
 
 
-def test_reproduce_end_to_end_on_a_short_duration(tmp_path, update_goldens):
+def test_reproduce_end_to_end_on_a_short_duration(tmp_path, update_goldens, capsys):
     out = tmp_path / "res"
-    assert main(["reproduce", "--out", str(out), "--duration", "1.0"]) == 0
+    assert main(["reproduce", "--out", str(out), "--duration", "1.0", "--jobs", "2"]) == 0
+    progress = [line.split("]")[0] for line in capsys.readouterr().err.splitlines()
+                if line.startswith("[")]
+    assert progress == [f"[{i}/7" for i in range(1, 8)]  # in case order, from 2 processes
     s = json.loads((out / "summary.json").read_text())
     assert set(s["cases"]) == {str(n) for n in range(1, 8)}
     for case in s["cases"].values():

@@ -98,3 +98,11 @@ def out_folder(path: Path) -> Path:
     if path.exists() and not path.is_dir():
         raise UsageError(f"--out {path} exists and is not a folder")
     return path
+
+
+def add_series_arguments(p: argparse.ArgumentParser) -> None:
+    """--csv and --compress: how the time series are written (timeseries.npz always)."""
+    p.add_argument("--csv", action="store_true",
+                   help="also write timeseries.csv (text: about 1 s per case)")
+    p.add_argument("--compress", action="store_true",
+                   help="zlib-compress timeseries.npz (a third of the size, seconds slower)")

@@ -11,9 +11,8 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.cli.args import UsageError, out_folder, positive_seconds
-from sbr_codegen.report import audit_md, files, plots
+from sbr_codegen.report import files, plots
 from sbr_codegen.runtime.scenario import load_case
-from sbr_codegen.studies import audit
 
 PROG = "sbr-codegen audit"
 
@@ -26,6 +25,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # SymPy (the audit rebuilds variants of the model) loads here, not for every command.
+    from sbr_codegen.report import audit_md
+    from sbr_codegen.studies import audit
+
     if load_case(1).with_changes(duration=args.closed_loop_duration).n_steps < 1:
         raise UsageError(f"{PROG}: error: --closed-loop-duration {args.closed_loop_duration:g}"
                          " is shorter than one sampling period")

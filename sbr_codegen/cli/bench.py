@@ -6,8 +6,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from sbr_codegen.studies import bench
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
@@ -15,6 +13,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sbr_codegen.studies import bench  # the NumPy baseline loads SymPy: not at startup
+
     res = bench.run_bench(args.quick)
     if args.json:
         print(json.dumps(res, indent=1, allow_nan=False))
@@ -26,7 +26,10 @@ def run(args: argparse.Namespace) -> int:
           f"/ {sub['ekf_substeps']} EKF substeps  "
           f"(speed-up {res['speedup_vs_baseline']:.0f}x vs baseline, "
           f"{res['speedup_vs_per_step_calls']:.0f}x vs per-step calls)")
-    print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s")
+    print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s simulating; "
+          f"the whole `reproduce` command {res['reproduce_wall_seconds']:.2f} s (seconds per "
+          "part, summed over its processes: " + ", ".join(
+              f"{k} {v:.2f}" for k, v in res["reproduce_profile_seconds"].items()) + ")")
     r = res["sweep_runs_per_second"]
     print(f"sweep: {r['1']:.1f} runs/s on 1 core, {r['2']:.1f} runs/s on 2; 10,000 x 10 s "
           f"projected {res['sweep_10000x10s_seconds_projected']:.0f} s")

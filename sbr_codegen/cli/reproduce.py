@@ -1,10 +1,13 @@
-"""`sbr-codegen reproduce [--out DIR] [--cases 1-7] [--duration S] [--controllers LIST]`: the
-paper's seven cases with every controller (ESMC, SMC, LQR, ELQR, ...), Table 7 measured,
-report.md, summary.json, the time series and the figures (of ESMC and SMC)."""
+"""`sbr-codegen reproduce [--out DIR] [--cases 1-7] [--duration S] [--controllers LIST]
+[--jobs N] [--csv] [--compress]`: the paper's seven cases with every controller (ESMC, SMC,
+LQR, ELQR, ...), Table 7 measured, report.md, summary.json, the time series and the figures
+(of ESMC and SMC); the cases run on N processes (default: every core)."""
 
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import sys
 import time
 from pathlib import Path
@@ -12,15 +15,19 @@ from pathlib import Path
 from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
     UsageError,
+    add_series_arguments,
     case_list,
     controller_list,
+    count,
     out_folder,
     positive_seconds,
 )
 from sbr_codegen.report import animation, files, plots, reproduce_md
 from sbr_codegen.runtime.controllers import KNOWN
-from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.sim import Run
 from sbr_codegen.studies import cases, table7
+from sbr_codegen.timing import PartTimes
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -32,6 +39,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controllers", type=controller_list,
                    help=f"controllers to run (default every one with gains: {','.join(KNOWN)}"
                         "); ESMC and SMC always, for the paper's comparison")
+    p.add_argument("--jobs", type=count, default=os.cpu_count() or 1,
+                   help="processes for the cases (default: one per core)")
+    add_series_arguments(p)
+
+
+def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: dict, times: PartTimes, *,
+               out: Path, csv: bool, compress: bool) -> None:
+    """A case's figures and time series, of ESMC and SMC (in the process that ran it)."""
+    runs = {c: runs[c] for c in CONTROLLERS}  # the paper's Figs 18-27 and time series
+    with times("figures"):
+        files.save_figure(plots.case_figure(runs, f"Case {n}: {sc.title}"),
+                          out / f"case{n}_states.png")
+        if sc.paper.ekf_convergence_time is not None:
+            files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
+                                               f"EKF, case {n} ({sc.title})"),
+                              out / f"ekf_case{n}.png")
+        if n == 1:  # the README's animation: SMC falling beside ESMC holding
+            animation.save_case_gif(runs, sc, out / "case1.gif")
+    with times("files"):
+        files.write_timeseries(runs, out / f"case{n}", with_csv=csv, compress=compress)
+
+
+def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
+    """The Fig 29 sweep's maps and heatmaps (on the thread that ran the sweep)."""
+    with times("figures"):
+        files.save_figure(plots.sweep_figure(grid["M_R"], grid["L_r"], grid["maps"]),
+                          out / "sweep.png")
+    with times("files"):
+        files.write_sweep(out, grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,35 +83,34 @@ def run(args: argparse.Namespace) -> int:
         scenarios = {n: sc.with_changes(duration=args.duration) for n, sc in scenarios.items()}
     out = out_folder(args.out)
     t0 = time.perf_counter()
-    last = [t0]  # when the previous case finished
+    last = [t0]  # when the previous case was done
+    times = PartTimes()
 
-    def write_case(n, sc, runs, res) -> None:
-        runs = {c: runs[c] for c in CONTROLLERS}  # the paper's Figs 18-27 and time series
-        files.save_figure(plots.case_figure(runs, f"Case {n}: {sc.title}"),
-                          out / f"case{n}_states.png")
-        if sc.paper.ekf_convergence_time is not None:
-            files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
-                                               f"EKF, case {n} ({sc.title})"),
-                              out / f"ekf_case{n}.png")
-        files.write_timeseries(runs, out / f"case{n}")
-        if n == 1:  # the README's animation: SMC falling beside ESMC holding
-            animation.save_case_gif(runs, sc, out / "case1.gif")
+    def done(n: int, res: dict) -> None:
+        sc = scenarios[n]
         fell = ", ".join(f"{c} fell at {res[c]['fell_at']:.3f} s"
                          for c in sc.simulation.controllers if res[c]["fell"]) or "all upright"
-        done, now = list(scenarios).index(n) + 1, time.perf_counter()
-        print(f"[{done}/{len(scenarios)}] case {n}: {fell} ({now - last[0]:.2f} s)",
+        i, now = list(scenarios).index(n) + 1, time.perf_counter()
+        print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({now - last[0]:.2f} s)",
               file=sys.stderr, flush=True)
         last[0] = now
 
-    summary = cases.reproduce(scenarios, args.duration, on_case=write_case)
-    summary["table7"] = table7.measure(scenarios, summary["cases"])
-    files.save_figure(plots.rider_figure(summary["fig28"]), out / "fig28.png")
-    grid = summary.pop("sensitivity_grid")
-    files.write_sweep(out / "sweep", grid["M_R"], grid["L_r"], grid["maps"], grid["meta"],
-                      plots.sweep_figure(grid["M_R"], grid["L_r"], grid["maps"]))
-    summary["elapsed_seconds"] = time.perf_counter() - t0
-    files.write_json(out / "summary.json", {**summary, "cases": {
-        str(n): r for n, r in summary["cases"].items()}})
-    atomic.write_text(out / "report.md", reproduce_md.render(scenarios, summary["cases"], summary))
-    print(f"wrote {out / 'report.md'} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+    on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
+    summary = cases.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
+                              on_sweep=functools.partial(write_sweep, out=out / "sweep"),
+                              workers=args.jobs, times=times)
+    with times("sweep"):  # Table 7's payload sweeps and saturated runs
+        summary["table7"] = table7.measure(scenarios, summary["cases"])
+    with times("figures"):
+        files.save_figure(plots.rider_figure(summary["fig28"]), out / "fig28.png")
+    with times("files"):
+        summary["elapsed_seconds"] = time.perf_counter() - t0
+        summary["profile_seconds"] = dict(times.seconds)  # summed over the processes
+        files.write_json(out / "summary.json", {**summary, "cases": {
+            str(n): r for n, r in summary["cases"].items()}})
+        atomic.write_text(out / "report.md",
+                          reproduce_md.render(scenarios, summary["cases"], summary))
+    parts = ", ".join(f"{k} {v:.2f}" for k, v in times.seconds.items())
+    print(f"wrote {out / 'report.md'} ({time.perf_counter() - t0:.1f} s; seconds per part, "
+          f"summed over {min(args.jobs, len(scenarios))} processes: {parts})", file=sys.stderr)
     return 0

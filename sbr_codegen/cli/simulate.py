@@ -1,13 +1,19 @@
-"""`sbr-codegen simulate --case N | --scenario FILE.toml [--out DIR] [--controllers LIST]`: the
-scenario's controllers (ESMC and SMC by default) side by side on one scenario; writes the
-time series, summary.json and the figures."""
+"""`sbr-codegen simulate --case N | --scenario FILE.toml [--out DIR] [--controllers LIST]
+[--csv] [--compress]`: the scenario's controllers (ESMC and SMC by default) side by side on
+one scenario; writes the time series, summary.json and the figures."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from sbr_codegen.cli.args import case_number, controller_list, out_folder, positive_seconds
+from sbr_codegen.cli.args import (
+    add_series_arguments,
+    case_number,
+    controller_list,
+    out_folder,
+    positive_seconds,
+)
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime.manifest import MODELS
 from sbr_codegen.runtime.scenario import load, load_case
@@ -23,6 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", choices=MODELS, help="override the plant model")
     p.add_argument("--controllers", type=controller_list,
                    help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
+    add_series_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     runs, result = cases.run_scenario(sc)
     summary = {"settings": cases.settings_of(sc), "scenario": sc.name, **result,
                "verdicts": cases.verdicts(sc.paper, result)}
-    files.write_timeseries(runs, out)
+    files.write_timeseries(runs, out, with_csv=args.csv, compress=args.compress)
     files.save_figure(plots.case_figure(runs, sc.title), out / "states.png")
     if "ESMC" in runs:
         files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),

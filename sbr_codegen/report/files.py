@@ -40,29 +40,45 @@ def save_figure(fig: Figure, path: Path) -> None:
     atomic.write_with(path, lambda p: fig.savefig(p, dpi=110, format="png"))
 
 
-def write_timeseries(runs: dict[str, Run], out: Path) -> None:
-    """timeseries.npz (all signals) and timeseries.csv (one row per sample, both runs)."""
+def write_timeseries(runs: dict[str, Run], out: Path, *, with_csv: bool = False,
+                     compress: bool = False) -> None:
+    """timeseries.npz (every signal; zlib-compressed if ``compress``) and, if ``csv``,
+    timeseries.csv (one row per sample, both runs; a run that fell leaves its cells empty)."""
     arrays = {f"{c}_{k}": v for c, r in runs.items()
               for k, v in asdict(r).items() if isinstance(v, np.ndarray)}
     arrays.update({f"{c}_fell_at": np.array(np.nan if r.fell_at is None else r.fell_at)
                    for c, r in runs.items()})
-    atomic.write_with(out / "timeseries.npz", lambda p: np.savez_compressed(p.open("wb"), **arrays))
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    cols = ["t"] + [f"{c}_{n}" for c in runs for n in (*STATE_NAMES, "v_theta", "v_delta",
-                                                         "M_R_hat", "L_r_hat", "delta_d")]
-    w.writerow(cols)
+    save = np.savez_compressed if compress else np.savez
+    atomic.write_with(out / "timeseries.npz", lambda p: save(p.open("wb"), **arrays))
+    if with_csv:
+        atomic.write_text(out / "timeseries.csv", timeseries_csv(runs))
+
+
+CSV_COLUMNS = (*STATE_NAMES, "v_theta", "v_delta", "M_R_hat", "L_r_hat", "delta_d")
+
+
+def timeseries_csv(runs: dict[str, Run]) -> str:
+    """The CSV text: t (%.6f), then per run the CSV_COLUMNS (%.10g), CRLF line ends.
+
+    Formatted in one ``%`` operation per stretch of rows with the same runs still upright
+    (C-level formatting, no Python loop over rows)."""
+    header = ",".join(["t", *(f"{c}_{n}" for c in runs for n in CSV_COLUMNS)]) + "\r\n"
     n = max(len(r.u) for r in runs.values())
     Ts = next(iter(runs.values())).t[1]
-    for k in range(n):
-        row = [f"{k * Ts:.6f}"]
-        for r in runs.values():
-            if k < len(r.u):
-                row += [f"{v:.10g}" for v in (*r.x[k], *r.u[k], *r.estimate[k], r.ref[k, 3])]
-            else:
-                row += [""] * 11
-        w.writerow(row)
-    atomic.write_text(out / "timeseries.csv", buf.getvalue())
+    k = np.arange(n)
+    blocks = {c: np.column_stack([r.x[:len(r.u)], r.u, r.estimate[:len(r.u)], r.ref[:, 3]])
+              for c, r in runs.items()}
+    chunks, start = [header], 0
+    for stop in sorted({len(r.u) for r in runs.values()}):
+        if stop == start:
+            continue
+        live = [c for c in runs if len(runs[c].u) >= stop]
+        row = "%.6f" + "".join((",%.10g" if c in live else ",") * len(CSV_COLUMNS)
+                               for c in runs) + "\r\n"
+        values = np.column_stack([k[start:stop] * Ts, *(blocks[c][start:stop] for c in live)])
+        chunks.append((row * (stop - start)) % tuple(values.ravel().tolist()))
+        start = stop
+    return "".join(chunks)
 
 
 def _cell(v) -> str:
@@ -80,8 +96,8 @@ def _json_cell(v):
 
 
 def write_sweep(out: Path, mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray],
-                meta: dict, figure: Figure) -> None:
-    """sweep.npz, sweep.csv, summary.json ([M_R][L_r] arrays) and the heatmaps."""
+                meta: dict, figure: Figure | None = None) -> None:
+    """sweep.npz, sweep.csv, summary.json ([M_R][L_r] arrays) and the heatmaps (if given)."""
     atomic.write_with(out / "sweep.npz",
                       lambda p: np.savez_compressed(p.open("wb"), M_R=mr, L_r=lr, **res))
     keys = sorted(res)
@@ -97,4 +113,5 @@ def write_sweep(out: Path, mr: np.ndarray, lr: np.ndarray, res: dict[str, np.nda
         summary[ctrl] = {k.removeprefix(ctrl + "_"): [[_json_cell(v) for v in row] for row in a]
                          for k, a in res.items() if k.startswith(ctrl + "_")}
     write_json(out / "summary.json", summary)
-    save_figure(figure, out / "sweep.png")
+    if figure is not None:
+        save_figure(figure, out / "sweep.png")

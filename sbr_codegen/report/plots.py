@@ -2,7 +2,9 @@
 
 Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (no
 backend is chosen, no global state), so a notebook shows it and the CLI saves it
-(:func:`sbr_codegen.report.files.save_figure`).
+(:func:`sbr_codegen.report.files.save_figure`). The figures of `reproduce` and `simulate`
+have fixed margins (the ones tight_layout finds for them): no layout pass before the one
+draw that saving does.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def case_figure(runs: dict[str, Run], title: str) -> Figure:
     axes[1].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.12, right=0.98, bottom=0.055, top=0.955, hspace=0.14)
     return fig
 
 
@@ -51,7 +53,7 @@ def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 
         ax.legend(fontsize=8)
     axes[1].set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.1, top=0.92, hspace=0.1)
     return fig
 
 
@@ -71,7 +73,7 @@ def rider_figure(geometry: dict) -> Figure:
         ax2.set_ylabel("J_r [kg m^2]")
         ax.grid(alpha=0.3)
         ax.set_title(f"steps of {what}")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.93, bottom=0.15, top=0.9, wspace=0.37)
     return fig
 
 
@@ -98,7 +100,8 @@ def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> 
             ax.set_title(f"{ctrl}: {key}")
             ax.set_xlabel("L_r [m]")
             ax.set_ylabel("M_R [kg]")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.075, right=0.945, bottom=0.055, top=0.965, wspace=0.15,
+                        hspace=0.21)
     return fig
 
 

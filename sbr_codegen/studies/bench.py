@@ -8,11 +8,13 @@ generated functions (:mod:`sbr_codegen.baselines.per_step`).
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from datetime import date
 from pathlib import Path
@@ -28,15 +30,29 @@ from sbr_codegen.studies import export_bench
 from sbr_codegen.studies.bench_controllers import controller_figures
 from sbr_codegen.studies.convergence import convergence_study
 
-TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "speedup_vs_baseline": 100.0,
-           "sweep_10000x10s_seconds": 120.0, "regenerate_seconds": 30.0,
-           "derive_and_check_seconds": 20.0}
+TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
+           "speedup_vs_baseline": 100.0, "sweep_10000x10s_seconds": 120.0,
+           "regenerate_seconds": 30.0, "derive_and_check_seconds": 20.0}
 
 
 def _subprocess_seconds(code: str) -> float:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
     return time.perf_counter() - t0
+
+
+def reproduce_wall(quick: bool = False) -> tuple[float, dict[str, float]]:
+    """Wall seconds of the whole `sbr-codegen reproduce` in a fresh process (files and
+    figures included; ``quick``: 1 s cases), and its seconds per part (summary.json's
+    ``profile_seconds``: summed over its processes, so they overlap)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "sbr_codegen", "reproduce", "--out", tmp,
+               *(["--duration", "1"] if quick else [])]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        profile = json.loads((Path(tmp) / "summary.json").read_text())["profile_seconds"]
+    return wall, profile
 
 
 def run_bench(quick: bool = False) -> dict:
@@ -61,6 +77,8 @@ def run_bench(quick: bool = False) -> dict:
         cases = [c.with_changes(duration=5.0) for c in cases]
     res["reproduce_seconds"] = best_of(
         lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in CONTROLLERS], reps)
+    walls = [reproduce_wall(quick) for _ in range(reps)]
+    res["reproduce_wall_seconds"], res["reproduce_profile_seconds"] = min(walls, key=lambda w: w[0])
     sweep_sc = sc.with_changes(duration=2.0 if quick else 10.0)
     shared = sim.run_signals(sweep_sc)
     rng = np.random.default_rng(0)
@@ -89,6 +107,8 @@ def run_bench(quick: bool = False) -> dict:
     res["ratio_to_target"] = {
         "rollout_us_per_step": res["us_per_step"]["rollout"] / TARGETS["rollout_us_per_step"],
         "reproduce_seconds": res["reproduce_seconds"] / TARGETS["reproduce_seconds"],
+        "reproduce_wall_seconds": res["reproduce_wall_seconds"]
+        / TARGETS["reproduce_wall_seconds"],
         "speedup_vs_baseline": res["speedup_vs_baseline"] / TARGETS["speedup_vs_baseline"],
         "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"]
         / TARGETS["sweep_10000x10s_seconds"],

@@ -10,8 +10,12 @@ the verdicts agree; everything else "differs".
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import functools
+import multiprocessing
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 
@@ -19,6 +23,7 @@ from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import metrics, sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario, load_case
 from sbr_codegen.studies import sweep
+from sbr_codegen.timing import PartTimes
 
 FACTOR = 2.0
 NOMINAL_M_R, NOMINAL_L_R = (float(g.NOMINAL[i]) for i in g.ESTIMATED_INDEX)  # the nominal rider
@@ -47,22 +52,31 @@ def controller_metrics(r: sim.Run, sc: Scenario) -> dict:
     return m
 
 
-def run_scenario(sc: Scenario) -> tuple[dict[str, sim.Run], dict]:
+def run_scenario(sc: Scenario, times: PartTimes | None = None
+                 ) -> tuple[dict[str, sim.Run], dict]:
     """The scenario's controllers (``simulation.controllers``) on one scenario, with every
     metric of :mod:`runtime.metrics`; the EKF's convergence (from ESMC's run) and the
-    ESMC-SMC comparison of Tables 1-6 when those two ran."""
-    runs = {c: sim.simulate(sc, c) for c in sc.simulation.controllers}
+    ESMC-SMC comparison of Tables 1-6 when those two ran (``times`` gets the seconds of
+    the parts "simulate" and "metrics")."""
+    times = times or PartTimes()
+    with times("simulate"):
+        runs = {c: sim.simulate(sc, c) for c in sc.simulation.controllers}
+    with times("metrics"):
+        return runs, _run_metrics(runs, sc)
+
+
+def _run_metrics(runs: dict[str, sim.Run], sc: Scenario) -> dict:
     out: dict = {c: controller_metrics(r, sc) for c, r in runs.items()}
     if "ESMC" in runs:
         out["ekf"] = ekf_convergence(runs["ESMC"], sc)
     if not set(CONTROLLERS) <= runs.keys():
-        return runs, out
+        return out
     pair = {c: {"t": r.t[:len(r.u)], "x": r.x[:len(r.u)], "v_theta": r.u[:, 0]}
             for c, r in runs.items()}
     out["comparison"] = metrics.comparison_rows(pair["ESMC"], pair["SMC"])
     out["comparison"]["v_theta_difference_at_0.01s"] = metrics.v_theta_difference_at(
         pair["ESMC"], pair["SMC"], 0.01)
-    return runs, out
+    return out
 
 
 def within_factor(ours: float | None, paper: float) -> bool:
@@ -151,15 +165,15 @@ def sensitivity(duration: float | None) -> tuple[dict, dict]:
     return summary, grid
 
 
-def r_alternative(scenarios: dict[int, Scenario]) -> dict:
-    """The EKF tuning changes how fast the estimates converge: every case's ESMC again with
+def r_alternative(sc: Scenario, times: PartTimes | None = None) -> dict:
+    """The EKF tuning changes how fast the estimates converge: the case's ESMC again with
     R = R_ALTERNATIVE * I instead of the default (reported side by side, never per case)."""
-    out = {"R_diag": R_ALTERNATIVE, "cases": {}}
-    for n, sc in scenarios.items():
+    times = times or PartTimes()
+    with times("simulate"):
         run = sim.simulate(sc.with_changes(R=np.eye(6) * R_ALTERNATIVE), "ESMC")
-        out["cases"][str(n)] = {"ESMC_fell": run.fell_at is not None,
-                                "ESMC_fell_at": run.fell_at, **ekf_convergence(run, sc)}
-    return out
+    with times("metrics"):
+        return {"ESMC_fell": run.fell_at is not None, "ESMC_fell_at": run.fell_at,
+                **ekf_convergence(run, sc)}
 
 
 def ekf_verdicts(paper: Paper, default: dict, alternative: dict) -> dict[str, dict]:
@@ -195,26 +209,80 @@ def table7_row(sc: Scenario, result: dict) -> list[tuple[str, float, float | Non
             ("maximum control [V]", p.table7_v_max, r["max_abs_v_theta"])]
 
 
-def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
-              on_case: Callable[[int, Scenario, dict[str, sim.Run], dict], None] | None = None
-              ) -> dict:
-    """Everything `sbr-codegen reproduce` reports: per case both runs, their metrics and the
-    verdicts (``on_case`` sees each case's runs as soon as they exist, e.g. to write them),
-    then Fig 28, the Fig 29 sweep, the R alternative and the EKF verdicts (Figs 16-17)."""
-    results = {}
-    for n, sc in scenarios.items():
-        runs, res = run_scenario(sc)
+def case_study(sc: Scenario, times: PartTimes | None = None
+               ) -> tuple[dict[str, sim.Run], dict, dict]:
+    """One case of the reproduction: its controllers' runs, their metrics and the verdicts
+    against the paper, the R alternative (:func:`r_alternative`) and, where the paper
+    quotes the EKF's convergence (Figs 16-17), the EKF verdicts."""
+    times = times or PartTimes()
+    runs, res = run_scenario(sc, times)
+    alt = r_alternative(sc, times)
+    with times("metrics"):
         res["verdicts"] = verdicts(sc.paper, res)
         res["paper"] = sc.paper.claims()
-        results[n] = res
-        if on_case is not None:
-            on_case(n, sc, runs, res)
-    sens, grid = sensitivity(sensitivity_duration)
-    r_alt = r_alternative(scenarios)
-    for n, sc in scenarios.items():
         if sc.paper.ekf_convergence_time is not None:
-            results[n]["ekf_verdicts"] = ekf_verdicts(sc.paper, results[n]["ekf"],
-                                                      r_alt["cases"][str(n)])
+            res["ekf_verdicts"] = ekf_verdicts(sc.paper, res["ekf"], alt)
+    return runs, res, alt
+
+
+OnCase = Callable[[int, Scenario, dict[str, sim.Run], dict, PartTimes], None]
+
+
+def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
+               ) -> tuple[dict, dict, dict[str, float]]:
+    """:func:`case_study` of one case, then ``on_case`` on its runs (in a worker process)."""
+    n, sc = item
+    times = PartTimes()
+    runs, res, alt = case_study(sc, times)
+    if on_case is not None:
+        on_case(n, sc, runs, res, times)
+    return res, alt, times.seconds
+
+
+def _sensitivity_task(duration: float | None, times: PartTimes,
+                      on_sweep: Callable[[dict, PartTimes], None] | None) -> dict:
+    with times("sweep"):
+        sens, grid = sensitivity(duration)
+    if on_sweep is not None:
+        on_sweep(grid, times)
+    return sens
+
+
+def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
+              on_case: OnCase | None = None,
+              on_done: Callable[[int, dict], None] | None = None,
+              on_sweep: Callable[[dict, PartTimes], None] | None = None, workers: int = 1,
+              times: PartTimes | None = None) -> dict:
+    """Everything `sbr-codegen reproduce` reports: per case its runs, their metrics and the
+    verdicts, the R alternative and the EKF verdicts (Figs 16-17); Fig 28 and the Fig 29
+    sweep's summary.
+
+    The cases run on ``workers`` processes (forked, so they share what is imported);
+    ``on_case(n, sc, runs, res, times)`` runs there on each case's runs (e.g. to write
+    them; it must pickle: a module-level function or a ``functools.partial`` of one), and
+    ``on_done(n, res)`` here, in case order, as each case is done. Meanwhile the sweep runs
+    on a thread of this process (its C threads release the GIL), then ``on_sweep(grid,
+    times)`` on the same thread with its grid and maps. ``times`` gets the seconds of every
+    part, summed over the processes and threads.
+    """
+    times = times or PartTimes()
+    task = functools.partial(_case_task, on_case=on_case)
+    with contextlib.ExitStack() as stack:
+        if workers > 1:  # the processes fork at the first submit, before the thread starts
+            pool = stack.enter_context(ProcessPoolExecutor(
+                min(workers, len(scenarios)), mp_context=multiprocessing.get_context("fork")))
+            done = pool.map(task, scenarios.items())
+        else:
+            done = map(task, scenarios.items())
+        thread = stack.enter_context(ThreadPoolExecutor(1))
+        sweep_future = thread.submit(_sensitivity_task, sensitivity_duration, times, on_sweep)
+        results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
+        for n, (res, alt, seconds) in zip(scenarios, done, strict=True):
+            results[n], r_alt["cases"][str(n)] = res, alt
+            times.add(seconds)
+            if on_done is not None:
+                on_done(n, res)
+        sens = sweep_future.result()
     first = next(iter(scenarios.values()))
     return {"settings": settings_of(first), "cases": results, "fig28": rider_geometry(),
-            "sensitivity": sens, "sensitivity_grid": grid, "ekf_R_alternative": r_alt}
+            "sensitivity": sens, "ekf_R_alternative": r_alt}
