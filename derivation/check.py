@@ -133,15 +133,8 @@ def compare(printed: tuple[Printed, ...] | None = None,
     """
     printed = printed_forms.ITEMS if printed is None else printed
     errata = printed_forms.DOCUMENTED_ERRATA if errata is None else errata
-    derived = derived_items()
-    equal: dict[str, bool] = {}
-    raw: dict[str, tuple[sp.Expr, sp.Expr, sp.Expr]] = {}
-    for item in printed:
-        der = derived[item.name].subs(PAPER_ASSUMPTIONS)
-        pri = printed_value(item)
-        diff = der - pri
-        equal[item.name] = is_zero(diff)
-        raw[item.name] = (der, pri, diff)
+    compared = {item.name: _compared(item) for item in printed}
+    equal = {name: c[3] for name, c in compared.items()}
     by_name = {p.name: p for p in printed}
 
     def downstream_ok(name: str, seen: frozenset = frozenset()) -> bool:
@@ -152,15 +145,28 @@ def compare(printed: tuple[Printed, ...] | None = None,
 
     results = []
     for item in printed:
-        der, pri, diff = raw[item.name]
+        der, pri, diff, _ = compared[item.name]
         if equal[item.name]:
             status, diff = "match", sp.Integer(0)
         else:
             status = "misprint" if downstream_ok(item.name) else "differs"
-            diff = tidy(diff)
-        results.append(Result(item.name, item.equation, status, tidy(der), pri, diff,
+            diff = _tidied(diff)
+        results.append(Result(item.name, item.equation, status, _tidied(der), pri, diff,
                               item.name in errata))
     return results
+
+
+@cache
+def _compared(item: Printed) -> tuple[sp.Expr, sp.Expr, sp.Expr, bool]:
+    """(derived, printed, derived - printed, whether it vanishes) of one printed item;
+    cached, as it depends on the item alone (a changed transcription is a new item)."""
+    der = derived_items()[item.name].subs(PAPER_ASSUMPTIONS)
+    pri = printed_value(item)
+    diff = der - pri
+    return der, pri, diff, is_zero(diff)
+
+
+_tidied = cache(tidy)
 
 
 def verdict(results: list[Result], errata: dict[str, str] | None = None) -> int:

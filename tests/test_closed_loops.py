@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sbr_codegen.baselines import per_step
-from sbr_codegen.baselines.numpy_loop import NumpyClosedLoop, main, us_per_step
+from sbr_codegen.baselines.numpy_loop import closed_loop, main, us_per_step
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 
@@ -22,7 +22,7 @@ TOLERANCE = {"per_step": 1e-12, "numpy": 1e-9}
 
 @pytest.fixture(scope="module")
 def numpy_loop():
-    return NumpyClosedLoop()
+    return closed_loop()
 
 
 @pytest.fixture(scope="module")

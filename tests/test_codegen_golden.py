@@ -41,12 +41,13 @@ def test_regeneration_is_deterministic_across_processes(fresh, tmp_path):
             assert (tmp_path / p.name).read_bytes() == p.read_bytes(), p.name
 
 
-def test_staleness_gate_detects_a_tampered_file(tmp_path):
+def test_staleness_gate_detects_a_tampered_file(fresh, tmp_path):
     tampered = tmp_path / "generated"
     shutil.copytree(GENERATED, tampered, ignore=shutil.ignore_patterns("build"))
     c = tampered / "sbr_paper.c"
     c.write_text(c.read_text().replace("casadi_real", "double", 1))
-    report = emit.stale_diff(tampered)
+    assert emit.stale_diff(GENERATED, fresh) == ""
+    report = emit.stale_diff(tampered, fresh)
     assert "run make regenerate" in report and "sbr_paper.c" in report
 
 

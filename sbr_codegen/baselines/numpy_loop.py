@@ -27,6 +27,7 @@ sbr_codegen.baselines.numpy_loop`` prints the microseconds per controller period
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 import time
@@ -188,10 +189,17 @@ class NumpyClosedLoop:
                    None if not fell else round((done + 1) * Ts, 12))
 
 
+@functools.cache
+def closed_loop(model: str = "paper") -> NumpyClosedLoop:
+    """The baseline of ``model``, built once per process (lambdify takes seconds; a
+    NumpyClosedLoop keeps no state between runs)."""
+    return NumpyClosedLoop(model)
+
+
 def us_per_step(sc: Scenario, controller: str = "ESMC", steps: int = 2000,
                 loop: NumpyClosedLoop | None = None) -> float:
     """Microseconds per controller period of the baseline (best of 3 runs of ``steps``)."""
-    loop = loop or NumpyClosedLoop(sc.simulation.model)
+    loop = loop or closed_loop(sc.simulation.model)
     sc = sc.with_changes(duration=steps * sc.simulation.Ts)
     best = math.inf
     for _ in range(3):

@@ -37,8 +37,8 @@ def run(args: argparse.Namespace) -> int:
         f"{c} {v:.2f}" for c, v in res["us_per_step_by_controller"].items())
         + "; sweep runs/s on 2 cores: " + ", ".join(
         f"{c} {v:.1f}" for c, v in res["sweep_runs_per_second_by_controller"].items()))
-    print(f"make regenerate: {res['regenerate_seconds']:.1f} s; derivation + check: "
-          f"{res['derive_and_check_seconds']:.1f} s; peak memory {res['peak_memory_mb']:.0f} MB")
+    print(f"make regenerate: {_s(res['regenerate_seconds'])}; derivation + check: "
+          f"{_s(res['derive_and_check_seconds'])}; peak memory {res['peak_memory_mb']:.0f} MB")
     print("C ns/call: " + ", ".join(f"{k} {v:.0f}" for k, v in res["c_ns_per_call"].items()))
     print("Python µs/call: " + ", ".join(f"{k} {v:.1f}"
                                          for k, v in res["python_us_per_call"].items()))
@@ -50,8 +50,8 @@ def run(args: argparse.Namespace) -> int:
             f"{f['batch_points']} [ns/point] " + ", ".join(
             f"{k} {v:.0f}" for k, v in row["batch_ns_per_point"].items()))
     _print_convergence(res["convergence"])
-    print("measured / target: " + ", ".join(f"{k} {v:.2f}"
-                                             for k, v in res["ratio_to_target"].items()))
+    print("measured / target: " + ", ".join(f"{k} {v:.2f}" for k, v in
+                                             res["ratio_to_target"].items() if v is not None))
     return 0
 
 
@@ -69,3 +69,7 @@ def _print_convergence(conv: dict) -> None:
                   f"falls {'yes' if w['same_fall'] else 'no'} -> "
                   f"{'within' if w['within_tolerance'] else 'outside'} tolerance")
     print(f"  smallest within tolerance: {conv['smallest_within_tolerance']}")
+
+
+def _s(seconds: float | None) -> str:
+    return "not measured (--quick)" if seconds is None else f"{seconds:.1f} s"

@@ -142,14 +142,16 @@ def _lines(path: Path) -> list[str]:
     return path.read_text().splitlines(True) if path.exists() else []
 
 
-def stale_diff(committed: Path = GENERATED) -> str:
-    """Regenerate into a temporary folder and diff it against ``committed``.
+def stale_diff(committed: Path = GENERATED, fresh: Path | None = None) -> str:
+    """Regenerate into a temporary folder (or take ``fresh``, an emit_all output) and diff
+    it against ``committed``.
 
     Returns "" when they are identical, else a unified diff ending in the remedy.
     """
     with tempfile.TemporaryDirectory() as tmp:
-        fresh = Path(tmp)
-        emit_all(fresh)
+        if fresh is None:
+            fresh = Path(tmp)
+            emit_all(fresh)
         chunks = []
         names = sorted({p.name for p in fresh.iterdir() if p.is_file()}
                        | {p.name for p in committed.iterdir() if p.is_file()})

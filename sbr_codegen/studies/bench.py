@@ -56,13 +56,14 @@ def reproduce_wall(quick: bool = False) -> tuple[float, dict[str, float]]:
 
 
 def run_bench(quick: bool = False) -> dict:
-    """Every figure of the benchmark (``quick``: fewer repetitions and shorter runs)."""
+    """Every figure of the benchmark (``quick``: fewer repetitions and shorter runs, for
+    tests; the regenerate and derivation timings are then None)."""
     reps = 1 if quick else 3
     res: dict = {"date": date.today().isoformat(), "machine": _machine()}
     sc = load_case(1)
     steps = 500 if quick else 2000
     short = sc.with_changes(duration=steps * sc.simulation.Ts)
-    base = numpy_loop.NumpyClosedLoop()
+    base = numpy_loop.closed_loop()
     t_base = best_of(lambda: base.run(short, "ESMC"), reps) / steps
     t_step = best_of(lambda: per_step.run(short, "ESMC"), reps) / steps
     long = sc.with_changes(duration=5.0 if quick else 20.0)
@@ -92,10 +93,11 @@ def run_bench(quick: bool = False) -> dict:
     res["sweep_10000x10s_seconds_projected"] = \
         10000 * (10.0 / sweep_sc.simulation.duration) / rps["2"]
     res.update(controller_figures(reps, quick))
-    res["regenerate_seconds"] = _subprocess_seconds(
+    # Fresh processes, SymPy included (skipped by --quick: the tests regenerate and derive).
+    res["regenerate_seconds"] = None if quick else _subprocess_seconds(
         "import tempfile, pathlib\nfrom sbr_codegen.codegen import emit\n"
         "emit.emit_all(pathlib.Path(tempfile.mkdtemp()))")
-    res["derive_and_check_seconds"] = _subprocess_seconds(
+    res["derive_and_check_seconds"] = None if quick else _subprocess_seconds(
         "from derivation import check; check.verdict(check.compare())")
     res["c_ns_per_call"] = call_costs.c_ns_per_call()
     res["python_us_per_call"] = call_costs.python_us_per_call(reps)
@@ -104,17 +106,15 @@ def run_bench(quick: bool = False) -> dict:
     res["convergence"] = convergence_study(
         [cases[0].with_changes(duration=1.0)] if quick else None)
     res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    res["ratio_to_target"] = {
-        "rollout_us_per_step": res["us_per_step"]["rollout"] / TARGETS["rollout_us_per_step"],
-        "reproduce_seconds": res["reproduce_seconds"] / TARGETS["reproduce_seconds"],
-        "reproduce_wall_seconds": res["reproduce_wall_seconds"]
-        / TARGETS["reproduce_wall_seconds"],
-        "speedup_vs_baseline": res["speedup_vs_baseline"] / TARGETS["speedup_vs_baseline"],
-        "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"]
-        / TARGETS["sweep_10000x10s_seconds"],
-        "regenerate_seconds": res["regenerate_seconds"] / TARGETS["regenerate_seconds"],
-        "derive_and_check_seconds": res["derive_and_check_seconds"]
-        / TARGETS["derive_and_check_seconds"]}
+    measured = {"rollout_us_per_step": res["us_per_step"]["rollout"],
+                "reproduce_seconds": res["reproduce_seconds"],
+                "reproduce_wall_seconds": res["reproduce_wall_seconds"],
+                "speedup_vs_baseline": res["speedup_vs_baseline"],
+                "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"],
+                "regenerate_seconds": res["regenerate_seconds"],
+                "derive_and_check_seconds": res["derive_and_check_seconds"]}
+    res["ratio_to_target"] = {k: None if v is None else v / TARGETS[k]
+                              for k, v in measured.items()}
     return res
 
 
