@@ -66,19 +66,20 @@ def convergence_study(scenarios: list[Scenario] | None = None, counts=COUNTS,
     core; ctypes releases the GIL during the rollout).
     """
     scenarios = scenarios or [load_case(n) for n in range(1, 8)]
-    jobs = [(setting, i, c, n) for setting in SETTINGS for i in range(len(scenarios))
-            for c in CONTROLLERS for n in (REFERENCE_SUBSTEPS, *counts)]
+    groups = [(setting, i, c) for setting in SETTINGS for i in range(len(scenarios))
+              for c in CONTROLLERS]
 
-    def simulate(job):
-        setting, i, controller, n = job
-        return sim.simulate(scenarios[i].with_changes(**{setting: n}), controller)
+    def group_rows(group) -> list[dict]:  # one reference run, then each count against it
+        setting, i, controller = group
+        sc = scenarios[i]
+        ref = sim.simulate(sc.with_changes(**{setting: REFERENCE_SUBSTEPS}), controller)
+        return [{"setting": setting, "case": sc.case.number, "scenario": sc.name,
+                 "controller": controller, "substeps": n, "duration": sc.simulation.duration,
+                 **run_errors(sim.simulate(sc.with_changes(**{setting: n}), controller), ref)}
+                for n in counts]
 
     with ThreadPoolExecutor(n_threads or os.cpu_count() or 1) as pool:
-        runs = dict(zip(jobs, pool.map(simulate, jobs), strict=True))
-    rows = [{"setting": setting, "case": scenarios[i].case.number, "scenario": scenarios[i].name,
-             "controller": c, "substeps": n, "duration": scenarios[i].simulation.duration,
-             **run_errors(runs[setting, i, c, n], runs[setting, i, c, REFERENCE_SUBSTEPS])}
-            for setting, i, c, n in jobs if n != REFERENCE_SUBSTEPS]
+        rows = [row for part in pool.map(group_rows, groups) for row in part]
     worst = {s: {str(n): _worst([r for r in rows if (r["setting"], r["substeps"]) == (s, n)])
                  for n in counts} for s in SETTINGS}
     smallest = {s: next((n for n in counts if worst[s][str(n)]["within_tolerance"]), None)
