@@ -6,8 +6,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from sbr_codegen.studies import bench
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
@@ -15,17 +13,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sbr_codegen.studies import bench  # the NumPy baseline loads SymPy: not at startup
+
     res = bench.run_bench(args.quick)
     if args.json:
         print(json.dumps(res, indent=1, allow_nan=False))
         return 0
-    u = res["us_per_step"]
+    u, sub = res["us_per_step"], res["substeps"]
     print(f"{res['date']} on {res['machine']}")
     print(f"closed-loop step [µs]: baseline {u['baseline']:.1f}, per-step calls "
-          f"{u['per_step_calls']:.1f}, rollout {u['rollout']:.2f}  "
+          f"{u['per_step_calls']:.1f}, rollout {u['rollout']:.2f} at {sub['substeps']} plant "
+          f"/ {sub['ekf_substeps']} EKF substeps  "
           f"(speed-up {res['speedup_vs_baseline']:.0f}x vs baseline, "
           f"{res['speedup_vs_per_step_calls']:.0f}x vs per-step calls)")
-    print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s")
+    print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s simulating; "
+          f"the whole `reproduce` command {res['reproduce_wall_seconds']:.2f} s (seconds per "
+          "part, summed over its processes: " + ", ".join(
+              f"{k} {v:.2f}" for k, v in res["reproduce_profile_seconds"].items()) + ")")
     r = res["sweep_runs_per_second"]
     print(f"sweep: {r['1']:.1f} runs/s on 1 core, {r['2']:.1f} runs/s on 2; 10,000 x 10 s "
           f"projected {res['sweep_10000x10s_seconds_projected']:.0f} s")
@@ -33,8 +37,8 @@ def run(args: argparse.Namespace) -> int:
         f"{c} {v:.2f}" for c, v in res["us_per_step_by_controller"].items())
         + "; sweep runs/s on 2 cores: " + ", ".join(
         f"{c} {v:.1f}" for c, v in res["sweep_runs_per_second_by_controller"].items()))
-    print(f"make regenerate: {res['regenerate_seconds']:.1f} s; derivation + check: "
-          f"{res['derive_and_check_seconds']:.1f} s; peak memory {res['peak_memory_mb']:.0f} MB")
+    print(f"make regenerate: {_s(res['regenerate_seconds'])}; derivation + check: "
+          f"{_s(res['derive_and_check_seconds'])}; peak memory {res['peak_memory_mb']:.0f} MB")
     print("C ns/call: " + ", ".join(f"{k} {v:.0f}" for k, v in res["c_ns_per_call"].items()))
     print("Python µs/call: " + ", ".join(f"{k} {v:.1f}"
                                          for k, v in res["python_us_per_call"].items()))
@@ -45,6 +49,27 @@ def run(args: argparse.Namespace) -> int:
             f"{k} {v:.2f}" for k, v in row["single_call_us"].items()) + f"; batch of "
             f"{f['batch_points']} [ns/point] " + ", ".join(
             f"{k} {v:.0f}" for k, v in row["batch_ns_per_point"].items()))
-    print("measured / target: " + ", ".join(f"{k} {v:.2f}"
-                                             for k, v in res["ratio_to_target"].items()))
+    _print_convergence(res["convergence"])
+    print("measured / target: " + ", ".join(f"{k} {v:.2f}" for k, v in
+                                             res["ratio_to_target"].items() if v is not None))
     return 0
+
+
+def _print_convergence(conv: dict) -> None:
+    """The worst error over the cases per substep count, against the reference runs."""
+    tol = conv["tolerance"]
+    print(f"substep convergence vs {conv['reference_substeps']} substeps (worst over cases; "
+          f"tolerance {tol['theta_p_rad']:g} rad on theta_P, {tol['estimate_of_nominal']:g} "
+          "of nominal on the estimates):")
+    for setting, by_count in conv["worst"].items():
+        for n, w in by_count.items():
+            print(f"  {setting} = {n}: theta_P {w['theta_p_error_max']:.1e} rad (max along the "
+                  f"run), state {w['state_error_end']:.1e} at the end, M_R_hat "
+                  f"{w['M_R_hat_error_end']:.1e}, L_r_hat {w['L_r_hat_error_end']:.1e}, same "
+                  f"falls {'yes' if w['same_fall'] else 'no'} -> "
+                  f"{'within' if w['within_tolerance'] else 'outside'} tolerance")
+    print(f"  smallest within tolerance: {conv['smallest_within_tolerance']}")
+
+
+def _s(seconds: float | None) -> str:
+    return "not measured (--quick)" if seconds is None else f"{seconds:.1f} s"
