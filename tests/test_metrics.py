@@ -278,5 +278,17 @@ def test_v_theta_difference_at():
     esmc, smc = pair(duration=1.0)
     smc["v_theta"] = 9.8 - 650.0 * esmc["t"]  # 9 V apart at 0, 2.5 V apart at 0.01 s
     assert m.v_theta_difference_at(esmc, smc, 0.01) == pytest.approx(2.5)
-    assert m.v_theta_difference_at(esmc, smc, 0.015) == pytest.approx(0.75)
+    # the voltage is held over each 0.01 s step: at 0.015 s the one applied since 0.01 s
+    assert m.v_theta_difference_at(esmc, smc, 0.015) == pytest.approx(2.5)
+    assert m.v_theta_difference_at(esmc, smc, 0.02) == pytest.approx(4.0)
     assert m.v_theta_difference_at(esmc, smc, 2.0) is None
+
+
+def test_oscillation_end_and_undershoot():
+    t = np.arange(20) * 0.001
+    v = np.r_[9.8, [(-0.5) ** k for k in range(1, 8)], np.linspace(-0.01, -0.02, 12)]
+    assert m.oscillation_end(t, v) == pytest.approx(t[7])  # the last extremum is sample 6
+    assert m.oscillation_end(t, np.linspace(9.8, 0.0, 20)) == pytest.approx(t[1])
+    assert m.undershoot(np.array([1e-4, 0.0, -3e-5, 0.0]), 0.0) == pytest.approx(3e-5)
+    assert m.undershoot(np.array([0.0, 2e-5, -1e-5]), -1.0) == pytest.approx(2e-5)
+    assert m.undershoot(np.array([1e-4, 5e-5, 0.0]), 0.0) == 0.0

@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "sweep": "stability maps of SMC and ESMC over (M_R, L_r)",
     "bench": "benchmarks: generated code against a NumPy baseline",
     "export": "the ESMC controller step as a C99 package for a microcontroller",
+    "calibrate": "fit the settings the paper leaves open to the numbers it reports",
 }
 
 

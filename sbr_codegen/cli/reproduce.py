@@ -41,6 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "); ESMC and SMC always, for the paper's comparison")
     p.add_argument("--jobs", type=count, default=os.cpu_count() or 1,
                    help="processes for the cases (default: one per core)")
+    p.add_argument("--defaults", type=Path, metavar="FILE",
+                   help="also run every case over this overlay of defaults.toml (e.g. a "
+                        "calibration's calibrated.toml): a 'calibrated' column in the report")
     add_series_arguments(p)
 
 
@@ -79,8 +82,11 @@ def run(args: argparse.Namespace) -> int:
         sc = load_case(n)
         every = [c for c, k in KNOWN.items() if k.designed or c in sc.gains]
         scenarios[n] = sc.with_changes(controllers=args.controllers or every)
+    calibrated = {n: load_case(n, args.defaults).with_changes(controllers=list(CONTROLLERS))
+                  for n in args.cases} if args.defaults else {}
     if args.duration is not None:
         scenarios = {n: sc.with_changes(duration=args.duration) for n, sc in scenarios.items()}
+        calibrated = {n: sc.with_changes(duration=args.duration) for n, sc in calibrated.items()}
     out = out_folder(args.out)
     t0 = time.perf_counter()
     last = [t0]  # when the previous case was done
@@ -101,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
                               workers=args.jobs, times=times)
     with times("sweep"):  # Table 7's payload sweeps and saturated runs
         summary["table7"] = table7.measure(scenarios, summary["cases"])
+    if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
+        summary["calibrated"] = {"defaults": str(args.defaults), **cases.rerun(calibrated)}
     with times("figures"):
         files.save_figure(plots.rider_figure(summary["fig28"]), out / "fig28.png")
     with times("files"):

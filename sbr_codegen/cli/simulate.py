@@ -29,11 +29,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", choices=MODELS, help="override the plant model")
     p.add_argument("--controllers", type=controller_list,
                    help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
+    p.add_argument("--defaults", type=Path, metavar="FILE",
+                   help="an overlay of defaults.toml, e.g. a calibration's calibrated.toml")
     add_series_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
-    sc = load_case(args.case) if args.case is not None else load(args.scenario)
+    sc = load_case(args.case, args.defaults) if args.case is not None else \
+        load(args.scenario, args.defaults)
     changes = {k: v for k, v in (("duration", args.duration), ("model", args.model),
                                  ("controllers", args.controllers)) if v is not None}
     sc = sc.with_changes(**changes)

@@ -40,10 +40,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", help="Dask scheduler address (distributed run)")
     p.add_argument("--workers", type=count, help="start a Dask LocalCluster with N workers")
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help="output folder")
+    p.add_argument("--defaults", type=Path, metavar="FILE",
+                   help="an overlay of defaults.toml, e.g. a calibration's calibrated.toml")
 
 
 def run(args: argparse.Namespace) -> int:
-    base = load(args.scenario) if args.scenario else load_case(args.case)
+    base = load(args.scenario, args.defaults) if args.scenario else \
+        load_case(args.case, args.defaults)
     sc = base.with_changes(duration=args.duration, **(
         {"controllers": args.controllers} if args.controllers else {}))
     out = out_folder(args.out)

@@ -189,17 +189,49 @@ def comparison_rows(
     }
 
 
+def held_value_at(t: np.ndarray, u: np.ndarray, when: float) -> float | None:
+    """u(when) of a signal held over each step (u[k] on [t_k, t_k+1), as the controller's
+    voltages are); None outside ``[t[0], t[0] + len(u) Ts)``."""
+    t, u = np.asarray(t, dtype=float), np.asarray(u, dtype=float)
+    if len(u) == 0 or len(t) < 2:
+        return None
+    k = int(np.floor((when - t[0]) / (t[1] - t[0]) + 1e-9))
+    return float(u[k]) if 0 <= k < len(u) else None
+
+
 def v_theta_difference_at(
     esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray], when: float
 ) -> float | None:
-    """|v_E(when) - v_S(when)|, linearly interpolated; None outside the common span.
+    """|v_E(when) - v_S(when)| of the held voltages; None outside the common span.
 
     Table 5 (Case 6) reports "v_theta difference at 0.01 sec" instead of the initial one.
+    The voltage applied at ``when`` is the one held since the last sample (not an
+    interpolation between samples: for a sampling time that does not divide ``when`` the
+    two differ, and a sample-rate oscillation would average out).
     """
     n = _common(esmc, smc)
     t = np.asarray(esmc["t"], dtype=float)[:n]
-    if not t[0] <= when <= t[-1]:
-        return None
-    ve = np.interp(when, t, np.asarray(esmc["v_theta"], dtype=float)[:n])
-    vs = np.interp(when, t, np.asarray(smc["v_theta"], dtype=float)[:n])
-    return float(abs(ve - vs))
+    ve = held_value_at(t, np.asarray(esmc["v_theta"], dtype=float)[:n], when)
+    vs = held_value_at(t, np.asarray(smc["v_theta"], dtype=float)[:n], when)
+    return None if ve is None or vs is None else float(abs(ve - vs))
+
+
+def oscillation_end(t: np.ndarray, v: np.ndarray, gap: int = 3) -> float:
+    """When the initial oscillation of ``v`` has stopped (Case 6: "oscillations come to a
+    halt after 0.01 seconds"): the local extrema of v from the first sample on belong to
+    one oscillation while each follows the previous within ``gap`` samples; the result is
+    the sample after the oscillation's last extremum (``t[1]`` if v does not oscillate)."""
+    d = np.sign(np.diff(np.asarray(v, dtype=float)))
+    extrema = np.r_[0, np.flatnonzero(d[1:] * d[:-1] < 0) + 1]
+    k = 0
+    while k + 1 < extrema.size and extrema[k + 1] - extrema[k] <= gap:
+        k += 1
+    return float(np.asarray(t, dtype=float)[min(extrema[k] + 1, len(t) - 1)])
+
+
+def undershoot(theta: np.ndarray, theta_dot0: float) -> float:
+    """How far theta goes to the side opposite its initial tilt (opposite its initial
+    rate when it starts upright): Table 7's "undershoot"; 0 if it never does."""
+    theta = np.asarray(theta, dtype=float)
+    side = np.sign(theta[0]) if theta[0] != 0 else np.sign(theta_dot0)
+    return max(0.0, float(np.max(-side * theta))) if side != 0 else 0.0

@@ -176,6 +176,9 @@ class Paper:
     v_theta_difference_at_0_01s: float | None = _claim()
     esmc_v_theta_initial: float | None = _claim()
     smc_v_theta_initial: float | None = _claim()
+    # Case 6 text: "oscillations come to a halt after 0.01 seconds (ESMC), 0.04 seconds (SMC)".
+    esmc_oscillation_end: float | None = _claim()
+    smc_oscillation_end: float | None = _claim()
     # Figs 16-17 (Results text): the EKF's convergence.
     ekf_M_R_fraction_at_0_5s: float | None = _claim()
     ekf_L_r_fraction_at_0_5s: float | None = _claim()
@@ -400,11 +403,30 @@ def case_path(n: int) -> Any:
     return resources.files("sbr_codegen.runtime.scenarios") / f"case{n}.toml"
 
 
-def load(path: Path | Any) -> Scenario:
-    """Load and validate a scenario file (over the shared defaults)."""
-    fname = getattr(path, "name", str(path))
+#: The sections a defaults overlay may set: those of defaults.toml.
+DEFAULT_SECTIONS = ("simulation", "initial", "reference", "ekf", "realism")
+
+
+def read_defaults(overlay: Path | None = None) -> dict:
+    """defaults.toml, validated, with an optional overlay file (``--defaults FILE``, e.g. a
+    calibration's calibrated.toml) merged over it under the same rules; an overlay may set
+    only the sections of defaults.toml."""
     data = _merge("defaults.toml", {}, _read(defaults_path()))
-    data = _merge(fname, data, _read(path))
+    if overlay is None:
+        return data
+    over = _read(overlay)
+    fname = getattr(overlay, "name", str(overlay))
+    for section in over:
+        if section not in DEFAULT_SECTIONS:
+            raise ScenarioError(f"{fname}: [{section}] is not a section of defaults.toml; "
+                                f"an overlay may set {', '.join(DEFAULT_SECTIONS)}")
+    return _merge(fname, data, over)
+
+
+def load(path: Path | Any, defaults: Path | None = None) -> Scenario:
+    """Load and validate a scenario file over the shared defaults (and an overlay of them)."""
+    fname = getattr(path, "name", str(path))
+    data = _merge(fname, read_defaults(defaults), _read(path))
     for section in ("rider", "gains"):
         if section not in data:
             raise ScenarioError(f"{fname}: missing [{section}] (the true rider and the gains)")
@@ -419,8 +441,8 @@ def load(path: Path | Any) -> Scenario:
     return Scenario(name=fname.removesuffix(".toml"), gains=gains, **sections)
 
 
-def load_case(n: int) -> Scenario:
-    """The paper's case ``n`` (1-7)."""
+def load_case(n: int, defaults: Path | None = None) -> Scenario:
+    """The paper's case ``n`` (1-7), over the defaults (and an overlay of them)."""
     if not 1 <= n <= 7:
         raise ScenarioError(f"case {n} is not one of the paper's cases 1-7")
-    return load(case_path(n))
+    return load(case_path(n), defaults)

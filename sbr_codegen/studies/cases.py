@@ -209,6 +209,17 @@ def table7_row(sc: Scenario, result: dict) -> list[tuple[str, float, float | Non
             ("maximum control [V]", p.table7_v_max, r["max_abs_v_theta"])]
 
 
+def rerun(scenarios: dict[int, Scenario]) -> dict:
+    """The cases again under other settings (``--defaults FILE``, e.g. calibrated): each
+    case's metrics and verdicts, for the report's "calibrated" column."""
+    results = {}
+    for n, sc in scenarios.items():
+        _, res = run_scenario(sc)
+        res["verdicts"] = verdicts(sc.paper, res)
+        results[n] = res
+    return {"settings": settings_of(next(iter(scenarios.values()))), "cases": results}
+
+
 def case_study(sc: Scenario, times: PartTimes | None = None
                ) -> tuple[dict[str, sim.Run], dict, dict]:
     """One case of the reproduction: its controllers' runs, their metrics and the verdicts

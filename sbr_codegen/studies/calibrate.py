@@ -1,0 +1,528 @@
+"""Calibration: the settings the paper leaves open, fitted to the numbers it reports.
+
+One set of open settings (defaults.toml: yaw reference, sampling time, EKF covariances,
+initial state, settling band) for all seven cases, fitted by least squares on the
+log-ratios ours/paper of a chosen subset of claims (:mod:`sbr_codegen.claims`):
+
+1. *screen*: forward differences of every fitted row by every setting at the start point
+   (the sensitivity matrix: which paper number depends on which setting);
+2. *groups*: for each group of settings (yaw, sampling, EKF, initial state, band) a seeded
+   Latin-hypercube search over the group's box, then a local fit, on the rows it moves;
+3. *joint*: a trust-region least-squares fit (``scipy.optimize.least_squares``, finite
+   differences) of all settings on all fitted rows;
+4. *flat directions*: the SVD of the Jacobian at the optimum; a direction along which
+   crossing the whole box raises the cost by less than the paper's rounding tolerance is
+   flat, and is probed (bisection) to find the range that fits equally well.
+
+Coordinates: each setting maps to z in [0, 1] over its box (log10 for scales). Every
+evaluation is a handful of compiled runs (deduplicated across cases, on C threads).
+This module computes and returns data; it writes nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import sim
+from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.studies.claims import FIG29_DURATION, Claim, Measure, claims_of
+
+CASES = tuple(range(1, 8))
+
+
+@dataclass(frozen=True)
+class OpenSetting:
+    """A setting the paper leaves open, with the box the fit may search."""
+
+    name: str
+    group: str
+    lo: float
+    hi: float
+    log: bool
+    unit: str
+    doc: str
+
+    def to_z(self, v: float) -> float:
+        if self.log:
+            return (math.log10(v) - math.log10(self.lo)) / math.log10(self.hi / self.lo)
+        return (v - self.lo) / (self.hi - self.lo)
+
+    def from_z(self, z: float) -> float:
+        z = min(max(float(z), 0.0), 1.0)
+        if self.log:
+            return 10 ** (math.log10(self.lo) + z * math.log10(self.hi / self.lo))
+        return self.lo + z * (self.hi - self.lo)
+
+
+_S = OpenSetting
+OPEN_SETTINGS: tuple[OpenSetting, ...] = (
+    _S("delta_amplitude", "yaw", 1e-3, 1.0, True, "rad", "amplitude of delta_d"),
+    _S("delta_frequency", "yaw", 1e-2, 1.0, True, "Hz", "frequency of delta_d"),
+    _S("Ts", "sampling", 5e-4, 1e-2, True, "s", "sampling time of SMC and EKF"),
+    _S("P0_states", "ekf", 1e-12, 1e-2, True, "", "P0 of the six states"),
+    _S("P0_M_R", "ekf", 1e-1, 1e5, True, "kg^2", "P0 of M_R"),
+    _S("P0_L_r", "ekf", 1e-4, 1e2, True, "m^2", "P0 of L_r"),
+    _S("Q_states", "ekf", 1e-20, 1e-6, True, "", "Q (per step) of the six states"),
+    _S("Q_M_R", "ekf", 1e-8, 1e2, True, "kg^2", "Q (per step) of M_R"),
+    _S("Q_L_r", "ekf", 1e-12, 1e0, True, "m^2", "Q (per step) of L_r"),
+    _S("R_states", "ekf", 1e-16, 1e-2, True, "", "R of the six measured states"),
+    _S("theta_p0", "initial", -1e-3, 1e-3, False, "rad", "initial theta_P"),
+    _S("theta_p_dot0", "initial", -1e-2, 1e-2, False, "rad/s", "initial theta_P_dot"),
+    _S("x_wm_dot0", "initial", -1.0, 1.0, False, "m/s", "initial x_wm_dot"),
+    _S("settle_band", "band", 1e-7, 1e-3, True, "rad", "settling band of theta_P"),
+)
+SETTINGS = {s.name: s for s in OPEN_SETTINGS}
+METRIC_SETTINGS = ("settle_band",)  # define metrics only: changing them needs no new run
+GROUP_ORDER = ("yaw", "sampling", "ekf", "initial", "band")
+
+#: the default fit: the rows that depend on settings the paper leaves open (issue 16)
+DEFAULT_FIT = (
+    *(f"{n}.max_delta_difference" for n in range(2, 8)),
+    "6.v_theta_difference_at_0_01s", "6.esmc_oscillation_end", "6.smc_oscillation_end",
+    "1.ekf_M_R_fraction_at_0_5s", "1.ekf_L_r_fraction_at_0_5s", "1.ekf_convergence_time",
+    "1.ekf_L_r_overshoot_pct", "5.ekf_convergence_time",
+    *(f"4.table7_{k}" for k in ("initial_tilt", "max_deflection", "ss_error", "settling_time",
+                                "undershoot", "v_initial", "v_max")),
+    "4.smc_v_theta_initial",  # 9.8 V: with Table 7's 0.8 V, what fixes the initial state
+)
+
+
+# --- settings <-> scenarios ------------------------------------------------------------------
+
+def setting_values(sc: Scenario) -> dict[str, float]:
+    """The open settings of a scenario (its defaults)."""
+    P0, Q, R = (np.diag(m) for m in (sc.ekf.P0, sc.ekf.Q, sc.ekf.R))
+    return {"delta_amplitude": sc.reference.delta_amplitude,
+            "delta_frequency": sc.reference.delta_frequency, "Ts": sc.simulation.Ts,
+            "P0_states": float(P0[0]), "P0_M_R": float(P0[6]), "P0_L_r": float(P0[7]),
+            "Q_states": float(Q[0]), "Q_M_R": float(Q[6]), "Q_L_r": float(Q[7]),
+            "R_states": float(R[0]), "theta_p0": sc.initial.theta_p,
+            "theta_p_dot0": sc.initial.theta_p_dot, "x_wm_dot0": sc.initial.x_wm_dot,
+            "settle_band": sc.simulation.settle_band}
+
+
+def overlay(values: dict[str, float]) -> dict[str, dict]:
+    """The defaults overlay (TOML tables of defaults.toml) that sets these values."""
+    v = values
+    return {
+        "simulation": {"Ts": v["Ts"], "settle_band": v["settle_band"]},
+        "initial": {"theta_p": v["theta_p0"], "theta_p_dot": v["theta_p_dot0"],
+                    "x_wm_dot": v["x_wm_dot0"]},
+        "reference": {"delta_amplitude": v["delta_amplitude"],
+                      "delta_frequency": v["delta_frequency"]},
+        "ekf": {"P0_diag": [v["P0_states"]] * 6 + [v["P0_M_R"], v["P0_L_r"]],
+                "Q_diag": [v["Q_states"]] * 6 + [v["Q_M_R"], v["Q_L_r"]],
+                "R_diag": [v["R_states"]] * 6},
+    }
+
+
+def with_settings(sc: Scenario, values: dict[str, float]) -> Scenario:
+    """``sc`` with the open settings replaced (validated; every other setting kept)."""
+    o = overlay(values)
+    ekf = {k.removesuffix("_diag"): np.diag(d) for k, d in o["ekf"].items()}
+    return sc.with_changes(**o["simulation"], **o["initial"], **o["reference"], **ekf)
+
+
+# --- evaluation ---------------------------------------------------------------------------------
+
+class Evaluator:
+    """Measures claims under given settings with as few compiled runs as possible: a
+    run is shared by every case and point that asks for the same controller, rider,
+    gains and run inputs (settings that only define metrics, like the settling band,
+    are not run inputs); batches run on ``threads`` threads (the compiled rollout
+    releases the GIL), ``chunk`` runs at a time to bound memory."""
+
+    def __init__(self, scenarios: dict[int, Scenario], claims: dict[str, Claim],
+                 threads: int = 2, chunk: int = 24):
+        self.scenarios, self.claims, self.chunk = scenarios, claims, chunk
+        self.threads = max(1, threads)
+        self.pool = ThreadPoolExecutor(self.threads)
+        self.n_runs = 0
+        self.n_evals = 0
+
+    @staticmethod
+    def _identity(sc: Scenario, rk: tuple, values: dict[str, float]) -> tuple:
+        inputs = tuple(values[n] for n in SETTINGS if n not in METRIC_SETTINGS)
+        if rk[0] == "fig29":
+            return (*rk, tuple(sc.gains[rk[1]]), inputs)
+        return rk[1], sc.rider.M_R, sc.rider.L_r, tuple(sc.gains[rk[1]]), inputs
+
+    def _summaries(self, jobs: list[tuple[Scenario, tuple]]) -> list[dict[str, float]]:
+        """Fig 29's runs (case 1's scenario with another rider): compiled batch summaries."""
+        preps = []
+        for sc, (_, ctrl, m, lr) in jobs:
+            base = sc.with_changes(duration=min(FIG29_DURATION, sc.simulation.duration))
+            preps.append(sim.prepare(base, ctrl, p_plant=g.params(M_R=m, L_r=lr)))
+        return sim.simulate_batch(preps, self.threads) if preps else []
+
+    def measure(self, points: Sequence[dict[str, float]], keys: Sequence[str]
+                ) -> list[dict[str, Measure]]:
+        """The claims ``keys`` at each point of settings."""
+        need = sorted({rk for k in keys for rk in self.claims[k].runs}, key=str)
+        out: list[dict[str, Measure]] = []
+        todo = list(points)
+        while todo:
+            batch, jobs, index = [], {}, []
+            while todo and (not batch or len(jobs) + len(need) <= self.chunk):
+                values = todo.pop(0)
+                scs = {n: with_settings(sc, values) for n, sc in self.scenarios.items()}
+                ids = {}
+                for rk in need:
+                    sc = scs[1 if rk[0] == "fig29" else rk[0]]
+                    ids[rk] = self._identity(sc, rk, values)
+                    jobs.setdefault(ids[rk], (sc, rk))
+                batch.append(scs)
+                index.append(ids)
+            full = {i: j for i, j in jobs.items() if j[1][0] != "fig29"}
+            done = dict(zip(full, self.pool.map(lambda j: sim.simulate(j[0], j[1][1]),
+                                                full.values()), strict=True))
+            summary = [i for i, j in jobs.items() if j[1][0] == "fig29"]
+            done.update(zip(summary, self._summaries([jobs[i] for i in summary]), strict=True))
+            self.n_runs += len(jobs)
+            out += [{k: self.claims[k].measure({rk: done[i] for rk, i in ids.items()}, scs)
+                     for k in keys} for scs, ids in zip(batch, index, strict=True)]
+        self.n_evals += len(points)
+        return out
+
+    def close(self) -> None:
+        self.pool.shutdown()
+
+
+def tolerance(claim: Claim) -> float:
+    """The paper's rounding as a log-ratio: half a unit of the last printed digit
+    (at least 1 %); half the scale for a reported 0."""
+    if claim.kind == "zero":
+        return 0.5
+    digits = f"{abs(claim.paper):.10e}".split("e")[0].replace(".", "").rstrip("0")
+    return math.log1p(max(0.01, 0.5 * 10 ** (1 - max(1, len(digits)))
+                          * 10 ** math.floor(math.log10(abs(claim.paper))) / abs(claim.paper)))
+
+
+# --- the fit ----------------------------------------------------------------------------------
+
+class _BudgetSpent(Exception):
+    pass
+
+
+@dataclass
+class _Problem:
+    """Residuals of claims under settings; remembers every evaluation of all ``rows``."""
+
+    ev: Evaluator
+    rows: tuple[str, ...]
+    budget: int
+    history: list = field(default_factory=list)  # (values, cost, {row: Measure})
+
+    def residuals(self, points: Sequence[dict[str, float]], rows: Sequence[str] | None = None
+                  ) -> list[np.ndarray]:
+        rows = tuple(self.rows if rows is None else rows)
+        if self.ev.n_evals + len(points) > self.budget:
+            raise _BudgetSpent
+        out = []
+        for values, m in zip(points, self.ev.measure(points, rows), strict=True):
+            r = np.array([self.ev.claims[k].residual(m[k]) for k in rows])
+            if rows == self.rows:
+                self.history.append((values, 0.5 * float(r @ r), m))
+            out.append(r)
+        return out
+
+
+def _moved(at: dict[str, float], names: Sequence[str], z: np.ndarray) -> dict[str, float]:
+    return dict(at, **{n: SETTINGS[n].from_z(zi) for n, zi in zip(names, z, strict=True)})
+
+
+def _z(at: dict[str, float], names: Sequence[str]) -> np.ndarray:
+    return np.clip([SETTINGS[n].to_z(at[n]) for n in names], 0.0, 1.0)
+
+
+def _fd_points(at: dict[str, float], names: Sequence[str], step: float
+               ) -> tuple[list[dict[str, float]], np.ndarray]:
+    """Forward-difference points (backward at the upper bound) and their signed steps."""
+    z0 = _z(at, names)
+    h = np.where(z0 + step <= 1.0, step, -step)
+    return [_moved(at, names, z0 + h[j] * np.eye(len(names))[j])
+            for j in range(len(names))], h
+
+
+def jacobian(p: _Problem, at: dict[str, float], names: Sequence[str], rows: Sequence[str],
+             step: float) -> tuple[np.ndarray, np.ndarray]:
+    """(residuals at ``at``, d residual / dz) by forward differences, one batch."""
+    pts, h = _fd_points(at, names, step)
+    r = p.residuals([at, *pts], rows)
+    return r[0], np.stack([(rj - r[0]) / hj for rj, hj in zip(r[1:], h, strict=True)], axis=1)
+
+
+def _local_fit(p: _Problem, names: Sequence[str], rows: Sequence[str],
+               start: dict[str, float], max_nfev: int, step: float = 0.02
+               ) -> dict[str, float]:
+    """Trust-region least squares over ``names`` on ``rows``, finite-difference Jacobians
+    evaluated as one batch each; returns the best point evaluated."""
+    from scipy.optimize import least_squares
+
+    best = [start, math.inf]
+    cache: dict[bytes, np.ndarray] = {}
+
+    def keep(v: dict[str, float], r: np.ndarray) -> None:
+        if 0.5 * float(r @ r) < best[1]:
+            best[:] = [v, 0.5 * float(r @ r)]
+
+    def fun(z: np.ndarray) -> np.ndarray:
+        v = _moved(start, names, z)
+        (r,) = p.residuals([v], rows)
+        keep(v, r)
+        cache[z.tobytes()] = r
+        return r
+
+    def jac(z: np.ndarray) -> np.ndarray:
+        v = _moved(start, names, z)
+        pts, h = _fd_points(v, names, step)
+        rs = p.residuals(pts, rows)
+        for vj, rj in zip(pts, rs, strict=True):
+            keep(vj, rj)
+        r0 = cache.get(z.tobytes())
+        if r0 is None:
+            r0 = fun(z)
+        return np.stack([(rj - r0) / hj for rj, hj in zip(rs, h, strict=True)], axis=1)
+
+    try:
+        least_squares(fun, _z(start, names), jac=jac, bounds=(0, 1), max_nfev=max_nfev,
+                      x_scale=1.0)
+    except _BudgetSpent:
+        pass
+    return best[0] if best[1] < math.inf else start
+
+
+def _latin_hypercube(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
+    cells = np.stack([rng.permutation(n) for _ in range(dim)], axis=1)
+    return (cells + rng.random((n, dim))) / n
+
+
+def _group_search(p: _Problem, names: list[str], rows: Sequence[str],
+                  current: dict[str, float], rng: np.random.Generator, samples_per_dim: int,
+                  iterations: int) -> dict[str, float]:
+    """A seeded Latin hypercube over the group's box (one batch), then local fits from
+    the best start (the best two for a group of four or more settings)."""
+    n = 2 + samples_per_dim * len(names) if len(names) > 2 else 4 * len(names)
+    pts = [current] + [_moved(current, names, z) for z in
+                       _latin_hypercube(rng, n, len(names))]
+    costs = [float(r @ r) for r in p.residuals(pts, rows)]
+    best, best_cost = current, math.inf
+    for i in np.argsort(costs)[:2 if len(names) >= 4 else 1]:
+        v = _local_fit(p, names, rows, pts[int(i)], max_nfev=iterations)
+        (r,) = p.residuals([v], rows)
+        if float(r @ r) < best_cost:
+            best, best_cost = v, float(r @ r)
+    return best
+
+
+def blocks(strength: np.ndarray, rows: Sequence[str], groups: Sequence[str], rel: float = 0.1
+           ) -> list[tuple[list[str], list[str]]]:
+    """Independent sub-problems: connected (rows, groups of settings), linked where a
+    group's sensitivity is at least ``rel`` of the row's strongest (``strength``: rows x
+    groups, max |d residual / dz| over the group's settings)."""
+    link = (strength >= rel * strength.max(axis=1, keepdims=True)) & (strength > 0)
+    for j in range(len(groups)):  # a group that moves some row joins its strongest row
+        if strength[:, j].max() > 0 and not link[:, j].any():
+            link[np.argmax(strength[:, j]), j] = True
+    seen, out = set(), []
+    for i0 in range(len(rows)):
+        if i0 in seen or not link[i0].any():
+            continue
+        rs, gs, todo = {i0}, set(), [("row", i0)]
+        while todo:
+            kind, i = todo.pop()
+            for j in np.flatnonzero(link[i] if kind == "row" else link[:, i]):
+                bag = gs if kind == "row" else rs
+                if j not in bag:
+                    bag.add(int(j))
+                    todo.append(("group" if kind == "row" else "row", int(j)))
+        seen |= rs
+        out.append(([rows[i] for i in sorted(rs)], [groups[j] for j in sorted(gs)]))
+    return out
+
+
+@dataclass(frozen=True)
+class Flat:
+    """A direction of the settings' z space along which the fit stays within tolerance."""
+
+    direction: dict[str, float]   # setting -> component (unit vector in z)
+    singular_value: float
+
+
+@dataclass(frozen=True)
+class Fit:
+    rows: tuple[str, ...]
+    names: tuple[str, ...]            # the settings offered to the fit
+    active: tuple[str, ...]           # those the fitted rows depend on
+    start: dict[str, float]
+    values: dict[str, float]
+    cost: float
+    tolerance: float                  # cost increase that 'fits equally well'
+    residuals: dict[str, float]
+    measures: dict[str, Measure]
+    sensitivity: np.ndarray           # rows x names at the start (d residual / dz)
+    jacobian: np.ndarray              # rows x active at the optimum
+    blocks: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...]  # (rows, groups)
+    flat: tuple[Flat, ...]
+    ranges: dict[str, tuple[float, float]]   # setting -> (low, high) fitting equally well
+    undetermined: tuple[str, ...]     # settings reported as ranges
+    region: tuple[dict[str, float], ...]     # evaluated settings within tolerance
+    n_evals: int
+    n_runs: int
+    seconds: float
+
+
+def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
+        scenarios: dict[int, Scenario] | None = None, targets: dict[str, float] | None = None,
+        seed: int = 0, threads: int = 2, budget: int = 1500, samples_per_dim: int = 6,
+        progress: Callable[[str], None] | None = None) -> Fit:
+    """Fit the open settings ``names`` (default: all) to the claims ``rows``.
+
+    ``targets`` replaces the paper's numbers (synthetic data for tests); ``scenarios``
+    replaces the seven cases (e.g. shortened). At most about ``budget`` evaluations.
+    """
+    t0 = time.perf_counter()
+    say = progress or (lambda _msg: None)
+    scenarios = scenarios or {n: load_case(n) for n in CASES}
+    claims = claims_of(scenarios)
+    if targets:
+        claims.update({k: dataclasses.replace(claims[k], paper=v) for k, v in targets.items()})
+    rows, names = tuple(rows), tuple(names or SETTINGS)
+    for k in rows:
+        if not claims[k].fittable:
+            raise ValueError(f"{k} is a verdict or a bound, not a number: it cannot be fitted")
+    start = setting_values(next(iter(scenarios.values())))
+    ev = Evaluator(scenarios, claims, threads)
+    p = _Problem(ev, rows, budget)
+    rng = np.random.default_rng(seed)
+    tol = 0.5 * sum(tolerance(claims[k]) ** 2 for k in rows)
+    _, S = jacobian(p, start, names, rows, step=0.05)
+    say(f"screen: {ev.n_evals} evaluations, {ev.n_runs} runs")
+    groups = [g for g in GROUP_ORDER if any(SETTINGS[n].group == g for n in names)]
+    strength = np.stack([np.abs(S[:, [j for j, n in enumerate(names)
+                                      if SETTINGS[n].group == g]]).max(axis=1)
+                         for g in groups], axis=1)
+    live = [g for j, g in enumerate(groups) if strength[:, j].max() > 1e-6]
+    parts = blocks(strength[:, [groups.index(g) for g in live]], rows, live)
+    active = tuple(n for n in names if SETTINGS[n].group in live)
+    current = dict(start)
+    try:
+        for b_rows, b_groups in parts:
+            for group in b_groups:
+                g_names = [n for n in active if SETTINGS[n].group == group]
+                current = _group_search(p, g_names, b_rows, current, rng, samples_per_dim,
+                                        iterations=3 if len(g_names) > 3 else 4)
+                say(f"  {group} ({', '.join(g_names)}): {ev.n_evals} evaluations, "
+                    f"{ev.n_runs} runs")
+            if len(b_groups) > 1:
+                b_names = [n for n in active if SETTINGS[n].group in b_groups]
+                current = _local_fit(p, b_names, b_rows, current, max_nfev=5)
+            say(f"block of {len(b_rows)} rows, groups {', '.join(b_groups)}: "
+                f"{ev.n_evals} evaluations, {ev.n_runs} runs")
+    except _BudgetSpent:
+        say("evaluation budget spent")
+    p.budget = ev.n_evals + 8 * len(names) + 8  # the analysis below always completes
+    r, J = jacobian(p, current, active, rows, step=0.02)
+    cost = 0.5 * float(r @ r)
+    flat = _flat_directions(J, active, tol)
+    _probe(p, flat, active, J, current, r, tol)
+    say(f"flat directions: {len(flat)}; {ev.n_evals} evaluations, {ev.n_runs} runs")
+    region = tuple(h[0] for h in p.history if h[1] <= cost + tol)
+    ranges = {n: _range(n, active, J, current, tol, region) for n in names}
+    undetermined = tuple(n for n in names if n not in active or any(
+        abs(f.direction.get(n, 0.0)) > 0.3 for f in flat))
+    measures = next(h[2] for h in p.history if h[0] is current and h[2] is not None)
+    ev.close()
+    return Fit(rows, names, active, start, current, cost, tol,
+               {k: float(x) for k, x in zip(rows, r, strict=True)}, measures, S, J,
+               tuple((tuple(a), tuple(b)) for a, b in parts), flat, ranges, undetermined,
+               region, ev.n_evals, ev.n_runs, time.perf_counter() - t0)
+
+
+def _range(n: str, active: Sequence[str], J: np.ndarray, at: dict[str, float], tol: float,
+           region: Sequence[dict[str, float]]) -> tuple[float, float]:
+    """Values of setting n that fit equally well: the evaluated region's extent, widened
+    by the linearised profile interval z +- sqrt(2 tol (J^T J)^+_nn) over the determined
+    directions; the whole box for a setting the fitted rows do not depend on."""
+    s = SETTINGS[n]
+    if n not in active:
+        return s.lo, s.hi
+    _, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = 0.5 * sv ** 2 >= tol
+    j = list(active).index(n)
+    half = math.sqrt(2 * tol * float(np.sum((Vt[keep, j] / sv[keep]) ** 2)))
+    z = s.to_z(at[n])
+    seen = [v[n] for v in region] + [s.from_z(z - half), s.from_z(z + half)]
+    return min(seen), max(seen)
+
+
+def _flat_directions(J: np.ndarray, names: Sequence[str], tol: float) -> tuple[Flat, ...]:
+    """Directions v (unit, in z) with 0.5 |J v|^2 < tol: crossing the box costs < tol."""
+    if not names:
+        return ()
+    _, s, Vt = np.linalg.svd(J, full_matrices=True)
+    s = np.r_[s, np.zeros(Vt.shape[0] - len(s))]
+    out = []
+    for k in range(Vt.shape[0]):
+        if 0.5 * s[k] ** 2 < tol:
+            v = Vt[k] * np.sign(Vt[k][np.argmax(np.abs(Vt[k]))])
+            out.append(Flat({n: float(c) for n, c in zip(names, v, strict=True)
+                             if abs(c) > 1e-3}, float(s[k])))
+    return tuple(out)
+
+
+def _probe(p: _Problem, flat: Sequence[Flat], names: Sequence[str], J: np.ndarray,
+           at: dict[str, float], r0: np.ndarray, tol: float,
+           fractions: tuple[float, ...] = (0.125, 0.25, 0.5, 1.0), corrections: int = 2
+           ) -> None:
+    """Walk each flat direction both ways towards the box edge (to the given fractions of
+    the room), while the cost stays within cost + tol. Only the rows the direction moves
+    (|J| at least 1 % of the row's largest) are evaluated; the valley may curve, so each
+    step starts from the last accepted point and is corrected by Gauss-Newton steps in
+    the determined directions (the Jacobian at the optimum). Accepted points join the
+    history (and so the region) with their cost."""
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = 0.5 * s ** 2 >= tol
+    J_pinv = (Vt[keep].T / s[keep]) @ U[:, keep].T  # least squares in the determined space
+    z_at = _z(at, names)
+    cost = 0.5 * float(r0 @ r0)
+    row_max = np.abs(J).max(axis=1) + 1e-300
+    for f in flat:
+        v = np.array([f.direction.get(n, 0.0) for n in names])
+        moved = np.abs(J[:, np.abs(v) > 0.05]).max(axis=1) >= 0.01 * row_max
+        rows = [k for k, m in zip(p.rows, moved, strict=True) if m]
+        if not rows:
+            continue
+        other = cost - 0.5 * float(np.sum(r0[moved] ** 2))
+        Jp = J_pinv[:, moved]
+        walks = []
+        for d in (v, -v):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(d > 0, (1 - z_at) / d, np.where(d < 0, -z_at / d, np.inf))
+            walks.append({"d": d, "z": z_at, "t": 0.0, "room": float(np.min(room)),
+                          "live": float(np.min(room)) > 1e-9})
+        for frac in fractions:
+            live = [w for w in walks if w["live"]]
+            if not live:
+                break
+            pts = [np.clip(w["z"] + (frac * w["room"] - w["t"]) * w["d"], 0, 1) for w in live]
+            best = [(math.inf, z) for z in pts]
+            for _ in range(1 + corrections):  # evaluate, then Gauss-Newton-correct
+                rs = p.residuals([_moved(at, names, z) for z in pts], rows)
+                best = [min(b, (other + 0.5 * float(r @ r), z), key=lambda x: x[0])
+                        for b, z, r in zip(best, pts, rs, strict=True)]
+                pts = [np.clip(z - Jp @ r, 0, 1) for z, r in zip(pts, rs, strict=True)]
+            for w, (c, z) in zip(live, best, strict=True):
+                if c <= cost + tol:
+                    w["z"], w["t"] = z, frac * w["room"]
+                    p.history.append((_moved(at, names, z), c, None))
+                else:
+                    w["live"] = False

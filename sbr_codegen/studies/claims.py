@@ -1,0 +1,272 @@
+"""The paper's reported numbers as claims that closed-loop runs are checked against.
+
+A claim is one number or verdict of a case file's ``[paper]`` table (Results section,
+Tables 1-7, Figs 16-17 and 29), keyed ``"<case>.<key>"`` (``"2.smc_stable"``,
+``"3.max_delta_difference"``, ``"4.table7_settling_time"``). It names the runs it needs
+and measures itself on them with the definitions of :mod:`sbr_codegen.runtime.metrics`:
+
+- ``(case, controller)``: a full run of that case (:func:`sim.simulate`);
+- ``("fig29", controller, M_R, L_r)``: a summary run (compiled batch) of case 1's
+  scenario with that rider, :data:`FIG29_DURATION` long (as the report's Fig 29 sweep;
+  shorter if the case is), at case 1's low gains.
+
+A measurement carries, besides the value, a positive ``fit`` number for least squares on
+log-ratios where the value is undefined or flat (an estimate that never settles, an
+overshoot that does not happen): ``fit`` continues it smoothly so a fit sees which way to go.
+Nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sbr_codegen.runtime import metrics
+from sbr_codegen.runtime.scenario import Scenario
+from sbr_codegen.runtime.sim import Run
+
+FACTOR = 2.0            # a number is reproduced within this factor (as the report says)
+TABLE7_SCALE = 1e-5     # rad: Table 7 prints tilt angles to 1e-5 (1.9e-4): '0' is < 1e-5
+FIG29_DURATION = 20.0   # s per run of the Fig 29 sweep (as the report's sweep)
+FIG29_M_R = tuple(float(m) for m in np.arange(80.0, 251.0, 10.0))  # kg, 100 %-312 %
+FIG29_L_R = tuple(round(float(v), 2) for v in np.arange(1.8, 3.01, 0.1))  # m
+RunKey = tuple  # (case, controller) or ("fig29", controller, M_R, L_r)
+
+
+@dataclass(frozen=True)
+class Measure:
+    """A claim measured on runs: ``value`` as reported; ``fit`` > 0 for the log-ratio."""
+
+    value: float | bool | None
+    fit: float | None = None
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One reported number. ``kind``: "ratio" (log-ratio; agrees within FACTOR),
+    "remaining" (a fraction of the truth reached: compared as the error left, 1 - value),
+    "zero" (reported as 0: |ours| / ``scale``), "bound" (the paper's number is a lower
+    bound: agrees if ours is at least it, or never happens in the scanned range) or
+    "bool" (a verdict: agrees if equal; never fitted)."""
+
+    key: str
+    paper: float | bool
+    runs: tuple[RunKey, ...]
+    measure: Callable[[dict[RunKey, object], dict[int, Scenario]], Measure]
+    kind: str = "ratio"
+    scale: float = 1.0
+    label: str = ""
+
+    def residual(self, m: Measure) -> float:
+        """ln(ours/paper) (of the error left for "remaining"), ours/scale for "zero". A
+        value of the wrong sign (or 0) is continued smoothly: ours -> k ln(1 + e^(ours/k))
+        with k = 1 % of the paper's number, positive and ~ours where ours >> k."""
+        value = m.fit if m.fit is not None else m.value
+        if self.kind == "zero":
+            return abs(float(value)) / self.scale
+        if not self.fittable:
+            raise ValueError(f"{self.key} is a verdict or a bound: it is not fitted")
+        ours, paper = float(value), float(self.paper)
+        if self.kind == "remaining":
+            ours, paper = abs(1 - ours), abs(1 - paper)
+        ours = math.copysign(1.0, paper) * ours  # same sign as the paper's: positive
+        k = 0.01 * abs(paper)
+        return math.log(max(_softplus(ours, k) if ours < 30 * k else ours, 1e-300) / abs(paper))
+
+    def agrees(self, value) -> bool:
+        """Reproduced: same verdict; within a factor FACTOR with the same sign (of the
+        error left, for "remaining"); |ours| <= scale for a reported 0; a bound met."""
+        if self.kind == "bound":
+            return value is None or value >= self.paper
+        if value is None:
+            return False
+        if self.kind == "bool":
+            return bool(value) == bool(self.paper)
+        if self.kind == "zero":
+            return abs(value) <= self.scale
+        ours, paper = (abs(1 - value), abs(1 - self.paper)) if self.kind == "remaining" \
+            else (value, self.paper)
+        return paper != 0 and 1 / FACTOR <= ours / paper <= FACTOR
+
+    @property
+    def fittable(self) -> bool:
+        return self.kind not in ("bool", "bound")
+
+
+# --- helpers --------------------------------------------------------------------------------
+
+def _time_fit(t: np.ndarray, e: np.ndarray, band: float, settled: float | None) -> float:
+    """A settling time, continued past the end of a run that never settles:
+    t_end * |e_end| / band (>= t_end), so 'almost settled' is close to 'settled'."""
+    if settled is not None:
+        return max(settled, float(t[1] - t[0]))
+    return float(t[-1]) * max(1.0, abs(float(e[-1])) / band)
+
+
+def _softplus(y: float, k: float) -> float:
+    """k ln(1 + e^(y/k)): ~y for y >> k, positive and smooth through 0."""
+    return k * float(np.logaddexp(0.0, y / k))
+
+
+def _span(r: Run) -> dict[str, np.ndarray]:
+    n = len(r.u)
+    return {"t": r.t[:n], "x": r.x[:n], "v_theta": r.u[:, 0]}
+
+
+def _run_metrics(r: Run, sc: Scenario) -> dict:
+    k = len(r.u)
+    return metrics.run_metrics(r.t[:k], r.x[:k], r.u[:, 0], r.ref[:, 3], r.fell_at,
+                               settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
+
+
+# --- measurements ---------------------------------------------------------------------------
+
+def _comparison(n: int, key: str):
+    return lambda R, _: Measure(
+        metrics.comparison_rows(_span(R[n, "ESMC"]), _span(R[n, "SMC"]))[key])
+
+
+def _stable(n: int, ctrl: str):
+    return lambda R, _: Measure(R[n, ctrl].fell_at is None)
+
+
+def _initial_voltage(n: int, ctrl: str):
+    return lambda R, _: Measure(float(R[n, ctrl].u[0, 0]))
+
+
+def _v_theta_at(n: int, when: float):
+    return lambda R, _: Measure(
+        metrics.v_theta_difference_at(_span(R[n, "ESMC"]), _span(R[n, "SMC"]), when))
+
+
+def _oscillation(n: int, ctrl: str):
+    def measure(R, _):
+        r = R[n, ctrl]
+        return Measure(metrics.oscillation_end(r.t[:len(r.u)], r.u[:, 0]))
+    return measure
+
+
+def _ekf(n: int, what: str):
+    """Figs 16-17 on the ESMC run of case n: fractions of the truth at 0.5 s, the time
+    after which the estimates stay within 1 % of the truth (both at the upper limit; M_R
+    alone at M_R = 0, where L_r has no effect, within 1 % of its initial error), the
+    L_r overshoot in % of the truth."""
+    def measure(R, scs):
+        r, sc = R[n, "ESMC"], scs[n]
+        truths = (sc.rider.M_R, sc.rider.L_r)
+        if what in ("M_R", "L_r"):
+            k = ("M_R", "L_r").index(what)
+            return Measure(metrics.estimate_fraction_at(r.t, r.estimate[:, k], truths[k], 0.5))
+        if what == "overshoot":
+            m = metrics.ekf_metrics(r.t, r.estimate[:, 1], truths[1])
+            signed = 100 * (float(r.estimate[:, 1].max()) - truths[1]) / truths[1]
+            return Measure(m["overshoot_pct_of_truth"], _softplus(signed, 1.0))
+        times, fits = [], []
+        for k in ((0, 1) if truths[0] > 0 else (0,)):
+            e = r.estimate[:, k] - truths[k]
+            band = 0.01 * (abs(truths[k]) if truths[k] != 0 else abs(e[0]))
+            settled = metrics.settling_time(r.t, e, band)
+            times.append(settled)
+            fits.append(_time_fit(r.t, e, band, settled))
+        return Measure(None if None in times else max(times), max(fits))
+    return measure
+
+
+def _table7(n: int, what: str):
+    """Table 7's "Proposed Work" row on the ESMC run of case n (metrics as the report's
+    Table 7 section: max deflection after the first second, the settling band)."""
+    def measure(R, scs):
+        r, sc = R[n, "ESMC"], scs[n]
+        if what == "initial_tilt":
+            return Measure(abs(float(r.x[0, 0])))
+        if what == "undershoot":
+            return Measure(metrics.undershoot(r.x[:, 0], float(r.x[0, 1])))
+        m = _run_metrics(r, sc)
+        if what == "settling_time":
+            k = len(r.u)
+            return Measure(m["settling_time"], _time_fit(
+                r.t[:k], r.x[:k, 0], sc.simulation.settle_band, m["settling_time"]))
+        return Measure(m[what])
+    return measure
+
+
+def _fig29_runs(ctrl: str, grid: str, at: float) -> tuple[RunKey, ...]:
+    if grid == "M_R":
+        return tuple(("fig29", ctrl, m, at) for m in FIG29_M_R)
+    return tuple(("fig29", ctrl, at, lr) for lr in FIG29_L_R)
+
+
+def _first_fall(runs: tuple[RunKey, ...], axis: int):
+    """The smallest M_R (axis 2) or L_r (axis 3) of ``runs`` at which the run fell."""
+    def measure(R, _):
+        fell = [rk[axis] for rk in runs if R[rk]["fell"]]
+        return Measure(min(fell) if fell else None)
+    return measure
+
+
+def _claim(n: int, key: str, sc: Scenario) -> Claim:
+    """The claim of case n's [paper] key."""
+    paper = getattr(sc.paper, key)
+    simple: dict[str, tuple] = {
+        "smc_stable": (((n, "SMC"),), _stable(n, "SMC"), "bool", "SMC stable"),
+        "esmc_stable": (((n, "ESMC"),), _stable(n, "ESMC"), "bool", "ESMC stable"),
+        "esmc_v_theta_initial": (((n, "ESMC"),), _initial_voltage(n, "ESMC"), "ratio",
+                                 "initial v_theta, ESMC [V]"),
+        "smc_v_theta_initial": (((n, "SMC"),), _initial_voltage(n, "SMC"), "ratio",
+                                "initial v_theta, SMC [V]"),
+        "v_theta_difference_at_0_01s": (((n, "ESMC"), (n, "SMC")), _v_theta_at(n, 0.01),
+                                        "ratio", "v_theta difference at 0.01 s [V]"),
+        "esmc_oscillation_end": (((n, "ESMC"),), _oscillation(n, "ESMC"), "ratio",
+                                 "ESMC oscillation stops [s]"),
+        "smc_oscillation_end": (((n, "SMC"),), _oscillation(n, "SMC"), "ratio",
+                                "SMC oscillation stops [s]"),
+        "ekf_M_R_fraction_at_0_5s": (((n, "ESMC"),), _ekf(n, "M_R"), "remaining",
+                                     "Fig 16: M_R_hat / M_R at 0.5 s"),
+        "ekf_L_r_fraction_at_0_5s": (((n, "ESMC"),), _ekf(n, "L_r"), "remaining",
+                                     "Fig 16: L_r_hat / L_r at 0.5 s"),
+        "ekf_convergence_time": (((n, "ESMC"),), _ekf(n, "time"), "ratio",
+                                 "Figs 16-17: estimates within 1 % from [s]"),
+        "ekf_L_r_overshoot_pct": (((n, "ESMC"),), _ekf(n, "overshoot"), "ratio",
+                                  "Fig 16: L_r_hat overshoot [% of L_r]"),
+    }
+    for key_, label, unit in metrics.TABLE_ROWS:
+        simple[key_] = (((n, "ESMC"), (n, "SMC")), _comparison(n, key_), "ratio",
+                        f"{label} [{unit}]")
+    t7 = {"table7_initial_tilt": ("initial_tilt", "zero", "initial tilt [rad]"),
+          "table7_max_deflection": ("max_abs_theta_after_skip", "ratio",
+                                    "max deflection after 1 s [rad]"),
+          "table7_ss_error": ("steady_state_error", "zero", "steady-state error [rad]"),
+          "table7_settling_time": ("settling_time", "ratio", "settling time [s]"),
+          "table7_undershoot": ("undershoot", "zero", "undershoot [rad]"),
+          "table7_v_initial": ("v_theta_initial", "ratio", "initial control [V]"),
+          "table7_v_max": ("max_abs_v_theta", "ratio", "maximum control [V]")}
+    for key_, (what, kind, label) in t7.items():
+        simple[key_] = (((n, "ESMC"),), _table7(n, what), kind, f"Table 7: {label}")
+    p = sc.paper
+    if p.fig29_smc_unstable_L_r is not None:
+        smc_m = _fig29_runs("SMC", "M_R", p.fig29_smc_unstable_L_r)
+        smc_l = _fig29_runs("SMC", "L_r", p.fig29_smc_unstable_M_R)
+        esmc = _fig29_runs("ESMC", "M_R", p.fig29_smc_unstable_L_r) + \
+            _fig29_runs("ESMC", "M_R", max(FIG29_L_R))
+        simple.update({
+            "fig29_smc_unstable_M_R": (smc_m, _first_fall(smc_m, 2), "ratio",
+                                       f"Fig 29: SMC falls from M_R [kg] at "
+                                       f"L_r = {p.fig29_smc_unstable_L_r:g} m"),
+            "fig29_smc_unstable_L_r": (smc_l, _first_fall(smc_l, 3), "ratio",
+                                       f"Fig 29: SMC falls from L_r [m] at "
+                                       f"M_R = {p.fig29_smc_unstable_M_R:g} kg"),
+            "fig29_esmc_stable_up_to_M_R": (esmc, _first_fall(esmc, 2), "bound",
+                                            f"Fig 29: ESMC falls from M_R [kg] (up to "
+                                            f"{max(FIG29_M_R):g} kg)")})
+    runs, measure, kind, label = simple[key]
+    scale = TABLE7_SCALE if kind == "zero" else 1.0
+    return Claim(f"{n}.{key}", paper, runs, measure, kind, scale, label)
+
+
+def claims_of(scenarios: dict[int, Scenario]) -> dict[str, Claim]:
+    """Every claim in the cases' [paper] tables (``statement`` is prose, not a claim)."""
+    return {f"{n}.{key}": _claim(n, key, sc) for n, sc in scenarios.items()
+            for key in sc.paper.claims() if key != "statement"}

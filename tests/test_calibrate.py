@@ -1,0 +1,207 @@
+"""Calibration: on numbers the project itself produced under known settings, the fit
+recovers the settings the rows determine and flags those they cannot; deterministic;
+flat directions; one-line refusals of bad usage."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sbr_codegen.cli import main
+from sbr_codegen.runtime.scenario import ScenarioError, load_case
+from sbr_codegen.studies import calibrate as C
+from sbr_codegen.studies.claims import Claim, Measure, claims_of
+
+DURATION = 2.0  # s: short runs keep each evaluation at a few milliseconds
+
+
+@pytest.fixture(scope="module")
+def short():
+    return {n: C.load_case(n).with_changes(duration=DURATION) for n in C.CASES}
+
+
+def _synthetic(short, rows, truth, digits=None):
+    """What the project reports for ``rows`` under ``truth`` (other settings: defaults),
+    optionally rounded to ``digits`` significant digits as the paper prints them."""
+    claims = claims_of(short)
+    values = dict(C.setting_values(short[1]), **truth)
+    ev = C.Evaluator(short, claims)
+    (m,) = ev.measure([values], rows)
+    ev.close()
+    return {k: float(f"{m[k].value:.{digits}g}") if digits else m[k].value for k in rows}
+
+
+def test_recovers_the_identifiable_settings_and_flags_the_others(short):
+    """Yaw amplitude from the delta rows, sampling time from Case 6's oscillation and
+    voltage rows: recovered within 2 % / 3 %; the settling band, which no fitted row
+    depends on, is reported undetermined over its whole box."""
+    rows = ["3.max_delta_difference", "5.max_delta_difference", "6.smc_oscillation_end",
+            "6.v_theta_difference_at_0_01s"]
+    truth = {"delta_amplitude": 0.04, "Ts": 0.0018}
+    targets = _synthetic(short, rows, truth)
+    f = C.fit(rows, ["delta_amplitude", "Ts", "settle_band"], scenarios=short,
+              targets=targets, seed=0)
+    assert f.values["delta_amplitude"] == pytest.approx(0.04, rel=0.02)
+    assert f.values["Ts"] == pytest.approx(0.0018, rel=0.03)
+    assert f.cost < 1e-3
+    assert "settle_band" in f.undetermined and "settle_band" not in f.active
+    assert f.ranges["settle_band"] == (C.SETTINGS["settle_band"].lo, C.SETTINGS["settle_band"].hi)
+    assert not {"delta_amplitude", "Ts"} & set(f.undetermined)
+
+
+def test_one_row_two_settings_is_a_flat_direction(short):
+    """One delta row cannot fix both amplitude and frequency: a flat direction mixing
+    the two, and both reported as ranges wider than the fitted point."""
+    rows = ["3.max_delta_difference"]
+    targets = _synthetic(short, rows, {"delta_amplitude": 0.05, "delta_frequency": 0.12}, 2)
+    f = C.fit(rows, ["delta_amplitude", "delta_frequency"], scenarios=short,
+              targets=targets, seed=0)
+    assert len(f.flat) == 1
+    d = f.flat[0].direction
+    assert abs(d["delta_amplitude"]) > 0.3 and abs(d["delta_frequency"]) > 0.3
+    assert set(f.undetermined) == {"delta_amplitude", "delta_frequency"}
+    for n in f.undetermined:
+        lo, hi = f.ranges[n]
+        assert lo <= f.values[n] <= hi and hi > 1.2 * lo
+    assert max(f.ranges[n][1] / f.ranges[n][0] for n in f.undetermined) > 1.5
+
+
+def test_fit_is_deterministic_for_a_seed(short):
+    rows = ["3.max_delta_difference", "6.smc_oscillation_end"]
+    targets = {"3.max_delta_difference": 0.012, "6.smc_oscillation_end": 0.04}
+    a, b = (C.fit(rows, ["delta_amplitude", "Ts"], scenarios=short, targets=targets, seed=3)
+            for _ in range(2))
+    assert a.values == b.values and a.n_runs == b.n_runs
+    assert a.residuals == b.residuals
+
+
+def test_settings_map_onto_scenarios_and_back(short):
+    values = dict(C.setting_values(short[1]), Ts=0.002, delta_amplitude=0.05, R_states=1e-6,
+                  Q_L_r=1e-3, x_wm_dot0=0.2)
+    sc = C.with_settings(short[4], values)
+    assert C.setting_values(sc) == values
+    assert all((sc.gains[c] == short[4].gains[c]).all() for c in sc.gains)
+    assert (sc.rider.M_R, sc.rider.L_r) == (200.0, 3.0)
+    for s in C.OPEN_SETTINGS:
+        for v in (s.lo, s.hi, 0.5 * (s.lo + s.hi)):
+            assert s.from_z(s.to_z(v)) == pytest.approx(v, rel=1e-12, abs=1e-300)
+
+
+def test_runs_are_shared_between_cases_and_points(short):
+    """Cases 1 and 4 run the same ESMC (K_theta = 2, 200 kg); the settling band is a
+    metric, not a run input: two points differing only in it need no second run."""
+    claims = claims_of(short)
+    ev = C.Evaluator(short, claims)
+    base = C.setting_values(short[1])
+    rows = ["1.ekf_convergence_time", "4.table7_settling_time"]
+    a, b = ev.measure([base, dict(base, settle_band=1e-4)], rows)
+    assert ev.n_runs == 1
+    assert a["1.ekf_convergence_time"] == b["1.ekf_convergence_time"]
+    assert a["4.table7_settling_time"] != b["4.table7_settling_time"]
+    ev.close()
+
+
+def test_residuals_and_agreement():
+    c = Claim("9.x", 2.0, (), lambda R, s: Measure(None))
+    f = Claim("9.f", 0.96, (), lambda R, s: Measure(None), kind="remaining")
+    assert f.residual(Measure(0.92)) == pytest.approx(np.log(2.0))  # 8 % left, not 4 %
+    assert f.agrees(1.02) and not f.agrees(0.5)
+    b = Claim("9.b", 200.0, (), lambda R, s: Measure(None), kind="bound")
+    assert b.agrees(None) and b.agrees(210.0) and not b.agrees(190.0) and not b.fittable
+    assert c.residual(Measure(4.0)) == pytest.approx(np.log(2.0))
+    assert c.agrees(3.9) and not c.agrees(4.1) and not c.agrees(None)
+    z = Claim("9.z", 0.0, (), lambda R, s: Measure(None), kind="zero", scale=1e-5)
+    assert z.residual(Measure(2e-5)) == pytest.approx(2.0)
+    assert z.agrees(-1e-5) and not z.agrees(1.1e-5)
+    # a value that never settles still gives a finite, larger residual through its fit number
+    assert c.residual(Measure(None, fit=8.0)) == pytest.approx(np.log(4.0))
+
+
+def test_every_paper_key_has_a_measurement_and_the_default_rows_exist():
+    claims = claims_of({n: C.load_case(n) for n in C.CASES})
+    assert set(C.DEFAULT_FIT) <= set(claims)
+    assert {"2.smc_stable", "3.max_delta_difference", "6.esmc_oscillation_end",
+            "1.ekf_convergence_time", "4.table7_settling_time",
+            "1.fig29_esmc_stable_up_to_M_R"} <= set(claims)
+    assert {c.kind for c in claims.values()} == {"ratio", "remaining", "zero", "bound", "bool"}
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["calibrate", "--fit", "3.max_delta_difference,9.nonsense"], "unknown 9.nonsense"),
+    (["calibrate", "--fit", "2.smc_stable"], "unknown 2.smc_stable"),
+    (["calibrate", "--settings", "Ts,bogus"], "unknown bogus"),
+])
+def test_bad_usage_is_one_line_and_exit_2(argv, message, capsys, tmp_path):
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_writes_strict_json_and_a_loadable_overlay(tmp_path, capsys):
+    """A small calibration end to end through the command line."""
+    out = tmp_path / "cal"
+    assert main(["calibrate", "--fit", "3.max_delta_difference,5.max_delta_difference",
+                 "--settings", "delta_amplitude", "--duration", str(DURATION),
+                 "--out", str(out), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    d = json.loads((out / "calibration.json").read_text())
+    assert d == printed
+    assert isinstance(d["settings"]["delta_amplitude"], float)
+    assert d["claims"]["3.max_delta_difference"]["class"] in ("reproduced", "explained")
+    assert {c["class"] for c in d["claims"].values()} <= {"reproduced", "explained",
+                                                          "contradiction"}
+    assert "NaN" not in (out / "calibration.json").read_text()
+    assert "delta_amplitude" in (out / "calibrated.toml").read_text()
+
+
+def test_overlay_is_validated_like_defaults(tmp_path):
+    good = tmp_path / "cal.toml"
+    good.write_text("[simulation]\nTs = 0.002\n[reference]\ndelta_amplitude = 0.04\n"
+                    "[ekf]\nR_diag = [1e-8, 1e-8, 1e-8, 1e-8, 1e-8, 1e-8]\n")
+    sc = load_case(6, good)
+    assert sc.simulation.Ts == 0.002 and sc.reference.delta_amplitude == 0.04
+    assert sc.ekf.R[0, 0] == 1e-8 and sc.simulation.duration == 60.0  # the rest: defaults
+    assert sc.paper.v_theta_difference_at_0_01s == 2.5  # the case file still applies
+    for text, message in [("[simulation]\nTs = -1.0\n", "simulation.Ts = -1.0"),
+                          ("[simulation]\nTz = 1.0\n", "unknown key simulation.Tz"),
+                          ("[rider]\nM_R = 1.0\n", "[rider] is not a section of defaults"),
+                          ("[ekf]\nR_diag = [1.0]\n", "ekf.R_diag"),
+                          ("Ts = = 1\n", "not valid TOML")]:
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        with pytest.raises(ScenarioError, match=message.replace("[", r"\[")):
+            load_case(1, bad)
+
+
+@pytest.mark.parametrize("command", [["simulate", "--case", "1"], ["reproduce"],
+                                     ["sweep", "--mr", "0:1:1", "--lr", "0:1:1"]])
+def test_defaults_with_a_bad_file_is_a_one_line_refusal(command, tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[simulation]\nsubsteps = 0\n")
+    out = tmp_path / "out"
+    assert main([*command, "--defaults", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "simulation.substeps = 0" in err
+    assert not out.exists()
+    assert main([*command, "--defaults", str(tmp_path / "missing.toml"),
+                 "--out", str(out)]) == 2
+    assert "cannot be read" in capsys.readouterr().err and not out.exists()
+
+
+def test_simulate_and_reproduce_run_over_an_overlay(tmp_path, capsys):
+    overlay = tmp_path / "cal.toml"
+    overlay.write_text("[simulation]\nTs = 0.002\n[reference]\ndelta_amplitude = 0.05\n")
+    out = tmp_path / "sim"
+    assert main(["simulate", "--case", "6", "--duration", "0.5", "--defaults", str(overlay),
+                 "--out", str(out)]) == 0
+    d = json.loads((out / "summary.json").read_text())
+    assert d["settings"]["simulation"]["Ts"] == 0.002 and d["ESMC"]["steps"] == 250
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--cases", "6", "--duration", "0.5", "--defaults", str(overlay),
+                 "--out", str(out)]) == 0
+    report = (out / "report.md").read_text()
+    assert "SMC (calibrated)" in report and "column *calibrated*" in report
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["calibrated"]["settings"]["simulation"]["Ts"] == 0.002
+    assert summary["settings"]["simulation"]["Ts"] == 0.001
