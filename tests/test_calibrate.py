@@ -152,7 +152,9 @@ def test_cli_writes_strict_json_and_a_loadable_overlay(tmp_path, capsys):
     assert {c["class"] for c in d["claims"].values()} <= {"reproduced", "explained",
                                                           "contradiction"}
     assert "NaN" not in (out / "calibration.json").read_text()
-    assert "delta_amplitude" in (out / "calibrated.toml").read_text()
+    sc = load_case(3, out / "calibrated.toml")  # the overlay loads under defaults.toml's rules
+    assert sc.reference.delta_amplitude == pytest.approx(d["settings"]["delta_amplitude"])
+    assert (out / "calibration.md").read_text().startswith("# Calibration")
 
 
 def test_overlay_is_validated_like_defaults(tmp_path):

@@ -40,7 +40,7 @@ def to_dict(f: Fit, verdicts: list[Verdict], evidence: dict, seconds: float) -> 
                   "box": [SETTINGS[n].lo, SETTINGS[n].hi], "log_scale": SETTINGS[n].log}
               for n in f.names}
     fit = {"rows": list(f.rows), "residuals": {k: _num(r) for k, r in f.residuals.items()},
-           "cost": _num(f.cost), "tolerance": _num(f.tolerance), "settings": detail,
+           "cost": _num(f.cost), "tolerances": f.tolerances, "settings": detail,
            "flat_directions": [{"direction": d.direction, "singular_value": _num(d.singular_value)}
                                for d in f.flat],
            "blocks": [{"rows": list(r), "groups": list(g)} for r, g in f.blocks],
@@ -90,8 +90,8 @@ def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
          f"- wall time {fit['wall_seconds']:.1f} s (fit {f.seconds:.1f} s); {f.n_evals} "
          f"evaluations, {fit['compiled_runs']} compiled runs ({f.n_runs} in the fit)",
          f"- cost 0.5 Σ r² = {f.cost:.4g} (r = ln(ours/paper); for a reported 0, ours / "
-         f"scale); 'fits equally well' = within {f.tolerance:.3g} of it (the paper's "
-         "rounding)",
+         "scale); *fits equally well*: no fitted row moves by more than the paper's rounding "
+         "of it (half a unit of its last printed digit, at least 1 %)",
          f"- claims: {counts['reproduced']} reproduced, {counts['explained']} explained by an "
          f"open setting, {counts['contradiction']} contradictions", "",
          "## Settings", "",
@@ -100,17 +100,17 @@ def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
     for n in f.names:
         lo, hi = f.ranges[n]
         state = ("not used by the fitted rows" if n not in f.active else
-                 "**undetermined** (flat direction)" if n in f.undetermined else "determined")
+                 "**undetermined**" if n in f.undetermined else "determined")
         unit = f" {SETTINGS[n].unit}" if SETTINGS[n].unit else ""
         L.append(f"| {n} | {f.start[n]:.4g} | {f.values[n]:.4g}{unit} | "
                  f"{lo:.3g} … {hi:.3g} | {state} |")
     L += ["", "## Fitted rows", "", "| row | paper | ours (defaults) | ours (calibrated) | "
-          "residual ln(ours/paper) |", "|---|---|---|---|---|"]
+          "residual ln(ours/paper) | rounding |", "|---|---|---|---|---|---|"]
     by_key = {v.key: v for v in verdicts}
     for k in f.rows:
         v = by_key[k]
         L.append(f"| {k} | {_fmt(v.paper)} | {_fmt(v.default)} | {_fmt(v.calibrated)} | "
-                 f"{f.residuals[k]:+.3f} |")
+                 f"{f.residuals[k]:+.3f} | ±{f.tolerances[k]:.3g} |")
     L += ["", "## Every claim", "",
           "*reproduced*: agrees (factor 2; same verdict) under the defaults and in the fitted "
           "region; *explained*: only in the fitted region; *contradiction*: at no evaluated "
@@ -130,9 +130,12 @@ def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
         L.append("None: every fitted setting is determined by the fitted rows.")
     for d in f.flat:
         comp = " + ".join(f"{c:+.2f}·z({n})" for n, c in d.direction.items() if abs(c) >= 0.05)
-        L.append(f"- singular value {d.singular_value:.3g}: {comp}")
+        L.append(f"- {comp} (crossing the box moves the rows by {d.singular_value:.2g} of "
+                 "their rounding)")
     L += ["", "z is a setting's position in its box (log10 for scales), 0 at the low end, 1 "
-          "at the high end.", "", "## Sensitivity at the defaults", "",
+          "at the high end. A setting is *undetermined* when it has a component above 0.3 in "
+          "a flat direction, or when the values that fit equally well span more than a "
+          "quarter of its box.", "", "## Sensitivity at the defaults", "",
           "d r / d z by forward differences (one step of 0.05 of the box), r the residual of "
           "the row: which paper number depends on which open setting.", "",
           "| row | " + " | ".join(f.names) + " |", "|---" * (len(f.names) + 1) + "|"]

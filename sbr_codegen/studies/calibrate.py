@@ -81,7 +81,12 @@ OPEN_SETTINGS: tuple[OpenSetting, ...] = (
 )
 SETTINGS = {s.name: s for s in OPEN_SETTINGS}
 METRIC_SETTINGS = ("settle_band",)  # define metrics only: changing them needs no new run
-GROUP_ORDER = ("yaw", "sampling", "ekf", "initial", "band")
+UNDETERMINED_Z = 0.25  # a range wider than this share of the box: reported as a range
+SEARCH_CAP = 10.0  # s: runs of the global search's samples (ranking only), else full length
+PROFILE_Z = 0.05  # a linearised range wider than this share of the box is walked
+#: Search order: the sampling time first (it sets what every later run costs), the
+#: EKF before the initial state and band (it shapes the ESMC runs those rows read).
+GROUP_ORDER = ("sampling", "ekf", "initial", "band", "yaw")
 
 #: the default fit: the rows that depend on settings the paper leaves open (issue 16)
 DEFAULT_FIT = (
@@ -163,10 +168,19 @@ class Evaluator:
             preps.append(sim.prepare(base, ctrl, p_plant=g.params(M_R=m, L_r=lr)))
         return sim.simulate_batch(preps, self.threads) if preps else []
 
-    def measure(self, points: Sequence[dict[str, float]], keys: Sequence[str]
-                ) -> list[dict[str, Measure]]:
-        """The claims ``keys`` at each point of settings."""
-        need = sorted({rk for k in keys for rk in self.claims[k].runs}, key=str)
+    def measure(self, points: Sequence[dict[str, float]], keys: Sequence[str],
+                cap: float | None = None) -> list[dict[str, Measure]]:
+        """The claims ``keys`` at each point of settings. A run is as long as the longest
+        horizon of the claims that read it (one step for an initial voltage), and at most
+        ``cap`` seconds (a cheaper, approximate measurement for ranking search points)."""
+        horizon: dict[tuple, float | None] = {}
+        for k in keys:
+            for rk in self.claims[k].runs:
+                h, old = self.claims[k].horizon, horizon.get(rk, 0.0)
+                horizon[rk] = None if h is None or old is None else max(h, old)
+                if cap is not None:
+                    horizon[rk] = cap if horizon[rk] is None else min(horizon[rk], cap)
+        need = sorted(horizon, key=str)
         out: list[dict[str, Measure]] = []
         todo = list(points)
         while todo:
@@ -177,7 +191,10 @@ class Evaluator:
                 ids = {}
                 for rk in need:
                     sc = scs[1 if rk[0] == "fig29" else rk[0]]
-                    ids[rk] = self._identity(sc, rk, values)
+                    h = horizon[rk]
+                    if h is not None and h < sc.simulation.duration:
+                        sc = sc.with_changes(duration=max(h, sc.simulation.Ts))
+                    ids[rk] = (*self._identity(sc, rk, values), sc.simulation.duration)
                     jobs.setdefault(ids[rk], (sc, rk))
                 batch.append(scs)
                 index.append(ids)
@@ -219,18 +236,20 @@ class _Problem:
     ev: Evaluator
     rows: tuple[str, ...]
     budget: int
-    history: list = field(default_factory=list)  # (values, cost, {row: Measure})
+    history: list = field(default_factory=list)  # (values, residuals, {row: Measure} | None)
 
-    def residuals(self, points: Sequence[dict[str, float]], rows: Sequence[str] | None = None
-                  ) -> list[np.ndarray]:
+    def residuals(self, points: Sequence[dict[str, float]], rows: Sequence[str] | None = None,
+                  cap: float | None = None) -> list[np.ndarray]:
+        """Residuals of ``rows`` (default: all) at each point; with ``cap``, of runs cut
+        to ``cap`` seconds (for ranking only: not remembered)."""
         rows = tuple(self.rows if rows is None else rows)
         if self.ev.n_evals + len(points) > self.budget:
             raise _BudgetSpent
         out = []
-        for values, m in zip(points, self.ev.measure(points, rows), strict=True):
+        for values, m in zip(points, self.ev.measure(points, rows, cap), strict=True):
             r = np.array([self.ev.claims[k].residual(m[k]) for k in rows])
-            if rows == self.rows:
-                self.history.append((values, 0.5 * float(r @ r), m))
+            if rows == self.rows and cap is None:
+                self.history.append((values, r, m))
             out.append(r)
         return out
 
@@ -308,12 +327,13 @@ def _latin_hypercube(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
 def _group_search(p: _Problem, names: list[str], rows: Sequence[str],
                   current: dict[str, float], rng: np.random.Generator, samples_per_dim: int,
                   iterations: int) -> dict[str, float]:
-    """A seeded Latin hypercube over the group's box (one batch), then local fits from
-    the best start (the best two for a group of four or more settings)."""
-    n = 2 + samples_per_dim * len(names) if len(names) > 2 else 4 * len(names)
+    """A seeded Latin hypercube over the group's box, ranked on runs cut to
+    :data:`SEARCH_CAP` seconds (one batch), then local fits on full runs from the best
+    start (the best two for a group of four or more settings)."""
+    n = 2 + samples_per_dim * len(names)
     pts = [current] + [_moved(current, names, z) for z in
                        _latin_hypercube(rng, n, len(names))]
-    costs = [float(r @ r) for r in p.residuals(pts, rows)]
+    costs = [float(r @ r) for r in p.residuals(pts, rows, cap=SEARCH_CAP)]
     best, best_cost = current, math.inf
     for i in np.argsort(costs)[:2 if len(names) >= 4 else 1]:
         v = _local_fit(p, names, rows, pts[int(i)], max_nfev=iterations)
@@ -365,7 +385,7 @@ class Fit:
     start: dict[str, float]
     values: dict[str, float]
     cost: float
-    tolerance: float                  # cost increase that 'fits equally well'
+    tolerances: dict[str, float]      # per row: how far it may move and fit equally well
     residuals: dict[str, float]
     measures: dict[str, Measure]
     sensitivity: np.ndarray           # rows x names at the start (d residual / dz)
@@ -374,7 +394,7 @@ class Fit:
     flat: tuple[Flat, ...]
     ranges: dict[str, tuple[float, float]]   # setting -> (low, high) fitting equally well
     undetermined: tuple[str, ...]     # settings reported as ranges
-    region: tuple[dict[str, float], ...]     # evaluated settings within tolerance
+    region: tuple[dict[str, float], ...]     # evaluated settings fitting equally well
     n_evals: int
     n_runs: int
     seconds: float
@@ -382,7 +402,7 @@ class Fit:
 
 def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
         scenarios: dict[int, Scenario] | None = None, targets: dict[str, float] | None = None,
-        seed: int = 0, threads: int = 2, budget: int = 1500, samples_per_dim: int = 6,
+        seed: int = 0, threads: int = 2, budget: int = 2000, samples_per_dim: int = 20,
         progress: Callable[[str], None] | None = None) -> Fit:
     """Fit the open settings ``names`` (default: all) to the claims ``rows``.
 
@@ -403,7 +423,7 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
     ev = Evaluator(scenarios, claims, threads)
     p = _Problem(ev, rows, budget)
     rng = np.random.default_rng(seed)
-    tol = 0.5 * sum(tolerance(claims[k]) ** 2 for k in rows)
+    tau = np.array([tolerance(claims[k]) for k in rows])
     _, S = jacobian(p, start, names, rows, step=0.05)
     say(f"screen: {ev.n_evals} evaluations, {ev.n_runs} runs")
     groups = [g for g in GROUP_ORDER if any(SETTINGS[n].group == g for n in names)]
@@ -411,7 +431,8 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
                                       if SETTINGS[n].group == g]]).max(axis=1)
                          for g in groups], axis=1)
     live = [g for j, g in enumerate(groups) if strength[:, j].max() > 1e-6]
-    parts = blocks(strength[:, [groups.index(g) for g in live]], rows, live)
+    parts = sorted(blocks(strength[:, [groups.index(g) for g in live]], rows, live),
+                   key=lambda part: min(GROUP_ORDER.index(g) for g in part[1]))
     active = tuple(n for n in names if SETTINGS[n].group in live)
     current = dict(start)
     try:
@@ -429,100 +450,135 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
                 f"{ev.n_evals} evaluations, {ev.n_runs} runs")
     except _BudgetSpent:
         say("evaluation budget spent")
-    p.budget = ev.n_evals + 8 * len(names) + 8  # the analysis below always completes
+    p.budget = ev.n_evals + 50 * len(names) + 20  # the analysis below always completes
     r, J = jacobian(p, current, active, rows, step=0.02)
     cost = 0.5 * float(r @ r)
-    flat = _flat_directions(J, active, tol)
-    _probe(p, flat, active, J, current, r, tol)
-    say(f"flat directions: {len(flat)}; {ev.n_evals} evaluations, {ev.n_runs} runs")
-    region = tuple(h[0] for h in p.history if h[1] <= cost + tol)
-    ranges = {n: _range(n, active, J, current, tol, region) for n in names}
+    Jw = J / tau[:, None]  # rows in units of their rounding
+    flat = _flat_directions(Jw, active)
+    _probe(p, flat, active, Jw, current, r, tau)
+    say(f"flat directions: {len(flat)}; ranges walked: {ev.n_evals} evaluations, "
+        f"{ev.n_runs} runs")
+    region = tuple(h[0] for h in p.history if np.max(np.abs(h[1] - r) / tau) <= 1.0)
+    ranges = {n: _range(n, active, Jw, current, region) for n in names}
     undetermined = tuple(n for n in names if n not in active or any(
-        abs(f.direction.get(n, 0.0)) > 0.3 for f in flat))
+        abs(f.direction.get(n, 0.0)) > 0.3 for f in flat)
+        or SETTINGS[n].to_z(ranges[n][1]) - SETTINGS[n].to_z(ranges[n][0]) > UNDETERMINED_Z)
     measures = next(h[2] for h in p.history if h[0] is current and h[2] is not None)
     ev.close()
-    return Fit(rows, names, active, start, current, cost, tol,
+    return Fit(rows, names, active, start, current, cost,
+               {k: float(t) for k, t in zip(rows, tau, strict=True)},
                {k: float(x) for k, x in zip(rows, r, strict=True)}, measures, S, J,
                tuple((tuple(a), tuple(b)) for a, b in parts), flat, ranges, undetermined,
                region, ev.n_evals, ev.n_runs, time.perf_counter() - t0)
 
 
-def _range(n: str, active: Sequence[str], J: np.ndarray, at: dict[str, float], tol: float,
+def _range(n: str, active: Sequence[str], Jw: np.ndarray, at: dict[str, float],
            region: Sequence[dict[str, float]]) -> tuple[float, float]:
     """Values of setting n that fit equally well: the evaluated region's extent, widened
-    by the linearised profile interval z +- sqrt(2 tol (J^T J)^+_nn) over the determined
-    directions; the whole box for a setting the fitted rows do not depend on."""
+    by the linearised profile interval z +- sqrt((Jw^T Jw)^+_nn) over the determined
+    directions (Jw: the Jacobian with each row divided by its rounding); the whole box
+    for a setting the fitted rows do not depend on."""
     s = SETTINGS[n]
     if n not in active:
         return s.lo, s.hi
-    _, sv, Vt = np.linalg.svd(J, full_matrices=False)
-    keep = 0.5 * sv ** 2 >= tol
-    j = list(active).index(n)
-    half = math.sqrt(2 * tol * float(np.sum((Vt[keep, j] / sv[keep]) ** 2)))
+    _, sv, Vt = np.linalg.svd(Jw, full_matrices=False)
+    keep = sv >= 1.0
+    half = math.sqrt(float(np.sum((Vt[keep, list(active).index(n)] / sv[keep]) ** 2)))
     z = s.to_z(at[n])
     seen = [v[n] for v in region] + [s.from_z(z - half), s.from_z(z + half)]
     return min(seen), max(seen)
 
 
-def _flat_directions(J: np.ndarray, names: Sequence[str], tol: float) -> tuple[Flat, ...]:
-    """Directions v (unit, in z) with 0.5 |J v|^2 < tol: crossing the box costs < tol."""
+def _flat_directions(Jw: np.ndarray, names: Sequence[str]) -> tuple[Flat, ...]:
+    """Unit directions v in z with |Jw v| < 1: crossing the whole box along v moves the
+    fitted rows by less than their rounding (Jw: rows divided by their rounding)."""
     if not names:
         return ()
-    _, s, Vt = np.linalg.svd(J, full_matrices=True)
+    _, s, Vt = np.linalg.svd(Jw, full_matrices=True)
     s = np.r_[s, np.zeros(Vt.shape[0] - len(s))]
     out = []
-    for k in range(Vt.shape[0]):
-        if 0.5 * s[k] ** 2 < tol:
-            v = Vt[k] * np.sign(Vt[k][np.argmax(np.abs(Vt[k]))])
-            out.append(Flat({n: float(c) for n, c in zip(names, v, strict=True)
-                             if abs(c) > 1e-3}, float(s[k])))
+    for k in np.flatnonzero(s < 1.0):
+        v = Vt[k] * np.sign(Vt[k][np.argmax(np.abs(Vt[k]))])
+        out.append(Flat({n: float(c) for n, c in zip(names, v, strict=True) if abs(c) > 1e-3},
+                        float(s[k])))
     return tuple(out)
 
 
-def _probe(p: _Problem, flat: Sequence[Flat], names: Sequence[str], J: np.ndarray,
-           at: dict[str, float], r0: np.ndarray, tol: float,
-           fractions: tuple[float, ...] = (0.125, 0.25, 0.5, 1.0), corrections: int = 2
-           ) -> None:
-    """Walk each flat direction both ways towards the box edge (to the given fractions of
-    the room), while the cost stays within cost + tol. Only the rows the direction moves
-    (|J| at least 1 % of the row's largest) are evaluated; the valley may curve, so each
-    step starts from the last accepted point and is corrected by Gauss-Newton steps in
-    the determined directions (the Jacobian at the optimum). Accepted points join the
-    history (and so the region) with their cost."""
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    keep = 0.5 * s ** 2 >= tol
-    J_pinv = (Vt[keep].T / s[keep]) @ U[:, keep].T  # least squares in the determined space
+def _pinv(A: np.ndarray) -> np.ndarray:
+    """Least-squares inverse over the directions A moves by at least one rounding."""
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    keep = s >= 1.0
+    return (Vt[keep].T / s[keep]) @ U[:, keep].T
+
+
+def _probe(p: _Problem, flat: Sequence[Flat], names: Sequence[str], Jw: np.ndarray,
+           at: dict[str, float], r0: np.ndarray, tau: np.ndarray) -> None:
+    """Nonlinear checks of the ranges: walk each flat direction, and the profile of each
+    setting whose linearised range is wide (the setting moves, the others follow), both
+    ways towards the box edge while every fitted row stays within its rounding of the
+    optimum. Accepted points join the history (and so the region)."""
+    walks = [(np.array([f.direction.get(n, 0.0) for n in names]), _pinv(Jw), None)
+             for f in flat]
+    H = _pinv(Jw) @ _pinv(Jw).T  # (Jw^T Jw)^+ over the determined directions
+    for j, n in enumerate(names):
+        if 2 * math.sqrt(max(H[j, j], 0.0)) > PROFILE_Z and all(
+                abs(f.direction.get(n, 0.0)) <= 0.3 for f in flat):
+            d = H[:, j] / np.linalg.norm(H[:, j])
+            others = np.eye(len(names))[:, [i for i in range(len(names)) if i != j]]
+            walks.append((d, others @ _pinv(Jw @ others), j))
+    for d, Jp, _ in walks:
+        _walk(p, at, names, d, Jp, Jw, r0, tau)
+
+
+def _walk(p: _Problem, at: dict[str, float], names: Sequence[str], v: np.ndarray,
+          Jp: np.ndarray, Jw: np.ndarray, r0: np.ndarray, tau: np.ndarray,
+          fractions: tuple[float, ...] = (0.125, 0.25, 0.5, 1.0), corrections: int = 2
+          ) -> None:
+    """Walk along +-v towards the box edge (to the given fractions of the room; after a
+    step that fails, once halfway back, then stop). Only the rows v moves (|Jw| at least
+    1 % of the row's largest) are evaluated; the valley may curve, so each step starts
+    from the last accepted point and is pulled back by Gauss-Newton steps ``Jp`` (which
+    leave the walked coordinate alone)."""
     z_at = _z(at, names)
-    cost = 0.5 * float(r0 @ r0)
-    row_max = np.abs(J).max(axis=1) + 1e-300
-    for f in flat:
-        v = np.array([f.direction.get(n, 0.0) for n in names])
-        moved = np.abs(J[:, np.abs(v) > 0.05]).max(axis=1) >= 0.01 * row_max
-        rows = [k for k, m in zip(p.rows, moved, strict=True) if m]
-        if not rows:
+    row_max = np.abs(Jw).max(axis=1) + 1e-300
+    moved = np.abs(Jw[:, np.abs(v) > 0.05]).max(axis=1) >= 0.01 * row_max
+    rows = [k for k, m in zip(p.rows, moved, strict=True) if m]
+    if not rows:
+        return
+    Jp = Jp[:, moved]
+    walks = []
+    for d in (v, -v):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(d > 0, (1 - z_at) / d, np.where(d < 0, -z_at / d, np.inf))
+        walks.append({"d": d, "z": z_at, "t": 0.0, "room": float(np.min(room)),
+                      "live": float(np.min(room)) > 1e-9})
+    steps = [(frac, False) for frac in fractions]
+    while steps:
+        frac, retry = steps.pop(0)
+        live = [w for w in walks if w["live"] and (w.get("retry") if retry else True)]
+        if not live:
             continue
-        other = cost - 0.5 * float(np.sum(r0[moved] ** 2))
-        Jp = J_pinv[:, moved]
-        walks = []
-        for d in (v, -v):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(d > 0, (1 - z_at) / d, np.where(d < 0, -z_at / d, np.inf))
-            walks.append({"d": d, "z": z_at, "t": 0.0, "room": float(np.min(room)),
-                          "live": float(np.min(room)) > 1e-9})
-        for frac in fractions:
-            live = [w for w in walks if w["live"]]
-            if not live:
+        targets = [0.5 * (w["t"] / w["room"] + w["failed"]) if retry else frac for w in live]
+        pts = [np.clip(w["z"] + (f * w["room"] - w["t"]) * w["d"], 0, 1)
+               for w, f in zip(live, targets, strict=True)]
+        best = [(math.inf, z, None) for z in pts]
+        for _ in range(1 + corrections):  # evaluate, then Gauss-Newton-correct
+            rs = p.residuals([_moved(at, names, z) for z in pts], rows)
+            dev = [(r - r0[moved]) / tau[moved] for r in rs]
+            best = [min(b, (float(np.max(np.abs(e))), z, r), key=lambda x: x[0])
+                    for b, z, r, e in zip(best, pts, rs, dev, strict=True)]
+            if max(b[0] for b in best) <= 1.0:
                 break
-            pts = [np.clip(w["z"] + (frac * w["room"] - w["t"]) * w["d"], 0, 1) for w in live]
-            best = [(math.inf, z) for z in pts]
-            for _ in range(1 + corrections):  # evaluate, then Gauss-Newton-correct
-                rs = p.residuals([_moved(at, names, z) for z in pts], rows)
-                best = [min(b, (other + 0.5 * float(r @ r), z), key=lambda x: x[0])
-                        for b, z, r in zip(best, pts, rs, strict=True)]
-                pts = [np.clip(z - Jp @ r, 0, 1) for z, r in zip(pts, rs, strict=True)]
-            for w, (c, z) in zip(live, best, strict=True):
-                if c <= cost + tol:
-                    w["z"], w["t"] = z, frac * w["room"]
-                    p.history.append((_moved(at, names, z), c, None))
-                else:
-                    w["live"] = False
+            pts = [np.clip(z - Jp @ e, 0, 1) for z, e in zip(pts, dev, strict=True)]
+        for w, f, (worst, z, r) in zip(live, targets, best, strict=True):
+            w["retry"] = False
+            if worst <= 1.0:
+                w["z"], w["t"] = z, f * w["room"]
+                full = r0.copy()
+                full[moved] = r
+                p.history.append((_moved(at, names, z), full, None))
+            elif retry:
+                w["live"] = False
+            else:  # one bisection towards the failed step, then stop
+                w["failed"], w["retry"] = f, True
+                steps.insert(0, (f, True))

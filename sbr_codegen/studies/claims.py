@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime import metrics
-from sbr_codegen.runtime.scenario import Scenario
+from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario
 from sbr_codegen.runtime.sim import Run
 
 FACTOR = 2.0            # a number is reproduced within this factor (as the report says)
@@ -34,6 +34,9 @@ FIG29_DURATION = 20.0   # s per run of the Fig 29 sweep (as the report's sweep)
 FIG29_M_R = tuple(float(m) for m in np.arange(80.0, 251.0, 10.0))  # kg, 100 %-312 %
 FIG29_L_R = tuple(round(float(v), 2) for v in np.arange(1.8, 3.01, 0.1))  # m
 RunKey = tuple  # (case, controller) or ("fig29", controller, M_R, L_r)
+#: claims that read the first sample only (their runs can stop after one step)
+FIRST_SAMPLE = ("esmc_v_theta_initial", "smc_v_theta_initial", "initial_v_theta_difference",
+                "table7_initial_tilt", "table7_v_initial")
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,7 @@ class Claim:
     kind: str = "ratio"
     scale: float = 1.0
     label: str = ""
+    horizon: float | None = None  # s of the runs the claim reads (None: all of them)
 
     def residual(self, m: Measure) -> float:
         """ln(ours/paper) (of the error left for "remaining"), ours/scale for "zero". A
@@ -207,63 +211,62 @@ def _first_fall(runs: tuple[RunKey, ...], axis: int):
     return measure
 
 
+#: [paper] key -> (controllers whose run of the case it needs, measure(n), kind, label)
+_KEYS: dict[str, tuple] = {
+    **{f"{c.lower()}_{key}": ((c,), (lambda n, f=f, c=c: f(n, c)), kind, f"{label}, {c}")
+       for c in CONTROLLERS for key, f, kind, label in (
+           ("stable", _stable, "bool", "stable"),
+           ("v_theta_initial", _initial_voltage, "ratio", "initial v_theta [V]"),
+           ("oscillation_end", _oscillation, "ratio", "oscillation stops [s]"))},
+    **{key: (CONTROLLERS, (lambda n, key=key: _comparison(n, key)), "ratio", f"{label} [{unit}]")
+       for key, label, unit in metrics.TABLE_ROWS},
+    "v_theta_difference_at_0_01s": (CONTROLLERS, lambda n: _v_theta_at(n, 0.01), "ratio",
+                                    "v_theta difference at 0.01 s [V]"),
+    **{key: (("ESMC",), (lambda n, what=what: _ekf(n, what)), kind, label)
+       for key, what, kind, label in (
+           ("ekf_M_R_fraction_at_0_5s", "M_R", "remaining", "Fig 16: M_R_hat / M_R at 0.5 s"),
+           ("ekf_L_r_fraction_at_0_5s", "L_r", "remaining", "Fig 16: L_r_hat / L_r at 0.5 s"),
+           ("ekf_convergence_time", "time", "ratio", "Figs 16-17: within 1 % from [s]"),
+           ("ekf_L_r_overshoot_pct", "overshoot", "ratio", "Fig 16: L_r_hat overshoot [%]"))},
+    **{f"table7_{key}": (("ESMC",), (lambda n, what=what: _table7(n, what)), kind,
+                         f"Table 7: {label}") for key, what, kind, label in (
+        ("initial_tilt", "initial_tilt", "zero", "initial tilt [rad]"),
+        ("max_deflection", "max_abs_theta_after_skip", "ratio", "max deflection after 1 s"),
+        ("ss_error", "steady_state_error", "zero", "steady-state error [rad]"),
+        ("settling_time", "settling_time", "ratio", "settling time [s]"),
+        ("undershoot", "undershoot", "zero", "undershoot [rad]"),
+        ("v_initial", "v_theta_initial", "ratio", "initial control [V]"),
+        ("v_max", "max_abs_v_theta", "ratio", "maximum control [V]"))},
+}
+
+
+def _fig29(key: str, p: Paper) -> tuple[tuple[RunKey, ...], Callable, str, str]:
+    """Fig 29 (case 1's low gains): SMC falls from 120 kg at 2.7 m and from 2.7 m at
+    120 kg (the smallest grid value where it falls); ESMC stays up to 200 kg (at 2.7 m
+    and at the grid's largest L_r)."""
+    m0, l0 = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r
+    if key == "fig29_smc_unstable_M_R":
+        runs = _fig29_runs("SMC", "M_R", l0)
+        return runs, _first_fall(runs, 2), "ratio", f"Fig 29: SMC falls from M_R [kg], {l0:g} m"
+    if key == "fig29_smc_unstable_L_r":
+        runs = _fig29_runs("SMC", "L_r", m0)
+        return runs, _first_fall(runs, 3), "ratio", f"Fig 29: SMC falls from L_r [m], {m0:g} kg"
+    runs = _fig29_runs("ESMC", "M_R", l0) + _fig29_runs("ESMC", "M_R", max(FIG29_L_R))
+    return runs, _first_fall(runs, 2), "bound", \
+        f"Fig 29: ESMC falls from M_R [kg] (grid up to {max(FIG29_M_R):g} kg)"
+
+
 def _claim(n: int, key: str, sc: Scenario) -> Claim:
     """The claim of case n's [paper] key."""
-    paper = getattr(sc.paper, key)
-    simple: dict[str, tuple] = {
-        "smc_stable": (((n, "SMC"),), _stable(n, "SMC"), "bool", "SMC stable"),
-        "esmc_stable": (((n, "ESMC"),), _stable(n, "ESMC"), "bool", "ESMC stable"),
-        "esmc_v_theta_initial": (((n, "ESMC"),), _initial_voltage(n, "ESMC"), "ratio",
-                                 "initial v_theta, ESMC [V]"),
-        "smc_v_theta_initial": (((n, "SMC"),), _initial_voltage(n, "SMC"), "ratio",
-                                "initial v_theta, SMC [V]"),
-        "v_theta_difference_at_0_01s": (((n, "ESMC"), (n, "SMC")), _v_theta_at(n, 0.01),
-                                        "ratio", "v_theta difference at 0.01 s [V]"),
-        "esmc_oscillation_end": (((n, "ESMC"),), _oscillation(n, "ESMC"), "ratio",
-                                 "ESMC oscillation stops [s]"),
-        "smc_oscillation_end": (((n, "SMC"),), _oscillation(n, "SMC"), "ratio",
-                                "SMC oscillation stops [s]"),
-        "ekf_M_R_fraction_at_0_5s": (((n, "ESMC"),), _ekf(n, "M_R"), "remaining",
-                                     "Fig 16: M_R_hat / M_R at 0.5 s"),
-        "ekf_L_r_fraction_at_0_5s": (((n, "ESMC"),), _ekf(n, "L_r"), "remaining",
-                                     "Fig 16: L_r_hat / L_r at 0.5 s"),
-        "ekf_convergence_time": (((n, "ESMC"),), _ekf(n, "time"), "ratio",
-                                 "Figs 16-17: estimates within 1 % from [s]"),
-        "ekf_L_r_overshoot_pct": (((n, "ESMC"),), _ekf(n, "overshoot"), "ratio",
-                                  "Fig 16: L_r_hat overshoot [% of L_r]"),
-    }
-    for key_, label, unit in metrics.TABLE_ROWS:
-        simple[key_] = (((n, "ESMC"), (n, "SMC")), _comparison(n, key_), "ratio",
-                        f"{label} [{unit}]")
-    t7 = {"table7_initial_tilt": ("initial_tilt", "zero", "initial tilt [rad]"),
-          "table7_max_deflection": ("max_abs_theta_after_skip", "ratio",
-                                    "max deflection after 1 s [rad]"),
-          "table7_ss_error": ("steady_state_error", "zero", "steady-state error [rad]"),
-          "table7_settling_time": ("settling_time", "ratio", "settling time [s]"),
-          "table7_undershoot": ("undershoot", "zero", "undershoot [rad]"),
-          "table7_v_initial": ("v_theta_initial", "ratio", "initial control [V]"),
-          "table7_v_max": ("max_abs_v_theta", "ratio", "maximum control [V]")}
-    for key_, (what, kind, label) in t7.items():
-        simple[key_] = (((n, "ESMC"),), _table7(n, what), kind, f"Table 7: {label}")
-    p = sc.paper
-    if p.fig29_smc_unstable_L_r is not None:
-        smc_m = _fig29_runs("SMC", "M_R", p.fig29_smc_unstable_L_r)
-        smc_l = _fig29_runs("SMC", "L_r", p.fig29_smc_unstable_M_R)
-        esmc = _fig29_runs("ESMC", "M_R", p.fig29_smc_unstable_L_r) + \
-            _fig29_runs("ESMC", "M_R", max(FIG29_L_R))
-        simple.update({
-            "fig29_smc_unstable_M_R": (smc_m, _first_fall(smc_m, 2), "ratio",
-                                       f"Fig 29: SMC falls from M_R [kg] at "
-                                       f"L_r = {p.fig29_smc_unstable_L_r:g} m"),
-            "fig29_smc_unstable_L_r": (smc_l, _first_fall(smc_l, 3), "ratio",
-                                       f"Fig 29: SMC falls from L_r [m] at "
-                                       f"M_R = {p.fig29_smc_unstable_M_R:g} kg"),
-            "fig29_esmc_stable_up_to_M_R": (esmc, _first_fall(esmc, 2), "bound",
-                                            f"Fig 29: ESMC falls from M_R [kg] (up to "
-                                            f"{max(FIG29_M_R):g} kg)")})
-    runs, measure, kind, label = simple[key]
+    if key.startswith("fig29_"):
+        runs, measure, kind, label = _fig29(key, sc.paper)
+    else:
+        ctrls, factory, kind, label = _KEYS[key]
+        runs, measure = tuple((n, c) for c in ctrls), factory(n)
     scale = TABLE7_SCALE if kind == "zero" else 1.0
-    return Claim(f"{n}.{key}", paper, runs, measure, kind, scale, label)
+    horizon = 0.0 if key in FIRST_SAMPLE else None
+    return Claim(f"{n}.{key}", getattr(sc.paper, key), runs, measure, kind, scale, label,
+                 horizon)
 
 
 def claims_of(scenarios: dict[int, Scenario]) -> dict[str, Claim]:

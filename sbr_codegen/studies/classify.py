@@ -120,6 +120,12 @@ def classify(f: Fit, claims: dict[str, Claim], scenarios: dict[int, Scenario],
         if klass == "contradiction":
             note = _numeric_evidence(c, region) if c.kind != "bool" else \
                 _stability_evidence(c, scenarios, f.values, evidence, threads)
+            verdict_keys = [f"{rk[0]}.{rk[1].lower()}_stable" for rk in c.runs
+                            if len(rk) == 2 and c.kind != "bool"]
+            fallen = [k for k in verdict_keys if k in calibrated
+                      and calibrated[k].value is False]
+            if fallen:
+                note += f"; a run falls ({', '.join(fallen)}): over the common span only"
             if ok_def:
                 note += "; reproduced under the defaults, but by no setting that fits the " \
                         "fitted rows"
