@@ -58,7 +58,7 @@ def test_one_row_two_settings_is_a_flat_direction(short):
               targets=targets, seed=0)
     assert len(f.flat) == 1
     d = f.flat[0].direction
-    assert abs(d["delta_amplitude"]) > 0.3 and abs(d["delta_frequency"]) > 0.3
+    assert abs(d["delta_amplitude"]) > 0.1 and abs(d["delta_frequency"]) > 0.1  # a mix
     assert set(f.undetermined) == {"delta_amplitude", "delta_frequency"}
     for n in f.undetermined:
         lo, hi = f.ranges[n]
@@ -69,7 +69,8 @@ def test_one_row_two_settings_is_a_flat_direction(short):
 def test_fit_is_deterministic_for_a_seed(short):
     rows = ["3.max_delta_difference", "6.smc_oscillation_end"]
     targets = {"3.max_delta_difference": 0.012, "6.smc_oscillation_end": 0.04}
-    a, b = (C.fit(rows, ["delta_amplitude", "Ts"], scenarios=short, targets=targets, seed=3)
+    a, b = (C.fit(rows, ["delta_amplitude", "Ts"], scenarios=short, targets=targets, seed=3,
+                  samples_per_dim=6)
             for _ in range(2))
     assert a.values == b.values and a.n_runs == b.n_runs
     assert a.residuals == b.residuals

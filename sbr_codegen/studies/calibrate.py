@@ -81,8 +81,9 @@ OPEN_SETTINGS: tuple[OpenSetting, ...] = (
 )
 SETTINGS = {s.name: s for s in OPEN_SETTINGS}
 METRIC_SETTINGS = ("settle_band",)  # define metrics only: changing them needs no new run
-UNDETERMINED_Z = 0.25  # a range wider than this share of the box: reported as a range
-SEARCH_CAP = 10.0  # s: runs of the global search's samples (ranking only), else full length
+#: a setting that can move more than this share of its box and fit equally well (along its
+#: walked range, or along a flat direction across the box) is reported as a range
+UNDETERMINED_Z = 0.25
 PROFILE_Z = 0.05  # a linearised range wider than this share of the box is walked
 #: Search order: the sampling time first (it sets what every later run costs), the
 #: EKF before the initial state and band (it shapes the ESMC runs those rows read).
@@ -169,17 +170,17 @@ class Evaluator:
         return sim.simulate_batch(preps, self.threads) if preps else []
 
     def measure(self, points: Sequence[dict[str, float]], keys: Sequence[str],
-                cap: float | None = None) -> list[dict[str, Measure]]:
+                ranking: bool = False) -> list[dict[str, Measure]]:
         """The claims ``keys`` at each point of settings. A run is as long as the longest
-        horizon of the claims that read it (one step for an initial voltage), and at most
-        ``cap`` seconds (a cheaper, approximate measurement for ranking search points)."""
+        horizon of the claims that read it (one step for an initial voltage); with
+        ``ranking``, as long as their ranking horizons (a cheaper, approximate measurement
+        to rank search points)."""
         horizon: dict[tuple, float | None] = {}
         for k in keys:
-            for rk in self.claims[k].runs:
-                h, old = self.claims[k].horizon, horizon.get(rk, 0.0)
+            c = self.claims[k]
+            for rk in c.runs:
+                h, old = (c.ranking if ranking else c.horizon), horizon.get(rk, 0.0)
                 horizon[rk] = None if h is None or old is None else max(h, old)
-                if cap is not None:
-                    horizon[rk] = cap if horizon[rk] is None else min(horizon[rk], cap)
         need = sorted(horizon, key=str)
         out: list[dict[str, Measure]] = []
         todo = list(points)
@@ -239,16 +240,16 @@ class _Problem:
     history: list = field(default_factory=list)  # (values, residuals, {row: Measure} | None)
 
     def residuals(self, points: Sequence[dict[str, float]], rows: Sequence[str] | None = None,
-                  cap: float | None = None) -> list[np.ndarray]:
-        """Residuals of ``rows`` (default: all) at each point; with ``cap``, of runs cut
-        to ``cap`` seconds (for ranking only: not remembered)."""
+                  ranking: bool = False) -> list[np.ndarray]:
+        """Residuals of ``rows`` (default: all) at each point; with ``ranking``, of runs
+        cut to the rows' ranking horizons (for ranking only: not remembered)."""
         rows = tuple(self.rows if rows is None else rows)
         if self.ev.n_evals + len(points) > self.budget:
             raise _BudgetSpent
         out = []
-        for values, m in zip(points, self.ev.measure(points, rows, cap), strict=True):
+        for values, m in zip(points, self.ev.measure(points, rows, ranking), strict=True):
             r = np.array([self.ev.claims[k].residual(m[k]) for k in rows])
-            if rows == self.rows and cap is None:
+            if rows == self.rows and not ranking:
                 self.history.append((values, r, m))
             out.append(r)
         return out
@@ -327,15 +328,19 @@ def _latin_hypercube(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
 def _group_search(p: _Problem, names: list[str], rows: Sequence[str],
                   current: dict[str, float], rng: np.random.Generator, samples_per_dim: int,
                   iterations: int) -> dict[str, float]:
-    """A seeded Latin hypercube over the group's box, ranked on runs cut to
-    :data:`SEARCH_CAP` seconds (one batch), then local fits on full runs from the best
-    start (the best two for a group of four or more settings)."""
-    n = 2 + samples_per_dim * len(names)
+    """A seeded Latin hypercube over the group's box, ranked (one batch) on runs cut to
+    the rows' ranking horizons, then local fits on full runs from the two best starts.
+    Samples: ``samples_per_dim`` per setting (three times that for a single setting: a
+    sampling time's rows are jagged), a fifth of it where some row needs whole runs to
+    rank (they cost several times more)."""
+    whole = any(p.ev.claims[k].ranking is None for k in rows)
+    per_dim = max(2, samples_per_dim // 5) if whole else samples_per_dim
+    n = 2 + per_dim * len(names) * (3 if len(names) == 1 else 1)
     pts = [current] + [_moved(current, names, z) for z in
                        _latin_hypercube(rng, n, len(names))]
-    costs = [float(r @ r) for r in p.residuals(pts, rows, cap=SEARCH_CAP)]
+    costs = [float(r @ r) for r in p.residuals(pts, rows, ranking=True)]
     best, best_cost = current, math.inf
-    for i in np.argsort(costs)[:2 if len(names) >= 4 else 1]:
+    for i in np.argsort(costs)[:2]:
         v = _local_fit(p, names, rows, pts[int(i)], max_nfev=iterations)
         (r,) = p.residuals([v], rows)
         if float(r @ r) < best_cost:
@@ -440,7 +445,7 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
             for group in b_groups:
                 g_names = [n for n in active if SETTINGS[n].group == group]
                 current = _group_search(p, g_names, b_rows, current, rng, samples_per_dim,
-                                        iterations=3 if len(g_names) > 3 else 4)
+                                        iterations=5)
                 say(f"  {group} ({', '.join(g_names)}): {ev.n_evals} evaluations, "
                     f"{ev.n_runs} runs")
             if len(b_groups) > 1:
@@ -460,9 +465,10 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
         f"{ev.n_runs} runs")
     region = tuple(h[0] for h in p.history if np.max(np.abs(h[1] - r) / tau) <= 1.0)
     ranges = {n: _range(n, active, Jw, current, region) for n in names}
-    undetermined = tuple(n for n in names if n not in active or any(
-        abs(f.direction.get(n, 0.0)) > 0.3 for f in flat)
-        or SETTINGS[n].to_z(ranges[n][1]) - SETTINGS[n].to_z(ranges[n][0]) > UNDETERMINED_Z)
+    spans = {n: max([SETTINGS[n].to_z(ranges[n][1]) - SETTINGS[n].to_z(ranges[n][0]),
+                     *(abs(f.direction.get(n, 0.0)) * _length(f, current) for f in flat)])
+             for n in active}
+    undetermined = tuple(n for n in names if n not in active or spans[n] > UNDETERMINED_Z)
     measures = next(h[2] for h in p.history if h[0] is current and h[2] is not None)
     ev.close()
     return Fit(rows, names, active, start, current, cost,
@@ -470,6 +476,17 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
                {k: float(x) for k, x in zip(rows, r, strict=True)}, measures, S, J,
                tuple((tuple(a), tuple(b)) for a, b in parts), flat, ranges, undetermined,
                region, ev.n_evals, ev.n_runs, time.perf_counter() - t0)
+
+
+def _length(f: Flat, at: dict[str, float]) -> float:
+    """How far (in z) the straight line through ``at`` along a flat direction runs
+    inside the box: the extent over which the rows cannot tell its points apart."""
+    names = list(f.direction)
+    v, z = np.array([f.direction[n] for n in names]), _z(at, names)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(v > 0, (1 - z) / v, np.where(v < 0, -z / v, np.inf))
+        down = np.where(v > 0, z / v, np.where(v < 0, (z - 1) / v, np.inf))
+    return float(np.min(up) + np.min(down))
 
 
 def _range(n: str, active: Sequence[str], Jw: np.ndarray, at: dict[str, float],

@@ -34,6 +34,10 @@ FIG29_DURATION = 20.0   # s per run of the Fig 29 sweep (as the report's sweep)
 FIG29_M_R = tuple(float(m) for m in np.arange(80.0, 251.0, 10.0))  # kg, 100 %-312 %
 FIG29_L_R = tuple(round(float(v), 2) for v in np.arange(1.8, 3.01, 0.1))  # m
 RunKey = tuple  # (case, controller) or ("fig29", controller, M_R, L_r)
+#: claims settled early in a run (key prefix -> s): a global search may rank its samples
+#: on runs cut there (the Tables' maxima over 60 s and x_wm at the end are not)
+RANKING = {"ekf_": 10.0, "table7_": 10.0, "esmc_oscillation": 1.0, "smc_oscillation": 1.0,
+           "v_theta_difference_at": 1.0}
 #: claims that read the first sample only (their runs can stop after one step)
 FIRST_SAMPLE = ("esmc_v_theta_initial", "smc_v_theta_initial", "initial_v_theta_difference",
                 "table7_initial_tilt", "table7_v_initial")
@@ -63,6 +67,7 @@ class Claim:
     scale: float = 1.0
     label: str = ""
     horizon: float | None = None  # s of the runs the claim reads (None: all of them)
+    ranking: float | None = None  # s of the runs enough to rank search points (None: all)
 
     def residual(self, m: Measure) -> float:
         """ln(ours/paper) (of the error left for "remaining"), ours/scale for "zero". A
@@ -265,8 +270,10 @@ def _claim(n: int, key: str, sc: Scenario) -> Claim:
         runs, measure = tuple((n, c) for c in ctrls), factory(n)
     scale = TABLE7_SCALE if kind == "zero" else 1.0
     horizon = 0.0 if key in FIRST_SAMPLE else None
+    ranking = horizon if horizon is not None else next(
+        (t for prefix, t in RANKING.items() if key.startswith(prefix)), None)
     return Claim(f"{n}.{key}", getattr(sc.paper, key), runs, measure, kind, scale, label,
-                 horizon)
+                 horizon, ranking)
 
 
 def claims_of(scenarios: dict[int, Scenario]) -> dict[str, Claim]:
