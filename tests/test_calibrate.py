@@ -105,8 +105,9 @@ def test_runs_are_shared_between_cases_and_points(short):
 def test_residuals_and_agreement():
     c = Claim("9.x", 2.0, (), lambda R, s: Measure(None))
     f = Claim("9.f", 0.96, (), lambda R, s: Measure(None), kind="remaining")
-    assert f.residual(Measure(0.92)) == pytest.approx(np.log(2.0))  # 8 % left, not 4 %
-    assert f.agrees(1.02) and not f.agrees(0.5)
+    assert f.residual(Measure(0.92)) == pytest.approx(1.0)  # 8 % left, not 4 %: ~ln 2
+    assert f.residual(Measure(1.0)) == pytest.approx(-1.0)  # smooth through the truth
+    assert f.agrees(0.97) and f.agrees(0.93) and not f.agrees(1.02) and not f.agrees(0.5)
     b = Claim("9.b", 200.0, (), lambda R, s: Measure(None), kind="bound")
     assert b.agrees(None) and b.agrees(210.0) and not b.agrees(190.0) and not b.fittable
     assert c.residual(Measure(4.0)) == pytest.approx(np.log(2.0))

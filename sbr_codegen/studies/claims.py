@@ -54,7 +54,9 @@ class Measure:
 @dataclass(frozen=True)
 class Claim:
     """One reported number. ``kind``: "ratio" (log-ratio; agrees within FACTOR),
-    "remaining" (a fraction of the truth reached: compared as the error left, 1 - value),
+    "remaining" (a fraction of the truth reached: compared as the error left, 1 - value,
+    within FACTOR and on the same side; fitted by the first-order log-ratio of the error
+    left, (paper - ours) / (1 - paper), which stays smooth where the estimate crosses 1),
     "zero" (reported as 0: |ours| / ``scale``), "bound" (the paper's number is a lower
     bound: agrees if ours is at least it, or never happens in the scanned range) or
     "bool" (a verdict: agrees if equal; never fitted)."""
@@ -70,17 +72,17 @@ class Claim:
     ranking: float | None = None  # s of the runs enough to rank search points (None: all)
 
     def residual(self, m: Measure) -> float:
-        """ln(ours/paper) (of the error left for "remaining"), ours/scale for "zero". A
-        value of the wrong sign (or 0) is continued smoothly: ours -> k ln(1 + e^(ours/k))
-        with k = 1 % of the paper's number, positive and ~ours where ours >> k."""
+        """ln(ours/paper) (to first order, of the error left, for "remaining"); ours/scale
+        for "zero". A value of the wrong sign (or 0) is continued smoothly: ours ->
+        k ln(1 + e^(ours/k)) with k = 1 % of the paper's number (~ours where ours >> k)."""
         value = m.fit if m.fit is not None else m.value
         if self.kind == "zero":
             return abs(float(value)) / self.scale
         if not self.fittable:
             raise ValueError(f"{self.key} is a verdict or a bound: it is not fitted")
         ours, paper = float(value), float(self.paper)
-        if self.kind == "remaining":
-            ours, paper = abs(1 - ours), abs(1 - paper)
+        if self.kind == "remaining":  # ln of the error left, to first order: smooth at 1
+            return (paper - ours) / (1 - paper)
         ours = math.copysign(1.0, paper) * ours  # same sign as the paper's: positive
         k = 0.01 * abs(paper)
         return math.log(max(_softplus(ours, k) if ours < 30 * k else ours, 1e-300) / abs(paper))
@@ -96,7 +98,7 @@ class Claim:
             return bool(value) == bool(self.paper)
         if self.kind == "zero":
             return abs(value) <= self.scale
-        ours, paper = (abs(1 - value), abs(1 - self.paper)) if self.kind == "remaining" \
+        ours, paper = (1 - value, 1 - self.paper) if self.kind == "remaining" \
             else (value, self.paper)
         return paper != 0 and 1 / FACTOR <= ours / paper <= FACTOR
 
