@@ -281,10 +281,11 @@ def jacobian(p: _Problem, at: dict[str, float], names: Sequence[str], rows: Sequ
 
 
 def _local_fit(p: _Problem, names: Sequence[str], rows: Sequence[str],
-               start: dict[str, float], max_nfev: int, step: float = 0.02
-               ) -> dict[str, float]:
+               start: dict[str, float], max_nfev: int, step: float = 0.02,
+               ranking: bool = False) -> dict[str, float]:
     """Trust-region least squares over ``names`` on ``rows``, finite-difference Jacobians
-    evaluated as one batch each; returns the best point evaluated."""
+    evaluated as one batch each (on runs cut to the ranking horizons with ``ranking``);
+    returns the best point evaluated."""
     from scipy.optimize import least_squares
 
     best = [start, math.inf]
@@ -296,7 +297,7 @@ def _local_fit(p: _Problem, names: Sequence[str], rows: Sequence[str],
 
     def fun(z: np.ndarray) -> np.ndarray:
         v = _moved(start, names, z)
-        (r,) = p.residuals([v], rows)
+        (r,) = p.residuals([v], rows, ranking)
         keep(v, r)
         cache[z.tobytes()] = r
         return r
@@ -304,7 +305,7 @@ def _local_fit(p: _Problem, names: Sequence[str], rows: Sequence[str],
     def jac(z: np.ndarray) -> np.ndarray:
         v = _moved(start, names, z)
         pts, h = _fd_points(v, names, step)
-        rs = p.residuals(pts, rows)
+        rs = p.residuals(pts, rows, ranking)
         for vj, rj in zip(pts, rs, strict=True):
             keep(vj, rj)
         r0 = cache.get(z.tobytes())
@@ -328,24 +329,27 @@ def _latin_hypercube(rng: np.random.Generator, n: int, dim: int) -> np.ndarray:
 def _group_search(p: _Problem, names: list[str], rows: Sequence[str],
                   current: dict[str, float], rng: np.random.Generator, samples_per_dim: int,
                   iterations: int) -> dict[str, float]:
-    """A seeded Latin hypercube over the group's box, ranked (one batch) on runs cut to
-    the rows' ranking horizons, then local fits on full runs from the two best starts.
-    Samples: ``samples_per_dim`` per setting (three times that for a single setting: a
-    sampling time's rows are jagged), a fifth of it where some row needs whole runs to
-    rank (they cost several times more)."""
+    """Global search over one group's box: a seeded Latin hypercube and local fits from
+    its best points, both on runs cut to the rows' ranking horizons (cheap), then a local
+    fit on full runs from the best of those. Samples: ``samples_per_dim`` per setting
+    (three times that for a single setting: a sampling time's rows are jagged); where
+    some row needs whole runs to rank, a fifth of that and the local fits on full runs."""
     whole = any(p.ev.claims[k].ranking is None for k in rows)
     per_dim = max(2, samples_per_dim // 5) if whole else samples_per_dim
     n = 2 + per_dim * len(names) * (3 if len(names) == 1 else 1)
     pts = [current] + [_moved(current, names, z) for z in
                        _latin_hypercube(rng, n, len(names))]
-    costs = [float(r @ r) for r in p.residuals(pts, rows, ranking=True)]
-    best, best_cost = current, math.inf
-    for i in np.argsort(costs)[:2]:
-        v = _local_fit(p, names, rows, pts[int(i)], max_nfev=iterations)
-        (r,) = p.residuals([v], rows)
-        if float(r @ r) < best_cost:
-            best, best_cost = v, float(r @ r)
-    return best
+    order = np.argsort([float(r @ r) for r in p.residuals(pts, rows, ranking=True)])
+    if whole:
+        found = [_local_fit(p, names, rows, pts[int(i)], iterations) for i in order[:2]]
+    else:
+        cheap = [_local_fit(p, names, rows, pts[int(i)], iterations, ranking=True)
+                 for i in order[:4]]
+        best = int(np.argmin([float(r @ r) for r in p.residuals(cheap, rows)]))
+        found = [_local_fit(p, names, rows, cheap[best], iterations)]
+    if len(found) == 1:
+        return found[0]
+    return found[int(np.argmin([float(r @ r) for r in p.residuals(found, rows)]))]
 
 
 def blocks(strength: np.ndarray, rows: Sequence[str], groups: Sequence[str], rel: float = 0.1
