@@ -330,26 +330,22 @@ def _group_search(p: _Problem, names: list[str], rows: Sequence[str],
                   current: dict[str, float], rng: np.random.Generator, samples_per_dim: int,
                   iterations: int) -> dict[str, float]:
     """Global search over one group's box: a seeded Latin hypercube and local fits from
-    its best points, both on runs cut to the rows' ranking horizons (cheap), then a local
-    fit on full runs from the best of those. Samples: ``samples_per_dim`` per setting
-    (three times that for a single setting: a sampling time's rows are jagged); where
-    some row needs whole runs to rank, a fifth of that and the local fits on full runs."""
+    its four best points, both on runs cut to the rows' ranking horizons (cheap), then a
+    local fit on full runs from the best of those. Samples: ``samples_per_dim`` per
+    setting (three times that for a single setting: a sampling time's rows are jagged).
+    Where some row needs whole runs to rank, an eighth of that, and one local fit."""
     whole = any(p.ev.claims[k].ranking is None for k in rows)
-    per_dim = max(2, samples_per_dim // 5) if whole else samples_per_dim
+    per_dim = max(2, samples_per_dim // 8) if whole else samples_per_dim
     n = 2 + per_dim * len(names) * (3 if len(names) == 1 else 1)
     pts = [current] + [_moved(current, names, z) for z in
                        _latin_hypercube(rng, n, len(names))]
     order = np.argsort([float(r @ r) for r in p.residuals(pts, rows, ranking=True)])
     if whole:
-        found = [_local_fit(p, names, rows, pts[int(i)], iterations) for i in order[:2]]
-    else:
-        cheap = [_local_fit(p, names, rows, pts[int(i)], iterations, ranking=True)
-                 for i in order[:4]]
-        best = int(np.argmin([float(r @ r) for r in p.residuals(cheap, rows)]))
-        found = [_local_fit(p, names, rows, cheap[best], iterations)]
-    if len(found) == 1:
-        return found[0]
-    return found[int(np.argmin([float(r @ r) for r in p.residuals(found, rows)]))]
+        return _local_fit(p, names, rows, pts[int(order[0])], iterations)
+    cheap = [_local_fit(p, names, rows, pts[int(i)], iterations, ranking=True)
+             for i in order[:4]]
+    best = int(np.argmin([float(r @ r) for r in p.residuals(cheap, rows)]))
+    return _local_fit(p, names, rows, cheap[best], iterations)
 
 
 def blocks(strength: np.ndarray, rows: Sequence[str], groups: Sequence[str], rel: float = 0.1
@@ -411,7 +407,7 @@ class Fit:
 
 def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
         scenarios: dict[int, Scenario] | None = None, targets: dict[str, float] | None = None,
-        seed: int = 0, threads: int = 2, budget: int = 2000, samples_per_dim: int = 20,
+        seed: int = 0, threads: int = 2, budget: int = 3000, samples_per_dim: int = 30,
         progress: Callable[[str], None] | None = None) -> Fit:
     """Fit the open settings ``names`` (default: all) to the claims ``rows``.
 
@@ -454,7 +450,7 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
                     f"{ev.n_runs} runs")
             if len(b_groups) > 1:
                 b_names = [n for n in active if SETTINGS[n].group in b_groups]
-                current = _local_fit(p, b_names, b_rows, current, max_nfev=5)
+                current = _local_fit(p, b_names, b_rows, current, max_nfev=4)
             say(f"block of {len(b_rows)} rows, groups {', '.join(b_groups)}: "
                 f"{ev.n_evals} evaluations, {ev.n_runs} runs")
     except _BudgetSpent:

@@ -36,8 +36,8 @@ FIG29_L_R = tuple(round(float(v), 2) for v in np.arange(1.8, 3.01, 0.1))  # m
 RunKey = tuple  # (case, controller) or ("fig29", controller, M_R, L_r)
 #: claims settled early in a run (key prefix -> s): a global search may rank its samples
 #: on runs cut there (the Tables' maxima over 60 s and x_wm at the end are not)
-RANKING = {"ekf_": 10.0, "table7_": 10.0, "esmc_oscillation": 1.0, "smc_oscillation": 1.0,
-           "v_theta_difference_at": 1.0}
+RANKING = {"ekf_convergence_time": 20.0, "ekf_": 10.0, "table7_": 10.0,
+           "esmc_oscillation": 1.0, "smc_oscillation": 1.0, "v_theta_difference_at": 1.0}
 #: claims that read the first sample only (their runs can stop after one step)
 FIRST_SAMPLE = ("esmc_v_theta_initial", "smc_v_theta_initial", "initial_v_theta_difference",
                 "table7_initial_tilt", "table7_v_initial")
