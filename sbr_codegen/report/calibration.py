@@ -133,9 +133,10 @@ def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
         L.append(f"- {comp} (crossing the box moves the rows by {d.singular_value:.2g} of "
                  "their rounding)")
     L += ["", "z is a setting's position in its box (log10 for scales), 0 at the low end, 1 "
-          "at the high end. A setting is *undetermined* when it can move by more than a "
-          "quarter of its box and fit equally well: along its walked range, or along a flat "
-          "direction across the box.", "", "## Sensitivity at the defaults", "",
+          "at the high end. The range of a setting is what was walked and evaluated (every "
+          "fitted row within its rounding), widened along each flat direction to where its "
+          "straight line leaves the box (first order). A setting is *undetermined* when that "
+          "range spans more than a quarter of its box.", "", "## Sensitivity at the defaults", "",
           "d r / d z by forward differences (one step of 0.05 of the box), r the residual of "
           "the row: which paper number depends on which open setting.", "",
           "| row | " + " | ".join(f.names) + " |", "|---" * (len(f.names) + 1) + "|"]

@@ -82,7 +82,7 @@ OPEN_SETTINGS: tuple[OpenSetting, ...] = (
 SETTINGS = {s.name: s for s in OPEN_SETTINGS}
 METRIC_SETTINGS = ("settle_band",)  # define metrics only: changing them needs no new run
 #: a setting that can move more than this share of its box and fit equally well (along its
-#: walked range, or along a flat direction across the box) is reported as a range
+#: walked range, or along a flat direction across the box) is reported as undetermined
 UNDETERMINED_Z = 0.25
 PROFILE_Z = 0.05  # a linearised range wider than this share of the box is walked
 #: Search order: the sampling time first (it sets what every later run costs), the
@@ -465,10 +465,13 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
         f"{ev.n_runs} runs")
     region = tuple(h[0] for h in p.history if np.max(np.abs(h[1] - r) / tau) <= 1.0)
     ranges = {n: _range(n, active, Jw, current, region) for n in names}
-    spans = {n: max([SETTINGS[n].to_z(ranges[n][1]) - SETTINGS[n].to_z(ranges[n][0]),
-                     *(abs(f.direction.get(n, 0.0)) * _length(f, current) for f in flat)])
-             for n in active}
-    undetermined = tuple(n for n in names if n not in active or spans[n] > UNDETERMINED_Z)
+    for f in flat:  # the straight line along a flat direction, inside the box
+        for n, (a, b) in _extent(f, current).items():
+            lo, hi = ranges[n]
+            ranges[n] = (min(lo, a), max(hi, b))
+    undetermined = tuple(n for n in names if n not in active or
+                         SETTINGS[n].to_z(ranges[n][1]) - SETTINGS[n].to_z(ranges[n][0])
+                         > UNDETERMINED_Z)
     measures = next(h[2] for h in p.history if h[0] is current and h[2] is not None)
     ev.close()
     return Fit(rows, names, active, start, current, cost,
@@ -478,15 +481,19 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
                region, ev.n_evals, ev.n_runs, time.perf_counter() - t0)
 
 
-def _length(f: Flat, at: dict[str, float]) -> float:
-    """How far (in z) the straight line through ``at`` along a flat direction runs
-    inside the box: the extent over which the rows cannot tell its points apart."""
+def _extent(f: Flat, at: dict[str, float]) -> dict[str, tuple[float, float]]:
+    """Each setting's values along the straight line through ``at`` in a flat direction,
+    as far as it runs inside the box: to first order, the rows cannot tell them apart."""
     names = list(f.direction)
     v, z = np.array([f.direction[n] for n in names]), _z(at, names)
     with np.errstate(divide="ignore", invalid="ignore"):
-        up = np.where(v > 0, (1 - z) / v, np.where(v < 0, -z / v, np.inf))
-        down = np.where(v > 0, z / v, np.where(v < 0, (z - 1) / v, np.inf))
-    return float(np.min(up) + np.min(down))
+        up = float(np.min(np.where(v > 0, (1 - z) / v, np.where(v < 0, -z / v, np.inf))))
+        down = float(np.min(np.where(v > 0, z / v, np.where(v < 0, (z - 1) / v, np.inf))))
+    out = {}
+    for n, zn, c in zip(names, z, v, strict=True):
+        ends = sorted(SETTINGS[n].from_z(zn + c * t) for t in (-down, up))
+        out[n] = (ends[0], ends[1])
+    return out
 
 
 def _range(n: str, active: Sequence[str], Jw: np.ndarray, at: dict[str, float],
