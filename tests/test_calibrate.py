@@ -10,22 +10,24 @@ import pytest
 from sbr_codegen.cli import main
 from sbr_codegen.runtime.scenario import ScenarioError, load_case
 from sbr_codegen.studies import calibrate as C
+from sbr_codegen.studies import open_settings as O
 from sbr_codegen.studies.claims import Claim, Measure, claims_of
+from sbr_codegen.studies.evaluate import Evaluator
 
 DURATION = 2.0  # s: short runs keep each evaluation at a few milliseconds
 
 
 @pytest.fixture(scope="module")
 def short():
-    return {n: C.load_case(n).with_changes(duration=DURATION) for n in C.CASES}
+    return {n: load_case(n).with_changes(duration=DURATION) for n in C.CASES}
 
 
 def _synthetic(short, rows, truth, digits=None):
     """What the project reports for ``rows`` under ``truth`` (other settings: defaults),
     optionally rounded to ``digits`` significant digits as the paper prints them."""
     claims = claims_of(short)
-    values = dict(C.setting_values(short[1]), **truth)
-    ev = C.Evaluator(short, claims)
+    values = dict(O.setting_values(short[1]), **truth)
+    ev = Evaluator(short, claims)
     (m,) = ev.measure([values], rows)
     ev.close()
     return {k: float(f"{m[k].value:.{digits}g}") if digits else m[k].value for k in rows}
@@ -45,7 +47,7 @@ def test_recovers_the_identifiable_settings_and_flags_the_others(short):
     assert f.values["Ts"] == pytest.approx(0.0018, rel=0.03)
     assert f.cost < 1e-3
     assert "settle_band" in f.undetermined and "settle_band" not in f.active
-    assert f.ranges["settle_band"] == (C.SETTINGS["settle_band"].lo, C.SETTINGS["settle_band"].hi)
+    assert f.ranges["settle_band"] == (O.SETTINGS["settle_band"].lo, O.SETTINGS["settle_band"].hi)
     assert not {"delta_amplitude", "Ts"} & set(f.undetermined)
 
 
@@ -77,13 +79,13 @@ def test_fit_is_deterministic_for_a_seed(short):
 
 
 def test_settings_map_onto_scenarios_and_back(short):
-    values = dict(C.setting_values(short[1]), Ts=0.002, delta_amplitude=0.05, R_states=1e-6,
+    values = dict(O.setting_values(short[1]), Ts=0.002, delta_amplitude=0.05, R_states=1e-6,
                   Q_L_r=1e-3, x_wm_dot0=0.2)
-    sc = C.with_settings(short[4], values)
-    assert C.setting_values(sc) == values
+    sc = O.with_settings(short[4], values)
+    assert O.setting_values(sc) == values
     assert all((sc.gains[c] == short[4].gains[c]).all() for c in sc.gains)
     assert (sc.rider.M_R, sc.rider.L_r) == (200.0, 3.0)
-    for s in C.OPEN_SETTINGS:
+    for s in O.OPEN_SETTINGS:
         for v in (s.lo, s.hi, 0.5 * (s.lo + s.hi)):
             assert s.from_z(s.to_z(v)) == pytest.approx(v, rel=1e-12, abs=1e-300)
 
@@ -92,8 +94,8 @@ def test_runs_are_shared_between_cases_and_points(short):
     """Cases 1 and 4 run the same ESMC (K_theta = 2, 200 kg); the settling band is a
     metric, not a run input: two points differing only in it need no second run."""
     claims = claims_of(short)
-    ev = C.Evaluator(short, claims)
-    base = C.setting_values(short[1])
+    ev = Evaluator(short, claims)
+    base = O.setting_values(short[1])
     rows = ["1.ekf_convergence_time", "4.table7_settling_time"]
     a, b = ev.measure([base, dict(base, settle_band=1e-4)], rows)
     assert ev.n_runs == 1
@@ -120,7 +122,7 @@ def test_residuals_and_agreement():
 
 
 def test_every_paper_key_has_a_measurement_and_the_default_rows_exist():
-    claims = claims_of({n: C.load_case(n) for n in C.CASES})
+    claims = claims_of({n: load_case(n) for n in C.CASES})
     assert set(C.DEFAULT_FIT) <= set(claims)
     assert {"2.smc_stable", "3.max_delta_difference", "6.esmc_oscillation_end",
             "1.ekf_convergence_time", "4.table7_settling_time",

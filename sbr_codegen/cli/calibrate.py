@@ -14,6 +14,7 @@ from sbr_codegen.report import calibration, files
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies import calibrate, classify
 from sbr_codegen.studies.claims import claims_of
+from sbr_codegen.studies.open_settings import SETTINGS
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -53,8 +54,7 @@ def run(args: argparse.Namespace) -> int:
     claims = claims_of(scenarios)
     rows = _names(args.fit, [k for k, c in claims.items() if c.fittable], "--fit",
                   calibrate.DEFAULT_FIT)
-    names = _names(args.settings, list(calibrate.SETTINGS), "--settings",
-                   tuple(calibrate.SETTINGS))
+    names = _names(args.settings, list(SETTINGS), "--settings", tuple(SETTINGS))
     out = out_folder(args.out)
 
     def say(msg: str) -> None:

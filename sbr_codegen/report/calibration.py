@@ -15,8 +15,9 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.report import files
-from sbr_codegen.studies.calibrate import SETTINGS, Fit, overlay
+from sbr_codegen.studies.calibrate import Fit
 from sbr_codegen.studies.classify import Verdict
+from sbr_codegen.studies.open_settings import SETTINGS, overlay
 
 
 def _num(v):
@@ -41,8 +42,8 @@ def to_dict(f: Fit, verdicts: list[Verdict], evidence: dict, seconds: float) -> 
               for n in f.names}
     fit = {"rows": list(f.rows), "residuals": {k: _num(r) for k, r in f.residuals.items()},
            "cost": _num(f.cost), "tolerances": f.tolerances, "settings": detail,
-           "flat_directions": [{"direction": d.direction, "singular_value": _num(d.singular_value)}
-                               for d in f.flat],
+           "flat_directions": [{"direction": d.direction, "singular_value": _num(d.singular_value),
+                                "note": d.note} for d in f.flat],
            "blocks": [{"rows": list(r), "groups": list(g)} for r, g in f.blocks],
            "sensitivity_at_defaults": {
                k: {n: _num(f.sensitivity[i, j]) for j, n in enumerate(f.names)}
@@ -130,8 +131,8 @@ def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
         L.append("None: every fitted setting is determined by the fitted rows.")
     for d in f.flat:
         comp = " + ".join(f"{c:+.2f}·z({n})" for n, c in d.direction.items() if abs(c) >= 0.05)
-        L.append(f"- {comp} (crossing the box moves the rows by {d.singular_value:.2g} of "
-                 "their rounding)")
+        L.append(f"- {comp}: " + (d.note or f"crossing the box moves the rows by "
+                                           f"{d.singular_value:.2g} of their rounding"))
     L += ["", "z is a setting's position in its box (log10 for scales), 0 at the low end, 1 "
           "at the high end. The range of a setting is what was walked and evaluated (every "
           "fitted row within its rounding), widened along each flat direction to where its "
