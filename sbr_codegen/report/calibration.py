@@ -43,7 +43,7 @@ def to_dict(f: Fit, verdicts: list[Verdict], evidence: dict, seconds: float) -> 
     fit = {"rows": list(f.rows), "residuals": {k: _num(r) for k, r in f.residuals.items()},
            "cost": _num(f.cost), "tolerances": f.tolerances, "settings": detail,
            "flat_directions": [{"direction": d.direction, "singular_value": _num(d.singular_value),
-                                "note": d.note} for d in f.flat],
+                                "note": d.note, "exact": d.exact} for d in f.flat],
            "blocks": [{"rows": list(r), "groups": list(g)} for r, g in f.blocks],
            "sensitivity_at_defaults": {
                k: {n: _num(f.sensitivity[i, j]) for j, n in enumerate(f.names)}
@@ -137,7 +137,9 @@ def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
           "at the high end. The range of a setting is what was walked and evaluated (every "
           "fitted row within its rounding), widened along each flat direction to where its "
           "straight line leaves the box (first order). A setting is *undetermined* when that "
-          "range spans more than a quarter of its box.", "", "## Sensitivity at the defaults", "",
+          "range spans more than a quarter of its box, or when it lies in an exact invariance "
+          "of the model (then only ratios are determined and the range ends where the box "
+          "does).", "", "## Sensitivity at the defaults", "",
           "d r / d z by forward differences (one step of 0.05 of the box), r the residual of "
           "the row: which paper number depends on which open setting.", "",
           "| row | " + " | ".join(f.names) + " |", "|---" * (len(f.names) + 1) + "|"]

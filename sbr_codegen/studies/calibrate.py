@@ -248,7 +248,7 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
             ranges[n] = (min(lo, a), max(hi, b))
     undetermined = tuple(n for n in names if n not in active or
                          SETTINGS[n].to_z(ranges[n][1]) - SETTINGS[n].to_z(ranges[n][0])
-                         > F.UNDETERMINED_Z)
+                         > F.UNDETERMINED_Z or any(f.exact and n in f.direction for f in flat))
     measures = next(h[2] for h in p.history if h[0] is current and h[2] is not None)
     ev.close()
     return Fit(rows, names, active, start, current, cost,

@@ -32,6 +32,7 @@ class Flat:
     direction: dict[str, float]   # setting -> component (unit vector in z)
     singular_value: float
     note: str = ""
+    exact: bool = False  # an invariance of the model (only ratios are determined)
 
 
 EKF_SCALING = ("P0_states", "P0_M_R", "P0_L_r", "Q_states", "Q_M_R", "Q_L_r", "R_states")
@@ -60,7 +61,7 @@ def ekf_scaling(p: Problem, at: dict[str, float], active: Sequence[str], r0: np.
         return ()
     return (Flat({n: float(c) for n, c in zip(EKF_SCALING, v, strict=True)}, worst,
                  f"exact: P0, Q, R scaled together by 10^{t * step:+.2g} moved the rows by "
-                 f"{worst:.2g} of their rounding"),)
+                 f"{worst:.2g} of their rounding: only their ratios are determined", True),)
 
 
 def extent(f: Flat, at: dict[str, float]) -> dict[str, tuple[float, float]]:
