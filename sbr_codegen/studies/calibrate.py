@@ -47,6 +47,7 @@ from sbr_codegen.studies.evaluate import (
 from sbr_codegen.studies.open_settings import SETTINGS, setting_values
 
 CASES = tuple(range(1, 8))
+NOISE = 1e-6  # |d residual / dz| below this is rounding, not a dependence
 #: Search order: the sampling time first (it sets what every later run costs), the
 #: EKF before the initial state and band (it shapes the ESMC runs those rows read).
 #: Search order: the sampling time first (it sets what every later run costs), the
@@ -138,9 +139,9 @@ def blocks(strength: np.ndarray, rows: Sequence[str], groups: Sequence[str], rel
     """Independent sub-problems: connected (rows, groups of settings), linked where a
     group's sensitivity is at least ``rel`` of the row's strongest (``strength``: rows x
     groups, max |d residual / dz| over the group's settings)."""
-    link = (strength >= rel * strength.max(axis=1, keepdims=True)) & (strength > 0)
+    link = (strength >= rel * strength.max(axis=1, keepdims=True)) & (strength > NOISE)
     for j in range(len(groups)):  # a group that moves some row joins its strongest row
-        if strength[:, j].max() > 0 and not link[:, j].any():
+        if strength[:, j].max() > NOISE and not link[:, j].any():
             link[np.argmax(strength[:, j]), j] = True
     seen, out = set(), []
     for i0 in range(len(rows)):
@@ -212,7 +213,7 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
     strength = np.stack([np.abs(S[:, [j for j, n in enumerate(names)
                                       if SETTINGS[n].group == g]]).max(axis=1)
                          for g in groups], axis=1)
-    live = [g for j, g in enumerate(groups) if strength[:, j].max() > 1e-6]
+    live = [g for j, g in enumerate(groups) if strength[:, j].max() > NOISE]
     parts = sorted(blocks(strength[:, [groups.index(g) for g in live]], rows, live),
                    key=lambda part: min(GROUP_ORDER.index(g) for g in part[1]))
     active = tuple(n for n in names if SETTINGS[n].group in live)
