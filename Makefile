@@ -6,7 +6,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-stamp
 
-.PHONY: install test regenerate reproduce bench lint clean
+.PHONY: install test fuzz regenerate reproduce bench lint clean
 
 # Create .venv and install the project (editable) with its dev extra; redone when
 # pyproject.toml changes.
@@ -22,6 +22,13 @@ install: $(STAMP)
 # Run the whole test suite (includes the generated-code staleness gate).
 test: install
 	$(BIN)/python -m pytest
+
+# The fuzz campaign of the input contract (tests/test_fuzz.py; `make test` runs a few
+# hundred of its examples): 10,000 mutated scenario files and argument lists, fixed seed;
+# prints the tally (tried, refused, ran, failed) and fails if any broke the contract.
+FUZZ_EXAMPLES ?= 10000
+fuzz: install
+	SBR_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz.py -q -s -p no:cacheprovider
 
 # Re-derive the model and re-emit generated/ (the only writer of generated/).
 # derive -> emit (CasADi C + header + manifest) -> compile the shared library.

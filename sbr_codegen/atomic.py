@@ -1,13 +1,16 @@
 """Atomic file writes (temp file in the same folder + rename): no half-written outputs.
 
-The one writer of every file the project produces (generated code, results, reports).
+The one writer of every file the project produces (generated code, results, reports);
+:func:`staged_folder` makes a whole command's output folder appear at once, or not at all.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 
@@ -27,3 +30,40 @@ def write_with(path: Path, writer: Callable[[Path], None]) -> None:
 
 def write_text(path: Path, text: str) -> None:
     write_with(path, lambda p: p.write_text(text, encoding="utf-8"))
+
+
+def existing_ancestor(path: Path) -> Path:
+    """The nearest of ``path``'s parents that exists (``path``'s folder is created there)."""
+    for parent in Path(os.path.abspath(path)).parents:
+        if parent.exists():
+            return parent
+    return Path(os.path.abspath(os.sep))
+
+
+@contextlib.contextmanager
+def staged_folder(out: Path) -> Iterator[Path]:
+    """A hidden temporary folder beside ``out`` to write a command's outputs into: it
+    becomes ``out`` (or is merged into an existing ``out``, file by file) when the block
+    ends normally and is removed if it raises, so a failed or refused command leaves
+    nothing behind (no folder, no partial file)."""
+    out = Path(out)
+    tmp = Path(tempfile.mkdtemp(dir=existing_ancestor(out), prefix=f".{out.name or 'out'}."))
+    os.chmod(tmp, 0o755)
+    try:
+        yield tmp
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if out.exists():
+            _merge(tmp, out)
+        else:
+            os.rename(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _merge(src: Path, dst: Path) -> None:
+    for entry in sorted(src.iterdir()):
+        target = dst / entry.name
+        if entry.is_dir() and target.is_dir():
+            _merge(entry, target)
+        else:
+            os.replace(entry, target)

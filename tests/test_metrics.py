@@ -121,8 +121,9 @@ def test_run_metrics_known_answers():
     assert set(r) == {
         "fell", "fell_at", "max_abs_theta_after_skip", "settling_time", "steady_state_error",
         "x_wm_end", "max_abs_x_wm_dot", "max_delta_tracking_error", "v_theta_initial",
-        "max_abs_v_theta", "rms_v_theta", "chattering",
+        "max_abs_v_theta", "rms_v_theta", "chattering", "null_reasons",
     }
+    assert r["null_reasons"] == {"fell_at": "the run did not fall"}
 
 
 def test_fallen_run_has_no_settling_time_and_fell_true():
@@ -246,7 +247,7 @@ def pair(duration: float = 60.0, ts: float = 1e-2):
 def test_comparison_rows_known_differences():
     esmc, smc = pair()
     rows = m.comparison_rows(esmc, smc)
-    assert list(rows) == [k for k, _, _ in m.TABLE_ROWS]
+    assert list(rows) == [k for k, _, _ in m.TABLE_ROWS] + ["null_reasons"]
     assert rows["max_theta_p_difference"] == pytest.approx(0.0005)
     assert rows["max_delta_difference"] == pytest.approx(0.012)
     assert rows["x_wm_difference_at_end"] == pytest.approx(6.2)
@@ -271,7 +272,7 @@ def test_comparison_rows_rejects_different_grids_and_identical_runs_give_zero():
     with pytest.raises(ValueError):
         m.comparison_rows(esmc, dict(smc, t=smc["t"] * 1.01))
     rows = m.comparison_rows(esmc, esmc)
-    assert all(v == 0.0 for v in rows.values())
+    assert rows.pop("null_reasons") == {} and all(v == 0.0 for v in rows.values())
 
 
 def test_v_theta_difference_at():

@@ -4,7 +4,9 @@
 Each subcommand module has ``add_arguments(parser)`` and ``run(args) -> int``: it parses,
 calls a study, hands the result to the report writers. Bad usage anywhere raises
 :class:`~sbr_codegen.cli.args.UsageError` (or a scenario's ``ScenarioError``), turned into
-the one-line refusal here, once.
+the one-line refusal here, once. Every other failure is one line too: a system error
+(a disk full, a file that vanished) exits 1 naming it; an internal error (a bug) exits 1
+with the traceback saved to a log file (``--debug`` shows it instead).
 """
 
 from __future__ import annotations
@@ -13,9 +15,14 @@ import argparse
 import importlib
 import os
 import sys
+import tempfile
+import traceback
 
 from sbr_codegen.cli.args import UsageError
 from sbr_codegen.runtime.scenario import ScenarioError
+
+PROG = "sbr-codegen"
+MAX_LINE = 2000  # characters of the one stderr line
 
 #: subcommand -> one-line help; the module is sbr_codegen.cli.<subcommand>.
 COMMANDS: dict[str, str] = {
@@ -35,7 +42,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="sbr-codegen", description=__doc__.splitlines()[0])
+    parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an internal error instead of logging it")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, help_ in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
@@ -45,16 +54,52 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _say(message: str) -> None:
+    """One line on stderr, whatever the message holds."""
+    line = " ".join(str(message).split())
+    print(line if len(line) <= MAX_LINE else line[:MAX_LINE - 3] + "...", file=sys.stderr)
+
+
+def _log(exc: BaseException) -> str:
+    """The traceback of ``exc`` in a new log file; its path."""
+    fd, path = tempfile.mkstemp(prefix=f"{PROG}-error-", suffix=".log")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(f"{PROG} {' '.join(sys.argv[1:])}\n")
+        f.write("".join(traceback.format_exception(exc)))
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
+    debug = False
     try:
         args = build_parser().parse_args(argv)
+        debug = args.debug
         return args._run(args)
-    except UsageError as exc:
-        print(exc, file=sys.stderr)
+    except (UsageError, ScenarioError) as exc:
+        text = str(exc)
+        _say(text if text.startswith(PROG) else f"{PROG}: error: {text}")
         return 2
-    except ScenarioError as exc:
-        print(f"sbr-codegen: error: {exc}", file=sys.stderr)
-        return 2
+    except SystemExit as exc:  # --help
+        return exc.code if isinstance(exc.code, int) else 2
     except BrokenPipeError:  # output piped into `head` and the like: not an error
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (silence the flush at exit)
         return 0
+    except KeyboardInterrupt:
+        _say(f"{PROG}: interrupted; nothing written")
+        return 130
+    except MemoryError:
+        _say(f"{PROG}: error: out of memory; nothing written (lower [limits] max_memory_gb "
+             "of the scenario, or ask for less)")
+        return 1
+    except OSError as exc:  # the system failed (a disk full, a file gone): not a bug
+        if debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        _say(f"{PROG}: error: {where}{exc.strerror or exc}; nothing written")
+        return 1
+    except Exception as exc:
+        if debug:
+            raise
+        _say(f"{PROG}: internal error ({type(exc).__name__}: {exc}); this is a bug, please "
+             f"report it with the traceback saved in {_log(exc)} (or rerun with --debug)")
+        return 1

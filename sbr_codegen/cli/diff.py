@@ -8,6 +8,7 @@ import argparse
 import json
 
 from sbr_codegen.cli.args import UsageError
+from sbr_codegen.runtime.textfile import show
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,16 +28,17 @@ def run(args: argparse.Namespace) -> int:
 
         rows = changes(args.item)
         if args.item is not None and not rows:
-            raise UsageError(f"sbr-codegen diff: error: unknown generated item {args.item!r}")
-        print(json.dumps(rows, indent=2) if args.json else diff_text.changes_table(rows))
+            raise UsageError(f"sbr-codegen diff: error: unknown generated item {show(args.item)}")
+        print(json.dumps(rows, indent=2, allow_nan=False) if args.json
+              else diff_text.changes_table(rows))
         return 1 if any(r["status"] != "unchanged" for r in rows) else 0
     if args.item is not None and args.item not in printed.BY_NAME:
-        raise UsageError(f"sbr-codegen diff: error: unknown item {args.item!r}; known: "
+        raise UsageError(f"sbr-codegen diff: error: unknown item {show(args.item)}; known: "
                          f"{', '.join(printed.BY_NAME)}")
     results = check.compare()
     shown = [r for r in results if args.item in (None, r.name)]
     if args.json:
-        print(json.dumps([r.as_json() for r in shown], indent=2))
+        print(json.dumps([r.as_json() for r in shown], indent=2, allow_nan=False))
     elif args.item is not None:
         print(diff_text.item(shown[0]))
     else:

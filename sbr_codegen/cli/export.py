@@ -8,7 +8,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from sbr_codegen.cli.args import UsageError
+from sbr_codegen.cli.args import UsageError, out_folder
 from sbr_codegen.codegen import export
 from sbr_codegen.report.export_md import timing_section
 from sbr_codegen.runtime.scenario import load_case
@@ -27,6 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    out_folder(args.out)  # a usable path, then the export's own rule (replaced whole)
     try:
         export.check_out(args.out)
     except export.ExportError as exc:

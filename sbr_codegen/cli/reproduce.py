@@ -14,15 +14,17 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
+    MAX_THREADS,
     UsageError,
     add_series_arguments,
     case_list,
     controller_list,
-    count,
+    integer_in,
     out_folder,
-    positive_seconds,
+    setting,
 )
 from sbr_codegen.report import animation, files, plots, reproduce_md
+from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import KNOWN
 from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
 from sbr_codegen.runtime.sim import Run
@@ -32,14 +34,15 @@ from sbr_codegen.timing import PartTimes
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
-    p.add_argument("--duration", type=positive_seconds,
+    p.add_argument("--duration", type=setting("simulation", "duration"),
                    help="override every case's duration [s]")
     p.add_argument("--cases", type=case_list, default=list(range(1, 8)),
                    help="cases to run, e.g. 1-7 or 1,4,7")
     p.add_argument("--controllers", type=controller_list,
                    help=f"controllers to run (default every one with gains: {','.join(KNOWN)}"
                         "); ESMC and SMC always, for the paper's comparison")
-    p.add_argument("--jobs", type=count, default=os.cpu_count() or 1,
+    p.add_argument("--jobs", type=integer_in(1, MAX_THREADS, "a number of processes"),
+                   default=min(os.cpu_count() or 1, MAX_THREADS),
                    help="processes for the cases (default: one per core)")
     add_series_arguments(p)
 
@@ -74,14 +77,19 @@ def run(args: argparse.Namespace) -> int:
     if args.controllers and not set(CONTROLLERS) <= set(args.controllers):
         raise UsageError(f"--controllers {','.join(args.controllers)}: reproduce needs "
                          f"{' and '.join(CONTROLLERS)} (the paper's comparison)")
+    origin = None if args.duration is None else f"--duration {args.duration:g}"
     scenarios = {}
     for n in args.cases:  # default: every controller that has its gains (designed or set)
         sc = load_case(n)
         every = [c for c, k in KNOWN.items() if k.designed or c in sc.gains]
-        scenarios[n] = sc.with_changes(controllers=args.controllers or every)
-    if args.duration is not None:
-        scenarios = {n: sc.with_changes(duration=args.duration) for n, sc in scenarios.items()}
-    out = out_folder(args.out)
+        scenarios[n] = sc.with_changes(origin, controllers=args.controllers or every,
+                                       **({} if args.duration is None
+                                          else {"duration": args.duration}))
+    work = cases.reproduce_work(scenarios, args.duration, args.jobs)
+    limits.check(limits.combine(f"{work.what} and Table 7", work, table7.work(scenarios)),
+                 next(iter(scenarios.values())).limits, f"reproduce with {origin or 'defaults'}",
+                 "use a shorter --duration or fewer --cases")
+    final = out_folder(args.out)
     t0 = time.perf_counter()
     last = [t0]  # when the previous case was done
     times = PartTimes()
@@ -95,22 +103,23 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
         last[0] = now
 
-    on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
-    summary = cases.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                              on_sweep=functools.partial(write_sweep, out=out / "sweep"),
-                              workers=args.jobs, times=times)
-    with times("sweep"):  # Table 7's payload sweeps and saturated runs
-        summary["table7"] = table7.measure(scenarios, summary["cases"])
-    with times("figures"):
-        files.save_figure(plots.rider_figure(summary["fig28"]), out / "fig28.png")
-    with times("files"):
-        summary["elapsed_seconds"] = time.perf_counter() - t0
-        summary["profile_seconds"] = dict(times.seconds)  # summed over the processes
-        files.write_json(out / "summary.json", {**summary, "cases": {
-            str(n): r for n, r in summary["cases"].items()}})
-        atomic.write_text(out / "report.md",
-                          reproduce_md.render(scenarios, summary["cases"], summary))
+    with atomic.staged_folder(final) as out:
+        on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
+        summary = cases.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
+                                  on_sweep=functools.partial(write_sweep, out=out / "sweep"),
+                                  workers=args.jobs, times=times)
+        with times("sweep"):  # Table 7's payload sweeps and saturated runs
+            summary["table7"] = table7.measure(scenarios, summary["cases"])
+        with times("figures"):
+            files.save_figure(plots.rider_figure(summary["fig28"]), out / "fig28.png")
+        with times("files"):
+            summary["elapsed_seconds"] = time.perf_counter() - t0
+            summary["profile_seconds"] = dict(times.seconds)  # summed over the processes
+            files.write_json(out / "summary.json", {**summary, "cases": {
+                str(n): r for n, r in summary["cases"].items()}})
+            atomic.write_text(out / "report.md",
+                              reproduce_md.render(scenarios, summary["cases"], summary))
     parts = ", ".join(f"{k} {v:.2f}" for k, v in times.seconds.items())
-    print(f"wrote {out / 'report.md'} ({time.perf_counter() - t0:.1f} s; seconds per part, "
+    print(f"wrote {final / 'report.md'} ({time.perf_counter() - t0:.1f} s; seconds per part, "
           f"summed over {min(args.jobs, len(scenarios))} processes: {parts})", file=sys.stderr)
     return 0

@@ -1,20 +1,23 @@
 """`sbr-codegen simulate --case N | --scenario FILE.toml [--out DIR] [--controllers LIST]
-[--csv] [--compress]`: the scenario's controllers (ESMC and SMC by default) side by side on
-one scenario; writes the time series, summary.json and the figures."""
+[--csv] [--compress] [--summary-only]`: the scenario's controllers (ESMC and SMC by default)
+side by side on one scenario; writes the time series, summary.json and the figures
+(``--summary-only``: summary.json alone, from runs that keep no time series)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
     add_series_arguments,
     case_number,
     controller_list,
     out_folder,
-    positive_seconds,
+    setting,
 )
 from sbr_codegen.report import files, plots
+from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.manifest import MODELS
 from sbr_codegen.runtime.scenario import load, load_case
 from sbr_codegen.studies import cases
@@ -25,32 +28,54 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src.add_argument("--case", type=case_number, help="the paper's case 1-7")
     src.add_argument("--scenario", type=Path, help="a scenario TOML file")
     p.add_argument("--out", type=Path, help="output folder (default results/caseN)")
-    p.add_argument("--duration", type=positive_seconds, help="override the duration [s]")
+    p.add_argument("--duration", type=setting("simulation", "duration"),
+                   help="override the duration [s]")
     p.add_argument("--model", choices=MODELS, help="override the plant model")
     p.add_argument("--controllers", type=controller_list,
                    help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
     add_series_arguments(p)
+    p.add_argument("--summary-only", action="store_true",
+                   help="keep no time series (long runs): summary.json only, no figures")
+
+
+def _fmt(v, spec: str) -> str:
+    return "—" if v is None else format(v, spec)
+
+
+def _shown(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else ",".join(v) if isinstance(v, tuple) else v
 
 
 def run(args: argparse.Namespace) -> int:
     sc = load_case(args.case) if args.case is not None else load(args.scenario)
     changes = {k: v for k, v in (("duration", args.duration), ("model", args.model),
                                  ("controllers", args.controllers)) if v is not None}
-    sc = sc.with_changes(**changes)
-    out = out_folder(args.out or Path("results") / (f"case{args.case}" if args.case else sc.name))
-    runs, result = cases.run_scenario(sc)
-    summary = {"settings": cases.settings_of(sc), "scenario": sc.name, **result,
-               "verdicts": cases.verdicts(sc.paper, result)}
-    files.write_timeseries(runs, out, with_csv=args.csv, compress=args.compress)
-    files.save_figure(plots.case_figure(runs, sc.title), out / "states.png")
-    if "ESMC" in runs:
-        files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
-                                           f"{sc.title}: EKF"), out / "ekf.png")
-    files.write_json(out / "summary.json", summary)
-    for c in runs:
+    origin = " ".join(f"--{k} {_shown(v)}" for k, v in changes.items()) or None
+    sc = sc.with_changes(origin, **changes)
+    n_runs = len(sc.simulation.controllers)
+    limits.check(limits.runs(sc, n_runs, kept=0 if args.summary_only else n_runs), sc.limits,
+                 sc.source if origin is None else f"{sc.source} with {origin}",
+                 "use a shorter duration", None if args.summary_only else "--summary-only")
+    final = out_folder(args.out or Path("results") / (f"case{args.case}" if args.case else sc.name))
+    with atomic.staged_folder(final) as out:
+        if args.summary_only:
+            result = cases.run_summary(sc)
+        else:
+            runs, result = cases.run_scenario(sc)
+            files.write_timeseries(runs, out, with_csv=args.csv, compress=args.compress)
+            files.save_figure(plots.case_figure(runs, sc.title), out / "states.png")
+            if "ESMC" in runs:
+                files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
+                                                   f"{sc.title}: EKF"), out / "ekf.png")
+        summary = {"settings": cases.settings_of(sc), "scenario": sc.name,
+                   "summary_only": args.summary_only, **result,
+                   "verdicts": cases.verdicts(sc.paper, result)}
+        files.write_json(out / "summary.json", summary)
+    for c in sc.simulation.controllers:
         m = summary[c]
-        state = f"fell at t = {m['fell_at']:.3f} s" if m["fell"] else "upright"
+        state = f"fell at t = {m['fell_at']:.6g} s" if m["fell"] else "upright"
         print(f"{c:<4}: {state}; max|theta_P| after {sc.simulation.skip:g} s = "
-              f"{m['max_abs_theta_after_skip']}; initial v_theta = {m['v_theta_initial']:.3f} V")
-    print(f"wrote {out}")
+              f"{_fmt(m['max_abs_theta_after_skip'], '.3g')}; initial v_theta = "
+              f"{_fmt(m['v_theta_initial'], '.3f')} V")
+    print(f"wrote {final}")
     return 0

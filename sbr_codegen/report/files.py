@@ -42,11 +42,12 @@ def save_figure(fig: Figure, path: Path) -> None:
 
 def write_timeseries(runs: dict[str, Run], out: Path, *, with_csv: bool = False,
                      compress: bool = False) -> None:
-    """timeseries.npz (every signal; zlib-compressed if ``compress``) and, if ``csv``,
+    """timeseries.npz (every signal; zlib-compressed if ``compress``; ``<c>_fell_at`` is
+    empty for a run that did not fall, so no NaN is written) and, if ``csv``,
     timeseries.csv (one row per sample, both runs; a run that fell leaves its cells empty)."""
     arrays = {f"{c}_{k}": v for c, r in runs.items()
               for k, v in asdict(r).items() if isinstance(v, np.ndarray)}
-    arrays.update({f"{c}_fell_at": np.array(np.nan if r.fell_at is None else r.fell_at)
+    arrays.update({f"{c}_fell_at": np.array([] if r.fell_at is None else [r.fell_at])
                    for c, r in runs.items()})
     save = np.savez_compressed if compress else np.savez
     atomic.write_with(out / "timeseries.npz", lambda p: save(p.open("wb"), **arrays))
@@ -63,9 +64,7 @@ def timeseries_csv(runs: dict[str, Run]) -> str:
     Formatted in one ``%`` operation per stretch of rows with the same runs still upright
     (C-level formatting, no Python loop over rows)."""
     header = ",".join(["t", *(f"{c}_{n}" for c in runs for n in CSV_COLUMNS)]) + "\r\n"
-    n = max(len(r.u) for r in runs.values())
-    Ts = next(iter(runs.values())).t[1]
-    k = np.arange(n)
+    t = max((r.t for r in runs.values()), key=len)  # (a run that fell at once has one)
     blocks = {c: np.column_stack([r.x[:len(r.u)], r.u, r.estimate[:len(r.u)], r.ref[:, 3]])
               for c, r in runs.items()}
     chunks, start = [header], 0
@@ -75,7 +74,7 @@ def timeseries_csv(runs: dict[str, Run]) -> str:
         live = [c for c in runs if len(runs[c].u) >= stop]
         row = "%.6f" + "".join((",%.10g" if c in live else ",") * len(CSV_COLUMNS)
                                for c in runs) + "\r\n"
-        values = np.column_stack([k[start:stop] * Ts, *(blocks[c][start:stop] for c in live)])
+        values = np.column_stack([t[start:stop], *(blocks[c][start:stop] for c in live)])
         chunks.append((row * (stop - start)) % tuple(values.ravel().tolist()))
         start = stop
     return "".join(chunks)
@@ -95,11 +94,19 @@ def _json_cell(v):
     return None if np.isnan(v) else float(v)
 
 
+#: In sweep.npz a time that is not defined at a grid point (NaN in the maps: no fall time
+#: for an upright run, no settling time for a fallen one) is this value (times are >= 0).
+UNDEFINED = -1.0
+
+
 def write_sweep(out: Path, mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray],
                 meta: dict, figure: Figure | None = None) -> None:
-    """sweep.npz, sweep.csv, summary.json ([M_R][L_r] arrays) and the heatmaps (if given)."""
+    """sweep.npz (undefined entries: :data:`UNDEFINED`), sweep.csv (empty), summary.json
+    (null) as [M_R][L_r] arrays, and the heatmaps (if given)."""
+    maps = {k: np.where(np.isnan(v), UNDEFINED, v) if v.dtype.kind == "f" else v
+            for k, v in res.items()}
     atomic.write_with(out / "sweep.npz",
-                      lambda p: np.savez_compressed(p.open("wb"), M_R=mr, L_r=lr, **res))
+                      lambda p: np.savez_compressed(p.open("wb"), M_R=mr, L_r=lr, **maps))
     keys = sorted(res)
     buf = io.StringIO()
     w = csv.writer(buf)

@@ -15,6 +15,13 @@ from matplotlib.figure import Figure
 from sbr_codegen.runtime.sim import Run
 
 COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
+#: Values are drawn clipped to +-DRAWABLE: matplotlib cannot place ticks on a range near
+#: the float limit (a run may carry such values up to the step it fell).
+DRAWABLE = 1e300
+
+
+def _drawable(a) -> np.ndarray:
+    return np.clip(np.asarray(a, dtype=float), -DRAWABLE, DRAWABLE)
 
 
 def case_figure(runs: dict[str, Run], title: str) -> Figure:
@@ -25,17 +32,20 @@ def case_figure(runs: dict[str, Run], title: str) -> Figure:
     for name, run in runs.items():
         label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
         for ax, (_, col) in zip(axes, panels, strict=False):
-            ax.plot(run.t, run.x[:, col], color=COLORS.get(name), lw=1, label=label)
-        axes[4].plot(run.t[:-1], run.u[:, 0], color=COLORS.get(name), lw=1, label=label)
+            ax.plot(_drawable(run.t), _drawable(run.x[:, col]), color=COLORS.get(name), lw=1,
+                    label=label)
+        axes[4].plot(_drawable(run.t[:-1]), _drawable(run.u[:, 0]), color=COLORS.get(name),
+                     lw=1, label=label)
     first = next(iter(runs.values()))
-    axes[1].plot(first.t[:-1], first.ref[:, 3], "k--", lw=0.8, label="delta_d")
+    axes[1].plot(_drawable(first.t[:-1]), _drawable(first.ref[:, 3]), "k--", lw=0.8,
+                 label="delta_d")
     for ax, (ylabel, _) in zip(axes, [*panels, ("v_theta [V]", None)], strict=True):
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[1].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title)
+    fig.suptitle(title, parse_math=False)  # a scenario's title is text, not TeX
     fig.subplots_adjust(left=0.12, right=0.98, bottom=0.055, top=0.955, hspace=0.14)
     return fig
 
@@ -46,13 +56,14 @@ def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 
     axes = fig.subplots(2, 1, sharex=True)
     keep = run.t <= t_max
     for ax, k, label, unit in ((axes[0], 0, "M_R", "kg"), (axes[1], 1, "L_r", "m")):
-        ax.plot(run.t[keep], run.estimate[keep, k], label=f"EKF estimate of {label}")
-        ax.axhline(truth[k], color="k", ls="--", lw=0.8, label="true value")
+        ax.plot(_drawable(run.t[keep]), _drawable(run.estimate[keep, k]),
+                label=f"EKF estimate of {label}")
+        ax.axhline(float(_drawable(truth[k])), color="k", ls="--", lw=0.8, label="true value")
         ax.set_ylabel(f"{label} [{unit}]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[1].set_xlabel("t [s]")
-    fig.suptitle(title)
+    fig.suptitle(title, parse_math=False)
     fig.subplots_adjust(left=0.11, right=0.98, bottom=0.1, top=0.92, hspace=0.1)
     return fig
 
@@ -86,7 +97,7 @@ def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> 
                    key=lambda c: (c != "SMC", c != "ESMC"))
     fig = Figure(figsize=(5 * len(ctrls), 11))
     axes = fig.subplots(len(rows), len(ctrls), sharex=True, sharey=True, squeeze=False)
-    lr_edges, mr_edges = _edges(lr), _edges(mr)  # grids may be non-uniform
+    lr_edges, mr_edges = _drawable(_edges(lr)), _drawable(_edges(mr))  # may be non-uniform
     for j, ctrl in enumerate(ctrls):
         for i, (key, label) in enumerate(rows):
             data = res[f"{ctrl}_{key}"].astype(float)

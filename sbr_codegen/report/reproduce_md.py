@@ -66,7 +66,7 @@ def render(scenarios: dict[int, Scenario], results: dict[int, dict], summary: di
             show = _stable if key.endswith("_stable") else _fmt
             L.append(f"| {key} | {show(v['paper'])} | {show(v['ours'])} | {v['verdict']}{note} |")
         L += ["", "| metric | ESMC | SMC |", "|---|---|---|"]
-        for key in r["ESMC"]:
+        for key in [k for k in r["ESMC"] if k != "null_reasons"]:  # None shows as "—"
             L.append(f"| {key} | {_fmt(r['ESMC'][key])} | {_fmt(r['SMC'][key])} |")
     L += _ekf_section(scenarios, results, summary["ekf_R_alternative"])
     L += _sensitivity_section(summary["sensitivity"])

@@ -1,9 +1,10 @@
 """The runtime: NumPy + ctypes over the compiled generated code, never SymPy.
 
 ``build`` (compile the library), ``manifest`` (names and orders), ``compiled`` (the NumPy
-face of every generated function, single points or batches), ``scenario`` (TOML settings),
-``controllers`` (the selectable ones), ``lqr`` (LQR design, ELQR gain table), ``signals``,
-``sim`` (compiled closed-loop rollouts), ``metrics``, and the faces for other tools:
+face of every generated function, single points or batches), ``scenario`` (TOML settings;
+``textfile`` reads them as text), ``limits`` (work estimates), ``controllers`` (the
+selectable ones), ``lqr`` (LQR design, ELQR gain table), ``signals``, ``sim`` (compiled
+closed-loop rollouts), ``metrics``, and the faces for other tools:
 ``scipy_face`` (``ode``: a solve_ivp right-hand side) and ``control_face`` (``linearize``,
 ``nonlinear_system``: python-control systems). The names below load lazily, so importing
 the package builds nothing::
@@ -16,8 +17,8 @@ from __future__ import annotations
 
 import importlib
 
-_MODULES = ("compiled", "control_face", "controllers", "lqr", "metrics", "scenario",
-            "scipy_face", "signals", "sim")
+_MODULES = ("compiled", "control_face", "controllers", "limits", "lqr", "metrics", "scenario",
+            "scipy_face", "signals", "sim", "textfile")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
           "load_case": "scenario", "CONTROLLERS": "scenario", "Run": "sim",
           "simulate": "sim", "simulate_batch": "sim", "ode": "scipy_face",

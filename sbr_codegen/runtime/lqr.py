@@ -28,7 +28,7 @@ import numpy as np
 
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
-from sbr_codegen.runtime.scenario import Scenario
+from sbr_codegen.runtime.scenario import Scenario, ScenarioError
 
 NX, NU = len(STATE_NAMES), len(INPUT_NAMES)
 NK_TOLERANCE = 1e-12  # Newton-Kleinman: stop when a step changes K by less (relative)
@@ -67,11 +67,21 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
     return np.linalg.solve(R, B.T @ solve_continuous_are(A, B, Q, R))
 
 
+def _designed(sc: Scenario, design, *args):
+    """``design(*args)``, or one ScenarioError line when the [lqr] settings admit none."""
+    try:
+        return design(*args)
+    except (ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+        raise ScenarioError(f"{sc.source}: the [lqr] settings give no LQR design "
+                            f"({type(exc).__name__}: {exc}); expected other weights or "
+                            "schedule maxima") from None
+
+
 def nominal_gain(sc: Scenario) -> np.ndarray:
     """LQR's gains: K at the nominal rider (80 kg, 1.8 m), row-major (the law's order).
     Like the SMC, the LQR is designed on the paper's model whatever the plant."""
     Q, R = weights(sc)
-    return _nominal(Q.tobytes(), R.tobytes()).copy()
+    return _designed(sc, _nominal, Q.tobytes(), R.tobytes()).copy()
 
 
 def _matrices(q: bytes, r: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -134,7 +144,7 @@ def schedule(sc: Scenario) -> GainTable:
     """ELQR's gain table for the scenario's weights and grid (cached per process)."""
     Q, R = weights(sc)
     mr, lr = grid(sc)
-    return _table(Q.tobytes(), R.tobytes(), mr.tobytes(), lr.tobytes())
+    return _designed(sc, _table, Q.tobytes(), R.tobytes(), mr.tobytes(), lr.tobytes())
 
 
 @cache

@@ -4,12 +4,16 @@ Inputs are NumPy arrays sampled at the controller rate: ``t`` (N,) seconds from 
 uniform step; ``x`` (N, 6) with columns ``theta_p, theta_p_dot, x_wm, x_wm_dot, delta,
 delta_dot``; ``v_theta`` (N,) pitch voltage; ``delta_d`` (N,) yaw reference. A run that fell
 ends at the fall and never contains NaN. Every function is pure and returns plain Python
-``float`` / ``bool`` / ``None`` -- never NaN for finite input, constant and zero signals
-included. Times are sample times (no interpolation between samples), so a time is late by
-less than one step compared with the continuous crossing.
+``float`` / ``bool`` / ``None`` -- never NaN or an infinity, constant, zero, empty and
+huge signals included: a metric that cannot be computed (no sample, a fallen run, a zero
+truth, a float overflow) is None, and each dict of metrics says why under
+``"null_reasons"`` (metric -> reason). Times are sample times (no interpolation between
+samples), so a time is late by less than one step compared with the continuous crossing.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -23,6 +27,33 @@ TABLE_ROWS: list[tuple[str, str, str]] = [
     ("max_x_wm_dot_difference", "Max difference in velocity x_wm_dot", "m/s"),
     ("initial_v_theta_difference", "Initial v_theta difference", "V"),
 ]
+
+
+NO_SAMPLE = "no completed period (the run fell during its first)"
+OVERFLOW = "not a finite number (overflows a double)"
+SUMMARY_ONLY = "a summary-only run keeps no time series"
+FELL = "the run fell (it has no settled or steady state)"
+UPRIGHT = "the run did not fall"
+
+
+def with_reasons(values: dict, reasons: dict[str, str]) -> dict:
+    """``values`` with non-finite floats replaced by None and ``"null_reasons"``: the reason
+    of each None (from ``reasons``)."""
+    out, why = {}, {}
+    for key, v in values.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            v, why[key] = None, OVERFLOW
+        elif v is None:
+            why[key] = reasons[key]
+        out[key] = v
+    out["null_reasons"] = why
+    return out
+
+
+def _rms(v: np.ndarray) -> float:
+    """sqrt(mean(v**2)) without overflow for huge samples."""
+    big = float(np.abs(v).max())
+    return big * float(np.sqrt(np.mean((v / big) ** 2))) if big > 0 else 0.0
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, band: float) -> float | None:
@@ -67,31 +98,74 @@ def run_metrics(
     - ``chattering`` total variation per second, ``sum|diff(v_theta)| / (t_end - t_0)``
       [V/s]; 0 for a single-sample run. A square wave of amplitude A (+-A) and frequency f
       gives 4 A f.
+
+    With no sample (N = 0: the run fell during its first period) every metric but
+    ``fell`` and ``fell_at`` is None.
     """
     t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
+    x = np.asarray(x, dtype=float).reshape(-1, 6)
     v = np.asarray(v_theta, dtype=float)
-    theta = x[:, THETA_P]
     fell = fell_at is not None
+    values = {"fell": fell, "fell_at": None if fell_at is None else float(fell_at)}
+    reasons = {"fell_at": UPRIGHT}
+    if t.size == 0:
+        keys = ("max_abs_theta_after_skip", "settling_time", "steady_state_error", "x_wm_end",
+                "max_abs_x_wm_dot", "max_delta_tracking_error", "v_theta_initial",
+                "max_abs_v_theta", "rms_v_theta", "chattering")
+        return with_reasons({**values, **dict.fromkeys(keys)},
+                             {**reasons, **dict.fromkeys(keys, NO_SAMPLE)})
+    theta = x[:, THETA_P]
     after = np.abs(theta[t >= skip])
     duration = float(t[-1] - t[0])
     tail = np.abs(theta[t >= t[-1] - 0.1 * duration])
-    return {
-        "fell": fell,
-        "fell_at": None if fell_at is None else float(fell_at),
-        "max_abs_theta_after_skip": float(after.max()) if after.size else None,
-        "settling_time": None if fell else settling_time(t, theta, settle_band),
-        "steady_state_error": None if fell else float(tail.mean()),
-        "x_wm_end": float(x[-1, X_WM]),
-        "max_abs_x_wm_dot": float(np.abs(x[:, X_WM_DOT]).max()),
-        "max_delta_tracking_error": float(
-            np.abs(x[:, DELTA] - np.asarray(delta_d, dtype=float)).max()
-        ),
-        "v_theta_initial": float(v[0]),
-        "max_abs_v_theta": float(np.abs(v).max()),
-        "rms_v_theta": float(np.sqrt(np.mean(v**2))),
-        "chattering": float(np.abs(np.diff(v)).sum() / duration) if duration > 0 else 0.0,
-    }
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow -> None below
+        values |= {
+            "max_abs_theta_after_skip": float(after.max()) if after.size else None,
+            "settling_time": None if fell else settling_time(t, theta, settle_band),
+            "steady_state_error": None if fell else float(tail.mean()),
+            "x_wm_end": float(x[-1, X_WM]),
+            "max_abs_x_wm_dot": float(np.abs(x[:, X_WM_DOT]).max()),
+            "max_delta_tracking_error": float(
+                np.abs(x[:, DELTA] - np.asarray(delta_d, dtype=float)).max()
+            ),
+            "v_theta_initial": float(v[0]),
+            "max_abs_v_theta": float(np.abs(v).max()),
+            "rms_v_theta": _rms(v),
+            "chattering": float(np.abs(np.diff(v)).sum() / duration) if duration > 0 else 0.0,
+        }
+    reasons |= {"max_abs_theta_after_skip": f"no sample at t >= skip = {skip:g} s",
+                "settling_time": FELL if fell else _outside(settle_band),
+                "steady_state_error": FELL}
+    return with_reasons(values, reasons)
+
+
+def _outside(band: float) -> str:
+    return f"theta_P is outside the band {band:g} rad at the end"
+
+
+def summary_metrics(s: dict[str, float], fell_at: float | None, *, Ts: float,
+                    settle_band: float, skip: float) -> dict:
+    """The metrics of :func:`run_metrics` that a rollout's online summary gives
+    (``sim.summarize``: periods done, last period outside the band, max |v_theta|, max
+    |theta_p| at ``t >= skip``, final x_wm); the others need the time series: None.
+
+    The summary sees the state before each period, the one it fell from included, so a
+    settling time is ``(last outside + 1) Ts`` (None if it fell or ends outside)."""
+    done, fell, last = int(s["steps_done"]), fell_at is not None, s["last_outside_band"]
+    seen = done if fell else done - 1  # the last period whose state the summary saw
+    values = {"fell": fell, "fell_at": fell_at,
+              "max_abs_theta_after_skip": s["max_abs_theta_after_skip"]
+              if seen * Ts >= skip else None,
+              "settling_time": None if fell or last >= done else (last + 1) * Ts,
+              "steady_state_error": None, "x_wm_end": s["x_wm_end"], "max_abs_x_wm_dot": None,
+              "max_delta_tracking_error": None, "v_theta_initial": None,
+              "max_abs_v_theta": s["max_abs_v_theta"] if done else None, "rms_v_theta": None,
+              "chattering": None}
+    reasons = dict.fromkeys(values, SUMMARY_ONLY) | {
+        "fell_at": UPRIGHT, "max_abs_theta_after_skip": f"no sample at t >= skip = {skip:g} s",
+        "settling_time": FELL if fell else _outside(settle_band),
+        "max_abs_v_theta": NO_SAMPLE}
+    return with_reasons(values, reasons)
 
 
 def _pct_key(tol: float) -> str:
@@ -121,20 +195,32 @@ def ekf_metrics(
     """
     est = np.asarray(estimate, dtype=float)
     truth = float(truth)
-    e = est - truth
-    e0 = float(e[0])
-    scale = abs(truth) if truth != 0 else abs(e0)
-    out: dict[str, float | None] = {
-        _pct_key(tol): settling_time(t, e, tol * scale) for tol in tolerances
-    }
-    excursion = max(0.0, float(np.max(-np.sign(e0) * e))) if e0 != 0 else 0.0
-    out["overshoot_pct"] = 100.0 * excursion / abs(e0) if e0 != 0 else None
-    out["overshoot_pct_of_truth"] = (
-        100.0 * excursion / abs(truth) if truth != 0 and e0 != 0 else None
-    )
-    out["final_error"] = float(e[-1])
-    out["final_error_pct"] = 100.0 * float(e[-1]) / abs(truth) if truth != 0 else None
-    return out
+    keys = [*map(_pct_key, tolerances), "overshoot_pct", "overshoot_pct_of_truth",
+            "final_error", "final_error_pct"]
+    if est.size == 0:
+        return with_reasons(dict.fromkeys(keys), dict.fromkeys(keys, "no estimate"))
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow -> None below
+        e = est - truth
+        e0 = float(e[0])
+        scale = abs(truth) if truth != 0 else abs(e0)
+        out: dict[str, float | None] = {
+            _pct_key(tol): settling_time(t, e, tol * scale) for tol in tolerances
+        }
+        excursion = max(0.0, float(np.max(-np.sign(e0) * e))) if e0 != 0 else 0.0
+        out["overshoot_pct"] = 100.0 * excursion / abs(e0) if e0 != 0 else None
+        out["overshoot_pct_of_truth"] = (
+            100.0 * excursion / abs(truth) if truth != 0 and e0 != 0 else None
+        )
+        out["final_error"] = float(e[-1])
+        out["final_error_pct"] = 100.0 * float(e[-1]) / abs(truth) if truth != 0 else None
+    starts = "the estimate starts at the truth (no side to overshoot to)"
+    of = "its initial error" if truth == 0 else "the truth"
+    reasons = {_pct_key(tol): f"the estimate does not stay within {100 * tol:g} % of {of} "
+               "until the end" for tol in tolerances}
+    reasons |= {"overshoot_pct": starts,
+                "overshoot_pct_of_truth": "the truth is 0" if truth == 0 else starts,
+                "final_error_pct": "the truth is 0"}
+    return with_reasons(out, reasons)
 
 
 def estimate_fraction_at(
@@ -146,15 +232,17 @@ def estimate_fraction_at(
     or ``when`` lies outside ``[t[0], t[-1]]``.
     """
     t = np.asarray(t, dtype=float)
-    if truth == 0 or not t[0] <= when <= t[-1]:
+    if truth == 0 or t.size == 0 or not t[0] <= when <= t[-1]:
         return None
     return float(np.interp(when, t, np.asarray(estimate, dtype=float)) / truth)
 
 
+NO_COMMON = "a run fell during its first period: no common samples"
+
+
 def _common(esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray]) -> int:
+    """The number of common samples (0 if a run has none); ValueError on different grids."""
     n = min(len(esmc["t"]), len(smc["t"]))
-    if n == 0:
-        raise ValueError("empty run")
     if not np.allclose(esmc["t"][:n], smc["t"][:n], rtol=0.0, atol=1e-9):
         raise ValueError("ESMC and SMC runs are not sampled on the same time grid")
     return n
@@ -174,19 +262,26 @@ def comparison_rows(
       likewise for delta; ``max_x_wm_dot_difference`` likewise for x_wm_dot.
     - ``x_wm_difference_at_end`` |x_wm_E - x_wm_S| at the end ("after 1 min" in the paper).
     - ``initial_v_theta_difference`` |v_E[0] - v_S[0]|.
+
+    Every row is None when there is no common sample (a run fell during its first period).
     """
     n = _common(esmc, smc)
+    keys = [k for k, _, _ in TABLE_ROWS]
+    if n == 0:
+        return with_reasons(dict.fromkeys(keys), dict.fromkeys(keys, NO_COMMON))
     xe = np.asarray(esmc["x"], dtype=float)[:n]
     xs = np.asarray(smc["x"], dtype=float)[:n]
-    d = np.abs(xe - xs)
-    ve, vs = float(esmc["v_theta"][0]), float(smc["v_theta"][0])
-    return {
-        "max_theta_p_difference": float(d[:, THETA_P].max()),
-        "max_delta_difference": float(d[:, DELTA].max()),
-        "x_wm_difference_at_end": float(d[-1, X_WM]),
-        "max_x_wm_dot_difference": float(d[:, X_WM_DOT].max()),
-        "initial_v_theta_difference": abs(ve - vs),
-    }
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow -> None below
+        d = np.abs(xe - xs)
+        ve, vs = float(esmc["v_theta"][0]), float(smc["v_theta"][0])
+        rows = {
+            "max_theta_p_difference": float(d[:, THETA_P].max()),
+            "max_delta_difference": float(d[:, DELTA].max()),
+            "x_wm_difference_at_end": float(d[-1, X_WM]),
+            "max_x_wm_dot_difference": float(d[:, X_WM_DOT].max()),
+            "initial_v_theta_difference": abs(ve - vs),
+        }
+    return with_reasons(rows, {})
 
 
 def v_theta_difference_at(
@@ -198,8 +293,10 @@ def v_theta_difference_at(
     """
     n = _common(esmc, smc)
     t = np.asarray(esmc["t"], dtype=float)[:n]
-    if not t[0] <= when <= t[-1]:
+    if n == 0 or not t[0] <= when <= t[-1]:
         return None
     ve = np.interp(when, t, np.asarray(esmc["v_theta"], dtype=float)[:n])
     vs = np.interp(when, t, np.asarray(smc["v_theta"], dtype=float)[:n])
-    return float(abs(ve - vs))
+    with np.errstate(over="ignore"):
+        d = float(abs(ve - vs))
+    return d if math.isfinite(d) else None

@@ -7,13 +7,19 @@ one line naming the file, the key, the value and what is allowed (:class:`Scenar
 
 Keys are unique across sections, so ``Scenario.with_changes(duration=2.0, M_R=250.0)``
 changes any setting by name and re-validates it.
+
+Text is validated as text before it is parsed (:mod:`sbr_codegen.runtime.textfile`),
+and names and values quoted in a refusal are shortened (``show``, ``name``), so every
+refusal is one short line. Keys that constrain each other (the duration and Ts, the yaw
+reference and Ts) are checked together (:func:`_consistent`); the work a scenario asks
+for is checked against its ``[limits]`` by :mod:`sbr_codegen.runtime.limits` before
+anything runs.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -24,10 +30,14 @@ import numpy as np
 
 from sbr_codegen.runtime.controllers import KNOWN, PAPER
 from sbr_codegen.runtime.manifest import INPUT_NAMES, MODELS, STATE_NAMES
+from sbr_codegen.runtime.textfile import TextError, name, read_toml, show
 
 #: The paper's two controllers (Tables 1-6); every selectable one: ``controllers.KNOWN``.
 CONTROLLERS = PAPER
 N_XA = len(STATE_NAMES) + 2  # the EKF's state: x + (M_R, L_r)
+C_INT_MAX = 2**31 - 1  # the C rollout counts steps and substeps in an int
+MAX_TEXT = 1000  # characters of a text setting (a title, the paper's statement)
+TEXT = f"one line of at most {MAX_TEXT} printable characters"
 
 
 class ScenarioError(ValueError):
@@ -62,13 +72,17 @@ def _any(v: float) -> bool:
     return True
 
 
+def _c_int(v: int) -> bool:
+    return 1 <= v <= C_INT_MAX
+
+
 # ----------------------------------------------------------------------------- sections
 @dataclass(frozen=True)
 class Case:
     """[case]: which of the paper's cases this is."""
 
     number: int | None = _key("integer", "an integer >= 1", lambda v: v >= 1, optional=True)
-    title: str | None = _key("text", "a string", optional=True)
+    title: str | None = _key("text", TEXT, optional=True)
 
 
 @dataclass(frozen=True)
@@ -85,8 +99,8 @@ class Simulation:
     band of the metrics and the controllers to run."""
 
     Ts: float = _key("number", "a sampling time > 0 s", _pos)
-    substeps: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
-    ekf_substeps: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
+    substeps: int = _key("integer", f"an integer >= 1 (at most {C_INT_MAX})", _c_int)
+    ekf_substeps: int = _key("integer", f"an integer >= 1 (at most {C_INT_MAX})", _c_int)
     duration: float = _key("number", "a duration > 0 s", _pos)
     model: str = _key("text", f"one of {', '.join(MODELS)}", lambda v: v in MODELS)
     settle_band: float = _key("number", "a band > 0 rad", _pos)
@@ -145,14 +159,29 @@ class Realism:
 
 #: [lqr]: Bryson's rule, Q = diag(1 / max_state^2), R = diag(1 / max_input^2), one
 #: ``max_<name>`` per state and input; and the grid of ELQR's gain table (runtime/lqr.py).
+#: A weight 1/max^2 must be a finite non-zero number; a table node is one LQR design.
 Lqr = dataclasses.make_dataclass(
-    "Lqr", [*((f"max_{n}", float, _key("number", "a maximum deviation > 0", _pos))
+    "Lqr", [*((f"max_{n}", float, _key("number", "a maximum deviation from 1e-150 to 1e150",
+                                        lambda v: 1e-150 <= v <= 1e150))
               for n in (*STATE_NAMES, *INPUT_NAMES)),
             ("schedule_M_R_max", float, _key("number", "a mass > 0 kg", _pos)),
             ("schedule_L_r_max", float, _key("number", "a height > 0 m", _pos)),
-            ("schedule_n_M_R", int, _key("integer", "an integer >= 2", lambda v: v >= 2)),
-            ("schedule_n_L_r", int, _key("integer", "an integer >= 2", lambda v: v >= 2))],
+            ("schedule_n_M_R", int, _key("integer", "an integer 2-500", lambda v: 2 <= v <= 500)),
+            ("schedule_n_L_r", int, _key("integer", "an integer 2-500", lambda v: 2 <= v <= 500))],
     frozen=True, namespace={"__module__": __name__})
+
+
+@dataclass(frozen=True)
+class Limits:
+    """[limits]: the most work and memory one command may take; estimated before anything
+    runs (:mod:`sbr_codegen.runtime.limits`), refused beyond (defaults.toml gives each
+    default's reason; a scenario may raise them deliberately)."""
+
+    max_steps_per_run: int = _key("integer", f"an integer >= 1 (at most {C_INT_MAX})", _c_int)
+    max_substeps_per_run: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
+    max_steps_per_command: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
+    max_memory_gb: float = _key("number", "a memory size > 0 GB", _pos)
+    max_grid_points: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
 
 
 def _claim(allowed: str = "a number (the paper's value)"):
@@ -164,7 +193,7 @@ class Paper:
     """[paper]: what the article reports for a case, each key cited in the case file with
     the table or figure it comes from (None: the paper reports nothing for this case)."""
 
-    statement: str | None = _key("text", "a string", optional=True)
+    statement: str | None = _key("text", TEXT, optional=True)
     smc_stable: bool | None = _key("flag", "true or false", optional=True)
     esmc_stable: bool | None = _key("flag", "true or false", optional=True)
     # Tables 1-6: maximum difference between the ESMC and SMC runs.
@@ -201,14 +230,22 @@ class Paper:
 
 SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
-                             "realism": Realism, "lqr": Lqr, "paper": Paper}
+                             "realism": Realism, "lqr": Lqr, "limits": Limits, "paper": Paper}
+#: The rule of every gain of a [gains.<controller>] table.
+GAIN_RULE = Rule("number", "a number > 0", _pos)
 #: Every settable key -> its section (keys are unique across sections).
 KEY_SECTION: dict[str, str] = {f.name: s for s, cls in SECTIONS.items()
                                for f in dataclasses.fields(cls) if s not in ("case", "paper")}
 
 
 def rules(section: str) -> dict[str, Rule]:
-    """The accepted keys of ``section`` and their rules (read off its dataclass)."""
+    """The accepted keys of ``section`` and their rules (read off its dataclass; the
+    gains of ``gains.<controller>`` share one rule; ``gains``: every settable gain)."""
+    head, _, ctrl = section.partition(".")
+    if head == "gains":
+        names = KNOWN[ctrl].gain_names if ctrl else [
+            n for c in KNOWN.values() if not c.designed for n in c.gain_names]
+        return dict.fromkeys(names, GAIN_RULE)
     out = {f.name: f.metadata["rule"] for f in dataclasses.fields(SECTIONS[section])}
     if section == "ekf":
         out.update({k: r for k, (_, r) in EKF_DIAGONALS.items()})
@@ -229,7 +266,14 @@ class Scenario:
     ekf: Ekf
     realism: Realism
     lqr: Lqr
+    limits: Limits
     paper: Paper
+    file: str = ""  # the file name it was read from, for refusals
+
+    @property
+    def source(self) -> str:
+        """Where the scenario comes from, as a refusal names it (its file)."""
+        return self.file or self.name
 
     def __post_init__(self):
         for c in self.simulation.controllers:
@@ -249,42 +293,71 @@ class Scenario:
     def n_steps(self) -> int:
         return int(round(self.simulation.duration / self.simulation.Ts))
 
-    def with_changes(self, **changes: Any) -> Scenario:
-        """A copy with settings replaced by key (e.g. duration, M_R, R), re-validated."""
+    def with_changes(self, origin: str | None = None, /, **changes: Any) -> Scenario:
+        """A copy with settings replaced by key (e.g. duration, M_R, R), re-validated;
+        ``origin`` names where the changes come from in a refusal (e.g. "--duration 5")."""
+        where = self.source if origin is None else f"{self.source} with {origin}"
         by_section: dict[str, dict[str, Any]] = {}
         for key, value in changes.items():
             section = KEY_SECTION.get(key)
             if section is None:
-                raise ScenarioError(f"{self.name}: unknown setting {key!r}; known: "
+                raise ScenarioError(f"{where}: unknown setting {show(key)}; known: "
                                     f"{', '.join(KEY_SECTION)}")
-            by_section.setdefault(section, {})[key] = _checked(self.name, section, key, value)
-        return dataclasses.replace(self, **{
+            by_section.setdefault(section, {})[key] = _checked(where, section, key, value)
+        out = dataclasses.replace(self, **{
             s: dataclasses.replace(getattr(self, s), **v) for s, v in by_section.items()})
+        _consistent(where, out)
+        return out
 
     def with_gains(self, controller: str, gains: np.ndarray) -> Scenario:
         """A copy with one controller's set gains replaced (each > 0)."""
         g = np.asarray(gains, dtype=float)
         n = len(KNOWN[controller].gain_names)
         if g.shape != (n,) or not (np.isfinite(g).all() and (g > 0).all()):
-            raise ScenarioError(f"{self.name}: gains.{controller} = {g.tolist()} is not "
+            raise ScenarioError(f"{self.name}: gains.{controller} = {show(g.tolist())} is not "
                                 f"allowed; expected {n} numbers > 0")
         return dataclasses.replace(self, gains={**self.gains, controller: g})
 
 
 # ----------------------------------------------------------------------------- checks
-def _fail(fname: str, key: str, value: Any, allowed: str) -> None:
-    raise ScenarioError(f"{fname}: {key} = {value!r} is not allowed; expected {allowed}")
+def _fail(fname: str, key: str, value: Any, allowed: str, said: str | None = None) -> None:
+    """Refuse ``key = value`` (or what ``said`` describes) naming what is allowed."""
+    lead = f"{fname}: " if fname else ""
+    raise ScenarioError(f"{lead}{key} = {said or show(value)} is not allowed; expected {allowed}")
+
+
+def _as_float(v: Any) -> float | None:
+    """``v`` as a float if it is a number (not a bool); integers past the float range
+    become infinite, so the finiteness rule refuses them."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    try:
+        return float(v)
+    except OverflowError:
+        return math.inf
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    f = _as_float(v)
+    return f is not None and math.isfinite(f)
+
+
+def _is_text(v: Any) -> bool:
+    return isinstance(v, str) and len(v) <= MAX_TEXT and v.isprintable()
+
+
+def check_setting(section: str, key: str, value: Any) -> Any:
+    """``value`` validated by the rule of ``section.key`` (the command line's arguments go
+    through here: one rule per setting, whether it comes from a file or an option)."""
+    return _checked("", section, key, value)
 
 
 def _checked(fname: str, section: str, key: str, value: Any) -> Any:
     """The validated (and converted) value of ``section.key``."""
     rule = rules(section).get(key)
     if rule is None:
-        raise ScenarioError(f"{fname}: unknown key {section}.{key}; known keys: "
+        lead = f"{fname}: " if fname else ""
+        raise ScenarioError(f"{lead}unknown key {section}.{name(key)}; known keys: "
                             f"{', '.join(rules(section))}")
     where = f"{section}.{key}"
     if rule.kind == "matrix":
@@ -302,8 +375,9 @@ def _checked(fname: str, section: str, key: str, value: Any) -> Any:
             _fail(fname, where, value, rule.allowed)
         return tuple(float(v) for v in value)
     ok = {"number": _is_number(value),
-          "integer": isinstance(value, int) and not isinstance(value, bool),
-          "flag": isinstance(value, bool), "text": isinstance(value, str)}[rule.kind]
+          "integer": isinstance(value, int) and not isinstance(value, bool)
+          and -2**63 <= value < 2**63,  # TOML's integers are 64-bit
+          "flag": isinstance(value, bool), "text": _is_text(value)}[rule.kind]
     if not ok or (rule.check is not None and not rule.check(value)):
         _fail(fname, where, value, rule.allowed)
     return float(value) if rule.kind == "number" else value
@@ -314,48 +388,65 @@ def _matrix(fname: str, where: str, value: Any, rule: Rule, semidefinite: bool) 
     if isinstance(value, np.ndarray):
         value = value.tolist()
     rows_ok = isinstance(value, list) and len(value) == n and all(
-        isinstance(r, list) and len(r) == n and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in r) for r in value)
+        isinstance(r, list) and len(r) == n and all(_as_float(v) is not None for v in r)
+        for r in value)
     if not rows_ok:
-        _fail(fname, where, f"<not an {n} x {n} table of numbers>", rule.allowed)
-    m = np.array(value, dtype=float)
+        _fail(fname, where, value, rule.allowed, f"<not an {n} x {n} table of numbers>")
+    m = np.array([[_as_float(v) for v in r] for r in value], dtype=float)
     if not np.isfinite(m).all():
-        _fail(fname, where, "<non-finite entries>", rule.allowed)
-    if not np.allclose(m, m.T, rtol=0, atol=1e-12 * max(1.0, np.abs(m).max())):
-        _fail(fname, where, "<a non-symmetric matrix>", rule.allowed)
-    low = np.linalg.eigvalsh(m).min()
+        _fail(fname, where, value, rule.allowed, "<non-finite entries>")
+    scale = float(np.abs(m).max())
+    if not np.allclose(m, m.T, rtol=0, atol=1e-12 * max(1.0, scale)):
+        _fail(fname, where, value, rule.allowed, "<a non-symmetric matrix>")
+    low = float(np.linalg.eigvalsh(m / scale).min()) * scale if scale > 0 else 0.0
     if low < 0 or (low == 0 and not semidefinite):
-        _fail(fname, where, f"<a matrix with smallest eigenvalue {low:.3g}>", rule.allowed)
+        _fail(fname, where, value, rule.allowed,
+              f"<a matrix with smallest eigenvalue {low:.3g}>")
     return m
+
+
+def _consistent(fname: str, sc: Scenario) -> None:
+    """Rules between keys: at least one sampling period, a yaw reference Ts can sample
+    (below the Nyquist frequency 1/(2 Ts)) whose derivatives are finite numbers."""
+    sim, ref = sc.simulation, sc.reference
+    if sim.duration < sim.Ts:  # so n_steps = round(duration / Ts) >= 1
+        raise ScenarioError(f"{fname}: simulation.duration = {sim.duration:g} s is not allowed "
+                            f"with Ts = {sim.Ts:g} s; expected at least one sampling period "
+                            "(duration >= Ts)")
+    if ref.delta_frequency > 0.5 / sim.Ts:
+        raise ScenarioError(
+            f"{fname}: reference.delta_frequency = {ref.delta_frequency:g} Hz is not allowed "
+            f"with Ts = {sim.Ts:g} s; expected at most the Nyquist frequency {0.5 / sim.Ts:g} Hz")
+    w = 2 * math.pi * ref.delta_frequency
+    if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
+        raise ScenarioError(
+            f"{fname}: reference.delta_amplitude = {ref.delta_amplitude:g} rad is not allowed "
+            f"at {ref.delta_frequency:g} Hz; expected a yaw reference whose acceleration "
+            "A (2 pi f)^2 is a finite number")
 
 
 # ----------------------------------------------------------------------------- loading
 def _read(path: Path | Any) -> dict:
     try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path.name}: not valid TOML ({exc})") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot be read ({exc.strerror})") from None
+        return read_toml(path)
+    except TextError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def _gains(fname: str, table: Any) -> dict[str, dict[str, float]]:
     if not isinstance(table, dict):
-        raise ScenarioError(f"{fname}: [gains] must be a table of controllers")
+        _fail(fname, "gains", table, "a table of controllers ([gains.ESMC], [gains.SMC], ...)")
     out: dict[str, dict[str, float]] = {}
     settable = [c for c, k in KNOWN.items() if not k.designed]
     for ctrl, g in table.items():
         if ctrl not in settable:
-            raise ScenarioError(f"{fname}: unknown key gains.{ctrl}; "
+            raise ScenarioError(f"{fname}: unknown key gains.{name(ctrl)}; "
                                 f"known keys: {', '.join(settable)}")
-        names = KNOWN[ctrl].gain_names
-        for key, value in g.items():
-            if key not in names:
-                raise ScenarioError(f"{fname}: unknown key gains.{ctrl}.{key}; "
-                                    f"known keys: {', '.join(names)}")
-            if not _is_number(value) or value <= 0:
-                _fail(fname, f"gains.{ctrl}.{key}", value, "a number > 0")
-            out.setdefault(ctrl, {})[key] = float(value)
+        if not isinstance(g, dict):
+            _fail(fname, f"gains.{ctrl}", g,
+                  f"a table of the gains {', '.join(KNOWN[ctrl].gain_names)} ([gains.{ctrl}])")
+        out[ctrl] = {key: _checked(fname, f"gains.{ctrl}", key, value)
+                     for key, value in g.items()}
     return out
 
 
@@ -370,7 +461,7 @@ def _merge(fname: str, base: dict, over: dict) -> dict:
             continue
         if section not in SECTIONS:
             known = ", ".join([*SECTIONS, "gains"])
-            raise ScenarioError(f"{fname}: unknown section [{section}]; known: {known}")
+            raise ScenarioError(f"{fname}: unknown section [{name(section)}]; known: {known}")
         if not isinstance(table, dict):
             raise ScenarioError(f"{fname}: [{section}] must be a table")
         checked = {key: _checked(fname, section, key, value) for key, value in table.items()}
@@ -400,9 +491,10 @@ def case_path(n: int) -> Any:
     return resources.files("sbr_codegen.runtime.scenarios") / f"case{n}.toml"
 
 
-def load(path: Path | Any) -> Scenario:
+def load(path: Path | str | Any) -> Scenario:
     """Load and validate a scenario file (over the shared defaults)."""
-    fname = getattr(path, "name", str(path))
+    path = Path(path) if isinstance(path, str) else path
+    fname = name(getattr(path, "name", str(path)))
     data = _merge("defaults.toml", {}, _read(defaults_path()))
     data = _merge(fname, data, _read(path))
     for section in ("rider", "gains"):
@@ -416,7 +508,9 @@ def load(path: Path | Any) -> Scenario:
             raise ScenarioError(f"{fname}: gains.{ctrl} lacks {', '.join(missing)}")
         gains[ctrl] = np.array([table[k] for k in names])
     sections = {s: _build(cls, fname, s, data.get(s, {})) for s, cls in SECTIONS.items()}
-    return Scenario(name=fname.removesuffix(".toml"), gains=gains, **sections)
+    sc = Scenario(name=fname.removesuffix(".toml"), gains=gains, file=fname, **sections)
+    _consistent(fname, sc)
+    return sc
 
 
 def load_case(n: int) -> Scenario:

@@ -39,7 +39,8 @@ def noise_signal(sc: Scenario, n: int) -> np.ndarray | None:
     std = np.asarray(sc.realism.noise_std, float)
     if not std.any():
         return None
-    return np.random.default_rng(sc.realism.seed).normal(0.0, 1.0, (n + 1, 6)) * std
+    with np.errstate(over="ignore"):  # an absurd std gives an infinite measurement: a fall
+        return np.random.default_rng(sc.realism.seed).normal(0.0, 1.0, (n + 1, 6)) * std
 
 
 __all__ = ["disturbance_signal", "noise_signal", "reference_signal"]

@@ -6,6 +6,10 @@ which steps the generated ``rk4_step`` (true plant), the controller's generated 
 functions; this module only prepares buffers and reads the results. The controller and
 the EKF see the nominal rider (SMC, LQR) or the EKF's estimate (ESMC, ELQR), never the
 true one.
+
+Every entry point checks the run's size against the scenario's ``[limits]``
+(:mod:`sbr_codegen.runtime.limits`) before it allocates anything. A run that falls during
+its first period keeps one state (``t = [0]``) and no controls.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import lqr
+from sbr_codegen.runtime import limits, lqr
 from sbr_codegen.runtime.controllers import controller as controller_named
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal
@@ -117,10 +121,12 @@ def gains_of(sc: Scenario, controller: str) -> np.ndarray:
     the nominal rider, :func:`sbr_codegen.runtime.lqr.nominal_gain`)."""
     c = controller_named(controller)
     return lqr.nominal_gain(sc) if c.designed else sc.gains[controller]
+HINT = "use a shorter duration or a longer Ts"
 
 
 def run_signals(sc: Scenario) -> dict[str, np.ndarray | None]:
     """The input signals of a run (reference, disturbance, noise); shareable across runs."""
+    limits.check(limits.runs(sc, 1), sc.limits, sc.source, HINT)
     n = sc.n_steps
     return {"ref": np.ascontiguousarray(reference_signal(sc, n)),
             "dist": disturbance_signal(sc, n), "noise": noise_signal(sc, n)}
@@ -160,17 +166,37 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
 def simulate(sc: Scenario, controller: str) -> Run:
     """One closed-loop run of ``controller`` (ESMC, SMC, LQR, ELQR, ...) in one compiled
     call (ValueError for an unknown name)."""
+    limits.check(limits.runs(sc, 1, kept=1), sc.limits, sc.source, HINT, "summarize()")
     pr = prepare(sc, controller)
     n = sc.n_steps
     x, u = np.empty((n + 1, 6)), np.empty((n, 2))
     est, S = np.empty((n + 1, 2)), np.empty((n, 2))
     done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
                               _ptr(x), _ptr(u), _ptr(est), _ptr(S), None)
-    Ts = sc.simulation.Ts
-    t = np.arange(done + 1) * Ts
-    fell_at = None if done == n else round((done + 1) * Ts, 12)
+    t = np.arange(done + 1) * sc.simulation.Ts
     ref = pr.arrays["ref"][:done].copy()
-    return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref, fell_at)
+    return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref,
+               fell_time(sc, done))
+
+
+def fell_time(sc: Scenario, done: int | float) -> float | None:
+    """When a run that completed ``done`` periods fell: the end of the period during which
+    it fell (12 significant digits), or None if it completed them all."""
+    return None if done >= sc.n_steps else float(f"{(done + 1) * sc.simulation.Ts:.12g}")
+
+
+def _as_dict(s: Summary) -> dict[str, float]:
+    return {name: getattr(s, name) for name, _ in Summary._fields_}
+
+
+def summarize(sc: Scenario, controller: str) -> dict[str, float]:
+    """One run that keeps no time series, only the rollout's online summary (what a sweep
+    keeps): memory of its input signals only, so long runs fit."""
+    pr = prepare(sc, controller)
+    s = Summary()
+    _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
+                       None, None, None, None, ctypes.byref(s))
+    return _as_dict(s)
 
 
 def simulate_batch(preps: list[Prepared], n_threads: int = 2) -> list[dict[str, float]]:
@@ -181,6 +207,7 @@ def simulate_batch(preps: list[Prepared], n_threads: int = 2) -> list[dict[str, 
     xa0 = np.ascontiguousarray(np.stack([p.xa0 for p in preps]))
     P0 = np.ascontiguousarray(np.stack([p.P0.ravel(order="F") for p in preps]))
     sums = (Summary * n)()
+    n_threads = max(1, min(int(n_threads), 64))  # the C driver runs at most 64 threads
     if _lib().sbr_rollout_batch(n, cfgs, _ptr(x0), _ptr(xa0), _ptr(P0), sums, n_threads):
         raise RuntimeError("could not start the rollout threads")
-    return [{name: getattr(s, name) for name, _ in Summary._fields_} for s in sums]
+    return [_as_dict(s) for s in sums]

@@ -27,8 +27,8 @@ from derivation import observability as Ob
 from derivation import symbols as S
 from derivation import variants as V
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.runtime import limits, sim
+from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
 from sbr_codegen.studies.cases import LOWER_CASE, UPPER_CASE
 
 SECTIONS = ("linearization", "poles", "large_angle", "passivity", "closed_loop",
@@ -331,9 +331,18 @@ def passivity(n: int = 2000, seed: int = 0) -> dict:
 
 
 # ---------------------------------------------------------------------------- closed loop
+def closed_loop_work(sc: Scenario) -> limits.Work:
+    """What :func:`closed_loop` runs at ``sc``'s duration: 7 cases x 2 plants x 2
+    controllers, one plant's two runs in memory at a time."""
+    return limits.runs(sc, 7 * len(MODELS) * len(CONTROLLERS), kept=len(CONTROLLERS))
+
+
 def closed_loop(duration: float) -> dict:
     """The seven cases on the paper's and the Lagrangian plant (controllers and EKF: the
     paper's model) for ESMC and SMC: fell / fell_at, and the verdicts that change."""
+    sc = load_case(1).with_changes(duration=duration)
+    limits.check(closed_loop_work(sc), sc.limits, "the audit's closed loops",
+                 "use a shorter duration")
     cases, changed = {}, []
     for n in range(1, 8):
         sc = load_case(n).with_changes(duration=duration)

@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import metrics, sim
+from sbr_codegen.runtime import limits, metrics, sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario, load_case
 from sbr_codegen.studies import sweep
 from sbr_codegen.timing import PartTimes
@@ -33,21 +33,32 @@ EKF_KEYS = ("truth", "initial", "fraction_at_0.5s", "time_within_4pct", "time_wi
             "overshoot_pct", "final_error")
 
 
+def _riders(sc: Scenario) -> tuple[tuple[str, float], ...]:
+    return ("M_R", sc.rider.M_R), ("L_r", sc.rider.L_r)
+
+
 def ekf_convergence(run: sim.Run, sc: Scenario) -> dict[str, dict]:
     """Convergence of the EKF's M_R and L_r estimates towards the true rider."""
-    return {name: {**metrics.ekf_metrics(run.t, run.estimate[:, k], truth),
-                   "fraction_at_0.5s": metrics.estimate_fraction_at(
-                       run.t, run.estimate[:, k], truth, 0.5),
-                   "truth": truth, "initial": float(run.estimate[0, k])}
-            for k, (name, truth) in enumerate((("M_R", sc.rider.M_R), ("L_r", sc.rider.L_r)))}
+    out = {}
+    for k, (name, truth) in enumerate(_riders(sc)):
+        est = run.estimate[:, k]
+        m = metrics.ekf_metrics(run.t, est, truth)
+        m["fraction_at_0.5s"] = metrics.estimate_fraction_at(run.t, est, truth, 0.5)
+        if m["fraction_at_0.5s"] is None:
+            m["null_reasons"]["fraction_at_0.5s"] = "the truth is 0" if truth == 0 else \
+                "the run ended before 0.5 s" if run.t[-1] < 0.5 else metrics.OVERFLOW
+        out[name] = {**m, "truth": truth, "initial": float(est[0])}
+    return out
 
 
 def controller_metrics(r: sim.Run, sc: Scenario) -> dict:
-    """Every metric of :func:`runtime.metrics.run_metrics` of one run, and its length."""
+    """Every metric of :func:`runtime.metrics.run_metrics` of one run, and its length (a run
+    that fell during its first period has no sample: its metrics are None)."""
     n = len(r.u)
     m = metrics.run_metrics(r.t[:n], r.x[:n], r.u[:, 0], r.ref[:, 3], r.fell_at,
                             settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
-    m["x_wm_end"] = float(r.x[-1, 2])
+    m["x_wm_end"] = float(r.x[-1, 2])  # the last state (after the last control)
+    m["null_reasons"].pop("x_wm_end", None)
     m["steps"] = n
     return m
 
@@ -74,8 +85,45 @@ def _run_metrics(runs: dict[str, sim.Run], sc: Scenario) -> dict:
     pair = {c: {"t": r.t[:len(r.u)], "x": r.x[:len(r.u)], "v_theta": r.u[:, 0]}
             for c, r in runs.items()}
     out["comparison"] = metrics.comparison_rows(pair["ESMC"], pair["SMC"])
-    out["comparison"]["v_theta_difference_at_0.01s"] = metrics.v_theta_difference_at(
-        pair["ESMC"], pair["SMC"], 0.01)
+    at = metrics.v_theta_difference_at(pair["ESMC"], pair["SMC"], 0.01)
+    out["comparison"]["v_theta_difference_at_0.01s"] = at
+    if at is None:
+        out["comparison"]["null_reasons"]["v_theta_difference_at_0.01s"] = \
+            "a run ended before 0.01 s"
+    return out
+
+
+def run_summary(sc: Scenario) -> dict:
+    """The scenario's controllers keeping no time series (``simulate --summary-only``): the
+    result of :func:`run_scenario` with what the rollouts' online summaries give; the
+    metrics that need a time series are None (reason: summary-only)."""
+    out: dict = {}
+    for c in sc.simulation.controllers:
+        s = sim.summarize(sc, c)
+        out[c] = metrics.summary_metrics(
+            s, sim.fell_time(sc, s["steps_done"]), Ts=sc.simulation.Ts,
+            settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
+        out[c]["steps"] = int(s["steps_done"])
+        if c == "ESMC":
+            out["ekf"] = _final_estimates(sc, s["steps_done"] * sc.simulation.Ts,
+                                          (s["M_R_hat"], s["L_r_hat"]))
+    if set(CONTROLLERS) <= out.keys():
+        keys = [k for k, _, _ in metrics.TABLE_ROWS] + ["v_theta_difference_at_0.01s"]
+        out["comparison"] = metrics.with_reasons(dict.fromkeys(keys),
+                                                 dict.fromkeys(keys, metrics.SUMMARY_ONLY))
+    return out
+
+
+def _final_estimates(sc: Scenario, t_end: float, est: tuple[float, float]) -> dict:
+    """:func:`ekf_convergence` of a run that kept only its final estimates."""
+    out = {}
+    for k, (name, truth) in enumerate(_riders(sc)):
+        m = metrics.ekf_metrics(np.array([t_end]), np.array([est[k]]), truth)
+        m["fraction_at_0.5s"] = None
+        for key in [key for key in m if key not in ("final_error", "final_error_pct",
+                                                     "null_reasons")]:
+            m[key], m["null_reasons"][key] = None, metrics.SUMMARY_ONLY
+        out[name] = {**m, "truth": truth, "initial": (NOMINAL_M_R, NOMINAL_L_R)[k]}
     return out
 
 
@@ -142,14 +190,21 @@ SENS_MR = np.linspace(0.0, 250.0, 11)  # kg: the grid of the Fig 29 sweep, plus 
 SENS_LR = np.linspace(0.0, 3.0, 7)     # m   point (case 1's [paper] fig29_* claims)
 
 
+def _sensitivity_grid(duration: float | None) -> tuple[Scenario, np.ndarray, np.ndarray]:
+    """The scenario and the (M_R, L_r) grid of the Fig 29 sweep (with the paper's point)."""
+    sc = load_case(1).with_changes(duration=duration or 20.0)
+    p = sc.paper
+    return (sc, np.unique(np.r_[SENS_MR, p.fig29_smc_unstable_M_R]),
+            np.unique(np.r_[SENS_LR, p.fig29_smc_unstable_L_r]))
+
+
 def sensitivity(duration: float | None) -> tuple[dict, dict]:
     """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2): the summary and
     the sweep itself (grid and maps)."""
-    sc = load_case(1).with_changes(duration=duration or 20.0)
+    sc, mr, lr = _sensitivity_grid(duration)
     p, k = sc.paper, {c: float(sc.gains[c][0]) for c in CONTROLLERS}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
-    mr, lr = np.unique(np.r_[SENS_MR, m0]), np.unique(np.r_[SENS_LR, l0])
     res = sweep.sweep(sc, mr, lr, k)
     i, j = int(np.flatnonzero(mr == m0)[0]), int(np.flatnonzero(lr == l0)[0])
     esmc_ok = ~res["ESMC_fell"][mr <= m_max]
@@ -228,6 +283,23 @@ def case_study(sc: Scenario, times: PartTimes | None = None
 OnCase = Callable[[int, Scenario, dict[str, sim.Run], dict, PartTimes], None]
 
 
+def reproduce_work(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
+                   workers: int = 1) -> limits.Work:
+    """What :func:`reproduce` will run, estimated before it runs: per case its controllers
+    keeping their series and its ESMC again (R alternative), ``workers`` cases at a time,
+    beside the Fig 29 sweep."""
+    sens, mr, lr = _sensitivity_grid(sensitivity_duration)
+    first = next(iter(scenarios.values())).simulation
+    per_case = [limits.runs(sc, len(sc.simulation.controllers) + 1,
+                            kept=len(sc.simulation.controllers)) for sc in scenarios.values()]
+    sweep_work = limits.grid(sens, mr.size * lr.size, "the Fig 29 sweep")
+    total = limits.combine(f"{len(scenarios)} case(s) and the Fig 29 sweep of "
+                           f"{sens.simulation.duration:g} s runs at Ts = {first.Ts:g} s",
+                           *per_case, sweep_work)
+    at_once = min(workers, len(scenarios)) * max(w.peak_bytes for w in per_case)
+    return dataclasses.replace(total, peak_bytes=at_once + sweep_work.peak_bytes)
+
+
 def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
                ) -> tuple[dict, dict, dict[str, float]]:
     """:func:`case_study` of one case, then ``on_case`` on its runs (in a worker process)."""
@@ -265,6 +337,8 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
     times)`` on the same thread with its grid and maps. ``times`` gets the seconds of every
     part, summed over the processes and threads.
     """
+    limits.check(reproduce_work(scenarios, sensitivity_duration, workers),
+                 next(iter(scenarios.values())).limits, "reproduce", "use shorter durations")
     times = times or PartTimes()
     task = functools.partial(_case_task, on_case=on_case)
     with contextlib.ExitStack() as stack:

@@ -14,7 +14,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import sim
+from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.controllers import controller
 from sbr_codegen.runtime.scenario import Scenario
 
@@ -50,10 +50,18 @@ def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
     return out
 
 
+def work(sc: Scenario, n_mr: int, n_lr: int, what: str | None = None) -> limits.Work:
+    """What a sweep of an ``n_mr`` x ``n_lr`` grid over ``sc`` will run (every controller
+    of the scenario at every point, summaries only)."""
+    return limits.grid(sc, n_mr * n_lr, what or f"a {n_mr} x {n_lr} grid")
+
+
 def sweep(sc: Scenario, mr: np.ndarray, lr: np.ndarray, k_theta: dict[str, float], *,
           threads: int = 2, client=None, progress=None) -> dict[str, np.ndarray]:
     """Run the grid (locally on ``threads`` C threads, or on a Dask ``client``, one
-    single-threaded batch per task); arrays come back shaped [M_R][L_r]."""
+    single-threaded batch per task); arrays come back shaped [M_R][L_r]. Refused (before
+    anything runs) beyond the scenario's [limits]."""
+    limits.check(work(sc, len(mr), len(lr)), sc.limits, sc.source, "use a smaller grid")
     points = np.array([(m, l) for m in mr for l in lr])
     chunks = [points[i:i + BATCH] for i in range(0, len(points), BATCH)]
     parts: list[dict[str, np.ndarray]] = []

@@ -16,7 +16,7 @@ from importlib import resources
 
 import numpy as np
 
-from sbr_codegen.runtime import sim
+from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies import cases, sweep
 
@@ -84,6 +84,18 @@ def esmc_standing(rows: dict[str, dict]) -> list[dict]:
             out.append({"mode": mode, "metric": key, "label": label, "ESMC": values["ESMC"],
                         "better": {c: values[c] for c in better}, "esmc_wins": not better})
     return out
+
+
+def work(scenarios: dict[int, Scenario]) -> limits.Work:
+    """What :func:`measure` runs, estimated before anything runs: each controller's
+    saturated run of the carrying case and its two payload sweeps."""
+    if CASE not in scenarios:
+        return limits.NOTHING
+    sc = scenarios[CASE]
+    short = sc.with_changes(duration=min(PAYLOAD_DURATION, sc.simulation.duration))
+    payload = limits.grid(short, PAYLOAD_M_R.size * PAYLOAD_L_R.size, "a payload sweep")
+    return limits.combine("Table 7", limits.runs(sc, len(sc.simulation.controllers), kept=1),
+                          payload, payload)
 
 
 def measure(scenarios: dict[int, Scenario], results: dict[int, dict],
