@@ -28,7 +28,8 @@ test: install
 # prints the tally (tried, refused, ran, failed) and fails if any broke the contract.
 FUZZ_EXAMPLES ?= 10000
 fuzz: install
-	SBR_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz.py -q -s -p no:cacheprovider
+	SBR_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz.py -q -s -n 0 \
+	    -p no:cacheprovider
 
 # Re-derive the model and re-emit generated/ (the only writer of generated/).
 # derive -> emit (CasADi C + header + manifest) -> compile the shared library.

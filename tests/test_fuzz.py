@@ -148,7 +148,6 @@ def tally(argv: list[str], root: Path) -> None:
 def fast_and_tallied():
     """Stub the slow fixed computations and the rasterisation; print the tally."""
     from matplotlib import cbook, mathtext
-    from matplotlib.figure import Figure
 
     from derivation import check
     from sbr_codegen.codegen import changes, export
@@ -160,7 +159,6 @@ def fast_and_tallied():
     def save(fig, path):
         saved["n"] += 1
         if CAMPAIGN and saved["n"] % RASTER_EVERY == 0:
-            fig.tight_layout()
             real_save(fig, path)
             return
         texts = [*fig.texts, *(ax.title for ax in fig.axes)]  # where user text goes
@@ -177,7 +175,6 @@ def fast_and_tallied():
                              (changes, "changes"), (export, "render")):
             mp.setattr(module, name, _reach)
         mp.setattr(files, "save_figure", save)
-        mp.setattr(Figure, "tight_layout", lambda self, *a, **k: None)
         yield
     if CAMPAIGN:
         print(f"\nfuzz tally: tried {TALLY['tried']}, refused {TALLY['refused']}, "

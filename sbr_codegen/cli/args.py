@@ -1,8 +1,8 @@
 """Argument types shared by the subcommands: each turns a bad value into one line naming
 the option, the value and what is allowed (argparse prefixes the option).
 
-An option that sets a scenario key (``--duration``, ``--k-theta``, the grid ends of
-``--mr`` / ``--lr``) is validated by that key's rule in
+An option that sets a scenario key (``--duration``, ``--k-theta``, ``--controllers``, the
+grid ends of ``--mr`` / ``--lr``) is validated by that key's rule in
 :mod:`sbr_codegen.runtime.scenario`: one rule per setting, from a file or from here.
 """
 
@@ -39,14 +39,11 @@ def _number(text: str, kind: type) -> Any:
         raise argparse.ArgumentTypeError(f"{show(text)} is not {what}") from None
 
 
-def _names(text: str) -> list[str]:
-    return [n.strip() for n in text.split(",")]
-
-
 def setting(section: str, key: str) -> Callable[[str], Any]:
     """An option that sets ``section.key`` (e.g. simulation.duration), checked by its rule
     (a list of names is given comma-separated: ESMC,SMC,LQR)."""
-    kind = {"number": float, "integer": int, "names": _names}[scenario.rules(section)[key].kind]
+    kind = {"number": float, "integer": int,
+            "names": lambda t: [n.strip() for n in t.split(",")]}[scenario.rules(section)[key].kind]
 
     def parse(text: str) -> Any:
         try:

@@ -3,7 +3,8 @@ runs, and refused beyond the scenario's ``[limits]`` in one line that gives the 
 
 The limits are settings of the scenario (section ``[limits]``, defaults in
 ``scenarios/defaults.toml`` with their reasons). A run of ``n = round(duration / Ts)``
-controller periods costs ``n`` periods and ``n * substeps`` plant RK4 steps; keeping its
+controller periods costs ``n`` periods and ``n * (substeps + ekf_substeps)`` RK4 steps
+(the plant's and the EKF prediction's); keeping its
 time series (``simulate``, ``reproduce``, ``audit``) costs :data:`KEPT_BYTES_PER_STEP`
 per period, a run that keeps only its summary (sweeps, ``simulate --summary-only``) its
 input signals only. Parts of a command that run one after another add their periods;
@@ -35,9 +36,9 @@ class Work:
 
     what: str
     steps_per_run: float      # controller periods of its longest run
-    substeps_per_run: float   # plant RK4 steps of its longest run
+    substeps_per_run: float   # RK4 steps (plant and EKF) of its longest run
     steps: float              # periods summed over its runs
-    substeps: float           # plant RK4 steps summed over its runs
+    substeps: float           # RK4 steps summed over its runs
     peak_bytes: float         # memory it holds at once
     grid_points: int = 0      # points of a sweep grid (0: not a sweep)
 
@@ -66,10 +67,11 @@ def runs(sc: Scenario, n_runs: int, kept: int = 0, what: str | None = None) -> W
     """``n_runs`` runs of ``sc`` one after another, ``kept`` of them holding their time
     series at the same time (0: summaries only)."""
     n, sim = periods(sc), sc.simulation
+    rk4 = sim.substeps + sim.ekf_substeps
     what = what or (f"{n_runs} run{'s' * (n_runs != 1)} of simulation.duration = "
                     f"{sim.duration:g} s at Ts = {sim.Ts:g} s ({_count(n)} periods, "
-                    f"{sim.substeps} substeps)")
-    return Work(what, n, n * sim.substeps, n * n_runs, n * sim.substeps * n_runs,
+                    f"{sim.substeps} + {sim.ekf_substeps} substeps)")
+    return Work(what, n, n * rk4, n * n_runs, n * rk4 * n_runs,
                 signal_bytes(sc) + kept * n * KEPT_BYTES_PER_STEP)
 
 
@@ -122,7 +124,7 @@ def excess(work: Work, lim: Limits) -> list[str]:
         (work.steps_per_run, lim.max_steps_per_run, "max_steps_per_run",
          f"{_count(work.steps_per_run)} periods per run", f"{lim.max_steps_per_run:.3g}"),
         (work.substeps_per_run, lim.max_substeps_per_run, "max_substeps_per_run",
-         f"{_count(work.substeps_per_run)} plant steps per run", f"{lim.max_substeps_per_run:.3g}"),
+         f"{_count(work.substeps_per_run)} RK4 steps per run", f"{lim.max_substeps_per_run:.3g}"),
         (work.steps, lim.max_steps_per_command, "max_steps_per_command",
          f"{_count(work.steps)} periods in all (about {_duration(steps_s)} of compute on one core)",
          f"{lim.max_steps_per_command:.3g}"),
