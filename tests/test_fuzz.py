@@ -449,8 +449,9 @@ def argv_example(draw) -> list[str]:
 @given(argv_example())
 @settings(FUZZ, max_examples=ARGV_EXAMPLES)
 def test_argument_lists_run_or_are_refused_in_one_line(argv):
-    if argv and argv[0] in ("reproduce",) and "--cases" not in argv:
-        argv += ["--cases", "1"]  # keep a valid reproduce to one case
+    if "reproduce" in argv[:2]:  # keep a valid reproduce to one case, in-process
+        argv += [*(["--cases", "1"] if "--cases" not in argv else []),
+                 *(["--jobs", "1"] if "--jobs" not in argv else [])]
     if "reproduce" in argv or "sweep" in argv or "simulate" in argv or "audit" in argv:
         if not any("duration" in a for a in argv):
             argv += ["--duration" if "audit" not in argv else "--closed-loop-duration",
