@@ -6,6 +6,7 @@ import json
 import math
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -307,8 +308,9 @@ def test_an_internal_error_is_one_line_with_a_log(tmp_path, capsys, monkeypatch)
     assert main(["simulate", "--case", "1", "--duration", "0.01", "--out", str(out)]) == 1
     line = capsys.readouterr().err.strip()
     assert "\n" not in line and "internal error (IndexError" in line and "--debug" in line
-    log = line.split("saved in ")[1].split(" ")[0]
-    assert "Traceback" in open(log).read()
+    log = Path(line.split("saved in ")[1].split(" ")[0])
+    assert "Traceback" in log.read_text()
+    log.unlink()
     assert not out.exists() and list(tmp_path.iterdir()) == []
     with pytest.raises(IndexError):
         main(["--debug", "simulate", "--case", "1", "--duration", "0.01", "--out", str(out)])
