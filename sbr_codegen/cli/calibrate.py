@@ -9,9 +9,11 @@ import sys
 import time
 from pathlib import Path
 
-from sbr_codegen.cli.args import UsageError, count, out_folder, positive_seconds
+from sbr_codegen import atomic
+from sbr_codegen.cli.args import MAX_THREADS, UsageError, integer_in, out_folder, setting
 from sbr_codegen.report import calibration, files
-from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.runtime import limits
+from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 from sbr_codegen.studies import calibrate, classify
 from sbr_codegen.studies.claims import claims_of
 from sbr_codegen.studies.open_settings import SETTINGS
@@ -26,9 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("results/calibration"),
                    help="folder for calibration.md, calibration.json, calibrated.toml")
     p.add_argument("--json", action="store_true", help="also print calibration.json")
-    p.add_argument("--seed", type=int, default=0, help="seed of the global search")
-    p.add_argument("--threads", type=count, default=2, help="C threads for the runs")
-    p.add_argument("--duration", type=positive_seconds,
+    p.add_argument("--seed", type=integer_in(0, 2**32 - 1, "a seed"), default=0,
+                   help="seed of the global search")
+    p.add_argument("--threads", type=integer_in(1, MAX_THREADS, "a number of C threads"),
+                   default=2, help="C threads for the runs")
+    p.add_argument("--duration", type=setting("simulation", "duration"),
                    help="override every case's duration [s] (quick looks; the paper's "
                         "rows are 60 s runs)")
 
@@ -55,7 +59,13 @@ def run(args: argparse.Namespace) -> int:
     rows = _names(args.fit, [k for k, c in claims.items() if c.fittable], "--fit",
                   calibrate.DEFAULT_FIT)
     names = _names(args.settings, list(SETTINGS), "--settings", tuple(SETTINGS))
-    out = out_folder(args.out)
+    # One evaluation runs both controllers of every case, keeping their series at once;
+    # the number of evaluations is the search's (printed as it goes, ~900 by default).
+    evaluation = limits.combine("one evaluation of the fit", *(
+        limits.runs(sc, len(CONTROLLERS), kept=len(CONTROLLERS)) for sc in scenarios.values()))
+    first = next(iter(scenarios.values()))
+    limits.check(evaluation, first.limits, "calibrate", "use a shorter --duration")
+    final = out_folder(args.out)
 
     def say(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
@@ -64,11 +74,12 @@ def run(args: argparse.Namespace) -> int:
                         threads=args.threads, progress=say)
     verdicts, evidence = classify.classify(fit, claims, scenarios, args.threads)
     result = calibration.to_dict(fit, verdicts, evidence, time.perf_counter() - t0)
-    calibration.write(out, fit, verdicts, result)
+    with atomic.staged_folder(final) as out:
+        calibration.write(out, fit, verdicts, result)
     if args.json:
         print(files.to_json(result), end="")
     counts = {k: sum(v.klass == k for v in verdicts)
               for k in ("reproduced", "explained", "contradiction")}
     say(f"{fit.n_evals} evaluations, {result['fit']['compiled_runs']} compiled runs; "
-        + ", ".join(f"{n} {k}" for k, n in counts.items()) + f"; wrote {out}")
+        + ", ".join(f"{n} {k}" for k, n in counts.items()) + f"; wrote {final}")
     return 0
