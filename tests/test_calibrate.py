@@ -181,7 +181,7 @@ def test_overlay_is_validated_like_defaults(tmp_path):
 
 
 @pytest.mark.parametrize("command", [["simulate", "--case", "1"], ["reproduce"],
-                                     ["sweep", "--mr", "0:1:1", "--lr", "0:1:1"]])
+                                     ["sweep", "--mr", "0:1:2", "--lr", "0:1:2"]])
 def test_defaults_with_a_bad_file_is_a_one_line_refusal(command, tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[simulation]\nsubsteps = 0\n")
@@ -192,7 +192,7 @@ def test_defaults_with_a_bad_file_is_a_one_line_refusal(command, tmp_path, capsy
     assert not out.exists()
     assert main([*command, "--defaults", str(tmp_path / "missing.toml"),
                  "--out", str(out)]) == 2
-    assert "cannot be read" in capsys.readouterr().err and not out.exists()
+    assert "does not exist" in capsys.readouterr().err and not out.exists()
 
 
 def test_simulate_and_reproduce_run_over_an_overlay(tmp_path, capsys):
