@@ -101,17 +101,15 @@ def run(args: argparse.Namespace) -> int:
                  "use a shorter --duration or fewer --cases")
     final = out_folder(args.out)
     t0 = time.perf_counter()
-    last = [t0]  # when the previous case was done
     times = PartTimes()
 
-    def done(n: int, res: dict) -> None:
+    def done(n: int, res: dict, seconds: float) -> None:
         sc = scenarios[n]
         fell = ", ".join(f"{c} fell at {res[c]['fell_at']:.3f} s"
                          for c in sc.simulation.controllers if res[c]["fell"]) or "all upright"
-        i, now = list(scenarios).index(n) + 1, time.perf_counter()
-        print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({now - last[0]:.2f} s)",
-              file=sys.stderr, flush=True)
-        last[0] = now
+        i = list(scenarios).index(n) + 1
+        print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in its process, "
+              f"{time.perf_counter() - t0:.1f} s so far)", file=sys.stderr, flush=True)
 
     with atomic.staged_folder(final) as out:
         on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)

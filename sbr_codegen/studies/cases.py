@@ -333,7 +333,7 @@ def _sensitivity_task(duration: float | None, times: PartTimes,
 
 def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
               on_case: OnCase | None = None,
-              on_done: Callable[[int, dict], None] | None = None,
+              on_done: Callable[[int, dict, float], None] | None = None,
               on_sweep: Callable[[dict, PartTimes], None] | None = None, workers: int = 1,
               times: PartTimes | None = None) -> dict:
     """Everything `sbr-codegen reproduce` reports: per case its runs, their metrics and the
@@ -343,7 +343,8 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
     The cases run on ``workers`` processes (forked, so they share what is imported);
     ``on_case(n, sc, runs, res, times)`` runs there on each case's runs (e.g. to write
     them; it must pickle: a module-level function or a ``functools.partial`` of one), and
-    ``on_done(n, res)`` here, in case order, as each case is done. Meanwhile the sweep runs
+    ``on_done(n, res, seconds)`` here, in case order, as each case is done (``seconds``:
+    what the case took in its process). Meanwhile the sweep runs
     on a thread of this process (its C threads release the GIL), then ``on_sweep(grid,
     times)`` on the same thread with its grid and maps. ``times`` gets the seconds of every
     part, summed over the processes and threads.
@@ -366,7 +367,7 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
             results[n], r_alt["cases"][str(n)] = res, alt
             times.add(seconds)
             if on_done is not None:
-                on_done(n, res)
+                on_done(n, res, sum(seconds.values()))
         sens = sweep_future.result()
     first = next(iter(scenarios.values()))
     return {"settings": settings_of(first), "cases": results, "fig28": rider_geometry(),
