@@ -7,14 +7,14 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-stamp
 MSTAMP  := $(VENV)/.mutate-stamp
 
-.PHONY: install test regenerate reproduce bench lint clean mutate
+.PHONY: install test fuzz regenerate reproduce bench lint clean mutate
 
 # Create .venv and install the project (editable) with its dev extra; redone when
 # pyproject.toml changes.
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev,distributed]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control]'
 	touch $(STAMP)
 
 # Install the project into .venv.
@@ -23,6 +23,14 @@ install: $(STAMP)
 # Run the whole test suite (includes the generated-code staleness gate).
 test: install
 	$(BIN)/python -m pytest
+
+# The fuzz campaign of the input contract (tests/test_fuzz.py; `make test` runs a few
+# hundred of its examples): 10,000 mutated scenario files and argument lists, fixed seed;
+# prints the tally (tried, refused, ran, failed) and fails if any broke the contract.
+FUZZ_EXAMPLES ?= 10000
+fuzz: install
+	SBR_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz.py -q -s -n 0 \
+	    -p no:cacheprovider
 
 # Re-derive the model and re-emit generated/ (the only writer of generated/).
 # derive -> emit (CasADi C + header + manifest) -> compile the shared library.
@@ -45,7 +53,7 @@ bench: install
 # prints the score per module. Long: MODULES=metrics,scenario for a subset, MUTATE_ARGS=--all
 # to include the audit, --hand-only / --no-hand for one half.
 $(MSTAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[dev,distributed,mutate]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control,mutate]'
 	touch $(MSTAMP)
 
 mutate: $(MSTAMP)

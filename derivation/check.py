@@ -124,18 +124,6 @@ def printed_value(item: Printed) -> sp.Expr:
     return item.expr
 
 
-#: (derived, printed) -> decide(derived, printed): each item is decided once per process,
-#: however many times it is compared (the diff command, its tests, a corrupted transcription).
-_DECIDED: dict[tuple[sp.Expr, sp.Expr], tuple[bool, sp.Expr, sp.Expr]] = {}
-
-
-def decide(derived: sp.Expr, printed: sp.Expr) -> tuple[bool, sp.Expr, sp.Expr]:
-    """(derived == printed, the derived form tidied, the difference tidied (0 if equal))."""
-    diff = derived - printed
-    equal = is_zero(diff)
-    return equal, tidy(derived), sp.Integer(0) if equal else tidy(diff)
-
-
 def compare(printed: tuple[Printed, ...] | None = None,
             errata: dict[str, str] | None = None) -> list[Result]:
     """Compare every printed item with its derived counterpart and classify it.
@@ -145,17 +133,8 @@ def compare(printed: tuple[Printed, ...] | None = None,
     """
     printed = printed_forms.ITEMS if printed is None else printed
     errata = printed_forms.DOCUMENTED_ERRATA if errata is None else errata
-    derived = derived_items()
-    equal: dict[str, bool] = {}
-    raw: dict[str, tuple[sp.Expr, sp.Expr, sp.Expr]] = {}  # printed, tidied derived, diff
-    for item in printed:
-        der = derived[item.name].subs(PAPER_ASSUMPTIONS)
-        pri = printed_value(item)
-        key = (der, pri)
-        if key not in _DECIDED:
-            _DECIDED[key] = decide(der, pri)
-        equal[item.name], tidy_der, tidy_diff = _DECIDED[key]
-        raw[item.name] = (pri, tidy_der, tidy_diff)
+    compared = {item.name: _compared(item) for item in printed}
+    equal = {name: c[3] for name, c in compared.items()}
     by_name = {p.name: p for p in printed}
 
     def downstream_ok(name: str, seen: frozenset = frozenset()) -> bool:
@@ -166,14 +145,28 @@ def compare(printed: tuple[Printed, ...] | None = None,
 
     results = []
     for item in printed:
-        pri, tidy_der, diff = raw[item.name]
+        der, pri, diff, _ = compared[item.name]
         if equal[item.name]:
-            status = "match"
+            status, diff = "match", sp.Integer(0)
         else:
             status = "misprint" if downstream_ok(item.name) else "differs"
-        results.append(Result(item.name, item.equation, status, tidy_der, pri, diff,
+            diff = _tidied(diff)
+        results.append(Result(item.name, item.equation, status, _tidied(der), pri, diff,
                               item.name in errata))
     return results
+
+
+@cache
+def _compared(item: Printed) -> tuple[sp.Expr, sp.Expr, sp.Expr, bool]:
+    """(derived, printed, derived - printed, whether it vanishes) of one printed item;
+    cached, as it depends on the item alone (a changed transcription is a new item)."""
+    der = derived_items()[item.name].subs(PAPER_ASSUMPTIONS)
+    pri = printed_value(item)
+    diff = der - pri
+    return der, pri, diff, is_zero(diff)
+
+
+_tidied = cache(tidy)
 
 
 def verdict(results: list[Result], errata: dict[str, str] | None = None) -> int:

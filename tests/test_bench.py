@@ -1,7 +1,6 @@
 """`sbr-codegen bench --json --quick`: the command's contract (strict JSON with every figure
-the README's speed table promises). Timings are measured, never asserted; the two
-subprocess timings (a regeneration, a derivation and check: ~10 s that tell this test
-nothing) are replaced by a stand-in."""
+the README's speed table promises, finite and positive). Timings are measured, never
+asserted; --quick skips the two SymPy subprocess timings (None)."""
 
 import json
 import math
@@ -18,17 +17,30 @@ def _numbers(tree):
         yield tree
 
 
-def test_bench_json_has_the_promised_keys(capsys, monkeypatch):
-    monkeypatch.setattr(bench, "_subprocess_seconds", lambda code: 2.5)
+def test_bench_json_has_the_promised_keys(capsys):
     assert main(["bench", "--json", "--quick"]) == 0
     res = json.loads(capsys.readouterr().out,
                      parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
     assert set(res["us_per_step"]) == {"baseline", "per_step_calls", "rollout"}
     assert set(res["sweep_runs_per_second"]) == {"1", "2"}
+    for key in ("us_per_step_by_controller", "sweep_runs_per_second_by_controller"):
+        assert list(res[key])[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
     assert set(res["c_ns_per_call"]) == {"dynamics", "dynamics_jacobians", "rk4_step", "smc",
                                          "ekf_predict", "ekf_update"}
     assert set(res["ratio_to_target"]) == set(bench.TARGETS)
     for key in ("speedup_vs_baseline", "reproduce_seconds", "peak_memory_mb",
-                "python_us_per_call", "sweep_10000x10s_seconds_projected"):
+                "python_us_per_call", "sweep_10000x10s_seconds_projected", "substeps",
+                "convergence", "reproduce_wall_seconds"):
         assert key in res
+    face = res["python_face"]
+    for tool in ("compiled", "lambdify", "casadi_function"):
+        for key in ("single_call_us", "batch_ns_per_point"):
+            assert set(face[tool][key]) == {"dynamics", "rk4_step"}, (tool, key)
+    assert set(face["casadi_map_thread"]["batch_ns_per_point"]) == {"dynamics", "rk4_step"}
+    assert face["batch_points"] == 10_000
+    conv = res["convergence"]
+    assert set(conv["worst"]) == {"substeps", "ekf_substeps"}
+    assert set(conv["smallest_within_tolerance"]) == {"substeps", "ekf_substeps"}
+    assert set(res["reproduce_profile_seconds"]) == {"simulate", "metrics", "files", "figures",
+                                                     "sweep"}
     assert all(math.isfinite(v) and v > 0 for v in _numbers(res))

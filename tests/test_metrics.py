@@ -121,8 +121,9 @@ def test_run_metrics_known_answers():
     assert set(r) == {
         "fell", "fell_at", "max_abs_theta_after_skip", "settling_time", "steady_state_error",
         "x_wm_end", "max_abs_x_wm_dot", "max_delta_tracking_error", "v_theta_initial",
-        "max_abs_v_theta", "rms_v_theta", "chattering",
+        "max_abs_v_theta", "rms_v_theta", "chattering", "null_reasons",
     }
+    assert r["null_reasons"] == {"fell_at": "the run did not fall"}
 
 
 def test_fallen_run_has_no_settling_time_and_fell_true():
@@ -246,7 +247,7 @@ def pair(duration: float = 60.0, ts: float = 1e-2):
 def test_comparison_rows_known_differences():
     esmc, smc = pair()
     rows = m.comparison_rows(esmc, smc)
-    assert list(rows) == [k for k, _, _ in m.TABLE_ROWS]
+    assert list(rows) == [k for k, _, _ in m.TABLE_ROWS] + ["null_reasons"]
     assert rows["max_theta_p_difference"] == pytest.approx(0.0005)
     assert rows["max_delta_difference"] == pytest.approx(0.012)
     assert rows["x_wm_difference_at_end"] == pytest.approx(6.2)
@@ -271,12 +272,24 @@ def test_comparison_rows_rejects_different_grids_and_identical_runs_give_zero():
     with pytest.raises(ValueError):
         m.comparison_rows(esmc, dict(smc, t=smc["t"] * 1.01))
     rows = m.comparison_rows(esmc, esmc)
-    assert all(v == 0.0 for v in rows.values())
+    assert rows.pop("null_reasons") == {} and all(v == 0.0 for v in rows.values())
 
 
 def test_v_theta_difference_at():
     esmc, smc = pair(duration=1.0)
     smc["v_theta"] = 9.8 - 650.0 * esmc["t"]  # 9 V apart at 0, 2.5 V apart at 0.01 s
     assert m.v_theta_difference_at(esmc, smc, 0.01) == pytest.approx(2.5)
-    assert m.v_theta_difference_at(esmc, smc, 0.015) == pytest.approx(0.75)
+    # the voltage is held over each 0.01 s step: at 0.015 s the one applied since 0.01 s
+    assert m.v_theta_difference_at(esmc, smc, 0.015) == pytest.approx(2.5)
+    assert m.v_theta_difference_at(esmc, smc, 0.02) == pytest.approx(4.0)
     assert m.v_theta_difference_at(esmc, smc, 2.0) is None
+
+
+def test_oscillation_end_and_undershoot():
+    t = np.arange(20) * 0.001
+    v = np.r_[9.8, [(-0.5) ** k for k in range(1, 8)], np.linspace(-0.01, -0.02, 12)]
+    assert m.oscillation_end(t, v) == pytest.approx(t[7])  # the last extremum is sample 6
+    assert m.oscillation_end(t, np.linspace(9.8, 0.0, 20)) == pytest.approx(t[1])
+    assert m.undershoot(np.array([1e-4, 0.0, -3e-5, 0.0]), 0.0) == pytest.approx(3e-5)
+    assert m.undershoot(np.array([0.0, 2e-5, -1e-5]), -1.0) == pytest.approx(2e-5)
+    assert m.undershoot(np.array([1e-4, 5e-5, 0.0]), 0.0) == 0.0

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import signals, sim
+from sbr_codegen.runtime import lqr, signals, sim
+from sbr_codegen.runtime.controllers import controller as controller_named
 from sbr_codegen.runtime.scenario import Scenario
 
 HALF_PI = np.pi / 2
@@ -24,12 +25,16 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
     :func:`sim.p_true`)."""
     n = sc.n_steps if n_steps is None else n_steps
     plant, paper = g.model(sc.simulation.model), g.model("paper")
-    Ts, sub = sc.simulation.Ts, sc.simulation.substeps
+    Ts, sub, m = sc.simulation.Ts, sc.simulation.substeps, sc.simulation.ekf_substeps
+    Qs = (np.zeros_like(sc.ekf.Q), sc.ekf.Q)  # the EKF's Q: none, then at the last substep
     v_max = sc.realism.v_max
     p_true = sim.p_true(sc) if p_plant is None else np.asarray(p_plant, float)
     p_ctrl = g.NOMINAL.copy()
     i_mr, i_lr = g.ESTIMATED_INDEX
-    gains = sc.gains[controller]
+    ctrl = controller_named(controller)
+    law = getattr(paper, ctrl.law)
+    gains = sim.gains_of(sc, controller)
+    table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
     ref = signals.reference_signal(sc, n)
     dist = signals.disturbance_signal(sc, n)
     noise = signals.noise_signal(sc, n)
@@ -42,9 +47,11 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
         y = x + (noise[k] if noise is not None else 0.0)
         xa_u, P_u, _ = paper.ekf_update(xa, P, y, sc.ekf.R)
         p_hat = p_ctrl.copy()
-        if controller == "ESMC":
+        if ctrl.estimated:
             p_hat[i_mr], p_hat[i_lr] = xa_u[6], xa_u[7]
-        v = paper.smc(y, ref[k], p_hat, gains)
+        if table is not None:
+            gains = lqr.interpolated(table, p_hat[i_mr], p_hat[i_lr])
+        v = law(y, ref[k], p_hat, gains)
         if sc.realism.saturation:
             vl, vr = (min(max(vi, -v_max), v_max) for vi in v[4:6])
             u = np.array([vl + vr, vl - vr])
@@ -54,7 +61,9 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
         xn = x
         for _ in range(sub):
             xn = plant.rk4_step(xn, u, p_true, d, Ts / sub)
-        xa_p, P_p = paper.ekf_predict(xa_u, P_u, u, p_ctrl, sc.ekf.Q, Ts)
+        xa_p, P_p = xa_u, P_u
+        for s in range(m):  # Q once per Ts, at the last substep
+            xa_p, P_p = paper.ekf_predict(xa_p, P_p, u, p_ctrl, Qs[s == m - 1], Ts / m)
         ok = all(np.isfinite(a).all() for a in (xn, u, xa_p, P_p)) and abs(xn[0]) < HALF_PI
         if not ok:
             fell_at = round((k + 1) * Ts, 12)

@@ -9,8 +9,9 @@ Functions (the shapes are in :data:`SIGNATURES`):
 - dynamics(x, u, p, d) -> x_dot                          Eqs 52, 53, 58 + kinematic rows
 - dynamics_jacobians(x, u, p, d) -> (df/dx, df/du, df/d(M_R, L_r))
 - rk4_step(x, u, p, d, dt) -> x_next                     one classical RK4 step
-- smc(x, ref, p_hat, gains) -> (v_theta, v_delta, S_theta, S_delta, v_l, v_r)  Eqs 50-51, 61-70
-- ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, AD Jacobian
+- <law>(x, ref, p_hat, gains) -> (v_theta, v_delta, diag_0, diag_1, v_l, v_r)  one per file of
+  derivation/controllers/ (smc: Eqs 61-70, diagnostics S_theta, S_delta); v_l, v_r Eqs 50-51
+- ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, exact Jacobian
 - ekf_update(xa_pred, P_pred, y, R_meas) -> (xa, P, innovation)  Joseph form, y = x
 - geometry(p) -> (M, L, J_r, J)                          Eqs 24, 26, 27 (rider effect, Fig 28)
 """
@@ -23,11 +24,12 @@ import casadi as ca
 import sympy as sp
 
 from derivation import symbols as S
+from derivation.controllers import ControlLaw
 from sbr_codegen.codegen.sympy2casadi import Translator, bind
 
 NX, NU, ND, NP = len(S.STATE), len(S.INPUT), len(S.DISTURBANCE), len(S.PARAMS)
 NXA = NX + len(S.ESTIMATED)
-NREF, NGAINS = len(S.REFERENCE), len(S.GAINS)
+NREF, NGAINS = len(S.REFERENCE), len(S.GAINS)  # NGAINS: the SMC law's gains
 EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # where M_R, L_r sit in p
 
 #: name -> ((argument, rows, cols), ...), ((output, rows, cols), ...)
@@ -38,9 +40,6 @@ SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, i
                            (("df_dx", NX, NX), ("df_du", NX, NU), ("df_dtheta", NX, 2))),
     "rk4_step": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1), ("dt", 1, 1)),
                  (("x_next", NX, 1),)),
-    "smc": ((("x", NX, 1), ("ref", NREF, 1), ("p_hat", NP, 1), ("gains", NGAINS, 1)),
-            (("v_theta", 1, 1), ("v_delta", 1, 1), ("S_theta", 1, 1), ("S_delta", 1, 1),
-             ("v_l", 1, 1), ("v_r", 1, 1))),
     "ekf_predict": ((("xa", NXA, 1), ("P", NXA, NXA), ("u", NU, 1), ("p", NP, 1),
                      ("Q", NXA, NXA), ("dt", 1, 1)),
                     (("xa_pred", NXA, 1), ("P_pred", NXA, NXA))),
@@ -52,13 +51,27 @@ SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, i
 }
 
 
-def _args(name: str) -> list[ca.SX]:
-    return [ca.SX.sym(a, r, c) for a, r, c in SIGNATURES[name][0]]
+def controller_signature(law: ControlLaw) -> tuple:
+    """The one signature of every control law: (x, ref, p_hat, gains) -> (v_theta, v_delta,
+    its two diagnostics, v_l, v_r); only the number of gains differs between laws."""
+    return ((("x", NX, 1), ("ref", NREF, 1), ("p_hat", NP, 1), ("gains", len(law.gains), 1)),
+            (("v_theta", 1, 1), ("v_delta", 1, 1), *((n, 1, 1) for n, _ in law.diagnostics),
+             ("v_l", 1, 1), ("v_r", 1, 1)))
 
 
-def _function(prefix: str, name: str, args: list[ca.SX], outs: list[ca.SX]) -> ca.Function:
-    arg_names = [a for a, _, _ in SIGNATURES[name][0]]
-    out_names = [o for o, _, _ in SIGNATURES[name][1]]
+def signatures(laws: dict[str, ControlLaw]) -> dict:
+    """SIGNATURES with one entry per control law."""
+    return {**SIGNATURES, **{name: controller_signature(law) for name, law in laws.items()}}
+
+
+def _args(name: str, sig: tuple | None = None) -> list[ca.SX]:
+    return [ca.SX.sym(a, r, c) for a, r, c in (sig or SIGNATURES[name])[0]]
+
+
+def _function(prefix: str, name: str, args: list[ca.SX], outs: list[ca.SX],
+              sig: tuple | None = None) -> ca.Function:
+    arg_names = [a for a, _, _ in (sig or SIGNATURES[name])[0]]
+    out_names = [o for o, _, _ in (sig or SIGNATURES[name])[1]]
     # Dense outputs: the C API then writes every entry, column-major, so callers can
     # hand it plain buffers.
     return ca.Function(f"{prefix}_{name}", args, [ca.densify(o) for o in outs],
@@ -73,11 +86,15 @@ class Plant:
 
     @classmethod
     def from_sympy(cls, x_dot: list[sp.Expr]) -> Plant:
+        """Each row is translated in the shorter of its two exact forms, as derived or
+        ``sp.cancel``-ed (one fraction): the paper's yaw row (Eq 58 as derived, 867
+        operations) cancels to 85, the other rows stay as derived."""
         x, u, p, d = _args("dynamics")
         binding = {**bind(S.STATE, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
                    **bind(S.DISTURBANCE, d)}
         tr = Translator(binding)
-        return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in x_dot])]))
+        rows = [min((e, sp.cancel(e)), key=sp.count_ops) for e in x_dot]
+        return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in rows])]))
 
     def rk4(self, x, u, p, d, dt):
         """One classical Runge-Kutta 4 step of the continuous dynamics."""
@@ -86,6 +103,37 @@ class Plant:
         k3 = self.f(x + dt / 2 * k2, u, p, d)
         k4 = self.f(x + dt * k3, u, p, d)
         return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def rk4_augmented(self, x, theta, u, p, dt):
+        """The RK4 step of the augmented model (x, theta), theta = (M_R, L_r) held constant
+        with d = 0, and its Jacobian [A B] = d x_next / d(x, theta) (NX x NXA).
+
+        The sensitivities go stage by stage (the exact chain rule of the four stages):
+        with S_1 = [I 0] and z_1 = x, stage i gives k_i = f(z_i) and
+        dk_i = df/dx(z_i) S_i + df/dtheta(z_i) [0 I]; then z_i+1 = x + c_i dt k_i,
+        S_i+1 = [I 0] + c_i dt dk_i (c = 1/2, 1/2, 1), and
+        [A B] = [I 0] + dt/6 (dk_1 + 2 dk_2 + 2 dk_3 + dk_4). Each stage differentiates f
+        once at one point (sparse, 16 entries) instead of pushing every direction through
+        the whole RK4 graph as AD of the map would.
+        """
+        z, th = ca.SX.sym("z", NX), ca.SX.sym("theta", 2)
+        us, ps = ca.SX.sym("u", NU), ca.SX.sym("p", NP)
+        f_z = self.f(z, us, with_estimates(ps, th), ca.SX.zeros(ND))
+        stage = ca.Function("stage", [z, th, us, ps],
+                            [f_z, ca.jacobian(f_z, z), ca.jacobian(f_z, th)])
+        E = ca.horzcat(ca.SX.eye(NX), ca.SX(NX, 2))       # d x / d(x, theta)
+        E_theta = ca.horzcat(ca.SX(2, NX), ca.SX.eye(2))  # d theta / d(x, theta)
+        z_i, S_i, ks, dks = x, E, [], []
+        for c in (0.5, 0.5, 1.0, None):
+            k, df_dx, df_dtheta = stage(z_i, theta, u, p)
+            dk = df_dx @ S_i + df_dtheta @ E_theta
+            ks.append(k)
+            dks.append(dk)
+            if c is not None:
+                z_i, S_i = x + c * dt * k, E + c * dt * dk
+        x_next = x + dt / 6 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
+        jac = E + dt / 6 * (dks[0] + 2 * dks[1] + 2 * dks[2] + dks[3])
+        return x_next, jac
 
 
 def with_estimates(p: ca.SX, theta: ca.SX) -> ca.SX:
@@ -113,18 +161,21 @@ def plant_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     ]
 
 
-def smc_function(prefix: str, law: dict[str, sp.Expr]) -> ca.Function:
-    """The SMC law (Eqs 61-70, 50-51) from its SymPy expressions."""
-    x, ref, p_hat, gains = _args("smc")
+def controller_function(prefix: str, name: str, law: ControlLaw,
+                        wheels: dict[str, sp.Expr]) -> ca.Function:
+    """One control law from its SymPy expressions; ``wheels`` are v_l, v_r in v_theta,
+    v_delta (Eqs 50-51). A symbol outside x, ref, p_hat and the law's gains is an error."""
+    sig = controller_signature(law)
+    x, ref, p_hat, gains = _args(name, sig)
     binding = {**bind(S.STATE, x), **bind(S.REFERENCE, ref), **bind(S.PARAMS, p_hat),
-               **bind(S.GAINS, gains)}
+               **bind(law.gains, gains)}
     tr = Translator(binding)
-    v_th, v_de = tr(law["v_theta"]), tr(law["v_delta"])
+    v_th, v_de = tr(law.v_theta), tr(law.v_delta)
     volts = {S.v_theta: v_th, S.v_delta: v_de}
     tr_v = Translator({**binding, **volts})
-    outs = [v_th, v_de, tr(law["S_theta"]), tr(law["S_delta"]), tr_v(law["v_l"]),
-            tr_v(law["v_r"])]
-    return _function(prefix, "smc", [x, ref, p_hat, gains], outs)
+    outs = [v_th, v_de, *(tr(e) for _, e in law.diagnostics), tr_v(wheels["v_l"]),
+            tr_v(wheels["v_r"])]
+    return _function(prefix, name, [x, ref, p_hat, gains], outs, sig)
 
 
 def symmetric_from_upper(M: ca.SX) -> ca.SX:
@@ -163,8 +214,10 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     """EKF on xa = x + (M_R, L_r) with random-walk parameters and y = x (six states).
 
     Prediction: xa_pred = Phi(xa) with Phi the RK4 map of the augmented model (no
-    disturbance, d = 0, as the paper assumes), F = dPhi/dxa by CasADi AD of that map,
-    P_pred = F P F^T + Q (Q is the covariance added per step).
+    disturbance, d = 0, as the paper assumes), F = dPhi/dxa = [[A, B], [0, I]] exactly
+    (:meth:`Plant.rk4_augmented`; the parameter rows are identity),
+    P_pred = F P F^T + Q (Q is the covariance added per step), formed from the blocks:
+    with M = [A B] P, P_pred = [[M [A B]^T, M[:, 6:]], [., P_theta]] + Q.
     Update (Joseph form): K = P H^T (H P H^T + R)^-1, xa = xa_pred + K (y - H xa_pred),
     P = (I - K H) P (I - K H)^T + K R K^T, H = [I_6 0].
     The corrected (M_R, L_r) are then projected onto the physical set M_R >= 0, L_r >= 0
@@ -173,12 +226,12 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     """
     xa, P, u, p, Q, dt = _args("ekf_predict")
     x, theta = xa[:NX], xa[NX:]
-    p_est = with_estimates(p, theta)
-    d0 = ca.SX.zeros(ND)
-    xa_next = ca.vertcat(plant.rk4(x, u, p_est, d0, dt), theta)
-    F = ca.jacobian(xa_next, xa)
+    x_next, AB = plant.rk4_augmented(x, theta, u, p, dt)
+    M = AB @ P  # the state rows of F P
+    P_pred = ca.vertcat(ca.horzcat(M @ AB.T, M[:, NX:]),
+                        ca.horzcat(M[:, NX:].T, P[NX:, NX:])) + Q
     predict = _function(prefix, "ekf_predict", [xa, P, u, p, Q, dt],
-                        [xa_next, symmetric_from_upper(F @ P @ F.T + Q)])
+                        [ca.vertcat(x_next, theta), symmetric_from_upper(P_pred)])
 
     xp, Pp, y, Rm = _args("ekf_update")
     H = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NXA - NX))

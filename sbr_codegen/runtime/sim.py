@@ -1,9 +1,15 @@
-"""Closed-loop simulation of ESMC and SMC on the generated functions (thin runtime).
+"""Closed-loop simulation of any controller on the generated functions (thin runtime).
 
 Each run is one call into the compiled rollout driver (``runtime/csrc/rollout.c``),
-which steps the generated ``rk4_step`` (true plant), ``smc`` and ``ekf_*`` functions;
-this module only prepares buffers and reads the results. The controller and the EKF
-see the nominal rider (SMC) or the EKF's estimate (ESMC), never the true one.
+which steps the generated ``rk4_step`` (true plant), the controller's generated law
+(``smc``, ``lqr``, ...; :mod:`sbr_codegen.runtime.controllers`) and the ``ekf_*``
+functions; this module only prepares buffers and reads the results. The controller and
+the EKF see the nominal rider (SMC, LQR) or the EKF's estimate (ESMC, ELQR), never the
+true one.
+
+Every entry point checks the run's size against the scenario's ``[limits]``
+(:mod:`sbr_codegen.runtime.limits`) before it allocates anything. A run that falls during
+its first period keeps one state (``t = [0]``) and no controls.
 """
 
 from __future__ import annotations
@@ -14,7 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
+from sbr_codegen.runtime import limits, lqr
+from sbr_codegen.runtime.controllers import controller as controller_named
+from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal
 
 _P = ctypes.POINTER(ctypes.c_double)
@@ -23,12 +31,15 @@ _P = ctypes.POINTER(ctypes.c_double)
 class Cfg(ctypes.Structure):
     """Mirror of ``sbr_cfg`` in rollout.c."""
 
-    _fields_ = [("plant_rk4", ctypes.c_void_p), ("n_steps", ctypes.c_int),
-                ("substeps", ctypes.c_int), ("esmc", ctypes.c_int), ("saturate", ctypes.c_int),
+    _fields_ = [("plant_rk4", ctypes.c_void_p), ("control", ctypes.c_void_p),
+                ("n_steps", ctypes.c_int), ("substeps", ctypes.c_int),
+                ("ekf_substeps", ctypes.c_int), ("estimate", ctypes.c_int),
+                ("saturate", ctypes.c_int),
                 ("Ts", ctypes.c_double), ("v_max", ctypes.c_double),
                 ("settle_band", ctypes.c_double), ("skip", ctypes.c_double),
                 ("p_true", _P), ("p_ctrl", _P), ("gains", _P), ("Q", _P), ("R", _P),
-                ("ref", _P), ("dist", _P), ("noise", _P)]
+                ("ref", _P), ("dist", _P), ("noise", _P),
+                ("schedule", ctypes.POINTER(lqr.Schedule))]
 
 
 class Summary(ctypes.Structure):
@@ -54,10 +65,30 @@ class Run:
     t: np.ndarray        # (n+1,) s
     x: np.ndarray        # (n+1, 6) true states
     u: np.ndarray        # (n, 2) v_theta, v_delta (held over [t_k, t_k+1))
-    S: np.ndarray        # (n, 2) sliding surfaces
+    S: np.ndarray        # (n, 2) the law's diagnostics (SMC: the sliding surfaces)
     estimate: np.ndarray  # (n+1, 2) EKF's (M_R, L_r)
     ref: np.ndarray      # (n, 6) reference
     fell_at: float | None
+
+    def __repr__(self) -> str:
+        end = "upright" if self.fell_at is None else f"fell at {self.fell_at:.3f} s"
+        return (f"Run({self.controller}, {len(self.t)} samples over {self.t[-1]:.3f} s, {end}, "
+                f"M_R_hat {self.estimate[-1, 0]:.1f} kg, L_r_hat {self.estimate[-1, 1]:.2f} m)")
+
+    def to_dataframe(self):
+        """A pandas DataFrame indexed by t [s]: the states, u, S and the reference (held
+        over [t_k, t_k+1): NaN at the last sample), the EKF estimate. Needs pandas,
+        which sbr-codegen does not depend on."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Run.to_dataframe needs pandas (pip install pandas)") from None
+        held = np.full((len(self.t), 10), np.nan)
+        held[:-1] = np.c_[self.u, self.S, self.ref]
+        cols = [*g.STATE_NAMES, *g.INPUT_NAMES, "S_theta", "S_delta", *g.REFERENCE_NAMES,
+                "M_R_hat", "L_r_hat"]
+        return pd.DataFrame(np.c_[self.x, held, self.estimate], columns=cols,
+                            index=pd.Index(self.t, name="t"))
 
 
 def p_true(sc: Scenario) -> np.ndarray:
@@ -85,8 +116,17 @@ def _ptr(a: np.ndarray | None):
     return None if a is None else a.ctypes.data_as(_P)
 
 
+def gains_of(sc: Scenario, controller: str) -> np.ndarray:
+    """A controller's gains: set in the scenario ([gains.<name>]), or designed (LQR: K at
+    the nominal rider, :func:`sbr_codegen.runtime.lqr.nominal_gain`)."""
+    c = controller_named(controller)
+    return lqr.nominal_gain(sc) if c.designed else sc.gains[controller]
+HINT = "use a shorter duration or a longer Ts"
+
+
 def run_signals(sc: Scenario) -> dict[str, np.ndarray | None]:
     """The input signals of a run (reference, disturbance, noise); shareable across runs."""
+    limits.check(limits.runs(sc, 1), sc.limits, sc.source, HINT)
     n = sc.n_steps
     return {"ref": np.ascontiguousarray(reference_signal(sc, n)),
             "dist": disturbance_signal(sc, n), "noise": noise_signal(sc, n)}
@@ -97,41 +137,67 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
             signals: dict[str, np.ndarray | None] | None = None) -> Prepared:
     """Build the C configuration of one run (the true rider from ``sc`` unless p_plant).
 
-    ``signals`` (from :func:`run_signals`) lets a batch share one copy of its inputs.
+    ``signals`` (from :func:`run_signals`) lets a batch share one copy of its inputs. An
+    estimated controller with designed gains (ELQR) interpolates them in the gain table of
+    :func:`sbr_codegen.runtime.lqr.schedule` at the EKF's estimate.
     """
     n, sim = sc.n_steps, sc.simulation
-    plant = g.model(sim.model)
+    plant, ctrl = g.model(sim.model), controller_named(controller)
+    law = getattr(g.model("paper"), ctrl.law)
+    table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
     arrays = dict(
         p_true=np.ascontiguousarray(p_true(sc) if p_plant is None else p_plant, float),
         p_ctrl=np.ascontiguousarray(g.NOMINAL, float),
-        gains=np.ascontiguousarray(sc.gains[controller] if gains is None else gains, float),
+        gains=np.ascontiguousarray(gains_of(sc, controller) if gains is None else gains, float),
         Q=np.asfortranarray(sc.ekf.Q), R=np.asfortranarray(sc.ekf.R),
         **(run_signals(sc) if signals is None else signals))
     cfg = Cfg(plant_rk4=ctypes.cast(plant.rk4_step._fn, ctypes.c_void_p).value,
-              n_steps=n, substeps=sim.substeps, esmc=int(controller == "ESMC"),
+              control=ctypes.cast(law._fn, ctypes.c_void_p).value,
+              n_steps=n, substeps=sim.substeps, ekf_substeps=sim.ekf_substeps,
+              estimate=int(ctrl.estimated),
               saturate=int(sc.realism.saturation), Ts=sim.Ts, v_max=sc.realism.v_max,
               settle_band=sim.settle_band, skip=sim.skip,
+              schedule=None if table is None else ctypes.pointer(table.c),
               **{k: _ptr(v) for k, v in arrays.items()})
     x0 = np.ascontiguousarray(sc.x0 if x0 is None else x0, float)
     return Prepared(cfg, arrays, x0, initial_estimate(x0), np.asfortranarray(sc.ekf.P0))
 
 
 def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
-    """One closed-loop run of ``controller`` ("ESMC" or "SMC") in one compiled call (the
-    plant's parameters ``p_plant``, by default :func:`p_true`)."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; expected {' or '.join(CONTROLLERS)}")
+    """One closed-loop run of ``controller`` (ESMC, SMC, LQR, ELQR, ...) in one compiled
+    call (the plant's parameters ``p_plant``, by default :func:`p_true`; ValueError for an
+    unknown name)."""
+    limits.check(limits.runs(sc, 1, kept=1), sc.limits, sc.source, HINT, "summarize()")
     pr = prepare(sc, controller, p_plant=p_plant)
     n = sc.n_steps
     x, u = np.empty((n + 1, 6)), np.empty((n, 2))
     est, S = np.empty((n + 1, 2)), np.empty((n, 2))
     done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
                               _ptr(x), _ptr(u), _ptr(est), _ptr(S), None)
-    Ts = sc.simulation.Ts
-    t = np.arange(done + 1) * Ts
-    fell_at = None if done == n else round((done + 1) * Ts, 12)
+    t = np.arange(done + 1) * sc.simulation.Ts
     ref = pr.arrays["ref"][:done].copy()
-    return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref, fell_at)
+    return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref,
+               fell_time(sc, done))
+
+
+def fell_time(sc: Scenario, done: int | float) -> float | None:
+    """When a run that completed ``done`` periods fell: the end of the period during which
+    it fell (12 significant digits), or None if it completed them all."""
+    return None if done >= sc.n_steps else float(f"{(done + 1) * sc.simulation.Ts:.12g}")
+
+
+def _as_dict(s: Summary) -> dict[str, float]:
+    return {name: getattr(s, name) for name, _ in Summary._fields_}
+
+
+def summarize(sc: Scenario, controller: str) -> dict[str, float]:
+    """One run that keeps no time series, only the rollout's online summary (what a sweep
+    keeps): memory of its input signals only, so long runs fit."""
+    pr = prepare(sc, controller)
+    s = Summary()
+    _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
+                       None, None, None, None, ctypes.byref(s))
+    return _as_dict(s)
 
 
 def simulate_batch(preps: list[Prepared], n_threads: int = 2) -> list[dict[str, float]]:
@@ -142,6 +208,7 @@ def simulate_batch(preps: list[Prepared], n_threads: int = 2) -> list[dict[str, 
     xa0 = np.ascontiguousarray(np.stack([p.xa0 for p in preps]))
     P0 = np.ascontiguousarray(np.stack([p.P0.ravel(order="F") for p in preps]))
     sums = (Summary * n)()
+    n_threads = max(1, min(int(n_threads), 64))  # the C driver runs at most 64 threads
     if _lib().sbr_rollout_batch(n, cfgs, _ptr(x0), _ptr(xa0), _ptr(P0), sums, n_threads):
         raise RuntimeError("could not start the rollout threads")
-    return [{name: getattr(s, name) for name, _ in Summary._fields_} for s in sums]
+    return [_as_dict(s) for s in sums]

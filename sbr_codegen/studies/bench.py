@@ -8,26 +8,31 @@ generated functions (:mod:`sbr_codegen.baselines.per_step`).
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 
-from sbr_codegen.baselines import call_costs, numpy_loop, per_step
+from sbr_codegen.baselines import call_costs, face_costs, numpy_loop, per_step
 from sbr_codegen.baselines.call_costs import best_of
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.studies import export_bench
+from sbr_codegen.studies.bench_controllers import controller_figures
+from sbr_codegen.studies.convergence import convergence_study
 
-TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "speedup_vs_baseline": 100.0,
-           "sweep_10000x10s_seconds": 120.0, "regenerate_seconds": 30.0,
-           "derive_and_check_seconds": 20.0}
+TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
+           "speedup_vs_baseline": 100.0, "sweep_10000x10s_seconds": 120.0,
+           "regenerate_seconds": 30.0, "derive_and_check_seconds": 20.0}
 
 
 def _subprocess_seconds(code: str) -> float:
@@ -36,20 +41,36 @@ def _subprocess_seconds(code: str) -> float:
     return time.perf_counter() - t0
 
 
+def reproduce_wall(quick: bool = False) -> tuple[float, dict[str, float]]:
+    """Wall seconds of the whole `sbr-codegen reproduce` in a fresh process (files and
+    figures included; ``quick``: 1 s cases), and its seconds per part (summary.json's
+    ``profile_seconds``: summed over its processes, so they overlap)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "sbr_codegen", "reproduce", "--out", tmp,
+               *(["--duration", "1"] if quick else [])]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        profile = json.loads((Path(tmp) / "summary.json").read_text())["profile_seconds"]
+    return wall, profile
+
+
 def run_bench(quick: bool = False) -> dict:
-    """Every figure of the benchmark (``quick``: fewer repetitions and shorter runs)."""
+    """Every figure of the benchmark (``quick``: fewer repetitions and shorter runs, for
+    tests; the regenerate and derivation timings are then None)."""
     reps = 1 if quick else 3
     res: dict = {"date": date.today().isoformat(), "machine": _machine()}
     sc = load_case(1)
     steps = 500 if quick else 2000
     short = sc.with_changes(duration=steps * sc.simulation.Ts)
-    base = numpy_loop.NumpyClosedLoop()
+    base = numpy_loop.closed_loop()
     t_base = best_of(lambda: base.run(short, "ESMC"), reps) / steps
     t_step = best_of(lambda: per_step.run(short, "ESMC"), reps) / steps
     long = sc.with_changes(duration=5.0 if quick else 20.0)
     t_roll = best_of(lambda: sim.simulate(long, "ESMC"), reps) / long.n_steps
     res["us_per_step"] = {"baseline": t_base * 1e6, "per_step_calls": t_step * 1e6,
                           "rollout": t_roll * 1e6}
+    res["substeps"] = {k: getattr(sc.simulation, k) for k in ("substeps", "ekf_substeps")}
     res["speedup_vs_baseline"] = t_base / t_roll
     res["speedup_vs_per_step_calls"] = t_step / t_roll
     cases = [load_case(n) for n in range(1, 8)]
@@ -57,6 +78,8 @@ def run_bench(quick: bool = False) -> dict:
         cases = [c.with_changes(duration=5.0) for c in cases]
     res["reproduce_seconds"] = best_of(
         lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in CONTROLLERS], reps)
+    walls = [reproduce_wall(quick) for _ in range(reps)]
+    res["reproduce_wall_seconds"], res["reproduce_profile_seconds"] = min(walls, key=lambda w: w[0])
     sweep_sc = sc.with_changes(duration=2.0 if quick else 10.0)
     shared = sim.run_signals(sweep_sc)
     rng = np.random.default_rng(0)
@@ -69,23 +92,29 @@ def run_bench(quick: bool = False) -> dict:
     res["sweep_steps_per_second"] = {t: r * sweep_sc.n_steps for t, r in rps.items()}
     res["sweep_10000x10s_seconds_projected"] = \
         10000 * (10.0 / sweep_sc.simulation.duration) / rps["2"]
-    res["regenerate_seconds"] = _subprocess_seconds(
+    res.update(controller_figures(reps, quick))
+    # Fresh processes, SymPy included (skipped by --quick: the tests regenerate and derive).
+    res["regenerate_seconds"] = None if quick else _subprocess_seconds(
         "import tempfile, pathlib\nfrom sbr_codegen.codegen import emit\n"
         "emit.emit_all(pathlib.Path(tempfile.mkdtemp()))")
-    res["derive_and_check_seconds"] = _subprocess_seconds(
+    res["derive_and_check_seconds"] = None if quick else _subprocess_seconds(
         "from derivation import check; check.verdict(check.compare())")
     res["c_ns_per_call"] = call_costs.c_ns_per_call()
     res["python_us_per_call"] = call_costs.python_us_per_call(reps)
+    res["export"] = export_bench.run_export_bench(quick)
+    res["python_face"] = face_costs.python_face(reps, res["c_ns_per_call"])
+    res["convergence"] = convergence_study(
+        [cases[0].with_changes(duration=1.0)] if quick else None)
     res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    res["ratio_to_target"] = {
-        "rollout_us_per_step": res["us_per_step"]["rollout"] / TARGETS["rollout_us_per_step"],
-        "reproduce_seconds": res["reproduce_seconds"] / TARGETS["reproduce_seconds"],
-        "speedup_vs_baseline": res["speedup_vs_baseline"] / TARGETS["speedup_vs_baseline"],
-        "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"]
-        / TARGETS["sweep_10000x10s_seconds"],
-        "regenerate_seconds": res["regenerate_seconds"] / TARGETS["regenerate_seconds"],
-        "derive_and_check_seconds": res["derive_and_check_seconds"]
-        / TARGETS["derive_and_check_seconds"]}
+    measured = {"rollout_us_per_step": res["us_per_step"]["rollout"],
+                "reproduce_seconds": res["reproduce_seconds"],
+                "reproduce_wall_seconds": res["reproduce_wall_seconds"],
+                "speedup_vs_baseline": res["speedup_vs_baseline"],
+                "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"],
+                "regenerate_seconds": res["regenerate_seconds"],
+                "derive_and_check_seconds": res["derive_and_check_seconds"]}
+    res["ratio_to_target"] = {k: None if v is None else v / TARGETS[k]
+                              for k, v in measured.items()}
     return res
 
 

@@ -1,4 +1,5 @@
-"""Stability maps of SMC and ESMC over the rider's (M_R, L_r): data only, nothing written.
+"""Stability maps of the scenario's controllers (SMC and ESMC unless selected otherwise) over
+the rider's (M_R, L_r): data only, nothing written.
 
 Every grid point is one closed-loop run per controller, all in compiled batches spread
 over the machine's cores (C threads), or over a Dask cluster (:func:`dask_client`:
@@ -13,22 +14,25 @@ from collections.abc import Iterator
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
+from sbr_codegen.runtime import limits, sim
+from sbr_codegen.runtime.controllers import controller
+from sbr_codegen.runtime.scenario import Scenario
 
 BATCH = 256  # runs per compiled batch call (and per Dask task)
 
 
 def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
                threads: int) -> dict[str, np.ndarray]:
-    """Summaries for (M_R, L_r) rows of ``points``: per controller fell, fell_at, settling
-    time, max |v_theta|, final estimates. Deterministic, independent of batching."""
+    """Summaries for (M_R, L_r) rows of ``points``: per controller of the scenario fell,
+    fell_at, settling time, max |v_theta|, final estimates; ``k_theta`` replaces the
+    K_theta gain of the controllers it names. Deterministic, independent of batching."""
     Ts = sc.simulation.Ts
     shared = sim.run_signals(sc)
     out: dict[str, np.ndarray] = {}
-    for ctrl in CONTROLLERS:
-        gains = sc.gains[ctrl].copy()
-        gains[0] = k_theta[ctrl]
+    for ctrl in sc.simulation.controllers:
+        gains = sim.gains_of(sc, ctrl).copy()
+        if ctrl in k_theta:
+            gains[controller(ctrl).gain_names.index("K_theta")] = k_theta[ctrl]
         preps = [sim.prepare(sc, ctrl, p_plant=g.params(M_R=m, L_r=lr), gains=gains,
                               signals=shared)
                  for m, lr in points]
@@ -46,10 +50,18 @@ def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
     return out
 
 
+def work(sc: Scenario, n_mr: int, n_lr: int, what: str | None = None) -> limits.Work:
+    """What a sweep of an ``n_mr`` x ``n_lr`` grid over ``sc`` will run (every controller
+    of the scenario at every point, summaries only)."""
+    return limits.grid(sc, n_mr * n_lr, what or f"a {n_mr} x {n_lr} grid")
+
+
 def sweep(sc: Scenario, mr: np.ndarray, lr: np.ndarray, k_theta: dict[str, float], *,
           threads: int = 2, client=None, progress=None) -> dict[str, np.ndarray]:
     """Run the grid (locally on ``threads`` C threads, or on a Dask ``client``, one
-    single-threaded batch per task); arrays come back shaped [M_R][L_r]."""
+    single-threaded batch per task); arrays come back shaped [M_R][L_r]. Refused (before
+    anything runs) beyond the scenario's [limits]."""
+    limits.check(work(sc, len(mr), len(lr)), sc.limits, sc.source, "use a smaller grid")
     points = np.array([(m, l) for m in mr for l in lr])
     chunks = [points[i:i + BATCH] for i in range(0, len(points), BATCH)]
     parts: list[dict[str, np.ndarray]] = []
