@@ -1,5 +1,5 @@
 """`sbr-codegen bench --json --quick`: the command's contract (strict JSON with every figure
-the README's speed table promises, finite and positive). Timings are measured, never
+the README's speed table promises, all finite, timings positive). Timings are measured, never
 asserted; --quick skips the two SymPy subprocess timings (None)."""
 
 import json
@@ -43,4 +43,7 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert set(conv["smallest_within_tolerance"]) == {"substeps", "ekf_substeps"}
     assert set(res["reproduce_profile_seconds"]) == {"simulate", "metrics", "files", "figures",
                                                      "sweep"}
-    assert all(math.isfinite(v) and v > 0 for v in _numbers(res))
+    assert all(math.isfinite(v) for v in _numbers(res))
+    for key in ("us_per_step", "sweep_runs_per_second", "c_ns_per_call", "python_us_per_call",
+                "us_per_step_by_controller", "reproduce_profile_seconds"):
+        assert all(v > 0 for v in _numbers(res[key])), key

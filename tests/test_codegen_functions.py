@@ -13,6 +13,7 @@ import pytest
 import sympy as sp
 
 from derivation import symbols as S
+from derivation.controllers import ControlLaw
 from sbr_codegen.codegen import functions as F
 
 NX, NXA = F.NX, F.NXA
@@ -53,17 +54,24 @@ def toy_rk4(x, u, p, d, dt) -> np.ndarray:
     return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def toy_law() -> dict[str, sp.Expr]:
-    return {"v_theta": S.K_theta * S.theta_p + S.a_theta * S.theta_d_dot + S.M_R,
-            "v_delta": S.K_delta * (S.delta - S.delta_d) + S.a_delta * S.delta_d_ddot * S.L_r,
-            "S_theta": S.theta_p_dot + S.theta_d, "S_delta": S.delta_dot - S.delta_d_dot,
-            "v_l": (S.v_theta + S.v_delta) / 2, "v_r": (S.v_theta - 3 * S.v_delta) / 2}
+def toy_law() -> ControlLaw:
+    """A law using the state, the reference, the rider and all four SMC gains."""
+    return ControlLaw(
+        v_theta=S.K_theta * S.theta_p + S.a_theta * S.theta_d_dot + S.M_R,
+        v_delta=S.K_delta * (S.delta - S.delta_d) + S.a_delta * S.delta_d_ddot * S.L_r,
+        diagnostics=(("S_theta", S.theta_p_dot + S.theta_d),
+                     ("S_delta", S.delta_dot - S.delta_d_dot)),
+        gains=(S.K_theta, S.a_theta, S.K_delta, S.a_delta))
+
+
+#: made-up wheel voltages (Eqs 50-51 have v_r = (v_theta - v_delta) / 2)
+TOY_WHEELS = {"v_l": (S.v_theta + S.v_delta) / 2, "v_r": (S.v_theta - 3 * S.v_delta) / 2}
 
 
 @pytest.fixture(scope="module")
 def fns() -> dict[str, ca.Function]:
     plant = F.Plant.from_sympy(_toy_x_dot())
-    funcs = [*F.plant_functions("toy", plant), F.smc_function("toy", toy_law()),
+    funcs = [*F.plant_functions("toy", plant), F.controller_function("toy", "smc", toy_law(), TOY_WHEELS),
              *F.ekf_functions("toy", plant),
              F.geometry_function("toy", {"M": S.M_R + S.M_V, "L": S.h * S.L_r,
                                          "J_r": S.M_R * S.L_r**2, "J": S.J_v - S.M_R})]
@@ -83,9 +91,10 @@ def _point(seed: int):
 
 
 def test_names_signatures_and_dense_outputs(fns):
-    assert set(fns) == set(F.SIGNATURES)
+    sigs = F.signatures({"smc": toy_law()})
+    assert set(fns) == set(sigs)
     for name, f in fns.items():
-        args, outs = F.SIGNATURES[name]
+        args, outs = sigs[name]
         assert f.name() == f"toy_{name}"
         assert f.name_in() == [a for a, _, _ in args]
         assert f.name_out() == [o for o, _, _ in outs]

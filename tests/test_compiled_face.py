@@ -43,10 +43,10 @@ def test_matrix_arguments_are_read_in_their_own_layout():
 
 def test_refusals_name_the_function_and_the_argument():
     with pytest.raises(ValueError, match=r"^dynamics: argument 'u' has shape \(3,\), "
-                                         r"expected \(2,\)$"):
+                                         r"expected \(2,\) or \(N, 2\) for N points$"):
         g.dynamics(X, np.zeros(3), g.NOMINAL, np.zeros(3))
     with pytest.raises(ValueError, match=r"^ekf_update: argument 'R_meas' has shape \(6,\), "
-                                         r"expected \(6, 6\)$"):
+                                         r"expected \(6, 6\) or \(N, 6, 6\) for N points$"):
         g.ekf_update(np.zeros(8), np.eye(8), X, np.zeros(6))
     with pytest.raises(TypeError, match=r"^dynamics\(\) takes 4 arguments \(x, u, p, d\), "
                                         r"got 3$"):

@@ -66,10 +66,12 @@ def test_fraction_and_difference_at_the_ends_of_the_span():
     assert m.estimate_fraction_at(t, est, 200.0, 1.0 + 1e-9) is None
     run = {"t": t, "x": _states(11), "v_theta": 10.0 * t}
     other = {"t": t, "x": _states(11), "v_theta": np.zeros(11)}
-    for when, diff in ((0.0, 0.0), (1.0, 10.0), (0.95, 9.5), (0.05, 0.5)):
+    # the voltage is held over each period: u[k] on [t_k, t_k+1), never interpolated
+    for when, diff in ((0.0, 0.0), (1.0, 10.0), (0.95, 9.0), (0.05, 0.0), (0.1, 1.0),
+                       (1.1 - 1e-6, 10.0)):
         assert m.v_theta_difference_at(run, other, when) == pytest.approx(diff)
-    assert m.v_theta_difference_at(run, other, 1.0 + 1e-9) is None
-    assert m.v_theta_difference_at(run, other, -1e-9) is None
+    assert m.v_theta_difference_at(run, other, 1.1 + 1e-6) is None
+    assert m.v_theta_difference_at(run, other, -1e-6) is None
 
 
 def test_difference_at_uses_the_common_span_of_unequal_runs():
@@ -81,15 +83,17 @@ def test_difference_at_uses_the_common_span_of_unequal_runs():
     assert m.v_theta_difference_at(long, short, 0.6) is None
 
 
-def test_one_sample_runs_compare_and_empty_runs_are_refused():
+def test_one_sample_runs_compare_and_empty_runs_have_no_rows():
     one = {"t": np.zeros(1), "x": _states(1, 0.2), "v_theta": np.array([3.0])}
     other = {"t": np.zeros(1), "x": _states(1), "v_theta": np.array([1.0])}
     rows = m.comparison_rows(one, other)
     assert rows["max_theta_p_difference"] == pytest.approx(0.2)
     assert rows["initial_v_theta_difference"] == pytest.approx(2.0)
     empty = {"t": np.zeros(0), "x": _states(0), "v_theta": np.zeros(0)}
-    with pytest.raises(ValueError, match="^empty run$"):
-        m.comparison_rows(empty, other)
+    rows = m.comparison_rows(empty, other)  # a run that fell in its first period
+    reasons = rows.pop("null_reasons")
+    assert set(rows) == set(reasons) and all(v is None for v in rows.values())
+    assert set(reasons.values()) == {m.NO_COMMON}
 
 
 def test_initial_voltage_difference_is_at_the_first_sample():

@@ -24,7 +24,7 @@ BREAK_STEP = 40  # the controller period in which the plant first returns NaN
 
 
 def _scenario():
-    return load_case(4).with_changes(duration=0.2)
+    return load_case(4).with_changes(duration=0.2, substeps=4)
 
 
 def _breaking_plant(first_bad_call: int):

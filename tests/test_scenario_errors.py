@@ -28,14 +28,15 @@ def _refusal(tmp_path, text, name="bad.toml") -> str:
 
 @pytest.mark.parametrize("text,message", [
     (BASE + "[simulation]\nTS = 0.001\n",
-     "bad.toml: unknown key simulation.TS; known keys: Ts, substeps, duration, model, "
-     "settle_band, skip"),
+     "bad.toml: unknown key simulation.TS; known keys: Ts, substeps, ekf_substeps, duration, "
+     "model, settle_band, skip, controllers"),
     (BASE + "[rider_mass]\nx = 1\n",
      "bad.toml: unknown section [rider_mass]; known: case, rider, simulation, initial, "
-     "reference, ekf, realism, paper, gains"),
+     "reference, ekf, realism, lqr, limits, paper, gains"),
     ("simulation = 3\n" + BASE, "bad.toml: [simulation] must be a table"),
     ("gains = 3\n[rider]\nM_R = 100.0\nL_r = 2.0\n",
-     "bad.toml: [gains] must be a table of controllers"),
+     "bad.toml: gains = 3 is not allowed; expected a table of controllers ([gains.ESMC], "
+     "[gains.SMC], ...)"),
     (BASE + "[gains.PID]\nK_theta = 1.0\n",
      "bad.toml: unknown key gains.PID; known keys: ESMC, SMC"),
     (BASE.replace("[gains.SMC]\n", "[gains.SMC]\nK_x = 1.0\n"),
@@ -43,7 +44,7 @@ def _refusal(tmp_path, text, name="bad.toml") -> str:
     (BASE.replace("K_theta = 2.0", "K_theta = -1.0", 1),
      "bad.toml: gains.ESMC.K_theta = -1.0 is not allowed; expected a number > 0"),
     (BASE.split("[gains.SMC]")[0],
-     "bad.toml: gains.SMC lacks K_theta, a_theta, K_delta, a_delta"),
+     "bad.toml: controller SMC has no [gains.SMC] (K_theta, a_theta, K_delta, a_delta)"),
     (BASE.split("[gains.ESMC]")[0], "bad.toml: missing [gains] (the true rider and the gains)"),
     ("[gains.ESMC]" + BASE.split("[gains.ESMC]")[1],
      "bad.toml: missing [rider] (the true rider and the gains)"),
@@ -75,7 +76,7 @@ def _eye(n=6, **entries) -> list[list]:
 ])
 def test_matrix_refusal_says_what_is_wrong(tmp_path, matrix, what):
     msg = _refusal(tmp_path, BASE + f"[ekf]\nR = {toml(matrix)}\n")
-    assert msg == (f"bad.toml: ekf.R = {what!r} is not allowed; expected a symmetric "
+    assert msg == (f"bad.toml: ekf.R = {what} is not allowed; expected a symmetric "
                    "positive-definite 6x6 matrix")
 
 
@@ -105,7 +106,7 @@ def test_symmetry_is_checked_to_1e_12_of_the_largest_entry(scale, gap, ok):
 
 
 def test_unreadable_file_and_case_numbers(tmp_path):
-    with pytest.raises(ScenarioError, match=r"nothing\.toml: cannot be read \(No such file"):
+    with pytest.raises(ScenarioError, match=r"nothing\.toml': does not exist; expected a scenario file"):
         load(tmp_path / "nothing.toml")
     for n in (0, 8):
         with pytest.raises(ScenarioError, match=f"^case {n} is not one of the paper's cases"):
@@ -139,7 +140,7 @@ def test_unknown_setting_names_every_known_one():
     with pytest.raises(ScenarioError) as err:
         load_case(1).with_changes(bogus=1.0)
     msg = str(err.value)
-    assert msg.startswith("case1: unknown setting 'bogus'; known: M_R, L_r, Ts, substeps, ")
+    assert msg.startswith("case1.toml: unknown setting 'bogus'; known: M_R, L_r, Ts, substeps, ")
     assert re.findall(r"\w+", msg.split("known: ")[1]) == list(scenario.KEY_SECTION)
 
 
@@ -154,5 +155,5 @@ def test_integer_entries_are_stored_as_floats(tmp_path):
 
 
 def test_with_changes_refusal_names_the_scenario():
-    with pytest.raises(ScenarioError, match=r"^case2: simulation\.Ts = -1\.0 is not allowed"):
+    with pytest.raises(ScenarioError, match=r"^case2\.toml: simulation\.Ts = -1\.0 is not allowed"):
         load_case(2).with_changes(Ts=-1.0)

@@ -37,6 +37,11 @@ a_delta = 1.0
 RULES = [(section, key, rule) for section in scenario.SECTIONS
          for key, rule in scenario.rules(section).items()]
 _BOUND = re.compile(r"(>=|>)\s*(-?\d+(?:\.\d+)?)")
+_RANGE = re.compile(r"(?:from )?(-?[\d.e+-]+?)(?: to |-)(-?[\d.e+-]+)$")
+_AT_MOST = re.compile(r"at most (\d+)")
+#: rules across keys, tested in test_hardening: a duration is at least one sampling period,
+#: so the shortest duration a duration rule accepts is probed with a shorter period.
+CROSS = {("simulation", "duration"): "Ts = 1e-12\n"}
 
 
 def toml(value) -> str:
@@ -56,6 +61,7 @@ def toml(value) -> str:
 def _load(tmp_path, section: str, key: str, value):
     """Load BASE with ``section.key = value`` (replacing BASE's own line if it has one)."""
     line = f"{key} = {toml(value)}"
+    line += "\n" + CROSS.get((section, key), "")
     if f"[{section}]\n" in BASE:
         text = re.sub(rf"^{key} = .*$", lambda _: line, BASE, count=1, flags=re.M)
     else:
@@ -66,8 +72,18 @@ def _load(tmp_path, section: str, key: str, value):
 
 
 def _numbers(allowed: str, integer: bool) -> tuple[list, list]:
-    """(accepted, rejected) numbers for the bound the words state (none: any number)."""
+    """(accepted, rejected) numbers for the bounds the words state (none: any number)."""
+    r = _RANGE.search(allowed)
+    if r is not None:  # "from 1e-150 to 1e150", "2-500": both ends in, just outside out
+        lo, hi = (int(v) if integer else float(v) for v in r.groups())
+        if integer:
+            return [lo, hi, (lo + hi) // 2], [lo - 1, hi + 1]
+        return [lo, hi, math.sqrt(lo * hi)], [lo / 10, hi * 10, 0.0, -1.0]
     m = _BOUND.search(allowed)
+    top = _AT_MOST.search(allowed)
+    if top is not None:  # "an integer >= 1 (at most 2147483647)"
+        ok, bad = _numbers(allowed[:top.start()], integer)
+        return ok + [int(top.group(1))], bad + [int(top.group(1)) + 1]
     if m is None:
         return ([-1.5, 0.0, 1e6] if not integer else [-3, 0, 7]), []
     op, bound = m.group(1), float(m.group(2))
@@ -88,13 +104,18 @@ def probes(rule: scenario.Rule) -> tuple[list, list]:
     if rule.kind == "integer":
         ok, bad = _numbers(text, integer=True)
         return ok, bad + [2.5, float(ok[0]), True, "1"]
+    if rule.kind == "names":
+        known = text.split(" out of ")[1].split(", ")
+        return [known[:1], known[::-1]], [[], ["no-such-" + known[0]], known[:1] * 2,
+                                          known[0], [1]]
     if rule.kind == "flag":
         return [True, False], [1, 0, "true"]
     if rule.kind == "text":
         if text.startswith("one of "):
             choices = text.removeprefix("one of ").split(", ")
             return choices, ["no-such-" + choices[0], 1]
-        return ["any text", ""], [1, True]
+        n = int(re.search(r"at most (\d+)", text).group(1))
+        return ["any text", "", "x" * n], [1, True, "x" * (n + 1), "two\nlines"]
     if rule.kind == "vector":
         n = rule.size
         assert f"list of {n} " in text

@@ -107,5 +107,5 @@ def test_a_batch_run_from_another_state_with_other_gains_is_that_run(base):
 
 
 def test_unknown_controller_is_refused():
-    with pytest.raises(ValueError, match="^unknown controller 'PID'; expected ESMC or SMC$"):
+    with pytest.raises(ValueError, match="^unknown controller 'PID'; known: ESMC, SMC, LQR, ELQR$"):
         sim.simulate(load_case(1), "PID")

@@ -281,7 +281,7 @@ class Scenario:
     def __post_init__(self):
         for c in self.simulation.controllers:
             if not KNOWN[c].designed and c not in self.gains:
-                raise ScenarioError(f"{self.name}: controller {c} has no [gains.{c}] "
+                raise ScenarioError(f"{self.source}: controller {c} has no [gains.{c}] "
                                     f"({', '.join(KNOWN[c].gain_names)})")
 
     @property

@@ -77,7 +77,8 @@ def _config(module: str, tests: list[str], also_copy: list[str]) -> str:
         f"only_mutate = {json.dumps([module])}",
         f"also_copy = {json.dumps(also_copy)}",
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
-        'pytest_add_cli_args = ["-p", "no:cacheprovider"]',
+        # one process per mutant (mutmut forks): no xdist workers (-n 0 over the addopts)
+        'pytest_add_cli_args = ["-p", "no:cacheprovider", "-n", "0"]',
         'process_isolation = "forkserver"',
         'forkserver_warmup = "collect"',
         f"timeout_multiplier = {TIMEOUT_MULTIPLIER}",

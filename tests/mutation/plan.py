@@ -34,7 +34,11 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_reference_falls_at_the_same_step", "test_reference_with_friction_in_the_plant")),
         "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
     "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py", "tests/test_compiled_face.py"),
+    "sbr_codegen/runtime/limits.py": ("tests/test_hardening.py",),
+    "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py",),
+    "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",),
     # studies
+    "sbr_codegen/studies/convergence.py": ("tests/test_convergence.py",),
     "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py",
                                      "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
     "sbr_codegen/studies/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py"),
@@ -50,20 +54,30 @@ MODULES: dict[str, tuple[str, ...]] = {
     "derivation/symbols.py": ("tests/test_derivation.py", "tests/test_friction.py"),
     "derivation/lagrange.py": ("tests/test_lagrange.py", "tests/test_friction.py"),
     "derivation/observability.py": ("tests/test_observability.py",),
-    # slow: every mutant reruns the whole audit
+    # slow: every mutant reruns the whole audit, a calibration or an export build
     "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
     "derivation/variants.py": ("tests/test_audit.py",),
+    **{f"sbr_codegen/studies/{m}.py": ("tests/test_calibrate.py",)
+       for m in ("calibrate", "claims", "classify", "evaluate", "flat", "open_settings")},
+    "sbr_codegen/studies/table7.py": ("tests/test_verdicts.py", "tests/test_calibrate.py"),
+    "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
+    "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
 }
 
-#: Modules left out of the default run (every mutant reruns the whole audit); --all or
-#: --modules audit,variants includes them.
-SLOW = ("audit", "variants")
+#: Modules left out of the default run (each mutant reruns the whole audit, a short
+#: calibration or compiles and runs the exported package: seconds per mutant); --all or
+#: --modules NAME includes them.
+SLOW = ("audit", "variants", "calibrate", "claims", "classify", "evaluate", "flat",
+        "open_settings", "table7", "export", "cprint")
 
 #: Modules of the core that are not mutated, and why.
 LEFT_OUT: dict[str, str] = {
     "sbr_codegen/studies/bench.py":
         "measures time; the project never asserts a timing, so no test can tell a changed "
         "repetition count or timer from the real one",
+    "sbr_codegen/studies/bench_controllers.py": "measures time, as bench.py",
+    "sbr_codegen/studies/export_bench.py":
+        "measures time and code size of the exported package, as bench.py",
     "sbr_codegen/codegen/emit.py":
         "writes files; checked byte for byte by the staleness gate and for determinism "
         "(tests/test_codegen_golden.py), where every mutant is killed for staleness alone",
