@@ -71,7 +71,8 @@ TOY_WHEELS = {"v_l": (S.v_theta + S.v_delta) / 2, "v_r": (S.v_theta - 3 * S.v_de
 @pytest.fixture(scope="module")
 def fns() -> dict[str, ca.Function]:
     plant = F.Plant.from_sympy(_toy_x_dot())
-    funcs = [*F.plant_functions("toy", plant), F.controller_function("toy", "smc", toy_law(), TOY_WHEELS),
+    funcs = [*F.plant_functions("toy", plant),
+             F.controller_function("toy", "smc", toy_law(), TOY_WHEELS),
              *F.ekf_functions("toy", plant),
              F.geometry_function("toy", {"M": S.M_R + S.M_V, "L": S.h * S.L_r,
                                          "J_r": S.M_R * S.L_r**2, "J": S.J_v - S.M_R})]

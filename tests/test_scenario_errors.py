@@ -106,7 +106,8 @@ def test_symmetry_is_checked_to_1e_12_of_the_largest_entry(scale, gap, ok):
 
 
 def test_unreadable_file_and_case_numbers(tmp_path):
-    with pytest.raises(ScenarioError, match=r"nothing\.toml': does not exist; expected a scenario file"):
+    with pytest.raises(ScenarioError,
+                       match=r"nothing\.toml': does not exist; expected a scenario file"):
         load(tmp_path / "nothing.toml")
     for n in (0, 8):
         with pytest.raises(ScenarioError, match=f"^case {n} is not one of the paper's cases"):
