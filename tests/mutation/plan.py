@@ -19,7 +19,8 @@ from __future__ import annotations
 #: through slow end-to-end runs; paths relative to the checkout).
 MODULES: dict[str, tuple[str, ...]] = {
     # runtime
-    "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py", "tests/test_metrics_edges.py"),
+    "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py", "tests/test_metrics_edges.py",
+                                       "tests/test_metrics_reasons.py"),
     "sbr_codegen/runtime/signals.py": ("tests/test_signals.py",),
     "sbr_codegen/runtime/scenario.py": ("tests/test_scenarios.py", "tests/test_scenario_rules.py",
                                         "tests/test_scenario_errors.py"),
