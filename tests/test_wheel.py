@@ -62,4 +62,8 @@ def test_installed_commands_run_from_another_folder(installed):
     _run([str(venv / "bin" / "sbr-codegen"), "simulate", "--case", "1", "--duration", "1",
           "--out", "c1"], elsewhere, env)
     assert (elsewhere / "c1" / "summary.json").is_file()
-    _run([str(venv / "bin" / "sbr-codegen"), "bench", "--quick", "--json"], elsewhere, env)
+    # the C call-cost loop of the benchmark compiles the installed bench_calls.c
+    costs = _run([str(venv / "bin" / "python"), "-c", "from sbr_codegen.baselines import "
+                  "call_costs; print(sorted(call_costs.c_ns_per_call(1000)))"],
+                 elsewhere, env).stdout
+    assert "'rk4_step'" in costs and "'ekf_update'" in costs
