@@ -74,6 +74,12 @@ def test_overflowing_metrics_are_none_without_a_warning():
         infinite = {"t": np.arange(3) * 0.1, "x": np.full((3, 6), np.inf), "v_theta": v}
         same_inf = m.comparison_rows(infinite, infinite)  # inf - inf: invalid, not a warning
         ekf = m.ekf_metrics(np.arange(3) * 0.1, np.array([np.inf, 1.0, np.inf]), np.inf)
+        ekf_over = m.ekf_metrics(np.arange(3) * 0.1, np.array([1e308, 1.0, 1e308]), -1e308)
+        t, x, v3, d = _run(3)
+        x[:, m.DELTA], d[:] = np.inf, np.inf  # inf - inf in the tracking error: invalid
+        tracking = m.run_metrics(t, x, v3, d, None, settle_band=0.01, skip=0.0)
+    assert ekf_over["final_error"] is None  # 1e308 - (-1e308) overflows
+    assert tracking["max_delta_tracking_error"] is None
     assert same_inf["max_theta_p_difference"] is None
     assert ekf["final_error"] is None and ekf["null_reasons"]["final_error"] == m.OVERFLOW
     assert res["rms_v_theta"] == pytest.approx(1e308)  # computed without squaring 1e308

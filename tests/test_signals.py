@@ -1,6 +1,8 @@
 """Input signals of a run (``runtime/signals.py``) on known answers, and the yaw tracking
 they drive in a real closed loop."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -72,6 +74,16 @@ def test_noise_is_seeded_and_scaled_per_state():
     assert not n[:, [1, 3, 4]].any()
     assert abs(n[:, 0].mean()) < 4 * 1e-3 / np.sqrt(40_001)  # zero mean
     assert signals.noise_signal(load_case(1), 10) is None  # off by default
+
+
+def test_an_absurd_noise_std_gives_infinite_samples_without_a_warning():
+    """std = 1e308: most samples overflow to +-inf (the rollout then reports a fall at the
+    first step), and NumPy's overflow warning does not reach the user."""
+    sc = load_case(1).with_changes(noise_std=[1e308] * 6, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        n = signals.noise_signal(sc, 10)
+    assert np.isinf(n).any() and not np.isnan(n).any()
 
 
 def _yaw_error_bound(sc, ctrl: str, t: np.ndarray) -> np.ndarray:
