@@ -105,6 +105,29 @@ def test_names_signatures_and_dense_outputs(fns):
             assert (f.size1_out(k), f.size2_out(k)) == (r, c) and f.nnz_out(k) == r * c
 
 
+def test_a_control_law_has_the_one_documented_signature(fns):
+    """derivation/controllers: <law>(x, ref, p_hat, gains) -> (v_theta, v_delta, its two
+    diagnostics, v_l, v_r), the names the generated header documents and the rollout
+    calls by position."""
+    f = fns["smc"]
+    assert f.name_in() == ["x", "ref", "p_hat", "gains"]
+    assert [f.size1_in(k) for k in range(4)] == [6, 6, 14, 4]
+    assert f.name_out() == ["v_theta", "v_delta", "S_theta", "S_delta", "v_l", "v_r"]
+
+
+def test_common_subexpressions_are_computed_once():
+    """The emitted functions share repeated subexpressions (CasADi's cse option): sin(x0)
+    appears in two outputs and is evaluated once."""
+    x = ca.SX.sym("x", 6)
+    outs = [ca.sin(x[0]) * x[1], ca.sin(x[0]) * x[2]]
+    sig = ((("x", 6, 1),), (("a", 1, 1), ("b", 1, 1)))
+    shared = F._function("toy", "pair", [x], outs, sig)
+    plain = ca.Function("plain", [x], outs)
+    assert plain.n_instructions() - shared.n_instructions() == 1  # one sin fewer
+    np.testing.assert_array_equal(np.array(shared(np.arange(6.0)), float).ravel(),
+                                  np.array(plain(np.arange(6.0)), float).ravel())
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_dynamics_rk4_and_jacobians(fns, seed):
     x, u, p, d, _ = _point(seed)

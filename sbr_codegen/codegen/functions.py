@@ -64,8 +64,9 @@ def signatures(laws: dict[str, ControlLaw]) -> dict:
     return {**SIGNATURES, **{name: controller_signature(law) for name, law in laws.items()}}
 
 
-def _args(name: str, sig: tuple | None = None) -> list[ca.SX]:
-    return [ca.SX.sym(a, r, c) for a, r, c in (sig or SIGNATURES[name])[0]]
+def _args(sig: tuple) -> list[ca.SX]:
+    """One symbol per argument of the signature ``sig`` (its names and shapes)."""
+    return [ca.SX.sym(a, r, c) for a, r, c in sig[0]]
 
 
 def _function(prefix: str, name: str, args: list[ca.SX], outs: list[ca.SX],
@@ -89,7 +90,7 @@ class Plant:
         """Each row is translated in the shorter of its two exact forms, as derived or
         ``sp.cancel``-ed (one fraction): the paper's yaw row (Eq 58 as derived, 867
         operations) cancels to 85, the other rows stay as derived."""
-        x, u, p, d = _args("dynamics")
+        x, u, p, d = _args(SIGNATURES["dynamics"])
         binding = {**bind(S.STATE, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
                    **bind(S.DISTURBANCE, d)}
         tr = Translator(binding)
@@ -146,13 +147,13 @@ def with_estimates(p: ca.SX, theta: ca.SX) -> ca.SX:
 
 def plant_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     """dynamics, dynamics_jacobians, rk4_step of one plant model."""
-    x, u, p, d = _args("dynamics")
+    x, u, p, d = _args(SIGNATURES["dynamics"])
     xdot = plant.f(x, u, p, d)
     theta = ca.SX.sym("theta", 2)
     xdot_theta = plant.f(x, u, with_estimates(p, theta), d)
     jac_theta = ca.substitute(ca.jacobian(xdot_theta, theta), theta,
                               ca.vertcat(*[p[i] for i in EST_INDEX]))
-    xs, us, ps, ds, dt = _args("rk4_step")
+    xs, us, ps, ds, dt = _args(SIGNATURES["rk4_step"])
     return [
         _function(prefix, "dynamics", [x, u, p, d], [xdot]),
         _function(prefix, "dynamics_jacobians", [x, u, p, d],
@@ -166,7 +167,7 @@ def controller_function(prefix: str, name: str, law: ControlLaw,
     """One control law from its SymPy expressions; ``wheels`` are v_l, v_r in v_theta,
     v_delta (Eqs 50-51). A symbol outside x, ref, p_hat and the law's gains is an error."""
     sig = controller_signature(law)
-    x, ref, p_hat, gains = _args(name, sig)
+    x, ref, p_hat, gains = _args(sig)
     binding = {**bind(S.STATE, x), **bind(S.REFERENCE, ref), **bind(S.PARAMS, p_hat),
                **bind(law.gains, gains)}
     tr = Translator(binding)
@@ -224,7 +225,7 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     (estimate projection, a standard constrained-EKF step): without it the estimate at
     the paper's lower limit (M_R = 0) crosses into negative masses and diverges.
     """
-    xa, P, u, p, Q, dt = _args("ekf_predict")
+    xa, P, u, p, Q, dt = _args(SIGNATURES["ekf_predict"])
     x, theta = xa[:NX], xa[NX:]
     x_next, AB = plant.rk4_augmented(x, theta, u, p, dt)
     M = AB @ P  # the state rows of F P
@@ -233,7 +234,7 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     predict = _function(prefix, "ekf_predict", [xa, P, u, p, Q, dt],
                         [ca.vertcat(x_next, theta), symmetric_from_upper(P_pred)])
 
-    xp, Pp, y, Rm = _args("ekf_update")
+    xp, Pp, y, Rm = _args(SIGNATURES["ekf_update"])
     H = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NXA - NX))
     innovation = y - xp[:NX]
     S_cov = H @ Pp @ H.T + Rm
@@ -248,7 +249,7 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
 
 def geometry_function(prefix: str, quantities: dict[str, sp.Expr]) -> ca.Function:
     """M (below Eq 27), L (Eq 27), J_r (Eq 26), J = J_r + J_v (Eq 24) from p."""
-    (p,) = _args("geometry")
+    (p,) = _args(SIGNATURES["geometry"])
     tr = Translator(bind(S.PARAMS, p))
     names = [o for o, _, _ in SIGNATURES["geometry"][1]]
     return _function(prefix, "geometry", [p], [tr(quantities[n]) for n in names])
