@@ -40,6 +40,28 @@ def test_translation_agrees_with_sympy(expr, vals):
     assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
 
 
+@pytest.mark.parametrize("expr,form", [
+    (a**-1, "(1./a)"),                 # one division
+    (a**2, "sq(a)"),                   # one multiplication
+    (a**3, "(a*sq(a))"),               # constpow: repeated squaring
+    (a**-2, "(1./sq(a))"),
+    (a**-3, "(1./(a*sq(a)))"),
+    (sp.sqrt(a), "sqrt(a)"),           # not pow(a, 0.5): exact and cheaper
+    (1 / sp.sqrt(a), "(1./sqrt(a))"),
+    (a**sp.Rational(1, 3), "pow(a,0.333333)"),
+    (a**sp.Rational(3, 2), "pow(a,1.5)"),
+    (a**b, "pow(a,b)"),
+])
+def test_each_power_becomes_its_cheapest_exact_operation(expr, form):
+    """The translator's special cases (the derivations' 1/x, x**2 and square roots) emit the
+    operation named, and every power keeps SymPy's value (at a = 1.7, b = 0.6)."""
+    v = ca.SX.sym("v", 2)
+    out = Translator({a: v[0], b: v[1]})(expr)
+    assert str(ca.substitute(out, v, ca.vertcat(ca.SX.sym("a"), ca.SX.sym("b")))) == form
+    got = float(ca.Function("f", [v], [out])(np.array([1.7, 0.6])))
+    assert got == pytest.approx(float(expr.subs({a: 1.7, b: 0.6})), rel=1e-14)
+
+
 def test_shared_subexpressions_become_one_node():
     v = ca.SX.sym("v", 2)
     tr = Translator(bind((a, b), v))

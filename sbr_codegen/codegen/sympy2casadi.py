@@ -63,12 +63,8 @@ class Translator:
 
     def _pow(self, base: sp.Basic, exp: sp.Basic) -> ca.SX:
         b = self(base)
-        if exp.is_Integer:
+        if exp.is_Integer:  # CasADi's constpow: 1/x, sq(x), x*sq(x), ... (repeated squaring)
             n = int(exp)
-            if n == -1:
-                return 1 / b
-            if n == 2:
-                return b * b
             return ca.constpow(b, n) if n > 0 else 1 / ca.constpow(b, -n)
         if exp == sp.Rational(1, 2):
             return ca.sqrt(b)
