@@ -67,3 +67,18 @@ def test_equivalent_list_rejects_a_malformed_entry(tmp_path):
     # another mutant of the same line is not covered
     assert equivalent.explain([e], e.module, "f", "x = a + 1", "x = a - 1") is None
     assert equivalent.changed("f(y, dtype=float)", "f(y, )") == ("dtype=float", "")
+
+
+def test_sampled_score_interval_and_draw():
+    """--sample: the Wilson interval of 9 killed of 10 is the textbook 0.596-0.982; a draw is
+    a fixed subset for a module, another for another module."""
+    from tests.mutation.__main__ import wilson
+    from tests.mutation.mutmut_run import sample_of
+    lo, hi = wilson(9, 10)
+    assert (round(lo, 3), round(hi, 3)) == (0.596, 0.982)
+    assert wilson(0, 0) == (0.0, 1.0)
+    names = [f"m.x_f__mutmut_{i}" for i in range(200)]
+    draw = sample_of(names, 60, "derivation/check.py")
+    assert len(set(draw)) == 60 and set(draw) <= set(names) and draw == sorted(draw)
+    assert draw == sample_of(list(reversed(names)), 60, "derivation/check.py")
+    assert draw != sample_of(names, 60, "derivation/observability.py")

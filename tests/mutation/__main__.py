@@ -2,7 +2,7 @@
 
 Usage: python -m tests.mutation [--modules metrics,scenario] [--all] [--no-hand | --hand-only]
                                 [--hand IDS] [--hand-tests own|suite] [--jobs 2]
-                                [--source DIR] [--work DIR] [--json FILE]
+                                [--sample N] [--source DIR] [--work DIR] [--json FILE]
        python -m tests.mutation --report saved.json [more.json ...]
 
 Exit 0 when every mutant is killed or listed as equivalent (tests/mutation/equivalent.md),
@@ -38,6 +38,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
                    help="run each hand mutant's own tests (default) or the whole suite "
                         "(minus the wheel and bench tests; to measure an older suite)")
     p.add_argument("--jobs", type=int, default=2, help="mutants run at once (default 2)")
+    p.add_argument("--sample", type=int, metavar="N",
+                   help="run N mutants of each module that has more, drawn with a fixed seed "
+                        "(the score is then an estimate, with its 95 %% interval)")
     p.add_argument("--source", type=Path, default=ROOT, help="the checkout to mutate")
     p.add_argument("--work", type=Path, default=ROOT / "build" / "mutation",
                    help="where the copies go (default build/mutation)")
@@ -48,6 +51,8 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     a = p.parse_args(argv)
     if a.jobs < 1:
         p.error("--jobs must be >= 1")
+    if a.sample is not None and a.sample < 1:
+        p.error("--sample must be >= 1")
     if a.modules:
         unknown = [m for m in a.modules.split(",") if m not in plan.SHORT]
         if unknown:
@@ -79,13 +84,27 @@ def module_table(results: list[ModuleResult]) -> str:
             rows.append(f"| {r.module} | error: {r.error} | | | | | |")
             continue
         s, e, z = len(r.survivors), r.equivalent, r.total - r.killed - len(r.survivors)
-        rows.append(f"| {r.module} | {r.total} | {r.killed} | {s} ({e}) | {z} | "
-                    f"{_pct(r.killed, r.total)} | {_pct(r.killed, r.total - e)} |")
+        n = f"{r.total} of {r.population} (sample)" if r.population else f"{r.total}"
+        score = _pct(r.killed, r.total - e)
+        if r.population:
+            lo, hi = wilson(r.killed, r.total - e)
+            score += f" ({100 * lo:.0f}-{100 * hi:.0f} %)"
+        rows.append(f"| {r.module} | {n} | {r.killed} | {s} ({e}) | {z} | "
+                    f"{_pct(r.killed, r.total)} | {score} |")
         for k, v in zip("nksez", (r.total, r.killed, s, e, z), strict=True):
             tot[k] += v
     rows.append(f"| all | {tot['n']} | {tot['k']} | {tot['s']} ({tot['e']}) | {tot['z']} | "
                 f"{_pct(tot['k'], tot['n'])} | {_pct(tot['k'], tot['n'] - tot['e'])} |")
     return "\n".join(rows)
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a proportion k / n (a sampled mutation score)."""
+    if n == 0:
+        return 0.0, 1.0
+    p, d = k / n, 1 + z * z / n
+    mid, half = p + z * z / (2 * n), z * (p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5
+    return (mid - half) / d, (mid + half) / d
 
 
 def hand_table(results: list[hand.HandResult]) -> str:
@@ -111,7 +130,7 @@ def _unexplained(results: list[ModuleResult]) -> list[str]:
 
 def _to_json(modules: list[ModuleResult], hands: list[hand.HandResult]) -> dict:
     return {"modules": [{"module": r.module, "counts": r.counts, "seconds": r.seconds,
-                         "error": r.error, "untested": r.untested,
+                         "error": r.error, "untested": r.untested, "population": r.population,
                          "survivors": [vars(s) for s in r.survivors]} for r in modules],
             "hand": [{"id": h.mutant.id, "status": h.status, "seconds": h.seconds,
                       "detail": h.detail} for h in hands]}
@@ -128,7 +147,7 @@ def _from_json(paths: list[Path], entries: list[equivalent.Entry]
         data = json.loads(path.read_text())
         for d in data["modules"]:
             r = ModuleResult(d["module"], d["counts"], seconds=d["seconds"], error=d["error"],
-                             untested=d.get("untested", []))
+                             untested=d.get("untested", []), population=d.get("population"))
             for s in d["survivors"]:
                 s["reason"] = equivalent.explain(entries, r.module, s["function"],
                                                  s["removed"], s["added"])
@@ -172,7 +191,8 @@ def _run(a: argparse.Namespace, entries: list[equivalent.Entry]
             work = a.work / Path(module).stem
             shutil.rmtree(work, ignore_errors=True)
             print(f"mutmut: {module} ...", flush=True)
-            r = run_module(a.source, work, module, list(plan.MODULES[module]), a.jobs, entries)
+            r = run_module(a.source, work, module, list(plan.MODULES[module]), a.jobs, entries,
+                           a.sample)
             modules.append(r)
             print(f"  {r.killed} of {r.total} killed, {len(r.survivors)} survived "
                   f"({r.equivalent} equivalent), {len(r.untested)} not tested, "

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import re
 import subprocess
 import sys
@@ -53,6 +54,7 @@ class ModuleResult:
     untested: list[str] = field(default_factory=list)  # "name (status)": no test, not run
     seconds: float = 0.0
     error: str | None = None
+    population: int | None = None  # with --sample: how many mutants the module has
 
     @property
     def total(self) -> int:
@@ -107,10 +109,12 @@ def _mutmut(*args: str, cwd: Path, log=None) -> subprocess.CompletedProcess:
 _RESULT = re.compile(r"^\s+(\S+): (.+)$")
 
 
-def _statuses(work: Path) -> dict[str, str]:
-    """mutant name -> mutmut's status of it (killed, survived, no tests, timeout, ...)."""
+def _statuses(work: Path, only: list[str]) -> dict[str, str]:
+    """mutant name -> mutmut's status of it (killed, survived, no tests, timeout, ...), of
+    the mutants in ``only`` (every mutant if it is empty)."""
     listing = _mutmut("results", "--all", "True", cwd=work).stdout
-    return {m.group(1): m.group(2) for m in map(_RESULT.match, listing.splitlines()) if m}
+    found = {m.group(1): m.group(2) for m in map(_RESULT.match, listing.splitlines()) if m}
+    return {n: found[n] for n in only if n in found} if only else found
 
 
 def _diff(work: Path, name: str) -> tuple[str, str]:
@@ -131,14 +135,26 @@ def _every_test_for(work: Path, mutants: list[str]) -> None:
     path.write_text(json.dumps(stats))
 
 
-def count_mutants(work: Path, module: str) -> int:
-    """How many mutants mutmut makes of ``module`` (without running anything)."""
+def mutant_names(work: Path, module: str) -> list[str]:
+    """The names mutmut gives the mutants of ``module`` (``pkg.mod.x_func__mutmut_3``),
+    without running anything."""
     code = ("import sys; from pathlib import Path; from mutmut.mutation.file_mutation import "
             "mutate_file_contents as m; p = sys.argv[1]; "
-            "print(len(m(p, Path(p).read_text()).mutant_names))")
+            "print(*m(p, Path(p).read_text()).mutant_names)")
     out = subprocess.run([sys.executable, "-c", code, module], cwd=work, check=True,
                          capture_output=True, text=True).stdout
-    return int(out.split()[-1])
+    prefix = module.removesuffix(".py").replace("/", ".")
+    return [f"{prefix}.{n}" for n in out.split()]
+
+
+def count_mutants(work: Path, module: str) -> int:
+    """How many mutants mutmut makes of ``module``."""
+    return len(mutant_names(work, module))
+
+
+def sample_of(names: list[str], n: int, module: str) -> list[str]:
+    """``n`` of ``names`` drawn without replacement, the same draw for the same module."""
+    return sorted(random.Random(module).sample(sorted(names), n))
 
 
 def function_of(name: str) -> str:
@@ -151,8 +167,9 @@ def function_of(name: str) -> str:
 
 
 def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: int,
-               equivalents: list[Entry]) -> ModuleResult:
-    """Mutate ``module`` in a fresh copy at ``work`` and collect what survived."""
+               equivalents: list[Entry], sample: int | None = None) -> ModuleResult:
+    """Mutate ``module`` in a fresh copy at ``work`` and collect what survived (``sample``:
+    only that many of its mutants, drawn at random with a fixed seed, when it has more)."""
     result = ModuleResult(module)
     present = [t for t in tests if (source / t.split("::")[0]).is_file()]
     prepare(source, work, module, present)
@@ -161,10 +178,15 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
         result.counts["no tests"] = n
         result.untested = [f"all {n} mutants (none of {', '.join(tests)} exists)"]
         return result
+    chosen: list[str] = []
+    if sample is not None:
+        names = mutant_names(work, module)
+        if len(names) > sample:
+            chosen, result.population = sample_of(names, sample, module), len(names)
     t0 = time.perf_counter()
     with open(work / "mutmut.log", "w") as log:
-        proc = _mutmut("run", "--max-children", str(jobs), cwd=work, log=log)
-    statuses = _statuses(work)
+        proc = _mutmut("run", "--max-children", str(jobs), *chosen, cwd=work, log=log)
+    statuses = _statuses(work, chosen)
     survived = [n for n, st in statuses.items() if st == "survived"]
     if proc.returncode == 0 and survived:  # second pass: the project imported per mutant
         config = work / "pyproject.toml"
@@ -175,7 +197,7 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
         _every_test_for(work, survived)
         with open(work / "mutmut-second-pass.log", "w") as log:
             proc = _mutmut("run", "--max-children", str(jobs), *survived, cwd=work, log=log)
-        statuses = _statuses(work)
+        statuses = _statuses(work, chosen)
     result.seconds = time.perf_counter() - t0
     if proc.returncode != 0 or not statuses:
         tail = (work / "mutmut.log").read_text(errors="replace").replace("\r", "\n")
