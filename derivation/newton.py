@@ -115,15 +115,14 @@ class Item:
     equation: str
     expr: sp.Expr
     solved_for: sp.Symbol | None = None
-    note: str = ""
 
 
 @dataclass
 class Derivation:
     items: dict[str, Item] = field(default_factory=dict)
 
-    def add(self, name: str, equation: str, expr: sp.Expr, solved_for=None, note="") -> sp.Expr:
-        self.items[name] = Item(name, equation, expr, solved_for, note)
+    def add(self, name: str, equation: str, expr: sp.Expr, solved_for=None) -> sp.Expr:
+        self.items[name] = Item(name, equation, expr, solved_for)
         return expr
 
     def __getitem__(self, name: str) -> sp.Expr:

@@ -48,8 +48,9 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
                                             "tests/test_codegen_functions.py"),
     # derivation: SymPy only, exact checks against the paper and symbolic identities
-    "derivation/newton.py": ("tests/test_derivation.py", "tests/test_friction.py"),
-    "derivation/smc.py": ("tests/test_derivation.py",),
+    "derivation/newton.py": ("tests/test_derivation.py", "tests/test_friction.py",
+                             "tests/test_derivation_items.py"),
+    "derivation/smc.py": ("tests/test_derivation.py", "tests/test_derivation_items.py"),
     "derivation/check.py": ("tests/test_derivation.py", "tests/test_cli_diff.py"),
     "derivation/printed.py": ("tests/test_derivation.py",),
     "derivation/symbols.py": ("tests/test_derivation.py", "tests/test_friction.py"),
