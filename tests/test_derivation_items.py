@@ -47,3 +47,12 @@ def test_solve_for_refuses_what_is_not_linear_in_the_unknown(eq):
     with pytest.raises(ValueError) as err:
         solve_for(equation, x)
     assert str(err.value) == f"equation is not linear in x: {equation}"
+
+
+def test_closed_forms_are_filed_under_the_equation_they_are_printed_below():
+    """The paper prints A, B1, C1, M1, M2, D_theta below Eq 52, B2, C2, D_x below Eq 53 and
+    A3, B3, M3, D_delta below Eq 58 (the numbers `sbr-codegen diff` shows)."""
+    below = {"52": {"A", "B1", "C1", "M1", "M2", "D_theta"}, "53": {"B2", "C2", "D_x"},
+             "58": {"A3", "B3", "M3", "D_delta"}}
+    for eq, names in below.items():
+        assert {printed.BY_NAME[n].equation for n in names} == {eq}

@@ -52,7 +52,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                              "tests/test_derivation_items.py"),
     "derivation/smc.py": ("tests/test_derivation.py", "tests/test_derivation_items.py"),
     "derivation/check.py": ("tests/test_derivation.py", "tests/test_cli_diff.py"),
-    "derivation/printed.py": ("tests/test_derivation.py",),
+    "derivation/printed.py": ("tests/test_derivation.py", "tests/test_derivation_items.py"),
     "derivation/symbols.py": ("tests/test_derivation.py", "tests/test_friction.py"),
     "derivation/lagrange.py": ("tests/test_lagrange.py", "tests/test_friction.py"),
     "derivation/observability.py": ("tests/test_observability.py",),
