@@ -53,7 +53,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "derivation/smc.py": ("tests/test_derivation.py", "tests/test_derivation_items.py"),
     "derivation/check.py": ("tests/test_derivation.py", "tests/test_cli_diff.py"),
     "derivation/printed.py": ("tests/test_derivation.py", "tests/test_derivation_items.py"),
-    "derivation/symbols.py": ("tests/test_derivation.py", "tests/test_friction.py"),
+    "derivation/symbols.py": ("tests/test_symbols.py", "tests/test_derivation.py",
+                              "tests/test_friction.py"),
     "derivation/lagrange.py": ("tests/test_lagrange.py", "tests/test_friction.py"),
     "derivation/observability.py": ("tests/test_observability.py",),
     # slow: every mutant reruns the whole audit, a calibration or an export build

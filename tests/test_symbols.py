@@ -1,0 +1,42 @@
+"""The one table of constants against the paper's nomenclature (Table 8, Eqs 25 and 27):
+values, units, assumptions, and the lookups the rest of the project uses."""
+
+import pytest
+import sympy as sp
+
+from derivation import symbols as S
+
+#: name -> (nominal, unit) as the paper's nomenclature gives them; K_f is 0 in the paper.
+PAPER = {"R": (0.2, "m"), "D": (0.48, "m"), "g": (9.8, "m/s^2"), "M_W": (3.0, "kg"),
+         "M_V": (30.0, "kg"), "h": (1.03, "m"), "J_v": (1.49, "kg m^2"),
+         "K_e": (0.1, "V s/rad"), "K_m": (0.1, "N m/A"), "K_f": (0.0, "N m s/rad"),
+         "r": (1.0, "ohm"), "c_R": (0.55, "1"), "M_R": (80.0, "kg"), "L_r": (1.8, "m")}
+#: constants that may be zero: no rider, no friction
+MAY_BE_ZERO = {"K_f", "M_R", "L_r"}
+
+
+def test_table_is_the_papers_nomenclature():
+    assert {c.name: (c.nominal, c.unit) for c in S.TABLE} == PAPER
+    assert all(c.meaning and c.paper for c in S.TABLE)
+    assert S.NOMINAL == {n: v for n, (v, _) in PAPER.items()}
+
+
+@pytest.mark.parametrize("c", S.TABLE, ids=lambda c: c.name)
+def test_assumptions_let_sympy_simplify_only_what_holds(c):
+    """A constant that may be zero is nonnegative; every other is positive."""
+    assert c.symbol.is_nonnegative is True and c.symbol.is_real is True
+    assert c.symbol.is_positive is (None if c.name in MAY_BE_ZERO else True)
+    assert c.symbol == sp.Symbol(c.name, **({"nonnegative": True} if c.name in MAY_BE_ZERO
+                                            else {"positive": True}))
+
+
+def test_lookups():
+    assert S.constant("J_v").nominal == 1.49 and S.constant("J_v").symbol is S.J_v
+    with pytest.raises(KeyError) as err:
+        S.constant("J_w")
+    assert err.value.args[0] == ("unknown constant 'J_w'; known: R, D, g, M_W, M_V, h, J_v, "
+                                 "K_e, K_m, K_f, r, c_R, M_R, L_r")
+    assert S.names(S.STATE) == ("theta_p", "theta_p_dot", "x_wm", "x_wm_dot", "delta",
+                                "delta_dot")
+    assert S.nominal_subs() == {S.constant(n).symbol: v for n, (v, _) in PAPER.items()}
+    assert [c.name for c in S.TABLE] == list(S.names(S.PARAMS))
