@@ -33,7 +33,9 @@ MODULES: dict[str, tuple[str, ...]] = {
         *(f"tests/test_closed_loops.py::{t}" for t in (
             "test_reference_with_noise_saturation_and_disturbance",
             "test_reference_falls_at_the_same_step", "test_reference_with_friction_in_the_plant")),
-        "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
+        "tests/test_nonfinite.py", "tests/test_sweep_summaries.py", "tests/test_sim_face.py",
+        "tests/test_sim_limits.py",
+        "tests/test_controllers.py::test_lqr_rollouts_equal_the_per_step_loop"),
     "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py", "tests/test_compiled_face.py"),
     "sbr_codegen/runtime/limits.py": ("tests/test_hardening.py",),
     "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py",),
