@@ -48,12 +48,31 @@ def test_a_thread_count_must_be_a_positive_integer(threads):
         g.dynamics(pts["x"], pts["u"], pts["p"], pts["d"], threads=threads)
 
 
-def test_a_float_for_a_vector_is_refused_and_a_float_scalar_is_read():
+@pytest.mark.parametrize("k,arg,rows", [(0, "x", 6), (1, "u", 2), (2, "p", 14), (3, "d", 3)])
+def test_a_float_for_a_vector_is_refused(k, arg, rows):
     """A Python float is one point of a scalar argument only (dt); for a vector it is the
     shape error, never a write into one entry of the call's buffer."""
-    x, u, p, d = (physical_points(1, seed=4)[k][0] for k in "xupd")
+    call = [physical_points(1, seed=4)[a][0] for a in "xupd"] + [1e-3]
+    call[k] = 0.5
     with pytest.raises(ValueError, match=re.escape(
-            "rk4_step: argument 'x' has shape (), expected (6,) or (N, 6) for N points")):
-        g.rk4_step(0.5, u, p, d, 1e-3)
+            f"rk4_step: argument {arg!r} has shape (), expected ({rows},) or (N, {rows}) for "
+            "N points")):
+        g.rk4_step(*call)
+
+
+def test_a_float_scalar_is_read_and_a_wrong_scalar_named():
+    x, u, p, d = (physical_points(1, seed=4)[k][0] for k in "xupd")
     assert np.array_equal(g.rk4_step(x, u, p, d, 1e-3), g.rk4_step(x, u, p, d, [1e-3]))
     assert not np.array_equal(g.rk4_step(x, u, p, d, 1e-3), g.rk4_step(x, u, p, d, 2e-3))
+    with pytest.raises(ValueError, match=re.escape(
+            "rk4_step: argument 'dt' has shape (2, 2), expected a scalar or (N,) for N points")):
+        g.rk4_step(x, u, p, d, np.zeros((2, 2)))
+
+
+def test_a_batch_of_integers_is_the_batch_of_their_floats():
+    """Integer arrays are converted, in a batch as for one point (the C code reads doubles)."""
+    pts = physical_points(4, seed=6)
+    u_int = np.array([[1, -2], [3, 0], [0, 5], [-4, 1]])
+    np.testing.assert_array_equal(
+        g.dynamics(pts["x"], u_int, pts["p"], [0, 3, 0]),
+        g.dynamics(pts["x"], u_int.astype(float), pts["p"], np.array([0.0, 3.0, 0.0])))
