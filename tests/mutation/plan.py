@@ -45,7 +45,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/convergence.py": ("tests/test_convergence.py",),
     "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py",
                                      "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
-    "sbr_codegen/studies/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py"),
+    "sbr_codegen/studies/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py",
+                                     "tests/test_sweep_grid.py"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
