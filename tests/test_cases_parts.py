@@ -1,0 +1,107 @@
+"""The parts of a case's result (``studies/cases.py``) on constructed runs, where the
+answer is known: why an EKF number is None, what a run's metrics add (the last state,
+the length), and what a summary-only run can and cannot say."""
+
+import numpy as np
+import pytest
+
+from sbr_codegen.runtime import metrics, sim
+from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.studies import cases
+
+
+def _run(t: np.ndarray, est: np.ndarray) -> sim.Run:
+    n = len(t)
+    x = np.zeros((n, 6))
+    x[:, 2] = np.arange(n)  # x_wm: the sample number, so the last state is known
+    return sim.Run("ESMC", t, x, np.ones((n - 1, 2)), np.zeros((n - 1, 2)), est,
+                   np.zeros((n - 1, 6)), None)
+
+
+@pytest.mark.parametrize("M_R,L_r,t_end,est_end,m_reason,l_reason", [
+    (0.0, 3.0, 1.0, (0.0, 3.0), "the truth is 0", None),
+    (200.0, 3.0, 0.4, (200.0, 3.0), "the run ended before 0.5 s",
+     "the run ended before 0.5 s"),
+    # at 0.5 s L_r_hat is half way to 1.7e308: 0.85e308 / 0.1 overflows a double
+    (200.0, 0.1, 1.0, (200.0, 1.7e308), None, metrics.OVERFLOW),
+])
+def test_why_the_fraction_at_half_a_second_is_none(M_R, L_r, t_end, est_end, m_reason,
+                                                   l_reason):
+    sc = load_case(1).with_changes(M_R=M_R, L_r=L_r)
+    t = np.linspace(0.0, t_end, 11)
+    est = np.linspace((80.0, 1.8), est_end, 11)
+    out = cases.ekf_convergence(_run(t, est), sc)
+    for name, reason in (("M_R", m_reason), ("L_r", l_reason)):
+        m = out[name]
+        if reason is None:
+            assert m["fraction_at_0.5s"] is not None
+            assert "fraction_at_0.5s" not in m["null_reasons"]
+        else:
+            assert m["fraction_at_0.5s"] is None
+            assert m["null_reasons"]["fraction_at_0.5s"] == reason
+    assert out["M_R"]["initial"] == 80.0 and out["L_r"]["initial"] == 1.8
+
+
+@pytest.mark.parametrize("n", [1, 4])
+def test_controller_metrics_add_the_last_state_and_the_length(n):
+    """x_wm_end is the state after the last control (the last sample), never None; a run
+    that fell during its first period (one sample) has no other metric."""
+    sc = load_case(1)
+    run = _run(np.arange(n) * 1e-3, np.full((n, 2), (80.0, 1.8)))
+    m = cases.controller_metrics(run, sc)
+    assert m["x_wm_end"] == n - 1 and m["steps"] == n - 1
+    assert "x_wm_end" not in m["null_reasons"]
+    assert (m["max_abs_v_theta"] is None) == (n == 1)
+
+
+def test_a_summary_only_run_gives_its_final_estimates_and_says_what_it_lacks():
+    """Case 4 (true rider 200 kg / 3 m) over 50 ms: the summary's final errors are those
+    of the full run; every other EKF and comparison number is None for lack of series."""
+    sc = load_case(4).with_changes(duration=0.05)
+    summary = cases.run_summary(sc)
+    full = cases.run_scenario(sc)[1]
+    for c in ("ESMC", "SMC"):
+        assert summary[c]["steps"] == 50 and summary[c]["x_wm_end"] == full[c]["x_wm_end"]
+    for name, truth, initial in (("M_R", 200.0, 80.0), ("L_r", 3.0, 1.8)):
+        e, f = summary["ekf"][name], full["ekf"][name]
+        assert (e["truth"], e["initial"]) == (truth, initial) == (f["truth"], f["initial"])
+        assert e["final_error"] == f["final_error"]
+        assert e["final_error_pct"] == f["final_error_pct"]
+        for key in ("fraction_at_0.5s", "time_within_1pct", "time_within_4pct",
+                    "overshoot_pct"):
+            assert e[key] is None and e["null_reasons"][key] == metrics.SUMMARY_ONLY, key
+        assert "final_error" not in e["null_reasons"]
+    comparison = summary["comparison"]
+    keys = [k for k, _, _ in metrics.TABLE_ROWS] + ["v_theta_difference_at_0.01s"]
+    assert all(comparison[k] is None for k in keys)
+    assert comparison["null_reasons"] == dict.fromkeys(keys, metrics.SUMMARY_ONLY)
+
+
+def test_one_controller_alone_has_no_comparison_and_no_table_verdicts():
+    sc = load_case(4).with_changes(duration=0.05, controllers=["SMC"])
+    runs, res = cases.run_scenario(sc)
+    assert list(runs) == ["SMC"] and "comparison" not in res and "ekf" not in res
+    summary = cases.run_summary(sc)
+    assert "comparison" not in summary and "ekf" not in summary
+    v = cases.verdicts(sc.paper, res)
+    assert set(v) <= {"smc_stable"}
+
+
+def test_the_r_alternative_is_the_esmc_run_with_r_1e_6():
+    sc = load_case(4).with_changes(duration=0.2)
+    alt = cases.r_alternative(sc)
+    run = sim.simulate(sc.with_changes(R=np.eye(6) * 1e-6), "ESMC")
+    assert cases.R_ALTERNATIVE == 1e-6
+    assert alt["ESMC_fell"] is False and alt["ESMC_fell_at"] is None
+    assert alt["M_R"]["final_error"] == run.estimate[-1, 0] - 200.0
+    assert alt["L_r"]["final_error"] == run.estimate[-1, 1] - 3.0
+    default = cases.run_scenario(sc)[1]["ekf"]
+    assert alt["M_R"]["final_error"] != default["M_R"]["final_error"]
+
+
+def test_settings_report_what_was_changed():
+    sc = load_case(4).with_changes(Ts=0.002, R=np.eye(6) * 1e-6, substeps=3)
+    s = cases.settings_of(sc)
+    assert s["simulation"]["Ts"] == 0.002 and s["simulation"]["substeps"] == 3
+    assert s["R_diag"] == [1e-6] * 6
+    assert s["initial_state"] == list(sc.x0) and len(s["P0_diag"]) == len(s["Q_diag"]) == 8
