@@ -42,7 +42,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py",),
     "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",),
     # studies
-    "sbr_codegen/studies/convergence.py": ("tests/test_convergence.py",),
+    "sbr_codegen/studies/convergence.py": ("tests/test_convergence.py",
+                                           "tests/test_convergence_parts.py"),
     "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py", "tests/test_cases_parts.py",
                                      "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
     "sbr_codegen/studies/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py",
