@@ -2,6 +2,9 @@
 DataFrame's columns and held values, and ``summarize``, the run that keeps only its
 summary, against the full run of the same scenario."""
 
+import re
+import sys
+
 import numpy as np
 import pytest
 
@@ -40,6 +43,13 @@ def test_dataframe_columns_in_order_with_held_values():
     held = df[["v_theta", "v_delta", "S_theta", "S_delta", *g.REFERENCE_NAMES]].to_numpy()
     np.testing.assert_array_equal(held[:-1], np.c_[run.u, run.S, run.ref])
     assert np.isnan(held[-1]).all()  # held over [t_k, t_k+1): nothing after the last sample
+
+
+def test_dataframe_without_pandas_says_how_to_get_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pandas", None)  # as if pandas were not installed
+    want = "Run.to_dataframe needs pandas (pip install pandas)"
+    with pytest.raises(ImportError, match=f"^{re.escape(want)}$"):
+        _run().to_dataframe()
 
 
 @pytest.mark.parametrize("controller", ["ESMC", "SMC"])
