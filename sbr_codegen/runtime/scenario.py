@@ -317,7 +317,7 @@ class Scenario:
         g = np.asarray(gains, dtype=float)
         n = len(KNOWN[controller].gain_names)
         if g.shape != (n,) or not (np.isfinite(g).all() and (g > 0).all()):
-            raise ScenarioError(f"{self.name}: gains.{controller} = {show(g.tolist())} is not "
+            raise ScenarioError(f"{self.source}: gains.{controller} = {show(g.tolist())} is not "
                                 f"allowed; expected {n} numbers > 0")
         return dataclasses.replace(self, gains={**self.gains, controller: g})
 

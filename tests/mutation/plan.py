@@ -23,7 +23,11 @@ MODULES: dict[str, tuple[str, ...]] = {
                                        "tests/test_metrics_reasons.py"),
     "sbr_codegen/runtime/signals.py": ("tests/test_signals.py",),
     "sbr_codegen/runtime/scenario.py": ("tests/test_scenarios.py", "tests/test_scenario_rules.py",
-                                        "tests/test_scenario_errors.py"),
+                                        "tests/test_scenario_errors.py",
+                                        "tests/test_scenario_consistency.py",
+                                        "tests/test_scenario_sources.py",
+                                        "tests/test_scenario_refusals.py",
+                                        "tests/test_scenario_matrices.py"),
     "sbr_codegen/runtime/sim.py": (*(f"tests/test_sim.py::{t}" for t in (
         "test_unstable_configuration_falls_cleanly",
         "test_open_loop_unstable_plant_falls_with_zero_gains_on_the_pitch",
