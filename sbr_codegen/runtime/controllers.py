@@ -61,12 +61,3 @@ def controller(name: str) -> Controller:
     except KeyError:
         raise ValueError(f"unknown controller {name!r}; known: {', '.join(KNOWN)}") from None
 
-
-def parse(text: str) -> tuple[str, ...]:
-    """'ESMC,SMC,LQR' -> the names, each known, none twice (ValueError otherwise)."""
-    names = tuple(n.strip() for n in text.split(","))
-    for n in names:
-        controller(n)
-    if len(set(names)) != len(names) or not names:
-        raise ValueError(f"{text!r}: name each controller once")
-    return names

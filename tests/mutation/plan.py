@@ -39,9 +39,10 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_reference_falls_at_the_same_step", "test_reference_with_friction_in_the_plant")),
         "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
     "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py", "tests/test_compiled_face.py"),
-    "sbr_codegen/runtime/limits.py": ("tests/test_hardening.py",),
+    "sbr_codegen/runtime/limits.py": ("tests/test_hardening.py", "tests/test_limits_estimates.py"),
     "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py",),
-    "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",),
+    "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",
+                                           "tests/test_controller_registry.py"),
     # studies
     "sbr_codegen/studies/convergence.py": ("tests/test_convergence.py",),
     "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py",
