@@ -40,7 +40,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_nonfinite.py", "tests/test_sweep_summaries.py"),
     "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py", "tests/test_compiled_face.py"),
     "sbr_codegen/runtime/limits.py": ("tests/test_hardening.py", "tests/test_limits_estimates.py"),
-    "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py",),
+    "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py", "tests/test_lqr_design.py"),
     "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",
                                            "tests/test_controller_registry.py"),
     # studies
