@@ -63,10 +63,10 @@ def test_a_grid_runs_every_controller_at_every_point():
 
 
 def test_parts_in_sequence_add_their_work_and_hold_the_largest_memory():
-    a = Work("a", 10, 50, 30, 150, 1e6, 0)
+    a = Work("a", 10, 50, 30, 150, 1e6, 3)
     b = Work("b", 20, 40, 20, 100, 5e5, 7)
     assert limits.combine("both", a, b) == Work("both", 20, 50, 50, 250, 1e6, 7)
-    assert limits.combine("one", limits.NOTHING, a) == Work("one", 10, 50, 30, 150, 1e6, 0)
+    assert limits.combine("one", limits.NOTHING, a) == Work("one", 10, 50, 30, 150, 1e6, 3)
 
 
 def test_work_at_every_limit_is_allowed():
