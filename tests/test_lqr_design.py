@@ -29,6 +29,15 @@ def test_gain_of_problems_solved_by_hand():
     np.testing.assert_allclose(K, [[1.0, math.sqrt(3.0)]], rtol=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore")
+def test_python_control_backend_solves_the_same_problem():
+    pytest.importorskip("control")
+    K = lqr.lqr_gain(np.array([[2.0]]), np.array([[0.5]]), np.array([[3.0]]), np.array([[4.0]]),
+                     backend="control")
+    assert type(K) is np.ndarray and K.shape == (1, 1)
+    np.testing.assert_allclose(K, [[_scalar_gain(2.0, 0.5, 3.0, 4.0)]], rtol=1e-12)
+
+
 def test_an_unknown_backend_is_refused():
     with pytest.raises(ValueError) as err:
         lqr.lqr_gain(np.eye(1), np.eye(1), np.eye(1), np.eye(1), backend="slycot")
@@ -106,3 +115,14 @@ def test_settings_that_admit_no_design_are_one_line_refusals(changes, why):
         msg = str(err.value)
         assert msg.startswith(f"case1.toml: the [lqr] settings give no LQR design {why}")
         assert msg.endswith("); expected other weights or schedule maxima") and "\n" not in msg
+
+
+def test_a_gain_table_that_does_not_converge_is_a_one_line_refusal(monkeypatch):
+    """One Newton-Kleinman step cannot reach the tolerance from a neighbour's gain."""
+    monkeypatch.setattr(lqr, "NK_MAX_STEPS", 1)
+    sc = load_case(1).with_changes(**{**SMALL, "schedule_M_R_max": 50.0})  # not cached yet
+    with pytest.raises(ScenarioError) as err:
+        lqr.schedule(sc)
+    assert str(err.value) == (
+        "case1.toml: the [lqr] settings give no LQR design (RuntimeError: Newton-Kleinman did "
+        "not converge for the ELQR gain table); expected other weights or schedule maxima")
