@@ -71,6 +71,9 @@ def test_parts_in_sequence_add_their_work_and_hold_the_largest_memory():
 
 def test_work_at_every_limit_is_allowed():
     assert limits.excess(Work("w", 100, 1000, 10_000, 0, 1e9, 10), LIM) == []
+    # a GB is 10^9 bytes: one byte more is over
+    assert limits.excess(Work("w", 100, 1000, 10_000, 0, 1e9 + 1, 10), LIM) == [
+        "1 GB of memory (limit 1 GB, [limits] max_memory_gb)"]
 
 
 def test_each_limit_exceeded_is_named_with_the_estimate():
@@ -95,7 +98,7 @@ def test_an_infinite_estimate_exceeds_every_limit():
 
 
 @pytest.mark.parametrize("size,text", [
-    (0.0, "0 kB"), (5e5, "500 kB"), (1e6, "1 MB"), (2.5e8, "250 MB"), (1e9, "1 GB"),
+    (0.0, "0 kB"), (5e5, "500 kB"), (9.99e5, "999 kB"), (1e6, "1 MB"), (2.5e8, "250 MB"), (1e9, "1 GB"),
     (999e9, "999 GB"), (1e12, "1 TB"), (3e15, "3e+03 TB")])
 def test_memory_is_shown_in_the_largest_unit_it_fills(size, text):
     assert limits._size(size) == text
