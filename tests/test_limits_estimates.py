@@ -98,8 +98,8 @@ def test_an_infinite_estimate_exceeds_every_limit():
 
 
 @pytest.mark.parametrize("size,text", [
-    (0.0, "0 kB"), (5e5, "500 kB"), (9.99e5, "999 kB"), (1e6, "1 MB"), (2.5e8, "250 MB"), (1e9, "1 GB"),
-    (999e9, "999 GB"), (1e12, "1 TB"), (3e15, "3e+03 TB")])
+    (0.0, "0 kB"), (5e5, "500 kB"), (9.99e5, "999 kB"), (1e6, "1 MB"), (2.5e8, "250 MB"),
+    (1e9, "1 GB"), (999e9, "999 GB"), (1e12, "1 TB"), (3e15, "3e+03 TB")])
 def test_memory_is_shown_in_the_largest_unit_it_fills(size, text):
     assert limits._size(size) == text
 
