@@ -40,6 +40,12 @@ def test_only_a_law_the_estimate_can_change_gets_an_estimated_twin(monkeypatch):
     assert list(known) == ["ESMC", "SMC", "LQR", "ELQR", "MPC", "EMPC", "PD"]
     assert [known[n].function for n in ("ESMC", "EMPC", "PD")] == ["f_smc", "f_mpc", "f_pd"]
     assert known["EMPC"].designed and not known["PD"].designed
+    assert [n for n, c in known.items() if c.estimated is True] == ["ESMC", "ELQR", "EMPC"]
+    assert all(c.estimated is False for n, c in known.items() if not n.startswith("E"))
+    assert known["MPC"].diagnostics == ("e",)
+    monkeypatch.setattr(controllers, "MANIFEST", {"controllers": {  # an SMC blind to the rider
+        "smc": _law("f_smc", False, "set"), "lqr": _law("f_lqr", False, "lqr")}})
+    assert list(controllers._known()) == ["SMC", "LQR", "ELQR"]
     monkeypatch.setattr(controllers, "MANIFEST", {})  # a manifest without controllers
     assert controllers._known() == {}
 
