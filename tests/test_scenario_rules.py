@@ -18,22 +18,8 @@ import pytest
 
 from sbr_codegen.runtime import scenario
 from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
+from tests.test_scenarios import BASE
 
-BASE = """
-[rider]
-M_R = 100.0
-L_r = 2.0
-[gains.ESMC]
-K_theta = 2.0
-a_theta = 1.0
-K_delta = 1.0
-a_delta = 1.0
-[gains.SMC]
-K_theta = 2.0
-a_theta = 1.0
-K_delta = 1.0
-a_delta = 1.0
-"""
 RULES = [(section, key, rule) for section in scenario.SECTIONS
          for key, rule in scenario.rules(section).items()]
 _BOUND = re.compile(r"(>=|>)\s*(-?\d+(?:\.\d+)?)")
