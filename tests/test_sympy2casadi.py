@@ -53,8 +53,8 @@ def test_translation_agrees_with_sympy(expr, vals):
     (a**b, "pow(a,b)"),
 ])
 def test_each_power_becomes_its_cheapest_exact_operation(expr, form):
-    """The translator's special cases (the derivations' 1/x, x**2 and square roots) emit the
-    operation named, and every power keeps SymPy's value (at a = 1.7, b = 0.6)."""
+    """Every power becomes the operation named (CasADi reduces constant exponents; 1/sqrt
+    is the translator's own) and keeps SymPy's value (at a = 1.7, b = 0.6)."""
     v = ca.SX.sym("v", 2)
     out = Translator({a: v[0], b: v[1]})(expr)
     assert str(ca.substitute(out, v, ca.vertcat(ca.SX.sym("a"), ca.SX.sym("b")))) == form

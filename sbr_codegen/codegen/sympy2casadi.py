@@ -63,13 +63,9 @@ class Translator:
 
     def _pow(self, base: sp.Basic, exp: sp.Basic) -> ca.SX:
         b = self(base)
-        if exp.is_Integer:  # CasADi's constpow: 1/x, sq(x), x*sq(x), ... (repeated squaring)
-            n = int(exp)
-            return ca.constpow(b, n) if n > 0 else 1 / ca.constpow(b, -n)
-        if exp == sp.Rational(1, 2):
-            return ca.sqrt(b)
-        if exp == sp.Rational(-1, 2):
+        if exp == sp.Rational(-1, 2):  # CasADi keeps pow(b, -0.5); 1/sqrt(b) is exact
             return 1 / ca.sqrt(b)
+        # CasADi reduces a constant exponent itself: 1/x, sq(x), x*sq(x), sqrt(x), ...
         return ca.power(b, self(exp))
 
 
