@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from tests.mutation import equivalent, hand, plan
-from tests.mutation.mutmut_run import ModuleResult, Survivor, run_module
+from tests.mutation.mutmut_run import MUTMUT, ModuleResult, Survivor, run_module
 from tests.mutation.workspace import ROOT
 
 TARGET = 0.90
@@ -53,6 +53,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
         p.error("--jobs must be >= 1")
     if a.sample is not None and a.sample < 1:
         p.error("--sample must be >= 1")
+    if not a.report and not a.hand_only and not MUTMUT.is_file():
+        p.error(f"mutmut is not installed in this environment ({MUTMUT}); `make mutate` "
+                "installs it (the [mutate] extra)")
     if a.modules:
         unknown = [m for m in a.modules.split(",") if m not in plan.SHORT]
         if unknown:

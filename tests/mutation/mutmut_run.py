@@ -98,8 +98,12 @@ def prepare(source: Path, work: Path, module: str, tests: list[str]) -> Path:
     return work
 
 
+#: the mutmut of this environment (installed by `make mutate`)
+MUTMUT = Path(sys.executable).with_name("mutmut")
+
+
 def _mutmut(*args: str, cwd: Path, log=None) -> subprocess.CompletedProcess:
-    exe = Path(sys.executable).with_name("mutmut")
+    exe = MUTMUT
     env = {k: v for k, v in os.environ.items()
            if k not in ("MUTANT_UNDER_TEST", "PYTEST_ADDOPTS", "SBR_CODEGEN_CACHE")}
     return subprocess.run([str(exe), *args], cwd=cwd, env=env, text=True,
