@@ -95,6 +95,17 @@ def test_reference_with_noise_saturation_and_disturbance(loops, impl):
 
 
 @pytest.mark.parametrize("impl", sorted(TOLERANCE))
+def test_reference_with_several_substeps(loops, impl):
+    """Four RK4 substeps of the plant and two of the EKF prediction per period (the
+    defaults are one each): every loop splits the period the same way."""
+    sc = load_case(1).with_changes(duration=1.0, substeps=4, ekf_substeps=2)
+    fast = sim.simulate(sc, "ESMC")
+    _assert_same_run(loops[impl](sc, "ESMC"), fast, TOLERANCE[impl])
+    one = sim.simulate(sc.with_changes(substeps=1, ekf_substeps=1), "ESMC")
+    assert 0 < np.abs(fast.x - one.x).max() < 1e-9  # a finer step, the same run
+
+
+@pytest.mark.parametrize("impl", sorted(TOLERANCE))
 def test_reference_with_friction_in_the_plant(loops, impl):
     """The robot has motor friction (K_f, zero at nominal); the controller and the EKF
     assume none. The same run in every loop, and one that friction changes."""

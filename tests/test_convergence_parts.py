@@ -19,16 +19,19 @@ def _run(x: np.ndarray, est: np.ndarray, fell_at=None) -> sim.Run:
 
 def test_errors_are_over_the_common_samples_relative_to_the_nominal_rider():
     """The reference runs one sample longer; the run's last common sample is compared."""
-    ref_x = np.zeros((5, 6))
-    x = np.zeros((4, 6))
-    x[:, 0] = [0.0, 3e-9, -5e-9, 2e-9]   # theta_p: largest error 5e-9, 2e-9 at the end
-    x[3, 4] = 7e-9                       # delta: the largest state error at the end
+    ref_x = 0.1 * np.arange(30.0).reshape(5, 6)  # a reference that changes at every sample
+    x = ref_x[:4].copy()
+    x[:, 0] += [0.0, 3e-9, -5e-9, 2e-9]  # theta_p: largest error 5e-9, 2e-9 at the end
+    x[3, 4] += 7e-9                      # delta: the largest state error at the end
     ref_est = np.tile([80.0, 1.8], (5, 1))
     est = ref_est[:4].copy()
     est[3] += [8e-8, -3.6e-9]  # 1e-9 of 80 kg, 2e-9 of 1.8 m
     e = cv.run_errors(_run(x, est, fell_at=0.004), _run(ref_x, ref_est))
-    assert e["theta_p_error_end"] == 2e-9 and e["theta_p_error_max"] == 5e-9
-    assert e["state_error_end"] == 7e-9
+    # the errors ride on a non-zero reference: exact up to the rounding of x = ref + error
+    # (1e-16 of x ~ 3 in 7e-9), far below what any wrong sample or sign would change
+    assert e["theta_p_error_end"] == pytest.approx(2e-9, rel=1e-6)
+    assert e["theta_p_error_max"] == pytest.approx(5e-9, rel=1e-6)
+    assert e["state_error_end"] == pytest.approx(7e-9, rel=1e-6)
     assert e["M_R_hat_error_end"] == pytest.approx(1e-9, rel=1e-9)
     assert e["L_r_hat_error_end"] == pytest.approx(2e-9, rel=1e-6)
     assert e["same_fall"] is False and e["fell_at"] is None  # the reference's fall time
@@ -79,3 +82,24 @@ def test_the_table_of_two_short_cases():
         assert res["worst"][s].keys() == {"1", "2"}
         passing = [n for n in (1, 2) if res["worst"][s][str(n)]["within_tolerance"]]
         assert res["smallest_within_tolerance"][s] == (passing[0] if passing else None)
+
+
+def test_default_study_is_over_the_seven_cases(monkeypatch):
+    """Without scenarios the study runs cases 1-7 (here shortened to one period each)."""
+    loaded = []
+
+    def short_case(n):
+        loaded.append(n)
+        return load_case(n).with_changes(duration=1e-3)
+
+    monkeypatch.setattr(cv, "load_case", short_case)
+    res = cv.convergence_study(counts=(1,), n_threads=1)
+    assert loaded == [1, 2, 3, 4, 5, 6, 7]
+    assert sorted({r["case"] for r in res["rows"]}) == loaded
+
+
+def test_no_count_within_tolerance_is_none():
+    """At Ts = 20 ms one RK4 step per period is far from 64 (errors >> 1e-9 rad)."""
+    sc = load_case(1).with_changes(Ts=0.02, duration=0.2)
+    res = cv.convergence_study([sc], counts=(1,), n_threads=1)
+    assert res["smallest_within_tolerance"] == {"substeps": None, "ekf_substeps": None}

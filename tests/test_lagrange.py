@@ -184,3 +184,16 @@ def test_power_balance_with_inputs_and_disturbances(back_emf):
         terms = np.array(rate(*state, *params, *inputs), dtype=float)
         expected = power_fn(*state, *params, *inputs)
         assert terms.sum() == pytest.approx(expected, rel=1e-12, abs=1e-12 * np.abs(terms).sum())
+
+
+@pytest.mark.parametrize("row,col", [(0, 2), (2, 0), (1, 2), (2, 1)])
+def test_solve_refuses_a_yaw_row_coupled_to_pitch_or_translation(row, col):
+    """The explicit solve relies on the yaw row decoupling (it does for this robot: the
+    mass matrix is block diagonal); a coupled one is refused, not solved wrongly."""
+    a, b, c = sp.symbols("a b c", positive=True)
+    mass = sp.diag(a, b, c)
+    mass[row, col] = 1
+    with pytest.raises(ValueError, match="^expected yaw to decouple from pitch/translation$"):
+        La._solve(mass, sp.Matrix([1, 2, 3]))
+    th, x, yaw = La._solve(sp.diag(a, b, c), sp.Matrix([1, 2, 3]))
+    assert (th, x, yaw) == (1 / a, 2 / b, 3 / c)

@@ -61,7 +61,10 @@ def test_dask_local_cluster_equals_local_path():
     local = sweep.sweep(sc, mr, lr, k, threads=2)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster, Client(cluster) as client:
-        remote = sweep.sweep(sc, mr, lr, k, client=client)
+        calls = []
+        remote = sweep.sweep(sc, mr, lr, k, client=client,
+                             progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(4, 4)]  # one batch of the 2 x 2 grid, reported when it is back
     assert local.keys() == remote.keys()
     for key in local:
         np.testing.assert_array_equal(local[key], remote[key])

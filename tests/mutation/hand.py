@@ -82,7 +82,7 @@ MUTANTS: tuple[HandMutant, ...] = (
                (f"{CLOSED}::test_reference_with_noise_saturation_and_disturbance",),
                "every period sees the first disturbance sample"),
     HandMutant("rollout_substep_is_the_period", ROLLOUT, "double h = c->Ts / c->substeps",
-               "double h = c->Ts", (f"{CLOSED}::test_reference_reproduces_the_compiled_run",),
+               "double h = c->Ts", (f"{CLOSED}::test_reference_with_several_substeps",),
                "each RK4 substep integrates a whole period"),
     HandMutant("rollout_ekf_predicts_with_true_plant", ROLLOUT,
                "{xa_u, P_u, u, c->p_ctrl, Q, &h_ekf}", "{xa_u, P_u, u, c->p_true, Q, &h_ekf}",
