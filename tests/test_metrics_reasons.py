@@ -233,6 +233,9 @@ def test_difference_is_none_when_either_run_has_no_voltage_then():
 
 def test_fraction_at_of_a_single_sample_run():
     assert m.estimate_fraction_at(np.zeros(1), np.array([40.0]), 80.0, 0.0) == 0.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow is None, without NumPy's warning
+        assert m.estimate_fraction_at(np.zeros(1), np.array([1e308]), 1e-10, 0.0) is None
     assert m.estimate_fraction_at(np.zeros(0), np.zeros(0), 80.0, 0.0) is None
 
 

@@ -140,9 +140,11 @@ class NumpyClosedLoop:
         esmc, saturate, v_max = controller == "ESMC", sc.realism.saturation, sc.realism.v_max
         ref = reference_signal(sc, n)
         dist, noise = disturbance_signal(sc, n), noise_signal(sc, n)
-        p_true = NOMINAL_P.copy() if p_plant is None else np.asarray(p_plant, float)
         if p_plant is None:
+            p_true = NOMINAL_P.copy()
             p_true[EST_INDEX[0]], p_true[EST_INDEX[1]] = sc.rider.M_R, sc.rider.L_r
+        else:
+            p_true = np.asarray(p_plant, float)
         p_true_l = p_true.tolist()
         p_ctrl = NOMINAL_P
         gains = [float(v) for v in sc.gains[controller]]

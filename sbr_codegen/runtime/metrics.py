@@ -228,13 +228,15 @@ def estimate_fraction_at(
 ) -> float | None:
     """``estimate(when) / truth`` (a fraction: 0.96 means "96 % of M_R at 0.5 s").
 
-    ``estimate(when)`` is linearly interpolated between samples; None if ``truth == 0``
-    or ``when`` lies outside ``[t[0], t[-1]]``.
+    ``estimate(when)`` is linearly interpolated between samples; None if ``truth == 0``,
+    if ``when`` lies outside ``[t[0], t[-1]]`` or if the fraction overflows a double.
     """
     t = np.asarray(t, dtype=float)
     if truth == 0 or t.size == 0 or not t[0] <= when <= t[-1]:
         return None
-    return float(np.interp(when, t, np.asarray(estimate, dtype=float)) / truth)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow -> None below
+        f = float(np.interp(when, t, np.asarray(estimate, dtype=float)) / truth)
+    return f if math.isfinite(f) else None
 
 
 NO_COMMON = "a run fell during its first period: no common samples"

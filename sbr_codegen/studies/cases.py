@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
-import math
 import multiprocessing
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
@@ -44,9 +43,7 @@ def ekf_convergence(run: sim.Run, sc: Scenario) -> dict[str, dict]:
     for k, (name, truth) in enumerate(_riders(sc)):
         est = run.estimate[:, k]
         m = metrics.ekf_metrics(run.t, est, truth)
-        with np.errstate(over="ignore"):  # an overflow (inf) is None, reason OVERFLOW
-            f = metrics.estimate_fraction_at(run.t, est, truth, 0.5)
-        m["fraction_at_0.5s"] = f if f is None or math.isfinite(f) else None
+        m["fraction_at_0.5s"] = metrics.estimate_fraction_at(run.t, est, truth, 0.5)
         if m["fraction_at_0.5s"] is None:
             m["null_reasons"]["fraction_at_0.5s"] = "the truth is 0" if truth == 0 else \
                 "the run ended before 0.5 s" if run.t[-1] < 0.5 else metrics.OVERFLOW
