@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: The flow derive -> generate -> run -> study -> report -> cli; a room may import its own
 #: and earlier rooms. ``atomic`` (the one file writer) is a leaf every room may use.
-ORDER = ("derivation", "codegen", "runtime", "baselines", "studies", "report", "cli")
+ORDER = ("derivation", "codegen", "runtime", "baselines", "bench", "studies", "report", "cli")
 #: Earlier rooms a room must not import although they come before it.
 FORBIDDEN = {"runtime": {"derivation", "codegen"}}
 

@@ -5,8 +5,8 @@ asserted; --quick skips the two SymPy subprocess timings (None)."""
 import json
 import math
 
+from sbr_codegen.bench import suite as bench
 from sbr_codegen.cli import main
-from sbr_codegen.studies import bench
 
 
 def _numbers(tree):

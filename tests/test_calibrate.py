@@ -9,10 +9,10 @@ import pytest
 
 from sbr_codegen.cli import main
 from sbr_codegen.runtime.scenario import ScenarioError, load_case
-from sbr_codegen.studies import calibrate as C
-from sbr_codegen.studies import open_settings as O
-from sbr_codegen.studies.claims import Claim, Measure, claims_of
-from sbr_codegen.studies.evaluate import Evaluator
+from sbr_codegen.studies.calibration import calibrate as C
+from sbr_codegen.studies.calibration import open_settings as O
+from sbr_codegen.studies.calibration.evaluate import Evaluator
+from sbr_codegen.studies.claims.catalog import Claim, Measure, claims_of
 
 DURATION = 2.0  # s: short runs keep each evaluation at a few milliseconds
 

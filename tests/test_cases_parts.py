@@ -7,7 +7,7 @@ import pytest
 
 from sbr_codegen.runtime import metrics, sim
 from sbr_codegen.runtime.scenario import load_case
-from sbr_codegen.studies import cases
+from sbr_codegen.studies.reproduce import cases
 
 
 def _run(t: np.ndarray, est: np.ndarray) -> sim.Run:

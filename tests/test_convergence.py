@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 
+from sbr_codegen.bench.convergence import SETTINGS, convergence_study
 from sbr_codegen.runtime.scenario import load_case
-from sbr_codegen.studies.convergence import SETTINGS, convergence_study
 
 
 def test_plant_error_falls_with_the_fourth_power_of_the_step():

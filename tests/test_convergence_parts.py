@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
+from sbr_codegen.bench import convergence as cv
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import load_case
-from sbr_codegen.studies import convergence as cv
 
 
 def _run(x: np.ndarray, est: np.ndarray, fell_at=None) -> sim.Run:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sbr_codegen.bench import firmware as B
 from sbr_codegen.cli import main
 from sbr_codegen.codegen import export as E
 from sbr_codegen.codegen import functions as F
@@ -25,7 +26,6 @@ from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.runtime.signals import reference_signal
-from sbr_codegen.studies import export_bench as B
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}

@@ -150,8 +150,10 @@ def fast_and_tallied():
     from matplotlib import cbook, mathtext
 
     from derivation import check
+    from sbr_codegen.bench import suite as bench
     from sbr_codegen.codegen import changes, export
-    from sbr_codegen.studies import audit, bench, calibrate
+    from sbr_codegen.studies import audit
+    from sbr_codegen.studies.calibration import calibrate
 
     real_save = files.save_figure
     saved = Counter()

@@ -15,7 +15,7 @@ from sbr_codegen import atomic
 from sbr_codegen.cli import main
 from sbr_codegen.runtime import limits, metrics, sim
 from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
-from sbr_codegen.studies import cases
+from sbr_codegen.studies.reproduce import cases
 from tests.test_scenarios import BASE  # a minimal scenario: a rider and both gains
 
 

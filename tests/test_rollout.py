@@ -9,7 +9,7 @@ from sbr_codegen.cli import main
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import load_case
-from sbr_codegen.studies import sweep
+from sbr_codegen.studies.reproduce import sweep
 
 
 def test_batch_results_independent_of_batch_size_and_threads():

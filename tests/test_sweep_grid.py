@@ -9,7 +9,7 @@ import pytest
 
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import ScenarioError, load_case
-from sbr_codegen.studies import sweep
+from sbr_codegen.studies.reproduce import sweep
 
 
 def test_boundary_is_the_smallest_fallen_mass_per_length():

@@ -13,7 +13,7 @@ import pytest
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import metrics, signals, sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
-from sbr_codegen.studies import sweep
+from sbr_codegen.studies.reproduce import sweep
 
 MR, LR = np.array([0.0, 120.0, 250.0]), np.array([0.5, 3.0])
 K_THETA = {"ESMC": 3.0, "SMC": 2.0}  # ESMC's differs from case 1's gains

@@ -10,7 +10,7 @@ import pytest
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.metrics import TABLE_ROWS
 from sbr_codegen.runtime.scenario import Paper, load_case
-from sbr_codegen.studies import cases
+from sbr_codegen.studies.reproduce import cases
 
 
 @pytest.mark.parametrize("ours,paper,inside", [

@@ -48,7 +48,7 @@ def test_wheel_carries_the_generated_code_and_no_checkout_paths(installed):
     names = {p.name for p in (site / "sbr_codegen" / "_generated").iterdir()}
     assert {"manifest.json", "sbr_paper.c", "sbr_paper.h"} <= names
     assert (site / "sbr_codegen" / "runtime" / "csrc" / "rollout.c").is_file()
-    assert (site / "sbr_codegen" / "baselines" / "c" / "bench_calls.c").is_file()
+    assert (site / "sbr_codegen" / "bench" / "c" / "bench_calls.c").is_file()
 
 
 def test_installed_commands_run_from_another_folder(installed):
@@ -63,7 +63,7 @@ def test_installed_commands_run_from_another_folder(installed):
           "--out", "c1"], elsewhere, env)
     assert (elsewhere / "c1" / "summary.json").is_file()
     # the C call-cost loop of the benchmark compiles the installed bench_calls.c
-    costs = _run([str(venv / "bin" / "python"), "-c", "from sbr_codegen.baselines import "
+    costs = _run([str(venv / "bin" / "python"), "-c", "from sbr_codegen.bench import "
                   "call_costs; print(sorted(call_costs.c_ns_per_call(1000)))"],
                  elsewhere, env).stdout
     assert "'rk4_step'" in costs and "'ekf_update'" in costs

@@ -1,2 +1,3 @@
-"""Reference paths beside the product: the plain NumPy closed loop (no generated code),
-the per-step Python loop over the generated functions, and the C call-cost bench."""
+"""Reference paths beside the product, independent of the compiled closed loop: the plain
+NumPy loop (lambdify, no generated code) and the per-step Python loop over the generated
+functions. Tests check the product against them; the bench times them side by side."""

@@ -13,9 +13,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sbr_codegen.studies import bench  # the NumPy baseline loads SymPy: not at startup
+    from sbr_codegen.bench import suite  # the NumPy baseline loads SymPy: not at startup
 
-    res = bench.run_bench(args.quick)
+    res = suite.run_bench(args.quick)
     if args.json:
         print(json.dumps(res, indent=1, allow_nan=False))
         return 0

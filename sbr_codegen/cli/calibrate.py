@@ -14,9 +14,9 @@ from sbr_codegen.cli.args import MAX_THREADS, UsageError, integer_in, out_folder
 from sbr_codegen.report import calibration, files
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
-from sbr_codegen.studies import calibrate, classify
-from sbr_codegen.studies.claims import claims_of
-from sbr_codegen.studies.open_settings import SETTINGS
+from sbr_codegen.studies.calibration import calibrate, classify
+from sbr_codegen.studies.calibration.open_settings import SETTINGS
+from sbr_codegen.studies.claims.catalog import claims_of
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

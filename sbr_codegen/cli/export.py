@@ -8,11 +8,11 @@ import argparse
 import tempfile
 from pathlib import Path
 
+from sbr_codegen.bench.firmware import controller_settings, measure
 from sbr_codegen.cli.args import UsageError, out_folder
 from sbr_codegen.codegen import export
 from sbr_codegen.report.export_md import timing_section
 from sbr_codegen.runtime.scenario import load_case
-from sbr_codegen.studies.export_bench import controller_settings, measure
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

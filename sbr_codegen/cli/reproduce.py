@@ -28,7 +28,7 @@ from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import KNOWN
 from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
 from sbr_codegen.runtime.sim import Run
-from sbr_codegen.studies import cases, table7
+from sbr_codegen.studies.reproduce import cases, table7
 from sbr_codegen.timing import PartTimes
 
 

@@ -20,7 +20,7 @@ from sbr_codegen.report import files, plots
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.manifest import MODELS
 from sbr_codegen.runtime.scenario import load, load_case
-from sbr_codegen.studies import cases
+from sbr_codegen.studies.reproduce import cases
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -26,7 +26,7 @@ from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import controller
 from sbr_codegen.runtime.scenario import load, load_case
 from sbr_codegen.runtime.textfile import show
-from sbr_codegen.studies import sweep
+from sbr_codegen.studies.reproduce import sweep
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

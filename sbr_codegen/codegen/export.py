@@ -71,7 +71,7 @@ class ExportError(ValueError):
 @dataclass(frozen=True)
 class ControllerSettings:
     """Every number the exported controller starts from; matrices column-major
-    (:func:`sbr_codegen.studies.export_bench.controller_settings` reads them from a
+    (:func:`sbr_codegen.bench.firmware.controller_settings` reads them from a
     scenario)."""
 
     p: tuple[float, ...]      # PARAMS order; M_R, L_r are the EKF's initial rider

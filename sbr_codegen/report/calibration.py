@@ -15,9 +15,9 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.report import files
-from sbr_codegen.studies.calibrate import Fit
-from sbr_codegen.studies.classify import Verdict
-from sbr_codegen.studies.open_settings import SETTINGS, overlay
+from sbr_codegen.studies.calibration.calibrate import Fit
+from sbr_codegen.studies.calibration.classify import Verdict
+from sbr_codegen.studies.calibration.open_settings import SETTINGS, overlay
 
 
 def _num(v):

@@ -1,5 +1,5 @@
 """The "Timing and code size" section of an export's README (``sbr-codegen export
---measure``), from :func:`sbr_codegen.studies.export_bench.measure`'s figures."""
+--measure``), from :func:`sbr_codegen.bench.firmware.measure`'s figures."""
 
 from __future__ import annotations
 

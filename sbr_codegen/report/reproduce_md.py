@@ -1,13 +1,13 @@
 """report.md of `sbr-codegen reproduce`: every number comes from the same run as
-summary.json (:mod:`sbr_codegen.studies.cases` computes them)."""
+summary.json (:mod:`sbr_codegen.studies.reproduce.cases` computes them)."""
 
 from __future__ import annotations
 
 from sbr_codegen.report import table7_md
 from sbr_codegen.runtime import metrics
 from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario
-from sbr_codegen.studies import cases
-from sbr_codegen.studies.cases import R_ALTERNATIVE
+from sbr_codegen.studies.reproduce import cases
+from sbr_codegen.studies.reproduce.cases import R_ALTERNATIVE
 
 
 def _fmt(v) -> str:

@@ -1,8 +1,8 @@
-"""The "Table 7, measured" section of report.md (data: :mod:`sbr_codegen.studies.table7`)."""
+"""The "Table 7, measured" section of report.md (data: :mod:`sbr_codegen.studies.reproduce.table7`)."""
 
 from __future__ import annotations
 
-from sbr_codegen.studies import table7
+from sbr_codegen.studies.reproduce import table7
 
 
 def _fmt(v) -> str:

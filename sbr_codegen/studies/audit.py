@@ -29,7 +29,7 @@ from derivation import variants as V
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
-from sbr_codegen.studies.cases import LOWER_CASE, UPPER_CASE
+from sbr_codegen.studies.reproduce.cases import LOWER_CASE, UPPER_CASE
 
 SECTIONS = ("linearization", "poles", "large_angle", "passivity", "closed_loop",
             "identifiability")

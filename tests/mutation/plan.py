@@ -47,11 +47,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",
                                            "tests/test_controller_registry.py"),
     # studies
-    "sbr_codegen/studies/convergence.py": ("tests/test_convergence.py",
+    "sbr_codegen/bench/convergence.py": ("tests/test_convergence.py",
                                            "tests/test_convergence_parts.py"),
-    "sbr_codegen/studies/cases.py": ("tests/test_verdicts.py", "tests/test_cases_parts.py",
+    "sbr_codegen/studies/reproduce/cases.py": ("tests/test_verdicts.py", "tests/test_cases_parts.py",
                                      "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
-    "sbr_codegen/studies/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py",
+    "sbr_codegen/studies/reproduce/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py",
                                      "tests/test_sweep_grid.py"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
@@ -70,9 +70,10 @@ MODULES: dict[str, tuple[str, ...]] = {
     # slow: every mutant reruns the whole audit, a calibration or an export build
     "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
     "derivation/variants.py": ("tests/test_audit.py",),
-    **{f"sbr_codegen/studies/{m}.py": ("tests/test_calibrate.py",)
-       for m in ("calibrate", "claims", "classify", "evaluate", "flat", "open_settings")},
-    "sbr_codegen/studies/table7.py": ("tests/test_verdicts.py", "tests/test_calibrate.py"),
+    **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",)
+       for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},
+    "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",),
+    "sbr_codegen/studies/reproduce/table7.py": ("tests/test_verdicts.py", "tests/test_calibrate.py"),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
     "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
 }
@@ -80,16 +81,16 @@ MODULES: dict[str, tuple[str, ...]] = {
 #: Modules left out of the default run (each mutant reruns the whole audit, a short
 #: calibration or compiles and runs the exported package: seconds per mutant); --all or
 #: --modules NAME includes them.
-SLOW = ("audit", "variants", "calibrate", "claims", "classify", "evaluate", "flat",
+SLOW = ("audit", "variants", "calibrate", "catalog", "classify", "evaluate", "flat",
         "open_settings", "table7", "export", "cprint")
 
 #: Modules of the core that are not mutated, and why.
 LEFT_OUT: dict[str, str] = {
-    "sbr_codegen/studies/bench.py":
+    "sbr_codegen/bench/suite.py":
         "measures time; the project never asserts a timing, so no test can tell a changed "
         "repetition count or timer from the real one",
-    "sbr_codegen/studies/bench_controllers.py": "measures time, as bench.py",
-    "sbr_codegen/studies/export_bench.py":
+    "sbr_codegen/bench/controllers.py": "measures time, as bench.py",
+    "sbr_codegen/bench/firmware.py":
         "measures time and code size of the exported package, as bench.py",
     "sbr_codegen/codegen/emit.py":
         "writes files; checked byte for byte by the staleness gate and for determinism "

@@ -22,7 +22,7 @@ import numpy as np
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, metrics, sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario, load_case
-from sbr_codegen.studies import sweep
+from sbr_codegen.studies.reproduce import sweep
 from sbr_codegen.timing import PartTimes
 
 FACTOR = 2.0

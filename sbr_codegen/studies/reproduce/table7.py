@@ -18,7 +18,7 @@ import numpy as np
 
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import Scenario
-from sbr_codegen.studies import cases, sweep
+from sbr_codegen.studies.reproduce import cases, sweep
 
 CASE = 4  # the case file with the paper's Table 7 numbers ([paper] table7_*)
 #: V per wheel: the paper's ESMC needs at most 3.3 V of v_theta (Table 7), i.e. 1.65 V per
@@ -42,7 +42,7 @@ TIE, FLOOR = 0.05, 1e-9
 
 def _quoted() -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...]]:
     """The paper's Table 7 rows of earlier techniques, as printed (``table7_quoted.tsv``)."""
-    text = (resources.files("sbr_codegen.studies") / "table7_quoted.tsv").read_text("utf-8")
+    text = (resources.files("sbr_codegen.studies.reproduce") / "table7_quoted.tsv").read_text("utf-8")
     rows = [tuple(line.split("\t")) for line in text.splitlines() if not line.startswith("#")]
     return rows[0], tuple(rows[1:])
 

@@ -5,25 +5,15 @@ from __future__ import annotations
 
 import subprocess
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from sbr_codegen.runtime import build
+from sbr_codegen.timing import best_of
 
 BENCH_C = Path(__file__).resolve().parent / "c" / "bench_calls.c"
 
-
-def best_of(fn: Callable[[], object], reps: int) -> float:
-    """Best wall time of ``reps`` calls of ``fn`` [s]."""
-    best = float("inf")
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def c_ns_per_call(calls: int = 200_000) -> dict[str, float]:

@@ -1,7 +1,7 @@
 """What a calibration cannot determine: flat directions and the ranges that fit equally well.
 
 "Fits equally well" means no fitted row moves by more than the paper's rounding of it
-(:func:`~sbr_codegen.studies.evaluate.tolerance`). In units of that rounding (``Jw``, the
+(:func:`~sbr_codegen.studies.calibration.evaluate.tolerance`). In units of that rounding (``Jw``, the
 Jacobian with each row divided by its rounding) a direction is flat when crossing the whole
 box along it moves the rows by less than one rounding. Ranges are checked nonlinearly by
 walks (flat directions, and the profile of each loosely determined setting) and widened
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sbr_codegen.studies.evaluate import Problem, moved, z_of
-from sbr_codegen.studies.open_settings import SETTINGS
+from sbr_codegen.studies.calibration.evaluate import Problem, moved, z_of
+from sbr_codegen.studies.calibration.open_settings import SETTINGS
 
 #: a setting that can move more than this share of its box and fit equally well (along its
 #: walked range, or along a flat direction across the box) is reported as undetermined

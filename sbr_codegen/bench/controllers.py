@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from sbr_codegen.baselines.call_costs import best_of
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.controllers import KNOWN
 from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.timing import best_of
 
 CASE = 4
 

@@ -18,8 +18,8 @@ import numpy as np
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import Scenario
-from sbr_codegen.studies.claims import FIG29_DURATION, Claim, Measure
-from sbr_codegen.studies.open_settings import METRIC_SETTINGS, SETTINGS, with_settings
+from sbr_codegen.studies.calibration.open_settings import METRIC_SETTINGS, SETTINGS, with_settings
+from sbr_codegen.studies.claims.catalog import FIG29_DURATION, Claim, Measure
 
 
 class Evaluator:

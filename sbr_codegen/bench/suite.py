@@ -9,8 +9,6 @@ generated functions (:mod:`sbr_codegen.baselines.per_step`).
 from __future__ import annotations
 
 import json
-import os
-import platform
 import resource
 import subprocess
 import sys
@@ -21,14 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from sbr_codegen.baselines import call_costs, face_costs, numpy_loop, per_step
-from sbr_codegen.baselines.call_costs import best_of
+from sbr_codegen.baselines import numpy_loop, per_step
+from sbr_codegen.bench import call_costs, face_costs
+from sbr_codegen.bench import firmware as export_bench
+from sbr_codegen.bench.controllers import controller_figures
+from sbr_codegen.bench.convergence import convergence_study
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
-from sbr_codegen.studies import export_bench
-from sbr_codegen.studies.bench_controllers import controller_figures
-from sbr_codegen.studies.convergence import convergence_study
+from sbr_codegen.timing import best_of, machine
 
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
            "speedup_vs_baseline": 100.0, "sweep_10000x10s_seconds": 120.0,
@@ -59,7 +58,7 @@ def run_bench(quick: bool = False) -> dict:
     """Every figure of the benchmark (``quick``: fewer repetitions and shorter runs, for
     tests; the regenerate and derivation timings are then None)."""
     reps = 1 if quick else 3
-    res: dict = {"date": date.today().isoformat(), "machine": _machine()}
+    res: dict = {"date": date.today().isoformat(), "machine": machine()}
     sc = load_case(1)
     steps = 500 if quick else 2000
     short = sc.with_changes(duration=steps * sc.simulation.Ts)
@@ -116,16 +115,3 @@ def run_bench(quick: bool = False) -> dict:
     res["ratio_to_target"] = {k: None if v is None else v / TARGETS[k]
                               for k, v in measured.items()}
     return res
-
-
-def _machine() -> str:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.machine()}, " \
-           f"Python {platform.python_version()}"

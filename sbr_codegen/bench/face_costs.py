@@ -23,8 +23,8 @@ from functools import partial
 
 import numpy as np
 
-from sbr_codegen.baselines.call_costs import best_of
 from sbr_codegen.runtime import compiled as g
+from sbr_codegen.timing import best_of
 
 N_BATCH = 10_000
 DT = 1e-3

@@ -4,7 +4,7 @@ and stack, ns per step, its closed loop on the project's plant, and on a Cortex-
 Measured here, now, on export folders already written; returned as data
 (``sbr-codegen bench --json`` under ``"export"``; the export's README with ``--measure``).
 
-The harness ``baselines/c/esmc_loop.c`` closes the loop of an export on the compiled
+The harness ``bench/c/esmc_loop.c`` closes the loop of an export on the compiled
 ``sbr_paper_rk4_step`` of the runtime library (the plant of the simulations); the tests
 run it under the sanitizers, and its replays of the recorded measurements time
 ``sbr_esmc_step``.
@@ -29,11 +29,12 @@ from sbr_codegen.runtime.build import ensure_built, find_compiler, generated_dir
 from sbr_codegen.runtime.manifest import NOMINAL
 from sbr_codegen.runtime.scenario import Scenario, defaults_path, load_case
 from sbr_codegen.runtime.signals import reference_signal
+from sbr_codegen.timing import machine
 
 if TYPE_CHECKING:
     from sbr_codegen.codegen.export import ControllerSettings
 
-HARNESS = Path(__file__).resolve().parents[1] / "baselines" / "c" / "esmc_loop.c"
+HARNESS = Path(__file__).resolve().parent / "c" / "esmc_loop.c"
 SOURCES = ("sbr_esmc.c", "sbr_esmc_math.c")
 PRECISIONS = ("double", "float")
 #: the flags of the export's Makefile (what the package is checked with)
@@ -215,15 +216,13 @@ def measure(folders: dict[str, Path], quick: bool = False) -> dict:
     """Every figure of the exports in ``folders`` (precision -> folder), on case 1's run
     (true rider 200 kg, 3 m; 60 s, or 5 s when ``quick``); ns per step from replays of
     its measurements (best of 3, or 1)."""
-    from sbr_codegen.studies.bench import _machine
-
     sc = load_case(1)
     sc = sc.with_changes(duration=5.0) if quick else sc
     reps = 1 if quick else 3
     results = {p: host_figures(f, sc, reps) for p, f in folders.items()}
     out = {"host": {p: r[0] for p, r in results.items()}, "cortex_m4f": cortex_m4f(folders),
            "host_compiler": _version(find_compiler()), "host_flags": " ".join(STRICT),
-           "machine": _machine(),
+           "machine": machine(),
            "run": f"case 1, {sc.simulation.duration:g} s; ns per step: best of {reps} "
                   "replays"}
     if set(results) == set(PRECISIONS):

@@ -22,10 +22,10 @@ import numpy as np
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import Scenario
-from sbr_codegen.studies.calibrate import Fit
-from sbr_codegen.studies.claims import Claim
-from sbr_codegen.studies.evaluate import Evaluator
-from sbr_codegen.studies.open_settings import SETTINGS, with_settings
+from sbr_codegen.studies.calibration.calibrate import Fit
+from sbr_codegen.studies.calibration.evaluate import Evaluator
+from sbr_codegen.studies.calibration.open_settings import SETTINGS, with_settings
+from sbr_codegen.studies.claims.catalog import Claim
 
 MAX_REGION_SAMPLES = 8
 

@@ -1,9 +1,9 @@
 """Calibration: the settings the paper leaves open, fitted to the numbers it reports.
 
-One set of open settings (:mod:`~sbr_codegen.studies.open_settings`: yaw reference,
+One set of open settings (:mod:`~sbr_codegen.studies.calibration.open_settings`: yaw reference,
 sampling time, EKF covariances, initial state, settling band) for all seven cases,
 fitted by least squares on the log-ratios ours/paper of a chosen subset of claims
-(:mod:`~sbr_codegen.studies.claims`):
+(:mod:`~sbr_codegen.studies.claims.catalog`):
 
 1. *screen*: forward differences of every fitted row by every setting at the defaults
    (the sensitivity matrix), which splits the problem into independent blocks of rows
@@ -12,7 +12,7 @@ fitted by least squares on the log-ratios ours/paper of a chosen subset of claim
    group's box and local fits from its best points on runs cut to the rows' ranking
    horizons, then a trust-region fit (``scipy.optimize.least_squares``, finite-difference
    Jacobians as one batch of runs each) on full runs; then a joint fit of the block;
-3. *what the rows cannot determine* (:mod:`~sbr_codegen.studies.flat`): flat directions
+3. *what the rows cannot determine* (:mod:`~sbr_codegen.studies.calibration.flat`): flat directions
    from the Jacobian at the optimum in units of the paper's rounding, the EKF's exact
    scaling invariance, and the ranges that fit equally well, walked nonlinearly.
 
@@ -32,9 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime.scenario import Scenario, load_case
-from sbr_codegen.studies import flat as F
-from sbr_codegen.studies.claims import Measure, claims_of
-from sbr_codegen.studies.evaluate import (
+from sbr_codegen.studies.calibration import flat as F
+from sbr_codegen.studies.calibration.evaluate import (
     BudgetSpent,
     Evaluator,
     Problem,
@@ -44,7 +43,8 @@ from sbr_codegen.studies.evaluate import (
     tolerance,
     z_of,
 )
-from sbr_codegen.studies.open_settings import SETTINGS, setting_values
+from sbr_codegen.studies.calibration.open_settings import SETTINGS, setting_values
+from sbr_codegen.studies.claims.catalog import Measure, claims_of
 
 CASES = tuple(range(1, 8))
 NOISE = 1e-6  # |d residual / dz| below this is rounding, not a dependence
