@@ -12,6 +12,7 @@ from sbr_codegen.runtime.scenario import ScenarioError, load_case
 from sbr_codegen.studies.calibration import calibrate as C
 from sbr_codegen.studies.calibration import open_settings as O
 from sbr_codegen.studies.calibration.evaluate import Evaluator
+from sbr_codegen.studies.claims import paper_of
 from sbr_codegen.studies.claims.catalog import Claim, Measure, claims_of
 
 DURATION = 2.0  # s: short runs keep each evaluation at a few milliseconds
@@ -168,7 +169,7 @@ def test_overlay_is_validated_like_defaults(tmp_path):
     sc = load_case(6, good)
     assert sc.simulation.Ts == 0.002 and sc.reference.delta_amplitude == 0.04
     assert sc.ekf.R[0, 0] == 1e-8 and sc.simulation.duration == 60.0  # the rest: defaults
-    assert sc.paper.v_theta_difference_at_0_01s == 2.5  # the case file still applies
+    assert paper_of(sc).v_theta_difference_at_0_01s == 2.5  # the case file still applies
     for text, message in [("[simulation]\nTs = -1.0\n", "simulation.Ts = -1.0"),
                           ("[simulation]\nTz = 1.0\n", "unknown key simulation.Tz"),
                           ("[rider]\nM_R = 1.0\n", "[rider] is not a section of defaults"),

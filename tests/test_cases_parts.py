@@ -61,9 +61,10 @@ def test_a_summary_only_run_gives_its_final_estimates_and_says_what_it_lacks():
     summary = cases.run_summary(sc)
     full = cases.run_scenario(sc)[1]
     for c in ("ESMC", "SMC"):
-        assert summary[c]["steps"] == 50 and summary[c]["x_wm_end"] == full[c]["x_wm_end"]
+        assert summary.metrics[c]["steps"] == 50
+        assert summary.metrics[c]["x_wm_end"] == full.metrics[c]["x_wm_end"]
     for name, truth, initial in (("M_R", 200.0, 80.0), ("L_r", 3.0, 1.8)):
-        e, f = summary["ekf"][name], full["ekf"][name]
+        e, f = summary.ekf[name], full.ekf[name]
         assert (e["truth"], e["initial"]) == (truth, initial) == (f["truth"], f["initial"])
         assert e["final_error"] == f["final_error"]
         assert e["final_error_pct"] == f["final_error_pct"]
@@ -71,8 +72,8 @@ def test_a_summary_only_run_gives_its_final_estimates_and_says_what_it_lacks():
                     "overshoot_pct"):
             assert e[key] is None and e["null_reasons"][key] == metrics.SUMMARY_ONLY, key
         assert "final_error" not in e["null_reasons"]
-    comparison = summary["comparison"]
-    keys = [k for k, _, _ in metrics.TABLE_ROWS] + ["v_theta_difference_at_0.01s"]
+    comparison = summary.comparison
+    keys = [k for k, _, _ in metrics.COMPARISON_ROWS] + ["v_theta_difference_at_0.01s"]
     assert all(comparison[k] is None for k in keys)
     assert comparison["null_reasons"] == dict.fromkeys(keys, metrics.SUMMARY_ONLY)
 
@@ -80,11 +81,11 @@ def test_a_summary_only_run_gives_its_final_estimates_and_says_what_it_lacks():
 def test_one_controller_alone_has_no_comparison_and_no_table_verdicts():
     sc = load_case(4).with_changes(duration=0.05, controllers=["SMC"])
     runs, res = cases.run_scenario(sc)
-    assert list(runs) == ["SMC"] and "comparison" not in res and "ekf" not in res
+    assert list(runs) == ["SMC"] and res.comparison is None and res.ekf is None
+    assert "comparison" not in res.to_json() and "ekf" not in res.to_json()
     summary = cases.run_summary(sc)
-    assert "comparison" not in summary and "ekf" not in summary
-    v = cases.verdicts(sc.paper, res)
-    assert set(v) <= {"smc_stable"}
+    assert summary.comparison is None and summary.ekf is None
+    assert set(res.verdicts) == set(cases.verdicts(res.paper, res)) == {"smc_stable"}
 
 
 def test_the_r_alternative_is_the_esmc_run_with_r_1e_6():
@@ -95,7 +96,7 @@ def test_the_r_alternative_is_the_esmc_run_with_r_1e_6():
     assert alt["ESMC_fell"] is False and alt["ESMC_fell_at"] is None
     assert alt["M_R"]["final_error"] == run.estimate[-1, 0] - 200.0
     assert alt["L_r"]["final_error"] == run.estimate[-1, 1] - 3.0
-    default = cases.run_scenario(sc)[1]["ekf"]
+    default = cases.run_scenario(sc)[1].ekf
     assert alt["M_R"]["final_error"] != default["M_R"]["final_error"]
 
 

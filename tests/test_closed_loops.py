@@ -18,7 +18,8 @@ from sbr_codegen.baselines import per_step
 from sbr_codegen.baselines.numpy_loop import closed_loop, main, us_per_step
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.studies.claims import PAIR
 
 #: reference -> relative tolerance per signal (scale max(1, max |compiled|) per column).
 TOLERANCE = {"per_step": 1e-12, "numpy": 1e-9}
@@ -85,7 +86,7 @@ def test_reference_falls_at_the_same_step(loops, impl):
 @pytest.mark.parametrize("impl", sorted(TOLERANCE))
 def test_reference_with_noise_saturation_and_disturbance(loops, impl):
     sc = _realistic(load_case(4).with_changes(duration=1.0))
-    for controller in CONTROLLERS:
+    for controller in PAIR:
         fast = sim.simulate(sc, controller)
         _assert_same_run(loops[impl](sc, controller), fast, TOLERANCE[impl])
         wheels = np.c_[fast.u[:, 0] + fast.u[:, 1], fast.u[:, 0] - fast.u[:, 1]] / 2
@@ -120,7 +121,7 @@ def test_reference_with_friction_in_the_plant(loops, impl):
 @pytest.mark.parametrize("case", range(1, 8))
 def test_per_step_reference_on_every_case_over_2_s(loops, case):
     sc = load_case(case).with_changes(duration=2.0)
-    for controller in CONTROLLERS:
+    for controller in PAIR:
         _assert_same_run(loops["per_step"](sc, controller), sim.simulate(sc, controller),
                          TOLERANCE["per_step"])
 

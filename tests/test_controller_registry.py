@@ -20,8 +20,8 @@ def _law(function: str, uses_rider: bool, design: str) -> dict:
 
 def test_every_controller_is_its_generated_law():
     laws = MANIFEST["controllers"]
-    assert list(controllers.KNOWN) == ["ESMC", "SMC", "LQR", "ELQR"]
-    for name, c in controllers.KNOWN.items():
+    assert list(controllers.REGISTRY) == ["ESMC", "SMC", "LQR", "ELQR"]
+    for name, c in controllers.REGISTRY.items():
         law = laws[name.removeprefix("E").lower()]
         assert (c.name, c.law, c.function) == (name, name.removeprefix("E").lower(),
                                                law["function"])
@@ -59,4 +59,4 @@ def test_an_unknown_controller_is_refused_naming_the_known_ones(name):
 
 
 def test_a_known_controller_is_found_by_name():
-    assert controllers.controller("ELQR") is controllers.KNOWN["ELQR"]
+    assert controllers.controller("ELQR") is controllers.REGISTRY["ELQR"]

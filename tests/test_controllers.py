@@ -58,9 +58,10 @@ def test_lqr_rollouts_equal_the_per_step_loop(controller):
 
 
 def test_known_controllers_come_from_the_manifest():
-    assert list(controllers.KNOWN)[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
-    assert controllers.KNOWN["ESMC"].estimated and not controllers.KNOWN["SMC"].estimated
-    assert controllers.KNOWN["LQR"].designed and len(controllers.KNOWN["LQR"].gain_names) == 12
+    assert list(controllers.REGISTRY)[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
+    assert controllers.REGISTRY["ESMC"].estimated and not controllers.REGISTRY["SMC"].estimated
+    lqr = controllers.REGISTRY["LQR"]
+    assert lqr.designed and len(lqr.gain_names) == 12
     assert g.SIGNATURES["lqr"]["args"][3] == ["gains", 12, 1]
     with pytest.raises(ValueError, match="unknown controller 'PID'; known: ESMC, SMC"):
         controllers.controller("PID")

@@ -40,7 +40,7 @@ from hypothesis import strategies as st
 from sbr_codegen import cli
 from sbr_codegen.report import files
 from sbr_codegen.runtime import scenario
-from sbr_codegen.runtime.controllers import KNOWN
+from sbr_codegen.runtime.controllers import REGISTRY
 
 CAMPAIGN = int(os.environ.get("SBR_FUZZ_EXAMPLES", "0"))
 SCENARIO_EXAMPLES = int(0.7 * CAMPAIGN) if CAMPAIGN else 150
@@ -221,7 +221,7 @@ def to_toml(data: dict, prefix: str = "") -> str:
 # ------------------------------------------------------------------------ strategies
 CASE_TEXT = {n: scenario.case_path(n).read_text(encoding="utf-8") for n in range(1, 8)}
 SECTION_KEYS = {s: list(scenario.rules(s)) for s in scenario.SECTIONS}
-SECTION_KEYS |= {f"gains.{c}": list(scenario.rules(f"gains.{c}")) for c, k in KNOWN.items()
+SECTION_KEYS |= {f"gains.{c}": list(scenario.rules(f"gains.{c}")) for c, k in REGISTRY.items()
                  if not k.designed}
 NAN, INF = float("nan"), float("inf")
 SPECIAL = [0, -1, 1, 2, 0.5, 1.5, 10, 100, 1e-9, 1e9, 1e300, -1e300, 5e-324, 1e-300, NAN, INF,

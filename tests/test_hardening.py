@@ -102,7 +102,7 @@ def test_metrics_of_an_empty_run_are_null_with_reasons():
     rows = metrics.comparison_rows({"t": empty, "x": np.zeros((0, 6)), "v_theta": empty},
                                    {"t": np.zeros(3), "x": np.zeros((3, 6)),
                                     "v_theta": np.zeros(3)})
-    assert all(rows[k] is None for k, _, _ in metrics.TABLE_ROWS)
+    assert all(rows[k] is None for k, _, _ in metrics.COMPARISON_ROWS)
     assert metrics.ekf_metrics(empty, empty, 3.0)["final_error"] is None
 
 
@@ -114,9 +114,10 @@ def test_a_run_that_falls_in_its_last_period(tmp_path):
     run = sim.simulate(last, "SMC")
     assert run.fell_at == fell_at and len(run.u) == last.n_steps - 1
     runs, res = cases.run_scenario(last)
-    assert res["SMC"]["fell"] and res["SMC"]["steps"] == last.n_steps - 1
-    assert res["ESMC"]["fell"] is False and res["ESMC"]["steps"] == last.n_steps
-    every_null_has_a_reason(res)
+    m = res.metrics
+    assert m["SMC"]["fell"] and m["SMC"]["steps"] == last.n_steps - 1
+    assert m["ESMC"]["fell"] is False and m["ESMC"]["steps"] == last.n_steps
+    every_null_has_a_reason(res.to_json())
     out = tmp_path / "out"
     assert main(["simulate", "--case", "1", "--duration", f"{fell_at!r}", "--out",
                  str(out)]) == 0
@@ -207,7 +208,8 @@ def test_summary_only_runs_what_keeping_the_series_cannot(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
     s = strict(out / "summary.json")
     every_null_has_a_reason(s)
-    full = cases.run_scenario(load(path).with_changes(duration=10.0, max_memory_gb=4.0))[1]
+    res = cases.run_scenario(load(path).with_changes(duration=10.0, max_memory_gb=4.0))[1]
+    full, full_ekf = res.metrics, res.ekf
     for c in ("ESMC", "SMC"):  # the online summary agrees with the kept series
         for key in ("fell", "fell_at", "max_abs_v_theta", "x_wm_end"):
             want = full[c][key]
@@ -215,7 +217,7 @@ def test_summary_only_runs_what_keeping_the_series_cannot(tmp_path, capsys):
         assert s[c]["rms_v_theta"] is None
     assert s["SMC"]["fell"] and not s["ESMC"]["fell"]  # case 1's rider: SMC falls at 6.9 s
     assert s["ESMC"]["settling_time"] == pytest.approx(full["ESMC"]["settling_time"], abs=1e-3)
-    assert s["ekf"]["M_R"]["final_error"] == pytest.approx(full["ekf"]["M_R"]["final_error"])
+    assert s["ekf"]["M_R"]["final_error"] == pytest.approx(full_ekf["M_R"]["final_error"])
 
 
 def test_limits_estimate_message_names_the_limit_and_the_estimate():
@@ -237,8 +239,11 @@ def test_limits_estimate_message_names_the_limit_and_the_estimate():
     (b"[rider]\n" + b"k" * 100_000 + b" = 1\n", "unknown key rider."),
     (b"#" * 1_000_001, "larger than 1,000,000 bytes"),
     (b"[gains]\nESMC = 3\n", "gains.ESMC = 3 is not allowed"),
-    (b"[paper]\nsmc_stabel = true\n", "unknown key paper.smc_stabel"),
-    (b"[paper]\nsmc_stable = \"yes\"\n", "paper.smc_stable = 'yes' is not allowed"),
+    # [paper] passes through the runtime as data; the studies' paper model refuses it
+    (BASE.encode() + b"[paper]\nsmc_stabel = true\n", "unknown key paper.smc_stabel"),
+    (BASE.encode() + b"[paper]\nsmc_stable = \"yes\"\n",
+     "paper.smc_stable = 'yes' is not allowed"),
+    (b"[paper]\nsmc_stable = nan\n", "paper.smc_stable = nan is not allowed"),
     (b"[case]\ntitle = \"a\\nb\"\n", "case.title = 'a\\nb' is not allowed"),
     (b"[ekf]\nR = [[1e400]]\n", "ekf.R = <not an 6 x 6 table"),
 ])

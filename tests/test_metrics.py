@@ -247,7 +247,7 @@ def pair(duration: float = 60.0, ts: float = 1e-2):
 def test_comparison_rows_known_differences():
     esmc, smc = pair()
     rows = m.comparison_rows(esmc, smc)
-    assert list(rows) == [k for k, _, _ in m.TABLE_ROWS] + ["null_reasons"]
+    assert list(rows) == [k for k, _, _ in m.COMPARISON_ROWS] + ["null_reasons"]
     assert rows["max_theta_p_difference"] == pytest.approx(0.0005)
     assert rows["max_delta_difference"] == pytest.approx(0.012)
     assert rows["x_wm_difference_at_end"] == pytest.approx(6.2)

@@ -11,9 +11,10 @@ from tests.mutation import equivalent, hand, plan
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = sorted({*ROOT.glob("derivation/*.py"), *ROOT.glob("sbr_codegen/codegen/*.py"),
-               *ROOT.glob("sbr_codegen/studies/*.py"),
+               *ROOT.glob("sbr_codegen/studies/**/*.py"),
+               *ROOT.glob("sbr_codegen/runtime/scenario/*.py"),
                *(ROOT / "sbr_codegen/runtime" / f"{m}.py"
-                 for m in ("sim", "scenario", "metrics", "signals", "compiled"))})
+                 for m in ("sim", "metrics", "signals", "compiled"))})
 
 
 def _test_exists(spec: str) -> bool:
@@ -26,7 +27,8 @@ def _test_exists(spec: str) -> bool:
 def test_every_core_module_is_mutated_or_left_out_with_a_reason():
     named = set(plan.MODULES) | set(plan.LEFT_OUT)
     missing = [str(p.relative_to(ROOT)) for p in CORE
-               if p.name != "__init__.py" and str(p.relative_to(ROOT)) not in named]
+               if (p.name != "__init__.py" or p.parent.name == "scenario")
+               and str(p.relative_to(ROOT)) not in named]
     assert not missing
     assert not set(plan.MODULES) & set(plan.LEFT_OUT)
     assert all(plan.LEFT_OUT.values())

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sbr_codegen.runtime import scenario
+from sbr_codegen.runtime.scenario import overlays
 from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
 from tests.test_scenario_rules import BASE, toml
 
@@ -117,7 +118,7 @@ def test_unreadable_file_and_case_numbers(tmp_path):
 def test_errors_in_the_defaults_name_the_defaults_file(tmp_path, monkeypatch):
     bad = _file(tmp_path, scenario.defaults_path().read_text().replace(
         "Ts = 0.001", "Ts = -0.001"), name="other.toml")
-    monkeypatch.setattr(scenario, "defaults_path", lambda: bad)
+    monkeypatch.setattr(overlays, "defaults_path", lambda: bad)
     assert _refusal(tmp_path, BASE).startswith("defaults.toml: simulation.Ts = -0.001")
 
 

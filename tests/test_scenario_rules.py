@@ -18,6 +18,7 @@ import pytest
 
 from sbr_codegen.runtime import scenario
 from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
+from sbr_codegen.studies.claims import paper_of
 from tests.test_scenarios import BASE
 
 RULES = [(section, key, rule) for section in scenario.SECTIONS
@@ -185,4 +186,5 @@ def test_with_gains_refuses_what_the_loader_refuses(gains):
 def test_paper_claims_are_the_case_files_paper_table(n):
     """What a case says the paper reports is its file's [paper] table, key for key."""
     table = tomllib.loads(scenario.case_path(n).read_text())["paper"]
-    assert load_case(n).paper.claims() == table
+    assert dict(load_case(n).paper) == table
+    assert paper_of(load_case(n)).claims() == table  # the studies' typed model of it

@@ -12,7 +12,8 @@ import pytest
 
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import metrics, signals, sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.studies.claims import PAIR
 from sbr_codegen.studies.reproduce import sweep
 
 MR, LR = np.array([0.0, 120.0, 250.0]), np.array([0.5, 3.0])
@@ -28,7 +29,7 @@ def base():
 def full_runs(base):
     """(controller, i, j) -> (scenario of that grid point, its full run)."""
     out = {}
-    for ctrl in CONTROLLERS:
+    for ctrl in PAIR:
         gains = base.gains[ctrl].copy()
         gains[0] = K_THETA[ctrl]
         for i, m in enumerate(MR):

@@ -1,16 +1,19 @@
-"""The report's verdicts (``studies/cases.py``) on constructed numbers: inside, on and
-outside the factor-2 band, and the EKF's convergence thresholds. No simulation runs
-here except where a function needs one; the inputs are made up so the answers are known."""
+"""The verdicts (``studies/claims/rules.py``, as ``studies/reproduce/cases.py`` applies
+them) on constructed numbers: inside, on and outside the factor-2 band, both signs, and the
+EKF's convergence thresholds. No simulation runs here except where a function needs one;
+the inputs are made up so the answers are known."""
 
-import dataclasses
 
 import numpy as np
 import pytest
 
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.metrics import TABLE_ROWS
-from sbr_codegen.runtime.scenario import Paper, load_case
-from sbr_codegen.studies.reproduce import cases
+from sbr_codegen.runtime.metrics import COMPARISON_ROWS
+from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.studies import claims
+from sbr_codegen.studies.claims import Paper
+from sbr_codegen.studies.reproduce import cases, reproduction
+from sbr_codegen.studies.reproduce.cases import CaseResult
 
 
 @pytest.mark.parametrize("ours,paper,inside", [
@@ -20,30 +23,50 @@ from sbr_codegen.studies.reproduce import cases
     (2.0 * (1 + 1e-12), 1.0, False),               # just outside, above ...
     (0.5 * (1 - 1e-12), 1.0, False),               # ... and below
     (3.0, 1.0, False), (0.1, 1.0, False),
-    (-1.5, 1.0, True), (1.5, -1.0, True), (-3.0, -1.0, False),  # sizes: signs do not count
+    (-1.5, -1.0, True), (-0.7, -1.0, True), (-3.0, -1.0, False),  # both negative
+    (-1.5, 1.0, False), (1.5, -1.0, False), (-1.0, 1.0, False),  # a sign flip never agrees
     (4e-4, 2e-4, True), (4.0001e-4, 2e-4, False),  # scale free
     (0.0, 1.0, False), (None, 1.0, False), (1.0, 0.0, False),   # nothing to compare
 ])
-def test_within_factor_two(ours, paper, inside):
-    assert cases.FACTOR == 2.0
-    assert cases.within_factor(ours, paper) is inside
+def test_a_ratio_agrees_within_a_factor_two_with_the_same_sign(ours, paper, inside):
+    assert claims.FACTOR == 2.0
+    assert claims.agrees("ratio", ours, paper) is inside
+
+
+def test_the_calibration_judges_by_the_same_rule():
+    """A claim of the calibration's catalog agrees exactly when the report's rule says so,
+    on both signs (one engine: a sign flip cannot read reproduced in one and not the other)."""
+    from sbr_codegen.studies.claims.catalog import claims_of
+
+    claim = claims_of({4: load_case(4)})["4.esmc_v_theta_initial"]
+    for ours in (0.8, 1.5, -0.8, -1.5, 3.0, 0.3):
+        assert claim.agrees(ours) is claims.agrees("ratio", ours, 0.8) is (0.4 <= ours <= 1.6)
+
+
+def test_unknown_claim_kinds_are_refused():
+    with pytest.raises(ValueError, match="unknown claim kind 'ratios'"):
+        claims.agrees("ratios", 1.0, 1.0)
 
 
 def _ours(esmc_fell=False, smc_fell=False, **rows):
-    comparison = {k: 1.0 for k, _, _ in TABLE_ROWS}
+    comparison = {k: 1.0 for k, _, _ in COMPARISON_ROWS}
     comparison["v_theta_difference_at_0.01s"] = 1.0
     comparison.update({k: v for k, v in rows.items() if k in comparison})
-    return {"ESMC": {"fell": esmc_fell, "v_theta_initial": rows.get("esmc_v0", 0.8)},
-            "SMC": {"fell": smc_fell, "v_theta_initial": rows.get("smc_v0", 9.8)},
-            "comparison": comparison}
+    return CaseResult({"ESMC": {"fell": esmc_fell, "v_theta_initial": rows.get("esmc_v0", 0.8)},
+                       "SMC": {"fell": smc_fell, "v_theta_initial": rows.get("smc_v0", 9.8)}},
+                      Paper(), comparison=comparison)
+
+
+def _json(verdicts):
+    return {k: v.to_json() for k, v in verdicts.items()}
 
 
 def test_stability_claims():
     paper = Paper(smc_stable=False, esmc_stable=True)
-    v = cases.verdicts(paper, _ours(smc_fell=True))
+    v = _json(cases.verdicts(paper, _ours(smc_fell=True)))
     assert v["smc_stable"] == {"paper": False, "ours": False, "verdict": "reproduced"}
     assert v["esmc_stable"] == {"paper": True, "ours": True, "verdict": "reproduced"}
-    v = cases.verdicts(paper, _ours(esmc_fell=True))
+    v = _json(cases.verdicts(paper, _ours(esmc_fell=True)))
     assert v["smc_stable"]["verdict"] == v["esmc_stable"]["verdict"] == "differs"
     assert (v["smc_stable"]["ours"], v["esmc_stable"]["ours"]) == (True, False)
 
@@ -51,39 +74,39 @@ def test_stability_claims():
 def test_every_table_row_gets_a_verdict_from_its_own_number():
     """Each row with a paper claim is judged on its own value: one row at a time is moved
     outside the band, and only that row's verdict changes."""
-    keys = [k for k, _, _ in TABLE_ROWS]
+    keys = [k for k, _, _ in COMPARISON_ROWS]
     paper = Paper(**{k: 1.0 for k in keys}, v_theta_difference_at_0_01s=1.0,
                   esmc_v_theta_initial=0.8, smc_v_theta_initial=9.8)
-    base = cases.verdicts(paper, _ours())
+    base = _json(cases.verdicts(paper, _ours()))
     judged = [*keys, "v_theta_difference_at_0_01s", "esmc_v_theta_initial",
               "smc_v_theta_initial"]
     assert {k: base[k]["verdict"] for k in judged} == dict.fromkeys(judged, "reproduced")
     for key in keys:
-        v = cases.verdicts(paper, _ours(**{key: 2.5}))
+        v = _json(cases.verdicts(paper, _ours(**{key: 2.5})))
         assert v[key] == {"paper": 1.0, "ours": 2.5, "verdict": "differs"}
         assert all(v[k]["verdict"] == "reproduced" for k in judged if k != key)
-    v = cases.verdicts(paper, _ours(**{"v_theta_difference_at_0.01s": 0.4}))
+    v = _json(cases.verdicts(paper, _ours(**{"v_theta_difference_at_0.01s": 0.4})))
     assert v["v_theta_difference_at_0_01s"]["verdict"] == "differs"
-    v = cases.verdicts(paper, _ours(esmc_v0=0.3, smc_v0=19.0))
+    v = _json(cases.verdicts(paper, _ours(esmc_v0=0.3, smc_v0=19.0)))
     assert v["esmc_v_theta_initial"] == {"paper": 0.8, "ours": 0.3, "verdict": "differs"}
     assert v["smc_v_theta_initial"] == {"paper": 9.8, "ours": 19.0, "verdict": "reproduced"}
 
 
 def test_rows_without_a_claim_get_no_verdict():
-    v = cases.verdicts(Paper(max_delta_difference=1.0), _ours())
+    v = _json(cases.verdicts(Paper(max_delta_difference=1.0), _ours()))
     assert list(v) == ["max_delta_difference"]
 
 
 @pytest.mark.parametrize("fell", ["ESMC", "SMC"])
 def test_a_fall_is_noted_on_differing_rows_only(fell):
     paper = Paper(max_theta_p_difference=1.0, max_delta_difference=1.0, smc_stable=True)
-    v = cases.verdicts(paper, _ours(esmc_fell=fell == "ESMC", smc_fell=fell == "SMC",
-                                    max_theta_p_difference=10.0))
+    v = _json(cases.verdicts(paper, _ours(esmc_fell=fell == "ESMC", smc_fell=fell == "SMC",
+                                    max_theta_p_difference=10.0)))
     assert v["max_theta_p_difference"]["note"].startswith("a run fell")
     assert "note" not in v["max_delta_difference"]  # reproduced: nothing to excuse
     assert "note" not in v["smc_stable"]  # a stability verdict needs no excuse
-    assert "note" not in cases.verdicts(paper, _ours(max_theta_p_difference=10.0))[
-        "max_theta_p_difference"]  # nothing fell
+    assert cases.verdicts(paper, _ours(max_theta_p_difference=10.0))[
+        "max_theta_p_difference"].note is None  # nothing fell
 
 
 UPPER = Paper(ekf_M_R_fraction_at_0_5s=0.96, ekf_L_r_fraction_at_0_5s=0.866,
@@ -145,9 +168,10 @@ def test_ekf_convergence_of_a_constructed_run():
 def test_table7_row_pairs_each_paper_number_with_ours():
     paper = Paper(table7_initial_tilt=0.0, table7_max_deflection=1.9e-4, table7_ss_error=1e-5,
                   table7_settling_time=2.0, table7_v_initial=0.8, table7_v_max=1.1)
-    sc = dataclasses.replace(load_case(1), paper=paper)
-    ours = {"ESMC": {"max_abs_theta_after_skip": 1.0, "steady_state_error": 2.0,
-                     "settling_time": 3.0, "v_theta_initial": 4.0, "max_abs_v_theta": 5.0}}
+    sc = load_case(1)
+    ours = CaseResult({"ESMC": {"max_abs_theta_after_skip": 1.0, "steady_state_error": 2.0,
+                                "settling_time": 3.0, "v_theta_initial": 4.0,
+                                "max_abs_v_theta": 5.0}}, paper)
     rows = cases.table7_row(sc, ours)
     assert [(p, o) for _, p, o in rows] == [(0.0, sc.x0[0]), (1.9e-4, 1.0), (1e-5, 2.0),
                                             (2.0, 3.0), (0.8, 4.0), (1.1, 5.0)]
@@ -161,7 +185,7 @@ def test_rider_geometry_follows_eqs_26_and_27():
     from sbr_codegen.runtime import compiled as g
 
     nominal = dict(zip(g.PARAM_NAMES, g.NOMINAL, strict=True))
-    geo = cases.rider_geometry()
+    geo = reproduction.rider_geometry()
     steps = np.arange(11) * 0.1
     np.testing.assert_allclose(geo["steps"], steps)
 

@@ -36,9 +36,13 @@ import numpy as np
 import sympy as sp
 
 from derivation import symbols as S
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.controllers import REGISTRY
+from sbr_codegen.runtime.scenario import Scenario, load_case
 from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal
 from sbr_codegen.runtime.sim import Run
+
+#: The controllers of the SMC law (ESMC, SMC), the only law this loop writes out.
+SMC_CONTROLLERS = tuple(c for c, k in REGISTRY.items() if k.law == "smc")
 
 NX, NXA = len(S.STATE), len(S.STATE) + len(S.ESTIMATED)
 EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # (M_R, L_r) in p
@@ -129,8 +133,8 @@ class NumpyClosedLoop:
         """One closed-loop run, the same :class:`~sbr_codegen.runtime.sim.Run` as the
         compiled path (arrays cut at a fall; the plant's parameters ``p_plant``, by default
         the nominal ones with the scenario's rider)."""
-        if controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller {controller!r}; expected {CONTROLLERS}")
+        if controller not in SMC_CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; expected {SMC_CONTROLLERS}")
         if sc.simulation.model != self.model:
             raise ValueError(f"scenario plant {sc.simulation.model!r} but this loop was "
                              f"built for {self.model!r}")
@@ -220,7 +224,7 @@ def us_per_step(sc: Scenario, controller: str = "ESMC", steps: int = 2000,
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", type=int, default=1)
-    ap.add_argument("--controller", default="ESMC", choices=CONTROLLERS)
+    ap.add_argument("--controller", default="ESMC", choices=SMC_CONTROLLERS)
     ap.add_argument("--steps", type=int, default=2000)
     a = ap.parse_args(argv)
     us = us_per_step(load_case(a.case), a.controller, a.steps)

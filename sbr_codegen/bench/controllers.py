@@ -14,7 +14,7 @@ import numpy as np
 
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.controllers import KNOWN
+from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.timing import best_of
 
@@ -32,7 +32,7 @@ def controller_figures(reps: int, quick: bool) -> dict:
     riders = list(zip(rng.uniform(0, 250, 40 if quick else 200), rng.uniform(0, 3, 40 if quick
                                                                         else 200), strict=True))
     us, rps = {}, {}
-    for c in KNOWN:
+    for c in REGISTRY:
         sim.simulate(long.with_changes(duration=0.01), c)  # designs (cached) and warm-up
         us[c] = best_of(lambda c=c: sim.simulate(long, c), reps) / long.n_steps * 1e6
         preps = [sim.prepare(short, c, p_plant=g.params(M_R=m, L_r=l), signals=shared)

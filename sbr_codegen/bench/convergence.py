@@ -23,7 +23,7 @@ import numpy as np
 
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, load_case
 
 COUNTS = (1, 2, 4, 8)
 REFERENCE_SUBSTEPS = 64
@@ -67,7 +67,7 @@ def convergence_study(scenarios: list[Scenario] | None = None, counts=COUNTS,
     """
     scenarios = scenarios or [load_case(n) for n in range(1, 8)]
     groups = [(setting, i, c) for setting in SETTINGS for i in range(len(scenarios))
-              for c in CONTROLLERS]
+              for c in scenarios[i].simulation.controllers]
 
     def group_rows(group) -> list[dict]:  # one reference run, then each count against it
         setting, i, controller = group

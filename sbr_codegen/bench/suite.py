@@ -26,7 +26,7 @@ from sbr_codegen.bench.controllers import controller_figures
 from sbr_codegen.bench.convergence import convergence_study
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.timing import best_of, machine
 
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
@@ -76,7 +76,7 @@ def run_bench(quick: bool = False) -> dict:
     if quick:
         cases = [c.with_changes(duration=5.0) for c in cases]
     res["reproduce_seconds"] = best_of(
-        lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in CONTROLLERS], reps)
+        lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in c.simulation.controllers], reps)
     walls = [reproduce_wall(quick) for _ in range(reps)]
     res["reproduce_wall_seconds"], res["reproduce_profile_seconds"] = min(walls, key=lambda w: w[0])
     sweep_sc = sc.with_changes(duration=2.0 if quick else 10.0)

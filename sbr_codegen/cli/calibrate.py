@@ -13,9 +13,10 @@ from sbr_codegen import atomic
 from sbr_codegen.cli.args import MAX_THREADS, UsageError, integer_in, out_folder, setting
 from sbr_codegen.report import calibration, files
 from sbr_codegen.runtime import limits
-from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
+from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies.calibration import calibrate, classify
 from sbr_codegen.studies.calibration.open_settings import SETTINGS
+from sbr_codegen.studies.claims import PAIR
 from sbr_codegen.studies.claims.catalog import claims_of
 
 
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     # One evaluation runs both controllers of every case, keeping their series at once;
     # the number of evaluations is the search's (printed as it goes, ~900 by default).
     evaluation = limits.combine("one evaluation of the fit", *(
-        limits.runs(sc, len(CONTROLLERS), kept=len(CONTROLLERS)) for sc in scenarios.values()))
+        limits.runs(sc, len(PAIR), kept=len(PAIR)) for sc in scenarios.values()))
     first = next(iter(scenarios.values()))
     limits.check(evaluation, first.limits, "calibrate", "use a shorter --duration")
     final = out_folder(args.out)

@@ -25,10 +25,12 @@ from sbr_codegen.cli.args import (
 )
 from sbr_codegen.report import animation, files, plots, reproduce_md
 from sbr_codegen.runtime import limits
-from sbr_codegen.runtime.controllers import KNOWN
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.controllers import REGISTRY
+from sbr_codegen.runtime.scenario import Scenario, load_case
 from sbr_codegen.runtime.sim import Run
-from sbr_codegen.studies.reproduce import cases, table7
+from sbr_codegen.studies.claims import PAIR
+from sbr_codegen.studies.reproduce import reproduction, table7
+from sbr_codegen.studies.reproduce.cases import CaseResult
 from sbr_codegen.timing import PartTimes
 
 
@@ -39,7 +41,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cases", type=case_list, default=list(range(1, 8)),
                    help="cases to run, e.g. 1-7 or 1,4,7")
     p.add_argument("--controllers", type=controller_list,
-                   help=f"controllers to run (default every one with gains: {','.join(KNOWN)}"
+                   help=f"controllers to run (default every one with gains: {','.join(REGISTRY)}"
                         "); ESMC and SMC always, for the paper's comparison")
     p.add_argument("--jobs", type=integer_in(1, MAX_THREADS, "a number of processes"),
                    default=min(os.cpu_count() or 1, MAX_THREADS),
@@ -50,14 +52,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_series_arguments(p)
 
 
-def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: dict, times: PartTimes, *,
+def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, times: PartTimes, *,
                out: Path, csv: bool, compress: bool) -> None:
     """A case's figures and time series, of ESMC and SMC (in the process that ran it)."""
-    runs = {c: runs[c] for c in CONTROLLERS}  # the paper's Figs 18-27 and time series
+    runs = {c: runs[c] for c in PAIR}  # the paper's Figs 18-27 and time series
     with times("figures"):
         files.save_figure(plots.case_figure(runs, f"Case {n}: {sc.title}"),
                           out / f"case{n}_states.png")
-        if sc.paper.ekf_convergence_time is not None:
+        if res.paper.ekf_convergence_time is not None:
             files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
                                                f"EKF, case {n} ({sc.title})"),
                               out / f"ekf_case{n}.png")
@@ -77,25 +79,25 @@ def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.controllers and not set(CONTROLLERS) <= set(args.controllers):
+    if args.controllers and not set(PAIR) <= set(args.controllers):
         raise UsageError(f"--controllers {','.join(args.controllers)}: reproduce needs "
-                         f"{' and '.join(CONTROLLERS)} (the paper's comparison)")
+                         f"{' and '.join(PAIR)} (the paper's comparison)")
     origin = None if args.duration is None else f"--duration {args.duration:g}"
     scenarios = {}
     for n in args.cases:  # default: every controller that has its gains (designed or set)
         sc = load_case(n)
-        every = [c for c, k in KNOWN.items() if k.designed or c in sc.gains]
+        every = [c for c, k in REGISTRY.items() if k.designed or c in sc.gains]
         scenarios[n] = sc.with_changes(origin, controllers=args.controllers or every,
                                        **({} if args.duration is None
                                           else {"duration": args.duration}))
     calibrated = {n: load_case(n, args.defaults).with_changes(
-        origin, controllers=list(CONTROLLERS),
+        origin, controllers=list(PAIR),
         **({} if args.duration is None else {"duration": args.duration}))
         for n in args.cases} if args.defaults else {}
-    work = cases.reproduce_work(scenarios, args.duration, args.jobs)
+    work = reproduction.reproduce_work(scenarios, args.duration, args.jobs)
     parts = [work, table7.work(scenarios)]
     if calibrated:
-        parts.append(cases.reproduce_work(calibrated, args.duration, args.jobs))
+        parts.append(reproduction.reproduce_work(calibrated, args.duration, args.jobs))
     limits.check(limits.combine(f"{work.what} and Table 7", *parts),
                  next(iter(scenarios.values())).limits, f"reproduce with {origin or 'defaults'}",
                  "use a shorter --duration or fewer --cases")
@@ -103,32 +105,30 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     times = PartTimes()
 
-    def done(n: int, res: dict, seconds: float) -> None:
+    def done(n: int, res: CaseResult, seconds: float) -> None:
         sc = scenarios[n]
-        fell = ", ".join(f"{c} fell at {res[c]['fell_at']:.3f} s"
-                         for c in sc.simulation.controllers if res[c]["fell"]) or "all upright"
+        fell = ", ".join(f"{c} fell at {res.metrics[c]['fell_at']:.3f} s"
+                         for c in sc.simulation.controllers if res.fell(c)) or "all upright"
         i = list(scenarios).index(n) + 1
         print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in its process, "
               f"{time.perf_counter() - t0:.1f} s so far)", file=sys.stderr, flush=True)
 
     with atomic.staged_folder(final) as out:
         on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
-        summary = cases.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                                  on_sweep=functools.partial(write_sweep, out=out / "sweep"),
-                                  workers=args.jobs, times=times)
+        rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
+                                     on_sweep=functools.partial(write_sweep, out=out / "sweep"),
+                                     workers=args.jobs, times=times)
         with times("sweep"):  # Table 7's payload sweeps and saturated runs
-            summary["table7"] = table7.measure(scenarios, summary["cases"])
+            rep.table7 = table7.measure(scenarios, rep.cases)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
-            summary["calibrated"] = {"defaults": str(args.defaults), **cases.rerun(calibrated)}
+            rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
         with times("figures"):
-            files.save_figure(plots.rider_figure(summary["fig28"]), out / "fig28.png")
+            files.save_figure(plots.rider_figure(rep.fig28), out / "fig28.png")
         with times("files"):
-            summary["elapsed_seconds"] = time.perf_counter() - t0
-            summary["profile_seconds"] = dict(times.seconds)  # summed over the processes
-            files.write_json(out / "summary.json", {**summary, "cases": {
-                str(n): r for n, r in summary["cases"].items()}})
-            atomic.write_text(out / "report.md",
-                              reproduce_md.render(scenarios, summary["cases"], summary))
+            rep.extra = {"elapsed_seconds": time.perf_counter() - t0,
+                         "profile_seconds": dict(times.seconds)}  # summed over the processes
+            files.write_json(out / "summary.json", rep.to_json())
+            atomic.write_text(out / "report.md", reproduce_md.render(scenarios, rep))
     parts = ", ".join(f"{k} {v:.2f}" for k, v in times.seconds.items())
     print(f"wrote {final / 'report.md'} ({time.perf_counter() - t0:.1f} s; seconds per part, "
           f"summed over {min(args.jobs, len(scenarios))} processes: {parts})", file=sys.stderr)

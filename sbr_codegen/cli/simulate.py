@@ -71,8 +71,7 @@ def run(args: argparse.Namespace) -> int:
                 files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
                                                    f"{sc.title}: EKF"), out / "ekf.png")
         summary = {"settings": cases.settings_of(sc), "scenario": sc.name,
-                   "summary_only": args.summary_only, **result,
-                   "verdicts": cases.verdicts(sc.paper, result)}
+                   "summary_only": args.summary_only, **result.to_json()}
         files.write_json(out / "summary.json", summary)
     for c in sc.simulation.controllers:
         m = summary[c]

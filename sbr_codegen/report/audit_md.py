@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
-from sbr_codegen.runtime.scenario import CONTROLLERS
 from sbr_codegen.studies import audit as A
+from sbr_codegen.studies.claims import PAIR
 
 FIGURES = ("unstable_pole.png", "large_angle.png")
 
@@ -183,7 +183,7 @@ def _render_closed_loop(cl: dict) -> list[str]:
          "Lagrangian plant ESMC | SMC | verdict changes |", "|---|---|---|---|---|---|---|---|"]
     for n, row in cl["cases"].items():
         claim = " / ".join({True: "stable", False: "falls", None: "—"}[
-            row["paper_claim_stable"][c]] for c in CONTROLLERS)
+            row["paper_claim_stable"][c]] for c in PAIR)
         cells = []
         for plant in A.MODELS:
             e = row[plant]["ESMC"]["estimate_end"]
@@ -240,7 +240,7 @@ def summary(r: dict, riders: dict) -> str:
         est = [row[m]["ESMC"]["estimate_end"] for m in A.MODELS]
         L.append(f"  case {n}: " + "; ".join(
             f"{c} {_fell(row['paper'][c])} -> {_fell(row['lagrangian'][c])}"
-            for c in CONTROLLERS) + f"; ESMC's EKF ends at ({est[0][0]:.1f} kg, "
+            for c in PAIR) + f"; ESMC's EKF ends at ({est[0][0]:.1f} kg, "
             f"{est[0][1]:.2f} m) -> ({est[1][0]:.1f} kg, {est[1][1]:.2f} m)")
     L.append("  verdicts that change: " + (", ".join(cl["changed"]) or "none"))
     L.append("identifiability (rank of 8):")

@@ -16,7 +16,7 @@ from pathlib import Path
 from sbr_codegen import atomic
 from sbr_codegen.report import files
 from sbr_codegen.studies.calibration.calibrate import Fit
-from sbr_codegen.studies.calibration.classify import Verdict
+from sbr_codegen.studies.calibration.classify import Classification
 from sbr_codegen.studies.calibration.open_settings import SETTINGS, overlay
 
 
@@ -28,7 +28,7 @@ def _num(v):
     return v if math.isfinite(v) else None
 
 
-def to_dict(f: Fit, verdicts: list[Verdict], evidence: dict, seconds: float) -> dict:
+def to_dict(f: Fit, verdicts: list[Classification], evidence: dict, seconds: float) -> dict:
     settings = {n: [_num(a) for a in f.ranges[n]] if n in f.undetermined else _num(f.values[n])
                 for n in f.names}
     claims = {v.key: {"paper": _num(v.paper), "default": _num(v.default),
@@ -81,7 +81,7 @@ def _fmt(v) -> str:
     return f"{v:.3g}"
 
 
-def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
+def render(f: Fit, verdicts: list[Classification], fit: dict) -> str:
     """calibration.md (``fit``: the "fit" part of :func:`to_dict`)."""
     counts = Counter(v.klass for v in verdicts)
     L = ["# Calibration of the settings the paper leaves open", "",
@@ -149,7 +149,7 @@ def render(f: Fit, verdicts: list[Verdict], fit: dict) -> str:
     return "\n".join(L) + "\n"
 
 
-def write(out: Path, f: Fit, verdicts: list[Verdict], result: dict) -> None:
+def write(out: Path, f: Fit, verdicts: list[Classification], result: dict) -> None:
     """calibration.json (``result`` from :func:`to_dict`), calibrated.toml, calibration.md."""
     files.write_json(out / "calibration.json", result)
     atomic.write_text(out / "calibrated.toml", to_toml(f))

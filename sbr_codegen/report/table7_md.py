@@ -1,4 +1,5 @@
-"""The "Table 7, measured" section of report.md (data: :mod:`sbr_codegen.studies.reproduce.table7`)."""
+"""The "Table 7, measured" section of report.md (its data:
+:mod:`sbr_codegen.studies.reproduce.table7`)."""
 
 from __future__ import annotations
 

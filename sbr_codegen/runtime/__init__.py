@@ -20,7 +20,7 @@ import importlib
 _MODULES = ("compiled", "control_face", "controllers", "limits", "lqr", "metrics", "scenario",
             "scipy_face", "signals", "sim", "textfile")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
-          "load_case": "scenario", "CONTROLLERS": "scenario", "Run": "sim",
+          "load_case": "scenario", "Run": "sim",
           "simulate": "sim", "simulate_batch": "sim", "ode": "scipy_face",
           "linearize": "control_face", "nonlinear_system": "control_face"}
 __all__ = sorted((*_MODULES, *_NAMES))

@@ -14,9 +14,6 @@ from dataclasses import dataclass
 
 from sbr_codegen.runtime.manifest import MANIFEST
 
-#: The paper's two controllers, compared in its Tables 1-6 (the default of a scenario).
-PAPER = ("ESMC", "SMC")
-
 
 @dataclass(frozen=True)
 class Controller:
@@ -50,14 +47,15 @@ def _known() -> dict[str, Controller]:
     return out
 
 
-#: Every selectable controller by name, the paper's first (ESMC, SMC, LQR, ELQR, ...).
-KNOWN: dict[str, Controller] = _known()
+#: The controller registry: every selectable controller by name, the SMC law's first
+#: (ESMC, SMC, LQR, ELQR, ...).
+REGISTRY: dict[str, Controller] = _known()
 
 
 def controller(name: str) -> Controller:
     """The controller called ``name``; ValueError (one line) naming the known ones."""
     try:
-        return KNOWN[name]
+        return REGISTRY[name]
     except KeyError:
-        raise ValueError(f"unknown controller {name!r}; known: {', '.join(KNOWN)}") from None
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(REGISTRY)}") from None
 

@@ -20,7 +20,7 @@ import numpy as np
 THETA_P, THETA_P_DOT, X_WM, X_WM_DOT, DELTA, DELTA_DOT = range(6)
 
 #: Rows of the paper's Tables 1-6, in order: (key in ``comparison_rows``, label, unit).
-TABLE_ROWS: list[tuple[str, str, str]] = [
+COMPARISON_ROWS: list[tuple[str, str, str]] = [
     ("max_theta_p_difference", "Max theta_P difference", "rad"),
     ("max_delta_difference", "Max delta difference", "rad"),
     ("x_wm_difference_at_end", "Difference in x_wm after 1 min", "m"),
@@ -268,7 +268,7 @@ def comparison_rows(
     Every row is None when there is no common sample (a run fell during its first period).
     """
     n = _common(esmc, smc)
-    keys = [k for k, _, _ in TABLE_ROWS]
+    keys = [k for k, _, _ in COMPARISON_ROWS]
     if n == 0:
         return with_reasons(dict.fromkeys(keys), dict.fromkeys(keys, NO_COMMON))
     xe = np.asarray(esmc["x"], dtype=float)[:n]

@@ -28,7 +28,8 @@ from derivation import symbols as S
 from derivation import variants as V
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.studies.claims import PAIR, paper_of
 from sbr_codegen.studies.reproduce.cases import LOWER_CASE, UPPER_CASE
 
 SECTIONS = ("linearization", "poles", "large_angle", "passivity", "closed_loop",
@@ -334,7 +335,7 @@ def passivity(n: int = 2000, seed: int = 0) -> dict:
 def closed_loop_work(sc: Scenario) -> limits.Work:
     """What :func:`closed_loop` runs at ``sc``'s duration: 7 cases x 2 plants x 2
     controllers, one plant's two runs in memory at a time."""
-    return limits.runs(sc, 7 * len(MODELS) * len(CONTROLLERS), kept=len(CONTROLLERS))
+    return limits.runs(sc, 7 * len(MODELS) * len(PAIR), kept=len(PAIR))
 
 
 def closed_loop(duration: float) -> dict:
@@ -347,14 +348,14 @@ def closed_loop(duration: float) -> dict:
     for n in range(1, 8):
         sc = load_case(n).with_changes(duration=duration)
         row: dict = {"title": sc.title, "M_R": sc.rider.M_R, "L_r": sc.rider.L_r,
-                     "paper_claim_stable": {c: getattr(sc.paper, f"{c.lower()}_stable")
-                                            for c in CONTROLLERS}}
+                     "paper_claim_stable": {c: getattr(paper_of(sc), f"{c.lower()}_stable")
+                                            for c in PAIR}}
         for plant in MODELS:
-            runs = {c: sim.simulate(sc.with_changes(model=plant), c) for c in CONTROLLERS}
+            runs = {c: sim.simulate(sc.with_changes(model=plant), c) for c in PAIR}
             row[plant] = {c: {"fell": r.fell_at is not None, "fell_at": r.fell_at,
                               "estimate_end": [float(v) for v in r.estimate[-1]]}
                           for c, r in runs.items()}
-        row["changed"] = [c for c in CONTROLLERS
+        row["changed"] = [c for c in PAIR
                           if row["paper"][c]["fell"] != row["lagrangian"][c]["fell"]]
         changed += [f"case {n} {c}" for c in row["changed"]]
         cases[str(n)] = row

@@ -24,7 +24,8 @@ from tests.mutation.workspace import copy_tree, replace_once
 
 ROLLOUT = "sbr_codegen/runtime/csrc/rollout.c"
 FUNCTIONS = "sbr_codegen/codegen/functions.py"
-SCENARIO = "sbr_codegen/runtime/scenario.py"
+SECTIONS = "sbr_codegen/runtime/scenario/sections.py"
+RULE_CHECKS = "sbr_codegen/runtime/scenario/rules.py"
 NEWTON = "derivation/newton.py"
 CLOSED = "tests/test_closed_loops.py"
 NONFINITE = "tests/test_nonfinite.py"
@@ -145,24 +146,24 @@ MUTANTS: tuple[HandMutant, ...] = (
     HandMutant("paper_assumes_friction", "derivation/check.py", "PAPER_ASSUMPTIONS = {S.K_f: 0}",
                "PAPER_ASSUMPTIONS = {}", ("tests/test_derivation.py",),
                "the printed forms compared without the paper's K_f = 0"),
-    HandMutant("rule_Ts_nonnegative", SCENARIO, '"a sampling time > 0 s", _pos)',
-               '"a sampling time > 0 s", _nonneg)', (RULES,), "Ts = 0 accepted"),
-    HandMutant("rule_substeps", SCENARIO,
-               "def _c_int(v: int) -> bool:\n    return 1 <= v <= C_INT_MAX",
-               "def _c_int(v: int) -> bool:\n    return 0 <= v <= C_INT_MAX", (RULES,),
+    HandMutant("rule_Ts_nonnegative", SECTIONS, '"a sampling time > 0 s", positive)',
+               '"a sampling time > 0 s", nonnegative)', (RULES,), "Ts = 0 accepted"),
+    HandMutant("rule_substeps", RULE_CHECKS,
+               "def c_int(v: int) -> bool:\n    return 1 <= v <= C_INT_MAX",
+               "def c_int(v: int) -> bool:\n    return 0 <= v <= C_INT_MAX", (RULES,),
                "substeps = 0 accepted"),
-    HandMutant("rule_model", SCENARIO, "lambda v: v in MODELS)", "lambda v: True)", (RULES,),
+    HandMutant("rule_model", SECTIONS, "lambda v: v in MODELS)", "lambda v: True)", (RULES,),
                "an unknown plant model accepted"),
-    HandMutant("rule_v_max", SCENARIO, '"a voltage > 0 V", _pos)', '"a voltage > 0 V", _any)',
-               (RULES,), "v_max <= 0 accepted"),
-    HandMutant("rule_seed", SCENARIO, '"an integer >= 0", _nonneg)', '"an integer >= 0", _any)',
-               (RULES,), "a negative noise seed accepted"),
-    HandMutant("rule_noise_std", SCENARIO, 'standard deviations >= 0",\n'
-               '                                        _nonneg',
-               'standard deviations >= 0",\n                                        _any',
+    HandMutant("rule_v_max", SECTIONS, '"a voltage > 0 V", positive)',
+               '"a voltage > 0 V", anything)', (RULES,), "v_max <= 0 accepted"),
+    HandMutant("rule_seed", SECTIONS, '"an integer >= 0", nonnegative)',
+               '"an integer >= 0", anything)', (RULES,), "a negative noise seed accepted"),
+    HandMutant("rule_noise_std", SECTIONS, 'standard deviations >= 0",\n'
+               '                                       nonnegative',
+               'standard deviations >= 0",\n                                       anything',
                (RULES,), "negative noise standard deviations accepted"),
-    HandMutant("rule_P0_diag", SCENARIO, '"a list of 8 variances > 0", _pos',
-               '"a list of 8 variances > 0", _nonneg', (RULES,),
+    HandMutant("rule_P0_diag", SECTIONS, '"a list of 8 variances > 0", positive',
+               '"a list of 8 variances > 0", nonnegative', (RULES,),
                "a zero initial variance accepted"),
 )
 

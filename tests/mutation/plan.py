@@ -22,12 +22,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py", "tests/test_metrics_edges.py",
                                        "tests/test_metrics_reasons.py"),
     "sbr_codegen/runtime/signals.py": ("tests/test_signals.py",),
-    "sbr_codegen/runtime/scenario.py": ("tests/test_scenarios.py", "tests/test_scenario_rules.py",
-                                        "tests/test_scenario_errors.py",
-                                        "tests/test_scenario_consistency.py",
-                                        "tests/test_scenario_sources.py",
-                                        "tests/test_scenario_refusals.py",
-                                        "tests/test_scenario_matrices.py"),
+    **{f"sbr_codegen/runtime/scenario/{m}.py": (
+        "tests/test_scenarios.py", "tests/test_scenario_rules.py", "tests/test_scenario_errors.py",
+        "tests/test_scenario_consistency.py", "tests/test_scenario_sources.py",
+        "tests/test_scenario_refusals.py", "tests/test_scenario_matrices.py")
+       for m in ("__init__", "rules", "sections", "overlays")},
     "sbr_codegen/runtime/sim.py": (*(f"tests/test_sim.py::{t}" for t in (
         "test_unstable_configuration_falls_cleanly",
         "test_open_loop_unstable_plant_falls_with_zero_gains_on_the_pitch",
@@ -49,10 +48,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     # studies
     "sbr_codegen/bench/convergence.py": ("tests/test_convergence.py",
                                            "tests/test_convergence_parts.py"),
-    "sbr_codegen/studies/reproduce/cases.py": ("tests/test_verdicts.py", "tests/test_cases_parts.py",
-                                     "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
-    "sbr_codegen/studies/reproduce/sweep.py": ("tests/test_rollout.py", "tests/test_sweep_summaries.py",
-                                     "tests/test_sweep_grid.py"),
+    "sbr_codegen/studies/reproduce/cases.py": (
+        "tests/test_verdicts.py", "tests/test_cases_parts.py",
+        "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
+    "sbr_codegen/studies/reproduce/sweep.py": (
+        "tests/test_rollout.py", "tests/test_sweep_summaries.py", "tests/test_sweep_grid.py"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
@@ -73,7 +73,14 @@ MODULES: dict[str, tuple[str, ...]] = {
     **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",)
        for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},
     "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",),
-    "sbr_codegen/studies/reproduce/table7.py": ("tests/test_verdicts.py", "tests/test_calibrate.py"),
+    "sbr_codegen/studies/claims/rules.py": ("tests/test_verdicts.py",),
+    "sbr_codegen/studies/claims/paper.py": ("tests/test_verdicts.py", "tests/test_scenario_rules.py",
+                                            "tests/test_hardening.py"),
+    "sbr_codegen/studies/reproduce/reproduction.py": (
+        "tests/test_verdicts.py", "tests/test_outputs.py",
+        "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
+    "sbr_codegen/studies/reproduce/table7.py": ("tests/test_verdicts.py",
+                                                "tests/test_calibrate.py"),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
     "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
 }
@@ -81,8 +88,8 @@ MODULES: dict[str, tuple[str, ...]] = {
 #: Modules left out of the default run (each mutant reruns the whole audit, a short
 #: calibration or compiles and runs the exported package: seconds per mutant); --all or
 #: --modules NAME includes them.
-SLOW = ("audit", "variants", "calibrate", "catalog", "classify", "evaluate", "flat",
-        "open_settings", "table7", "export", "cprint")
+SLOW = ("audit", "variants", "calibrate", "catalog", "reproduction", "classify", "evaluate",
+        "flat", "open_settings", "table7", "export", "cprint")
 
 #: Modules of the core that are not mutated, and why.
 LEFT_OUT: dict[str, str] = {
@@ -104,5 +111,14 @@ LEFT_OUT: dict[str, str] = {
         "so it is covered by the hand mutants (regenerated) and the closed-loop tests",
 }
 
-#: Short names for --modules (the file's stem).
-SHORT = {path.rsplit("/", 1)[1].removesuffix(".py"): path for path in MODULES}
+def _short(path: str, qualified: bool = False) -> str:
+    """The file's stem (a package's ``__init__``: the package's name), or with its
+    folder (``scenario.rules``) when ``qualified``."""
+    folder, _, stem = path.removesuffix(".py").rpartition("/")
+    parent = folder.rpartition("/")[2]
+    return parent if stem == "__init__" else f"{parent}.{stem}" if qualified else stem
+
+
+_STEMS = [_short(path) for path in MODULES]
+#: Short names for --modules: the stem, or folder.stem where two modules share a stem.
+SHORT = {_short(path, _STEMS.count(_short(path)) > 1): path for path in MODULES}

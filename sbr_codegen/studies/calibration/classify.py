@@ -8,7 +8,7 @@
   of compiled runs over the sampling time, the initial state and the yaw reference across
   the whole box, and, for SMC, the closed-loop linearisation at the upright equilibrium.
 
-"Agrees" is :meth:`sbr_codegen.claims.Claim.agrees` (a factor of 2, the report's rule).
+"Agrees" is :func:`sbr_codegen.studies.claims.agrees`, the one rule the report uses too.
 This module computes and returns data; it writes nothing.
 """
 
@@ -31,7 +31,7 @@ MAX_REGION_SAMPLES = 8
 
 
 @dataclass(frozen=True)
-class Verdict:
+class Classification:
     key: str
     label: str
     paper: float | bool
@@ -100,7 +100,7 @@ def stability_scan(sc: Scenario, ctrl: str, values: dict[str, float], threads: i
 
 
 def classify(f: Fit, claims: dict[str, Claim], scenarios: dict[int, Scenario],
-             threads: int = 2) -> tuple[list[Verdict], dict]:
+             threads: int = 2) -> tuple[list[Classification], dict]:
     """Verdicts for every claim, and the evidence computed for them (scans, poles)."""
     ev = Evaluator(scenarios, claims, threads)
     keys = list(claims)
@@ -133,7 +133,7 @@ def classify(f: Fit, claims: dict[str, Claim], scenarios: dict[int, Scenario],
                         "fitted rows"
         elif not ok_cal:
             note = "agrees at another point of the fitted region, not at the calibrated one"
-        out.append(Verdict(k, c.label or k, c.paper, d, cal, klass, k in f.rows,
+        out.append(Classification(k, c.label or k, c.paper, d, cal, klass, k in f.rows,
                            ok_def != ok_cal, note))
     evidence["runs"] = ev.n_runs + evidence["runs"]
     ev.close()

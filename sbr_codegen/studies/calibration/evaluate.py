@@ -19,7 +19,8 @@ from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies.calibration.open_settings import METRIC_SETTINGS, SETTINGS, with_settings
-from sbr_codegen.studies.claims.catalog import FIG29_DURATION, Claim, Measure
+from sbr_codegen.studies.claims import FIG29
+from sbr_codegen.studies.claims.catalog import Claim, Measure
 
 
 class Evaluator:
@@ -48,7 +49,7 @@ class Evaluator:
         """Fig 29's runs (case 1's scenario with another rider): compiled batch summaries."""
         preps = []
         for sc, (_, ctrl, m, lr) in jobs:
-            base = sc.with_changes(duration=min(FIG29_DURATION, sc.simulation.duration))
+            base = sc.with_changes(duration=min(FIG29.duration, sc.simulation.duration))
             preps.append(sim.prepare(base, ctrl, p_plant=g.params(M_R=m, L_r=lr)))
         return sim.simulate_batch(preps, self.threads) if preps else []
 

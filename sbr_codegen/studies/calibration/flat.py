@@ -1,9 +1,10 @@
 """What a calibration cannot determine: flat directions and the ranges that fit equally well.
 
 "Fits equally well" means no fitted row moves by more than the paper's rounding of it
-(:func:`~sbr_codegen.studies.calibration.evaluate.tolerance`). In units of that rounding (``Jw``, the
-Jacobian with each row divided by its rounding) a direction is flat when crossing the whole
-box along it moves the rows by less than one rounding. Ranges are checked nonlinearly by
+(:func:`~sbr_codegen.studies.calibration.evaluate.tolerance`). In units of that rounding
+(``Jw``, the Jacobian with each row divided by its rounding) a direction is flat when
+crossing the whole box along it moves the rows by less than one rounding. Ranges are
+checked nonlinearly by
 walks (flat directions, and the profile of each loosely determined setting) and widened
 to first order along flat directions.
 """

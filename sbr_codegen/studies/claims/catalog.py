@@ -7,8 +7,9 @@ and measures itself on them with the definitions of :mod:`sbr_codegen.runtime.me
 
 - ``(case, controller)``: a full run of that case (:func:`sim.simulate`);
 - ``("fig29", controller, M_R, L_r)``: a summary run (compiled batch) of case 1's
-  scenario with that rider, :data:`FIG29_DURATION` long (as the report's Fig 29 sweep;
-  shorter if the case is), at case 1's low gains.
+  scenario with that rider, ``FIG29.duration`` long (the grid of
+  :data:`~sbr_codegen.studies.claims.paper.FIG29`, as the report's Fig 29 sweep; shorter if
+  the case is), at case 1's low gains.
 
 A measurement carries, besides the value, a positive ``fit`` number for least squares on
 log-ratios where the value is undefined or flat (an estimate that never settles, an
@@ -25,14 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime import metrics
-from sbr_codegen.runtime.scenario import CONTROLLERS, Paper, Scenario
+from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.sim import Run
+from sbr_codegen.studies.claims.paper import FIG29, PAIR, Paper, kind_of, paper_of
+from sbr_codegen.studies.claims.rules import TABLE7_SCALE, agrees
 
-FACTOR = 2.0            # a number is reproduced within this factor (as the report says)
-TABLE7_SCALE = 1e-5     # rad: Table 7 prints tilt angles to 1e-5 (1.9e-4): '0' is < 1e-5
-FIG29_DURATION = 20.0   # s per run of the Fig 29 sweep (as the report's sweep)
-FIG29_M_R = tuple(float(m) for m in np.arange(80.0, 251.0, 10.0))  # kg, 100 %-312 %
-FIG29_L_R = tuple(round(float(v), 2) for v in np.arange(1.8, 3.01, 0.1))  # m
 RunKey = tuple  # (case, controller) or ("fig29", controller, M_R, L_r)
 #: claims settled early in a run (key prefix -> s): a global search may rank its samples
 #: on runs cut there (the Tables' maxima over 60 s and x_wm at the end are not)
@@ -53,13 +51,11 @@ class Measure:
 
 @dataclass(frozen=True)
 class Claim:
-    """One reported number. ``kind``: "ratio" (log-ratio; agrees within FACTOR),
-    "remaining" (a fraction of the truth reached: compared as the error left, 1 - value,
-    within FACTOR and on the same side; fitted by the first-order log-ratio of the error
-    left, (paper - ours) / (1 - paper), which stays smooth where the estimate crosses 1),
-    "zero" (reported as 0: |ours| / ``scale``), "bound" (the paper's number is a lower
-    bound: agrees if ours is at least it, or never happens in the scanned range) or
-    "bool" (a verdict: agrees if equal; never fitted)."""
+    """One reported number, of a ``kind`` of :data:`~sbr_codegen.studies.claims.rules.KINDS`
+    (judged by :func:`~sbr_codegen.studies.claims.rules.agrees`). Fitted as: "ratio", the
+    log-ratio; "remaining", the first-order log-ratio of the error left,
+    (paper - ours) / (1 - paper), smooth where the estimate crosses 1; "zero",
+    |ours| / ``scale``; "bound" and "bool" are never fitted."""
 
     key: str
     paper: float | bool
@@ -88,19 +84,8 @@ class Claim:
         return math.log(max(_softplus(ours, k) if ours < 30 * k else ours, 1e-300) / abs(paper))
 
     def agrees(self, value) -> bool:
-        """Reproduced: same verdict; within a factor FACTOR with the same sign (of the
-        error left, for "remaining"); |ours| <= scale for a reported 0; a bound met."""
-        if self.kind == "bound":
-            return value is None or value >= self.paper
-        if value is None:
-            return False
-        if self.kind == "bool":
-            return bool(value) == bool(self.paper)
-        if self.kind == "zero":
-            return abs(value) <= self.scale
-        ours, paper = (1 - value, 1 - self.paper) if self.kind == "remaining" \
-            else (value, self.paper)
-        return paper != 0 and 1 / FACTOR <= ours / paper <= FACTOR
+        """Reproduced, by the one rule of :func:`~sbr_codegen.studies.claims.rules.agrees`."""
+        return agrees(self.kind, value, self.paper, self.scale)
 
     @property
     def fittable(self) -> bool:
@@ -204,10 +189,12 @@ def _table7(n: int, what: str):
     return measure
 
 
-def _fig29_runs(ctrl: str, grid: str, at: float) -> tuple[RunKey, ...]:
-    if grid == "M_R":
-        return tuple(("fig29", ctrl, m, at) for m in FIG29_M_R)
-    return tuple(("fig29", ctrl, at, lr) for lr in FIG29_L_R)
+def _fig29_runs(ctrl: str, axis: str, at: float, p: Paper) -> tuple[RunKey, ...]:
+    """Runs along one axis of the Fig 29 grid (through the paper's point), at ``at``."""
+    m_r, l_r = FIG29.axes(p)
+    if axis == "M_R":
+        return tuple(("fig29", ctrl, float(m), at) for m in m_r)
+    return tuple(("fig29", ctrl, at, float(lr)) for lr in l_r)
 
 
 def _first_fall(runs: tuple[RunKey, ...], axis: int):
@@ -218,67 +205,70 @@ def _first_fall(runs: tuple[RunKey, ...], axis: int):
     return measure
 
 
-#: [paper] key -> (controllers whose run of the case it needs, measure(n), kind, label)
+#: [paper] key -> (controllers whose run of the case it needs, measure(n), label); the
+#: kind of each claim is the paper model's (:func:`kind_of`).
 _KEYS: dict[str, tuple] = {
-    **{f"{c.lower()}_{key}": ((c,), (lambda n, f=f, c=c: f(n, c)), kind, f"{label}, {c}")
-       for c in CONTROLLERS for key, f, kind, label in (
-           ("stable", _stable, "bool", "stable"),
-           ("v_theta_initial", _initial_voltage, "ratio", "initial v_theta [V]"),
-           ("oscillation_end", _oscillation, "ratio", "oscillation stops [s]"))},
-    **{key: (CONTROLLERS, (lambda n, key=key: _comparison(n, key)), "ratio", f"{label} [{unit}]")
-       for key, label, unit in metrics.TABLE_ROWS},
-    "v_theta_difference_at_0_01s": (CONTROLLERS, lambda n: _v_theta_at(n, 0.01), "ratio",
+    **{f"{c.lower()}_{key}": ((c,), (lambda n, f=f, c=c: f(n, c)), f"{label}, {c}")
+       for c in PAIR for key, f, label in (
+           ("stable", _stable, "stable"),
+           ("v_theta_initial", _initial_voltage, "initial v_theta [V]"),
+           ("oscillation_end", _oscillation, "oscillation stops [s]"))},
+    **{key: (PAIR, (lambda n, key=key: _comparison(n, key)), f"{label} [{unit}]")
+       for key, label, unit in metrics.COMPARISON_ROWS},
+    "v_theta_difference_at_0_01s": (PAIR, lambda n: _v_theta_at(n, 0.01),
                                     "v_theta difference at 0.01 s [V]"),
-    **{key: (("ESMC",), (lambda n, what=what: _ekf(n, what)), kind, label)
-       for key, what, kind, label in (
-           ("ekf_M_R_fraction_at_0_5s", "M_R", "remaining", "Fig 16: M_R_hat / M_R at 0.5 s"),
-           ("ekf_L_r_fraction_at_0_5s", "L_r", "remaining", "Fig 16: L_r_hat / L_r at 0.5 s"),
-           ("ekf_convergence_time", "time", "ratio", "Figs 16-17: within 1 % from [s]"),
-           ("ekf_L_r_overshoot_pct", "overshoot", "ratio", "Fig 16: L_r_hat overshoot [%]"))},
-    **{f"table7_{key}": (("ESMC",), (lambda n, what=what: _table7(n, what)), kind,
-                         f"Table 7: {label}") for key, what, kind, label in (
-        ("initial_tilt", "initial_tilt", "zero", "initial tilt [rad]"),
-        ("max_deflection", "max_abs_theta_after_skip", "ratio", "max deflection after 1 s"),
-        ("ss_error", "steady_state_error", "zero", "steady-state error [rad]"),
-        ("settling_time", "settling_time", "ratio", "settling time [s]"),
-        ("undershoot", "undershoot", "zero", "undershoot [rad]"),
-        ("v_initial", "v_theta_initial", "ratio", "initial control [V]"),
-        ("v_max", "max_abs_v_theta", "ratio", "maximum control [V]"))},
+    **{key: (("ESMC",), (lambda n, what=what: _ekf(n, what)), label)
+       for key, what, label in (
+           ("ekf_M_R_fraction_at_0_5s", "M_R", "Fig 16: M_R_hat / M_R at 0.5 s"),
+           ("ekf_L_r_fraction_at_0_5s", "L_r", "Fig 16: L_r_hat / L_r at 0.5 s"),
+           ("ekf_convergence_time", "time", "Figs 16-17: within 1 % from [s]"),
+           ("ekf_L_r_overshoot_pct", "overshoot", "Fig 16: L_r_hat overshoot [%]"))},
+    **{f"table7_{key}": (("ESMC",), (lambda n, what=what: _table7(n, what)),
+                         f"Table 7: {label}") for key, what, label in (
+        ("initial_tilt", "initial_tilt", "initial tilt [rad]"),
+        ("max_deflection", "max_abs_theta_after_skip", "max deflection after 1 s"),
+        ("ss_error", "steady_state_error", "steady-state error [rad]"),
+        ("settling_time", "settling_time", "settling time [s]"),
+        ("undershoot", "undershoot", "undershoot [rad]"),
+        ("v_initial", "v_theta_initial", "initial control [V]"),
+        ("v_max", "max_abs_v_theta", "maximum control [V]"))},
 }
 
 
-def _fig29(key: str, p: Paper) -> tuple[tuple[RunKey, ...], Callable, str, str]:
-    """Fig 29 (case 1's low gains): SMC falls from 120 kg at 2.7 m and from 2.7 m at
-    120 kg (the smallest grid value where it falls); ESMC stays up to 200 kg (at 2.7 m
-    and at the grid's largest L_r)."""
+def _fig29(key: str, p: Paper) -> tuple[tuple[RunKey, ...], Callable, str]:
+    """Fig 29 (case 1's low gains), on the grid lines through the paper's point: SMC falls
+    from 120 kg at 2.7 m and from 2.7 m at 120 kg (the smallest grid value where it falls);
+    ESMC stays up to 200 kg (at 2.7 m and at the grid's largest L_r)."""
     m0, l0 = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r
     if key == "fig29_smc_unstable_M_R":
-        runs = _fig29_runs("SMC", "M_R", l0)
-        return runs, _first_fall(runs, 2), "ratio", f"Fig 29: SMC falls from M_R [kg], {l0:g} m"
+        runs = _fig29_runs("SMC", "M_R", l0, p)
+        return runs, _first_fall(runs, 2), f"Fig 29: SMC falls from M_R [kg], {l0:g} m"
     if key == "fig29_smc_unstable_L_r":
-        runs = _fig29_runs("SMC", "L_r", m0)
-        return runs, _first_fall(runs, 3), "ratio", f"Fig 29: SMC falls from L_r [m], {m0:g} kg"
-    runs = _fig29_runs("ESMC", "M_R", l0) + _fig29_runs("ESMC", "M_R", max(FIG29_L_R))
-    return runs, _first_fall(runs, 2), "bound", \
-        f"Fig 29: ESMC falls from M_R [kg] (grid up to {max(FIG29_M_R):g} kg)"
+        runs = _fig29_runs("SMC", "L_r", m0, p)
+        return runs, _first_fall(runs, 3), f"Fig 29: SMC falls from L_r [m], {m0:g} kg"
+    runs = _fig29_runs("ESMC", "M_R", l0, p) + _fig29_runs("ESMC", "M_R", max(FIG29.L_r), p)
+    return runs, _first_fall(runs, 2), \
+        f"Fig 29: ESMC falls from M_R [kg] (grid up to {max(FIG29.M_R):g} kg)"
 
 
-def _claim(n: int, key: str, sc: Scenario) -> Claim:
+def _claim(n: int, key: str, paper: Paper) -> Claim:
     """The claim of case n's [paper] key."""
     if key.startswith("fig29_"):
-        runs, measure, kind, label = _fig29(key, sc.paper)
+        runs, measure, label = _fig29(key, paper)
     else:
-        ctrls, factory, kind, label = _KEYS[key]
+        ctrls, factory, label = _KEYS[key]
         runs, measure = tuple((n, c) for c in ctrls), factory(n)
+    kind = kind_of(key)
     scale = TABLE7_SCALE if kind == "zero" else 1.0
     horizon = 0.0 if key in FIRST_SAMPLE else None
     ranking = horizon if horizon is not None else next(
         (t for prefix, t in RANKING.items() if key.startswith(prefix)), None)
-    return Claim(f"{n}.{key}", getattr(sc.paper, key), runs, measure, kind, scale, label,
+    return Claim(f"{n}.{key}", getattr(paper, key), runs, measure, kind, scale, label,
                  horizon, ranking)
 
 
 def claims_of(scenarios: dict[int, Scenario]) -> dict[str, Claim]:
     """Every claim in the cases' [paper] tables (``statement`` is prose, not a claim)."""
-    return {f"{n}.{key}": _claim(n, key, sc) for n, sc in scenarios.items()
-            for key in sc.paper.claims() if key != "statement"}
+    papers = {n: paper_of(sc) for n, sc in scenarios.items()}
+    return {f"{n}.{key}": _claim(n, key, p) for n, p in papers.items()
+            for key in p.claims() if key != "statement"}

@@ -18,7 +18,9 @@ import numpy as np
 
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import Scenario
+from sbr_codegen.studies.claims import paper_of
 from sbr_codegen.studies.reproduce import cases, sweep
+from sbr_codegen.studies.reproduce.cases import CaseResult
 
 CASE = 4  # the case file with the paper's Table 7 numbers ([paper] table7_*)
 #: V per wheel: the paper's ESMC needs at most 3.3 V of v_theta (Table 7), i.e. 1.65 V per
@@ -42,7 +44,8 @@ TIE, FLOOR = 0.05, 1e-9
 
 def _quoted() -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...]]:
     """The paper's Table 7 rows of earlier techniques, as printed (``table7_quoted.tsv``)."""
-    text = (resources.files("sbr_codegen.studies.reproduce") / "table7_quoted.tsv").read_text("utf-8")
+    folder = resources.files("sbr_codegen.studies.reproduce")
+    text = (folder / "table7_quoted.tsv").read_text("utf-8")
     rows = [tuple(line.split("\t")) for line in text.splitlines() if not line.startswith("#")]
     return rows[0], tuple(rows[1:])
 
@@ -98,7 +101,7 @@ def work(scenarios: dict[int, Scenario]) -> limits.Work:
                           payload, payload)
 
 
-def measure(scenarios: dict[int, Scenario], results: dict[int, dict],
+def measure(scenarios: dict[int, Scenario], results: dict[int, CaseResult],
             threads: int | None = None) -> dict | None:
     """Table 7 from the case runs already in ``results`` (unsaturated) plus the saturated
     runs and the payload sweeps; None when the carrying case did not run."""
@@ -112,7 +115,7 @@ def measure(scenarios: dict[int, Scenario], results: dict[int, dict],
     rows = {}
     for c in sc.simulation.controllers:
         sat = cases.controller_metrics(sim.simulate(saturated, c), saturated)
-        rows[c] = {"unsaturated": {**_row(results[CASE][c]),
+        rows[c] = {"unsaturated": {**_row(results[CASE].metrics[c]),
                                    "payload_held": held["unsaturated"][c]},
                    "saturated": {**_row(sat), "payload_held": held["saturated"][c]}}
     return {"case": CASE, "rider": {"M_R": sc.rider.M_R, "L_r": sc.rider.L_r},
@@ -122,5 +125,5 @@ def measure(scenarios: dict[int, Scenario], results: dict[int, dict],
                              "duration": min(PAYLOAD_DURATION, sc.simulation.duration)},
             "rows": rows, "esmc_standing": esmc_standing(rows) if "ESMC" in rows else [],
             "paper_proposed": {**{name: p for name, p, _ in cases.table7_row(sc, results[CASE])},
-                               "undershoot [rad]": sc.paper.table7_undershoot},
+                               "undershoot [rad]": paper_of(sc).table7_undershoot},
             "quoted": QUOTED}

@@ -1,0 +1,210 @@
+"""Scenario files (TOML): a validated, frozen :class:`Scenario` from ``defaults.toml``, an
+optional overlay of it and a case or scenario file.
+
+Three concerns, one module each: :mod:`.rules` (how a key is validated, the one-line
+:class:`ScenarioError`), :mod:`.sections` (one frozen dataclass per section, whose fields
+carry their rules: the schema is read off them) and :mod:`.overlays` (reading and layering
+the files; the case files are discovered). This module holds the scenario itself and the
+rules between keys (:func:`consistent`: the duration and Ts, the yaw reference and Ts).
+
+Keys are unique across sections, so ``Scenario.with_changes(duration=2.0, M_R=250.0)``
+changes any setting by name and re-validates it. The work a scenario asks for is checked
+against its ``[limits]`` by :mod:`sbr_codegen.runtime.limits` before anything runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sbr_codegen.runtime.controllers import REGISTRY
+from sbr_codegen.runtime.manifest import STATE_NAMES
+from sbr_codegen.runtime.scenario.overlays import (
+    case_numbers,
+    case_path,
+    defaults_path,
+    merge,
+    read,
+    read_defaults,
+)
+from sbr_codegen.runtime.scenario.rules import Rule, ScenarioError
+from sbr_codegen.runtime.scenario.sections import (
+    KEY_SECTION,
+    SECTIONS,
+    Case,
+    Ekf,
+    Initial,
+    Limits,
+    Lqr,
+    Realism,
+    Reference,
+    Rider,
+    Simulation,
+    check_setting,
+    checked,
+    rules,
+)
+from sbr_codegen.runtime.textfile import name, show
+
+__all__ = ["KEY_SECTION", "SECTIONS", "Rule", "Scenario", "ScenarioError", "case_numbers",
+           "case_path", "check_setting", "defaults_path", "load", "load_case", "read_defaults",
+           "rules"]
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario: one attribute per section (``sc.simulation.Ts``), the set gains
+    per controller, and ``paper``, the case file's ``[paper]`` table passed through as data
+    (what the article reports for this case; read by :mod:`sbr_codegen.studies.claims`)."""
+
+    name: str
+    case: Case
+    rider: Rider
+    gains: Mapping[str, np.ndarray]  # controller -> its set gains (SMC: K_theta, a_theta, ...)
+    simulation: Simulation
+    initial: Initial
+    reference: Reference
+    ekf: Ekf
+    realism: Realism
+    lqr: Lqr
+    limits: Limits
+    paper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    file: str = ""  # the file name it was read from, for refusals
+
+    @property
+    def source(self) -> str:
+        """Where the scenario comes from, as a refusal names it (its file)."""
+        return self.file or self.name
+
+    def __post_init__(self):
+        for c in self.simulation.controllers:
+            if not REGISTRY[c].designed and c not in self.gains:
+                raise ScenarioError(f"{self.source}: controller {c} has no [gains.{c}] "
+                                    f"({', '.join(REGISTRY[c].gain_names)})")
+
+    @property
+    def title(self) -> str:
+        return self.case.title or self.name
+
+    @property
+    def x0(self) -> np.ndarray:
+        return np.array([getattr(self.initial, k) for k in STATE_NAMES], dtype=float)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.simulation.duration / self.simulation.Ts))
+
+    def with_changes(self, origin: str | None = None, /, **changes: Any) -> Scenario:
+        """A copy with settings replaced by key (e.g. duration, M_R, R), re-validated;
+        ``origin`` names where the changes come from in a refusal (e.g. "--duration 5")."""
+        where = self.source if origin is None else f"{self.source} with {origin}"
+        by_section: dict[str, dict[str, Any]] = {}
+        for key, value in changes.items():
+            section = KEY_SECTION.get(key)
+            if section is None:
+                raise ScenarioError(f"{where}: unknown setting {show(key)}; known: "
+                                    f"{', '.join(KEY_SECTION)}")
+            by_section.setdefault(section, {})[key] = checked(where, section, key, value)
+        out = dataclasses.replace(self, **{
+            s: dataclasses.replace(getattr(self, s), **v) for s, v in by_section.items()})
+        consistent(where, out)
+        return out
+
+    def with_gains(self, controller: str, gains: np.ndarray) -> Scenario:
+        """A copy with one controller's set gains replaced (each > 0)."""
+        g = np.asarray(gains, dtype=float)
+        n = len(REGISTRY[controller].gain_names)
+        if g.shape != (n,) or not (np.isfinite(g).all() and (g > 0).all()):
+            raise ScenarioError(f"{self.source}: gains.{controller} = {show(g.tolist())} is not "
+                                f"allowed; expected {n} numbers > 0")
+        return dataclasses.replace(self, gains={**self.gains, controller: g})
+
+
+def consistent(fname: str, sc: Scenario) -> None:
+    """Rules between keys: at least one sampling period, a yaw reference Ts can sample
+    (below the Nyquist frequency 1/(2 Ts)) whose derivatives are finite numbers."""
+    sim, ref = sc.simulation, sc.reference
+    if sim.duration < sim.Ts:  # so n_steps = round(duration / Ts) >= 1
+        raise ScenarioError(f"{fname}: simulation.duration = {sim.duration:g} s is not allowed "
+                            f"with Ts = {sim.Ts:g} s; expected at least one sampling period "
+                            "(duration >= Ts)")
+    if ref.delta_frequency > 0.5 / sim.Ts:
+        raise ScenarioError(
+            f"{fname}: reference.delta_frequency = {ref.delta_frequency:g} Hz is not allowed "
+            f"with Ts = {sim.Ts:g} s; expected at most the Nyquist frequency {0.5 / sim.Ts:g} Hz")
+    w = 2 * math.pi * ref.delta_frequency
+    if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
+        raise ScenarioError(
+            f"{fname}: reference.delta_amplitude = {ref.delta_amplitude:g} rad is not allowed "
+            f"at {ref.delta_frequency:g} Hz; expected a yaw reference whose acceleration "
+            "A (2 pi f)^2 is a finite number")
+
+
+def _build(cls: type, fname: str, section: str, values: dict) -> Any:
+    missing = [f.name for f in dataclasses.fields(cls)
+               if f.name not in values and f.default is dataclasses.MISSING]
+    if missing:
+        raise ScenarioError(f"{fname}: {section}.{missing[0]} is missing")
+    return cls(**values)
+
+
+def load(path: Path | str | Any, defaults: Path | None = None) -> Scenario:
+    """Load and validate a scenario file.
+
+    Parameters
+    ----------
+    path : path-like or importlib resource
+        The scenario (or case) file, laid over the shared defaults.
+    defaults : path-like, optional
+        An overlay of defaults.toml laid over it first (e.g. ``calibrated.toml``).
+
+    Returns
+    -------
+    Scenario
+        The validated scenario (ScenarioError, one line, for anything wrong).
+    """
+    path = Path(path) if isinstance(path, str) else path
+    fname = name(getattr(path, "name", str(path)))
+    data = merge(fname, read_defaults(defaults), read(path))
+    for section in ("rider", "gains"):
+        if section not in data:
+            raise ScenarioError(f"{fname}: missing [{section}] (the true rider and the gains)")
+    gains = {}
+    for ctrl, table in data["gains"].items():
+        names = REGISTRY[ctrl].gain_names
+        missing = [k for k in names if k not in table]
+        if missing:
+            raise ScenarioError(f"{fname}: gains.{ctrl} lacks {', '.join(missing)}")
+        gains[ctrl] = np.array([table[k] for k in names])
+    sections = {s: _build(cls, fname, s, data.get(s, {})) for s, cls in SECTIONS.items()}
+    sc = Scenario(name=fname.removesuffix(".toml"), gains=gains, file=fname,
+                  paper=dict(data.get("paper", {})), **sections)
+    consistent(fname, sc)
+    return sc
+
+
+def load_case(n: int, defaults: Path | None = None) -> Scenario:
+    """A case shipped with the package (the paper's 1-7, :func:`case_numbers`).
+
+    Parameters
+    ----------
+    n : int
+        The case number.
+    defaults : path-like, optional
+        An overlay of defaults.toml (as :func:`load`).
+
+    Returns
+    -------
+    Scenario
+        The case over the defaults (ScenarioError naming the known cases for another n).
+    """
+    known = case_numbers()
+    if n not in known:
+        raise ScenarioError(f"case {n} is not one of the paper's cases {known[0]}-{known[-1]}")
+    return load(case_path(n), defaults)

@@ -1,0 +1,201 @@
+"""The sections of a scenario file, one frozen dataclass each, and the rule of every key.
+
+Each field carries its validation :class:`~sbr_codegen.runtime.scenario.rules.Rule`, so the
+schema (known keys, types, allowed values) is read off the dataclasses (:func:`rules`).
+Keys are unique across the settable sections (:data:`KEY_SECTION`), so a setting can be
+changed by its name alone. Two sections are not settings: ``[case]`` names the case, and
+``[paper]`` (what the article reports for it) is passed through as data the studies read
+(:data:`PASSTHROUGH`: each entry a number, a flag or one line of text; the studies' own
+model of the paper's claims validates the keys).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sbr_codegen.runtime.controllers import REGISTRY
+from sbr_codegen.runtime.manifest import INPUT_NAMES, MODELS, STATE_NAMES
+from sbr_codegen.runtime.scenario.rules import (
+    C_INT_MAX,
+    TEXT,
+    Rule,
+    ScenarioError,
+    anything,
+    c_int,
+    key,
+    nonnegative,
+    positive,
+    validate,
+)
+from sbr_codegen.runtime.textfile import name
+
+N_XA = len(STATE_NAMES) + 2  # the EKF's state: x + (M_R, L_r)
+
+
+@dataclass(frozen=True)
+class Case:
+    """[case]: which case this is (the paper's are 1-7) and its title."""
+
+    number: int | None = key("integer", "an integer >= 1", lambda v: v >= 1, optional=True)
+    title: str | None = key("text", TEXT, optional=True)
+
+
+@dataclass(frozen=True)
+class Rider:
+    """[rider]: the true rider (the controllers never see it)."""
+
+    M_R: float = key("number", "a mass >= 0 kg", nonnegative)
+    L_r: float = key("number", "a height >= 0 m", nonnegative)
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """[simulation]: time grid, integrators (plant, EKF prediction), plant, the settling
+    band of the metrics and the controllers to run."""
+
+    Ts: float = key("number", "a sampling time > 0 s", positive)
+    substeps: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
+    ekf_substeps: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
+    duration: float = key("number", "a duration > 0 s", positive)
+    model: str = key("text", f"one of {', '.join(MODELS)}", lambda v: v in MODELS)
+    settle_band: float = key("number", "a band > 0 rad", positive)
+    skip: float = key("number", "a time >= 0 s", nonnegative)
+    controllers: tuple[str, ...] = key(
+        "names", f"a list of distinct controllers out of {', '.join(REGISTRY)}",
+        REGISTRY.__contains__)
+
+
+#: [initial]: the initial state, one key per state in STATE_NAMES order (theta_p, ...).
+Initial = dataclasses.make_dataclass(
+    "Initial", [(n, float, key("number", "a number", anything)) for n in STATE_NAMES],
+    frozen=True, namespace={"__module__": __name__})
+
+
+@dataclass(frozen=True)
+class Reference:
+    """[reference]: theta_Pd = 0; delta_d = delta_amplitude sin(2 pi delta_frequency t)."""
+
+    delta_amplitude: float = key("number", "a number (rad)", anything)
+    delta_frequency: float = key("number", "a frequency >= 0 Hz", nonnegative)
+
+
+@dataclass(frozen=True, eq=False)
+class Ekf:
+    """[ekf]: initial covariance, process and measurement noise (full matrices, or their
+    diagonals as ``P0_diag``, ``Q_diag``, ``R_diag``)."""
+
+    P0: np.ndarray = key("matrix", "a symmetric positive-definite 8x8 matrix", size=N_XA)
+    Q: np.ndarray = key("matrix", "a symmetric positive-semidefinite 8x8 matrix", size=N_XA)
+    R: np.ndarray = key("matrix", "a symmetric positive-definite 6x6 matrix",
+                        size=len(STATE_NAMES))
+
+
+#: The diagonal forms of the [ekf] matrices: key -> (matrix, rule of the entries).
+EKF_DIAGONALS = {"P0_diag": ("P0", Rule("vector", "a list of 8 variances > 0", positive, N_XA)),
+                 "Q_diag": ("Q", Rule("vector", "a list of 8 variances >= 0", nonnegative,
+                                      N_XA)),
+                 "R_diag": ("R", Rule("vector", "a list of 6 variances > 0", positive,
+                                      len(STATE_NAMES)))}
+
+
+@dataclass(frozen=True)
+class Realism:
+    """[realism]: measurement noise, voltage saturation and a disturbance pulse."""
+
+    noise_std: tuple[float, ...] = key("vector", "a list of 6 standard deviations >= 0",
+                                       nonnegative, len(STATE_NAMES))
+    seed: int = key("integer", "an integer >= 0", nonnegative)
+    saturation: bool = key("flag", "true or false")
+    v_max: float = key("number", "a voltage > 0 V", positive)
+    disturbance_f_dp: float = key("number", "a force (N)", anything)
+    disturbance_f_dl: float = key("number", "a force (N)", anything)
+    disturbance_f_dr: float = key("number", "a force (N)", anything)
+    disturbance_start: float = key("number", "a time >= 0 s", nonnegative)
+    disturbance_duration: float = key("number", "a duration >= 0 s", nonnegative)
+
+
+#: [lqr]: Bryson's rule, Q = diag(1 / max_state^2), R = diag(1 / max_input^2), one
+#: ``max_<name>`` per state and input; and the grid of ELQR's gain table (runtime/lqr.py).
+#: A weight 1/max^2 must be a finite non-zero number; a table node is one LQR design.
+Lqr = dataclasses.make_dataclass(
+    "Lqr", [*((f"max_{n}", float, key("number", "a maximum deviation from 1e-150 to 1e150",
+                                       lambda v: 1e-150 <= v <= 1e150))
+              for n in (*STATE_NAMES, *INPUT_NAMES)),
+            ("schedule_M_R_max", float, key("number", "a mass > 0 kg", positive)),
+            ("schedule_L_r_max", float, key("number", "a height > 0 m", positive)),
+            ("schedule_n_M_R", int, key("integer", "an integer 2-500", lambda v: 2 <= v <= 500)),
+            ("schedule_n_L_r", int, key("integer", "an integer 2-500", lambda v: 2 <= v <= 500))],
+    frozen=True, namespace={"__module__": __name__})
+
+
+@dataclass(frozen=True)
+class Limits:
+    """[limits]: the most work and memory one command may take; estimated before anything
+    runs (:mod:`sbr_codegen.runtime.limits`), refused beyond (defaults.toml gives each
+    default's reason; a scenario may raise them deliberately)."""
+
+    max_steps_per_run: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
+    max_substeps_per_run: int = key("integer", "an integer >= 1", lambda v: v >= 1)
+    max_steps_per_command: int = key("integer", "an integer >= 1", lambda v: v >= 1)
+    max_memory_gb: float = key("number", "a memory size > 0 GB", positive)
+    max_grid_points: int = key("integer", "an integer >= 1", lambda v: v >= 1)
+
+
+SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
+                             "initial": Initial, "reference": Reference, "ekf": Ekf,
+                             "realism": Realism, "lqr": Lqr, "limits": Limits}
+#: Sections passed through as data (any key, each value by this rule).
+PASSTHROUGH: dict[str, Rule] = {
+    "paper": Rule("scalar", "a number, true or false, or " + TEXT)}
+#: The rule of every gain of a [gains.<controller>] table.
+GAIN_RULE = Rule("number", "a number > 0", positive)
+#: Every settable key -> its section (keys are unique across sections).
+KEY_SECTION: dict[str, str] = {f.name: s for s, cls in SECTIONS.items()
+                               for f in dataclasses.fields(cls) if s != "case"}
+
+
+def rules(section: str) -> dict[str, Rule]:
+    """The accepted keys of a section and their rules.
+
+    Parameters
+    ----------
+    section : str
+        A section name of :data:`SECTIONS`, ``gains.<controller>`` (its gains share one
+        rule) or ``gains`` (every settable gain).
+
+    Returns
+    -------
+    dict of str to Rule
+        Key -> its rule, read off the section's dataclass.
+    """
+    head, _, ctrl = section.partition(".")
+    if head == "gains":
+        names = REGISTRY[ctrl].gain_names if ctrl else [
+            n for c in REGISTRY.values() if not c.designed for n in c.gain_names]
+        return dict.fromkeys(names, GAIN_RULE)
+    out = {f.name: f.metadata["rule"] for f in dataclasses.fields(SECTIONS[section])}
+    if section == "ekf":
+        out.update({k: r for k, (_, r) in EKF_DIAGONALS.items()})
+    return out
+
+
+def checked(fname: str, section: str, key_name: str, value: Any) -> Any:
+    """The validated (and converted) value of ``section.key_name`` in file ``fname``."""
+    if section in PASSTHROUGH:
+        return validate(fname, f"{section}.{name(key_name)}", PASSTHROUGH[section], value)
+    rule = rules(section).get(key_name)
+    if rule is None:
+        lead = f"{fname}: " if fname else ""
+        raise ScenarioError(f"{lead}unknown key {section}.{name(key_name)}; known keys: "
+                            f"{', '.join(rules(section))}")
+    return validate(fname, f"{section}.{key_name}", rule, value, semidefinite=key_name == "Q")
+
+
+def check_setting(section: str, key_name: str, value: Any) -> Any:
+    """``value`` validated by the rule of ``section.key_name`` (the command line's arguments
+    go through here: one rule per setting, whether it comes from a file or an option)."""
+    return checked("", section, key_name, value)

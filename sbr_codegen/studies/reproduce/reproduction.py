@@ -1,0 +1,193 @@
+"""The whole reproduction (`sbr-codegen reproduce`) as data: every case
+(:func:`~sbr_codegen.studies.reproduce.cases.case_study`) on worker processes, beside the
+Fig 29 sweep on the grid of :data:`sbr_codegen.studies.claims.FIG29`, the rider geometry
+of Fig 28 and the R alternative, in one typed :class:`Reproduction`. Nothing is written
+(callbacks let the command write each case's files in the process that ran it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import functools
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sbr_codegen.runtime import compiled as g
+from sbr_codegen.runtime import limits, sim
+from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.studies.claims import FIG29, PAIR, paper_of
+from sbr_codegen.studies.reproduce import sweep
+from sbr_codegen.studies.reproduce.cases import (
+    R_ALTERNATIVE,
+    CaseResult,
+    case_study,
+    run_scenario,
+    settings_of,
+)
+from sbr_codegen.timing import PartTimes
+
+
+@dataclass
+class Reproduction:
+    """Everything `sbr-codegen reproduce` reports: the settings, each case's result, Fig 28
+    (rider geometry), the Fig 29 sweep's summary, the R alternative; Table 7 measured and the
+    calibrated column when the command adds them."""
+
+    settings: dict
+    cases: dict[int, CaseResult]
+    fig28: dict
+    sensitivity: dict
+    ekf_R_alternative: dict
+    table7: dict | None = None
+    calibrated: dict | None = None
+    extra: dict = field(default_factory=dict)  # e.g. elapsed and profile seconds
+
+    def to_json(self) -> dict:
+        """``summary.json``: every part, cases keyed by their number as a string."""
+        out = {"settings": self.settings,
+               "cases": {str(n): r.to_json() for n, r in self.cases.items()},
+               "fig28": self.fig28, "sensitivity": self.sensitivity,
+               "ekf_R_alternative": self.ekf_R_alternative}
+        if self.table7 is not None:
+            out["table7"] = self.table7
+        if self.calibrated is not None:
+            out["calibrated"] = {**self.calibrated, "cases": {
+                str(n): r.to_json() for n, r in self.calibrated["cases"].items()}}
+        return {**out, **self.extra}
+
+
+def rider_geometry() -> dict:
+    """Fig 28: L and J_r against +10 % steps of L_r and of M_R from the nominal rider
+    (Eqs 26-27 through the generated ``geometry``)."""
+    steps = np.arange(0, 11) * 0.10
+    i_mr, i_lr = g.ESTIMATED_INDEX
+
+    def geo(**kw) -> tuple[float, float]:  # (L, J_r)
+        _, L, J_r, _ = g.geometry(g.params(**kw))
+        return L, J_r
+
+    by_lr = np.array([geo(L_r=g.NOMINAL[i_lr] * (1 + s)) for s in steps])
+    by_mr = np.array([geo(M_R=g.NOMINAL[i_mr] * (1 + s)) for s in steps])
+    return {"steps": steps, "L_vs_L_r": by_lr[:, 0], "J_r_vs_L_r": by_lr[:, 1],
+            "L_vs_M_R": by_mr[:, 0], "J_r_vs_M_R": by_mr[:, 1]}
+
+
+def _sensitivity_grid(duration: float | None) -> tuple[Scenario, np.ndarray, np.ndarray]:
+    """The scenario and the (M_R, L_r) axes of the Fig 29 sweep (with the paper's point)."""
+    sc = load_case(FIG29.case).with_changes(duration=duration or FIG29.duration)
+    return (sc, *FIG29.axes(paper_of(sc)))
+
+
+def sensitivity(duration: float | None) -> tuple[dict, dict]:
+    """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2): the summary and
+    the sweep itself (grid and maps)."""
+    sc, mr, lr = _sensitivity_grid(duration)
+    p, k = paper_of(sc), {c: float(sc.gains[c][0]) for c in PAIR}
+    m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
+        p.fig29_esmc_stable_up_to_M_R
+    res = sweep.sweep(sc, mr, lr, k)
+    i, j = int(np.flatnonzero(mr == m0)[0]), int(np.flatnonzero(lr == l0)[0])
+    esmc_ok = ~res["ESMC_fell"][mr <= m_max]
+    summary = {"duration": sc.simulation.duration, "M_R": mr.tolist(), "L_r": lr.tolist(),
+               "K_theta": k, "paper": {"smc_unstable_at": [m0, l0], "esmc_stable_up_to": m_max},
+               f"SMC_fell_at_{m0:g}kg_{l0:g}m": bool(res["SMC_fell"][i, j]),
+               f"ESMC_upright_everywhere_up_to_{m_max:g}kg": bool(esmc_ok.all()),
+               "ESMC_fell_anywhere": bool(res["ESMC_fell"].any()),
+               "SMC_boundary": sweep.stability_boundary(mr, lr, res["SMC_fell"]),
+               "ESMC_boundary": sweep.stability_boundary(mr, lr, res["ESMC_fell"])}
+    grid = {"M_R": mr, "L_r": lr, "maps": res,
+            "meta": {"k_theta": k["SMC"], "duration": sc.simulation.duration, "base": sc.name}}
+    return summary, grid
+
+
+def rerun(scenarios: dict[int, Scenario]) -> dict:
+    """The cases again under other settings (``--defaults FILE``, e.g. calibrated): each
+    case's metrics and verdicts, for the report's "calibrated" column."""
+    results = {n: run_scenario(sc)[1] for n, sc in scenarios.items()}
+    return {"settings": settings_of(next(iter(scenarios.values()))), "cases": results}
+
+
+OnCase = Callable[[int, Scenario, dict[str, sim.Run], CaseResult, PartTimes], None]
+
+
+def reproduce_work(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
+                   workers: int = 1) -> limits.Work:
+    """What :func:`reproduce` will run, estimated before it runs: per case its controllers
+    keeping their series and its ESMC again (R alternative), ``workers`` cases at a time,
+    beside the Fig 29 sweep."""
+    sens, mr, lr = _sensitivity_grid(sensitivity_duration)
+    first = next(iter(scenarios.values())).simulation
+    per_case = [limits.runs(sc, len(sc.simulation.controllers) + 1,
+                            kept=len(sc.simulation.controllers)) for sc in scenarios.values()]
+    sweep_work = limits.grid(sens, mr.size * lr.size, "the Fig 29 sweep")
+    total = limits.combine(f"{len(scenarios)} case(s) and the Fig 29 sweep of "
+                           f"{sens.simulation.duration:g} s runs at Ts = {first.Ts:g} s",
+                           *per_case, sweep_work)
+    at_once = min(workers, len(scenarios)) * max(w.peak_bytes for w in per_case)
+    return dataclasses.replace(total, peak_bytes=at_once + sweep_work.peak_bytes)
+
+
+def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
+               ) -> tuple[CaseResult, dict, dict[str, float]]:
+    """:func:`case_study` of one case, then ``on_case`` on its runs (in a worker process)."""
+    n, sc = item
+    times = PartTimes()
+    runs, res, alt = case_study(sc, times)
+    if on_case is not None:
+        on_case(n, sc, runs, res, times)
+    return res, alt, times.seconds
+
+
+def _sensitivity_task(duration: float | None, times: PartTimes,
+                      on_sweep: Callable[[dict, PartTimes], None] | None) -> dict:
+    with times("sweep"):
+        sens, grid = sensitivity(duration)
+    if on_sweep is not None:
+        on_sweep(grid, times)
+    return sens
+
+
+def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
+              on_case: OnCase | None = None,
+              on_done: Callable[[int, CaseResult, float], None] | None = None,
+              on_sweep: Callable[[dict, PartTimes], None] | None = None, workers: int = 1,
+              times: PartTimes | None = None) -> Reproduction:
+    """Every case's runs, metrics and verdicts, the R alternative and the EKF verdicts
+    (Figs 16-17); Fig 28 and the Fig 29 sweep's summary.
+
+    The cases run on ``workers`` processes (forked, so they share what is imported);
+    ``on_case(n, sc, runs, res, times)`` runs there on each case's runs (e.g. to write
+    them; it must pickle: a module-level function or a ``functools.partial`` of one), and
+    ``on_done(n, res, seconds)`` here, in case order, as each case is done (``seconds``:
+    what the case took in its process). Meanwhile the sweep runs on a thread of this
+    process (its C threads release the GIL), then ``on_sweep(grid, times)`` on the same
+    thread with its grid and maps. ``times`` gets the seconds of every part, summed over
+    the processes and threads.
+    """
+    limits.check(reproduce_work(scenarios, sensitivity_duration, workers),
+                 next(iter(scenarios.values())).limits, "reproduce", "use shorter durations")
+    times = times or PartTimes()
+    task = functools.partial(_case_task, on_case=on_case)
+    with contextlib.ExitStack() as stack:
+        if workers > 1:  # the processes fork at the first submit, before the thread starts
+            pool = stack.enter_context(ProcessPoolExecutor(
+                min(workers, len(scenarios)), mp_context=multiprocessing.get_context("fork")))
+            done = pool.map(task, scenarios.items())
+        else:
+            done = map(task, scenarios.items())
+        thread = stack.enter_context(ThreadPoolExecutor(1))
+        sweep_future = thread.submit(_sensitivity_task, sensitivity_duration, times, on_sweep)
+        results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
+        for n, (res, alt, seconds) in zip(scenarios, done, strict=True):
+            results[n], r_alt["cases"][str(n)] = res, alt
+            times.add(seconds)
+            if on_done is not None:
+                on_done(n, res, sum(seconds.values()))
+        sens = sweep_future.result()
+    first = next(iter(scenarios.values()))
+    return Reproduction(settings_of(first), results, rider_geometry(), sens, r_alt)
