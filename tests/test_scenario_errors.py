@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from sbr_codegen.runtime import scenario
-from sbr_codegen.runtime.scenario import overlays
-from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
+from sbr_codegen.runtime.scenario import ScenarioError, load, load_case, overlays
 from tests.test_scenario_rules import BASE, toml
 
 
