@@ -74,8 +74,8 @@ MODULES: dict[str, tuple[str, ...]] = {
        for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},
     "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",),
     "sbr_codegen/studies/claims/rules.py": ("tests/test_verdicts.py",),
-    "sbr_codegen/studies/claims/paper.py": ("tests/test_verdicts.py", "tests/test_scenario_rules.py",
-                                            "tests/test_hardening.py"),
+    "sbr_codegen/studies/claims/paper.py": (
+        "tests/test_verdicts.py", "tests/test_scenario_rules.py", "tests/test_hardening.py"),
     "sbr_codegen/studies/reproduce/reproduction.py": (
         "tests/test_verdicts.py", "tests/test_outputs.py",
         "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
