@@ -22,11 +22,19 @@ from functools import cache
 
 import sympy as sp
 
-from derivation import printed as printed_forms
-from derivation import symbols as S
-from derivation.newton import AUX, Derivation, J_delta, J_w, derive, expand_aux, solve_for
-from derivation.printed import Printed
-from derivation.smc import derive_smc
+from sbr_codegen.derivation import printed as printed_forms
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.newton import (
+    AUX,
+    Derivation,
+    J_delta,
+    J_w,
+    derive,
+    expand_aux,
+    solve_for,
+)
+from sbr_codegen.derivation.printed import Printed
+from sbr_codegen.derivation.smc import derive_smc
 
 #: What the paper assumes when it prints its closed forms (motor friction K_f = 0).
 PAPER_ASSUMPTIONS = {S.K_f: 0}
@@ -128,7 +136,7 @@ def compare(printed: tuple[Printed, ...] | None = None,
             errata: dict[str, str] | None = None) -> list[Result]:
     """Compare every printed item with its derived counterpart and classify it.
 
-    ``printed`` defaults to the transcription of :mod:`derivation.printed`, ``errata``
+    ``printed`` defaults to the transcription of :mod:`sbr_codegen.derivation.printed`, ``errata``
     to its documented misprints (looked up at call time).
     """
     printed = printed_forms.ITEMS if printed is None else printed

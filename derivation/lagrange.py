@@ -1,7 +1,7 @@
 """An independent model of the robot by Lagrange's method (``sympy.physics.mechanics``).
 
-Shares only :mod:`derivation.symbols` with the paper's Newtonian model
-(:mod:`derivation.newton`); nothing is imported from or copied out of it.
+Shares only :mod:`sbr_codegen.derivation.symbols` with the paper's Newtonian model
+(:mod:`sbr_codegen.derivation.newton`); nothing is imported from or copied out of it.
 
 Generalised coordinates ``q = (theta_p, x_wm, delta)``.
 
@@ -52,7 +52,7 @@ Energy: with ``u = d = 0`` the rate of ``E`` is the power of the motor couples,
 for ``back_emf="relative"`` only; with the paper's absolute EMF it is positive whenever
 the chassis pitches faster than the wheels turn (at most ``b theta_p_dot^2 / 2``).
 
-Differences from the paper's model (:mod:`derivation.newton`), all structural:
+Differences from the paper's model (:mod:`sbr_codegen.derivation.newton`), all structural:
 
 - pitch inertia ``J_pitch`` instead of Eq 36's (above); with Eq 36's value substituted the
   linearisation about the upright equals the paper's in every entry;
@@ -71,7 +71,7 @@ from functools import cache
 import sympy as sp
 from sympy.physics import mechanics as me
 
-from derivation import symbols as S
+from sbr_codegen.derivation import symbols as S
 
 M = S.M_R + S.M_V
 L = (S.M_V * S.h / 2 + S.M_R * S.c_R * S.L_r) / M  # Eq 27

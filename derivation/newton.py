@@ -18,8 +18,8 @@ from functools import cache
 
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.symbols import (
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.symbols import (
     M_R,
     M_V,
     M_W,

@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from derivation import symbols as S
+from sbr_codegen.derivation import symbols as S
 
 _CASADI = {"sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "sec": lambda a: 1 / ca.cos(a),
            "csc": lambda a: 1 / ca.sin(a), "cot": lambda a: 1 / ca.tan(a),

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.newton import (
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.newton import (
     C_L,
     C_R,
     C_delta,
@@ -33,7 +33,7 @@ from derivation.newton import (
     x_WR_dd,
     y_dd,
 )
-from derivation.symbols import (
+from sbr_codegen.derivation.symbols import (
     M_R,
     M_W,
     D,

@@ -13,8 +13,8 @@ from functools import cache
 
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.newton import Derivation, derive, solve_for
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.newton import Derivation, derive, solve_for
 
 NO_DISTURBANCE = {S.f_dp: 0, S.f_dl: 0, S.f_dr: 0}
 

@@ -13,8 +13,8 @@ from functools import cache
 
 import sympy as sp
 
-from derivation import newton as Nw
-from derivation import symbols as S
+from sbr_codegen.derivation import newton as Nw
+from sbr_codegen.derivation import symbols as S
 
 
 @cache

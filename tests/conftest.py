@@ -16,6 +16,6 @@ def update_goldens(request) -> bool:
 
 @pytest.fixture(scope="session")
 def diff_results():
-    from derivation import check
+    from sbr_codegen.derivation import check
 
     return {r.name: r for r in check.compare()}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from derivation import symbols as S
+from sbr_codegen.derivation import symbols as S
 
 
 def physical_points(n: int, seed: int) -> dict[str, np.ndarray]:

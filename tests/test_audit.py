@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derivation import lagrange as La
-from derivation import newton as Nw
-from derivation import symbols as S
 from sbr_codegen.cli import main
+from sbr_codegen.derivation import lagrange as La
+from sbr_codegen.derivation import newton as Nw
+from sbr_codegen.derivation import symbols as S
 from sbr_codegen.report import audit_md
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.studies import audit

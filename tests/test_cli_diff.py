@@ -3,8 +3,8 @@
 import dataclasses
 import json
 
-from derivation import printed
 from sbr_codegen.cli import main
+from sbr_codegen.derivation import printed
 from tests import golden
 
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.controllers import ControlLaw
 from sbr_codegen.codegen import functions as F
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.controllers import ControlLaw
 
 NX, NXA = F.NX, F.NXA
 I_MR, I_LR = F.EST_INDEX

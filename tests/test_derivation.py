@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derivation import check, newton, printed, smc
-from derivation import symbols as S
+from sbr_codegen.derivation import check, newton, printed, smc
+from sbr_codegen.derivation import symbols as S
 
 CLOSED_FORMS = ["A", "B1", "C1", "B2", "C2", "D_theta", "D_x", "A3", "B3", "M3", "D_delta",
                 "M1", "M2", "D1", "E1", "D3", "E3", "theta_p_ddot", "x_wm_ddot", "delta_ddot",

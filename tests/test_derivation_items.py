@@ -5,10 +5,10 @@ every item both have, and an item solved for a symbol is free of it."""
 import pytest
 import sympy as sp
 
-from derivation import printed
-from derivation import symbols as S
-from derivation.check import derived_items
-from derivation.newton import solve_for
+from sbr_codegen.derivation import printed
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.check import derived_items
+from sbr_codegen.derivation.newton import solve_for
 
 
 @pytest.fixture(scope="module")

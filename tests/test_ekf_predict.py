@@ -10,9 +10,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from derivation import newton
-from derivation import symbols as S
 from sbr_codegen.codegen.sympy2casadi import Translator, bind
+from sbr_codegen.derivation import newton
+from sbr_codegen.derivation import symbols as S
 from sbr_codegen.runtime import compiled as g
 from tests.points import physical_points
 

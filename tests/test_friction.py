@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derivation import check, lagrange, newton
-from derivation import symbols as S
+from sbr_codegen.derivation import check, lagrange, newton
+from sbr_codegen.derivation import symbols as S
 from sbr_codegen.runtime import compiled as g
 from tests.points import physical_points
 

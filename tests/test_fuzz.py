@@ -149,9 +149,9 @@ def fast_and_tallied():
     """Stub the slow fixed computations and the rasterisation; print the tally."""
     from matplotlib import cbook, mathtext
 
-    from derivation import check
     from sbr_codegen.bench import suite as bench
     from sbr_codegen.codegen import changes, export
+    from sbr_codegen.derivation import check
     from sbr_codegen.studies import audit
     from sbr_codegen.studies.calibration import calibrate
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derivation import newton, printed, smc
-from derivation import symbols as S
 from sbr_codegen.codegen.models import smc_law
+from sbr_codegen.derivation import newton, printed, smc
+from sbr_codegen.derivation import symbols as S
 from sbr_codegen.runtime import compiled as g
 from tests.points import physical_points
 
@@ -174,7 +174,7 @@ def test_params_and_names():
                                            ("lagrangian_relative", "relative")])
 def test_lagrangian_generated_vs_sympy(pts, name, back_emf):
     """The independent model goes through the same codegen: C == SymPy to 1e-12."""
-    from derivation import lagrange
+    from sbr_codegen.derivation import lagrange
 
     f_sym = sp.lambdify(ARGS, lagrange.state_derivative(back_emf), "numpy")
     model = g.model(name)

@@ -8,8 +8,8 @@ import pytest
 import sympy as sp
 from sympy.core.function import AppliedUndef
 
-from derivation import lagrange as La
-from derivation import symbols as S
+from sbr_codegen.derivation import lagrange as La
+from sbr_codegen.derivation import symbols as S
 
 ALLOWED = set(S.PARAMS + S.STATE + S.INPUT + S.DISTURBANCE)
 NO_INPUT = {**{u: 0 for u in S.INPUT}, **{d: 0 for d in S.DISTURBANCE}}

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derivation import lagrange, newton
-from derivation import observability as Ob
-from derivation import symbols as S
+from sbr_codegen.derivation import lagrange, newton
+from sbr_codegen.derivation import observability as Ob
+from sbr_codegen.derivation import symbols as S
 
 MODELS = {
     "newton": newton.state_derivative,

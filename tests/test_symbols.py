@@ -4,7 +4,7 @@ values, units, assumptions, and the lookups the rest of the project uses."""
 import pytest
 import sympy as sp
 
-from derivation import symbols as S
+from sbr_codegen.derivation import symbols as S
 
 #: name -> (nominal, unit) as the paper's nomenclature gives them; K_f is 0 in the paper.
 PAPER = {"R": (0.2, "m"), "D": (0.48, "m"), "g": (9.8, "m/s^2"), "M_W": (3.0, "kg"),

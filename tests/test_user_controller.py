@@ -18,8 +18,8 @@ PD_LAW = '''"""PD control of the pitch and yaw errors (Eqs 59-60)."""
 
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.controllers import ControlLaw
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.controllers import ControlLaw
 
 K_p, K_d, K_yaw_p, K_yaw_d = sp.symbols("K_p K_d K_yaw_p K_yaw_d", positive=True)
 
@@ -67,9 +67,9 @@ def test_pd_law_regenerates_runs_and_stays_upright(tmp_path):
     if shutil.which("cc") is None and shutil.which("gcc") is None:
         pytest.skip("no C compiler")
     tree = tmp_path / "tree"
-    shutil.copytree(ROOT, tree, ignore=shutil.ignore_patterns(
+    shutil.copytree(ROOT, tree, symlinks=True, ignore=shutil.ignore_patterns(
         ".git", ".venv", "build", "*.egg-info", "results", "__pycache__", ".*_cache", "tests",
-        "docs"))
+        "docs"))  # symlinks: sbr_codegen/derivation stays the link to the copy's derivation/
     (tree / "derivation" / "controllers" / "pd.py").write_text(PD_LAW)
     (tree / "pd.toml").write_text(PD_SCENARIO)
     env = {k: v for k, v in os.environ.items() if k != "SBR_CODEGEN_CACHE"}

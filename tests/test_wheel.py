@@ -6,6 +6,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -49,6 +50,25 @@ def test_wheel_carries_the_generated_code_and_no_checkout_paths(installed):
     assert {"manifest.json", "sbr_paper.c", "sbr_paper.h"} <= names
     assert (site / "sbr_codegen" / "runtime" / "csrc" / "rollout.c").is_file()
     assert (site / "sbr_codegen" / "bench" / "c" / "bench_calls.c").is_file()
+    # the derivation is sbr_codegen.derivation: nothing generic at the top of site-packages
+    assert (site / "sbr_codegen" / "derivation" / "symbols.py").is_file()
+    assert not (site / "derivation").exists()
+    top = {p.name for p in site.iterdir() if not p.name.endswith((".dist-info", ".pth"))}
+    assert top <= {"sbr_codegen", "__pycache__"}, top
+
+
+def test_pyproject_lists_every_package_of_the_tree():
+    """Every folder with an __init__.py is a package of the wheel (the list is explicit, for
+    the package-dir mappings of generated/ and derivation/)."""
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts)
+             for p in (ROOT / "sbr_codegen").glob("**/__init__.py")}
+    found |= {"sbr_codegen.derivation." + ".".join(p.parent.relative_to(ROOT / "derivation")
+                                                  .parts) for p in
+              (ROOT / "derivation").glob("*/__init__.py")}
+    found |= {"sbr_codegen.derivation", "sbr_codegen._generated"}
+    assert listed == found
 
 
 def test_installed_commands_run_from_another_folder(installed):
@@ -67,3 +87,6 @@ def test_installed_commands_run_from_another_folder(installed):
                   "call_costs; print(sorted(call_costs.c_ns_per_call(1000)))"],
                  elsewhere, env).stdout
     assert "'rk4_step'" in costs and "'ekf_update'" in costs
+    # the exporter reads the derivation from the installed sbr_codegen.derivation
+    _run([str(venv / "bin" / "sbr-codegen"), "export", "--out", "exp"], elsewhere, env)
+    assert "derivation/symbols.py" in (elsewhere / "exp" / "sbr_esmc_math.c").read_text()

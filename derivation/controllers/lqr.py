@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.controllers import ControlLaw
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.controllers import ControlLaw
 
 #: K[i, j]: gain from state j to input i, named K_<input>__<state>.
 K = sp.Matrix(len(S.INPUT), len(S.STATE), lambda i, j: sp.Symbol(

@@ -5,10 +5,10 @@ a_theta, K_delta, a_delta); the voltages depend on p_hat, so ESMC (EKF estimate)
 
 from __future__ import annotations
 
-from derivation import smc
-from derivation import symbols as S
-from derivation.controllers import ControlLaw
-from derivation.newton import expand_aux
+from sbr_codegen.derivation import smc
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.controllers import ControlLaw
+from sbr_codegen.derivation.newton import expand_aux
 
 
 def law() -> ControlLaw:

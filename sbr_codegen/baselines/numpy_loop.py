@@ -35,7 +35,7 @@ import time
 import numpy as np
 import sympy as sp
 
-from derivation import symbols as S
+from sbr_codegen.derivation import symbols as S
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.scenario import Scenario, load_case
 from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal

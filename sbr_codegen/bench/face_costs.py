@@ -83,8 +83,8 @@ def compiled_face(windows: int, reps: int) -> dict:
 def _lambdified():
     import sympy as sp
 
-    from derivation import symbols as S
     from sbr_codegen.codegen.models import MODELS
+    from sbr_codegen.derivation import symbols as S
 
     f = sp.lambdify([S.STATE, S.INPUT, S.PARAMS, S.DISTURBANCE], MODELS["paper"].x_dot(),
                     modules="numpy", cse=True)

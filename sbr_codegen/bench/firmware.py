@@ -15,9 +15,7 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -36,7 +34,6 @@ if TYPE_CHECKING:
 
 HARNESS = Path(__file__).resolve().parent / "c" / "esmc_loop.c"
 SOURCES = ("sbr_esmc.c", "sbr_esmc_math.c")
-PRECISIONS = ("double", "float")
 #: the flags of the export's Makefile (what the package is checked with)
 STRICT = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion")
 SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
@@ -225,21 +222,31 @@ def measure(folders: dict[str, Path], quick: bool = False) -> dict:
            "machine": machine(),
            "run": f"case 1, {sc.simulation.duration:g} s; ns per step: best of {reps} "
                   "replays"}
-    if set(results) == set(PRECISIONS):
+    if {"double", "float"} <= set(results):
         x_d, x_f = results["double"][1].x, results["float"][1].x
         n = min(len(x_d), len(x_f))
         out["max_abs_theta_p_float_minus_double"] = float(np.abs(x_f[:n, 0] - x_d[:n, 0]).max())
     return out
 
 
+def export_folder(folder: Path, sc: Scenario, precision: str, model: str = "paper",
+                  measured: str | None = None) -> None:
+    """Export ``sc``'s ESMC controller (:func:`controller_settings`) into ``folder``, as
+    `sbr-codegen export` does (SymPy and CasADi are loaded here, on first use)."""
+    from sbr_codegen.codegen import export
+
+    export.write_folder(folder, export.render(controller_settings(sc), precision, model,
+                                              measured=measured))
+
+
 def run_export_bench(quick: bool = False) -> dict:
-    """The ``"export"`` entry of ``sbr-codegen bench --json``: both precisions exported by
-    the CLI (in subprocesses: the studies import no code generator), then measured."""
+    """The ``"export"`` entry of ``sbr-codegen bench --json``: case 1's controller exported
+    in every precision (one after the other: CasADi objects are built in one thread), then
+    measured."""
+    from sbr_codegen.codegen.export import PRECISIONS
+
     with tempfile.TemporaryDirectory() as tmp:
         folders = {p: Path(tmp) / p for p in PRECISIONS}
-        with ThreadPoolExecutor(len(folders)) as pool:
-            for job in [pool.submit(_run, [sys.executable, "-m", "sbr_codegen", "export",
-                                           "--out", str(f), "--precision", p])
-                        for p, f in folders.items()]:
-                job.result()
+        for p, f in folders.items():
+            export_folder(f, load_case(1), p)
         return measure(folders, quick)

@@ -8,20 +8,17 @@ generated functions (:mod:`sbr_codegen.baselines.per_step`).
 
 from __future__ import annotations
 
-import json
 import resource
 import subprocess
 import sys
-import tempfile
 import time
+from collections.abc import Callable
 from datetime import date
-from pathlib import Path
 
 import numpy as np
 
 from sbr_codegen.baselines import numpy_loop, per_step
-from sbr_codegen.bench import call_costs, face_costs
-from sbr_codegen.bench import firmware as export_bench
+from sbr_codegen.bench import call_costs, face_costs, firmware
 from sbr_codegen.bench.controllers import controller_figures
 from sbr_codegen.bench.convergence import convergence_study
 from sbr_codegen.runtime import compiled as g
@@ -40,23 +37,28 @@ def _subprocess_seconds(code: str) -> float:
     return time.perf_counter() - t0
 
 
-def reproduce_wall(quick: bool = False) -> tuple[float, dict[str, float]]:
-    """Wall seconds of the whole `sbr-codegen reproduce` in a fresh process (files and
-    figures included; ``quick``: 1 s cases), and its seconds per part (summary.json's
-    ``profile_seconds``: summed over its processes, so they overlap)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "sbr_codegen", "reproduce", "--out", tmp,
-               *(["--duration", "1"] if quick else [])]
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True)
-        wall = time.perf_counter() - t0
-        profile = json.loads((Path(tmp) / "summary.json").read_text())["profile_seconds"]
-    return wall, profile
+#: Wall seconds of a whole command in a fresh process and its seconds per part, given
+#: ``quick`` (the command line provides it: the bench does not run the command line).
+CommandTimer = Callable[[bool], tuple[float, dict[str, float]]]
 
 
-def run_bench(quick: bool = False) -> dict:
-    """Every figure of the benchmark (``quick``: fewer repetitions and shorter runs, for
-    tests; the regenerate and derivation timings are then None)."""
+def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -> dict:
+    """Every figure of the benchmark.
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer repetitions and shorter runs (for tests); the regenerate and derivation
+        timings are then None.
+    reproduce_wall : callable, optional
+        Times the whole `sbr-codegen reproduce` in a fresh process (``quick``: 1 s cases);
+        without it ``reproduce_wall_seconds`` is None.
+
+    Returns
+    -------
+    dict
+        Every figure (strict JSON), with ``ratio_to_target`` (measured / target).
+    """
     reps = 1 if quick else 3
     res: dict = {"date": date.today().isoformat(), "machine": machine()}
     sc = load_case(1)
@@ -77,8 +79,9 @@ def run_bench(quick: bool = False) -> dict:
         cases = [c.with_changes(duration=5.0) for c in cases]
     res["reproduce_seconds"] = best_of(
         lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in c.simulation.controllers], reps)
-    walls = [reproduce_wall(quick) for _ in range(reps)]
-    res["reproduce_wall_seconds"], res["reproduce_profile_seconds"] = min(walls, key=lambda w: w[0])
+    walls = [reproduce_wall(quick) for _ in range(reps)] if reproduce_wall else [(None, None)]
+    res["reproduce_wall_seconds"], res["reproduce_profile_seconds"] = min(
+        walls, key=lambda w: w[0] or 0.0)
     sweep_sc = sc.with_changes(duration=2.0 if quick else 10.0)
     shared = sim.run_signals(sweep_sc)
     rng = np.random.default_rng(0)
@@ -100,7 +103,7 @@ def run_bench(quick: bool = False) -> dict:
         "from derivation import check; check.verdict(check.compare())")
     res["c_ns_per_call"] = call_costs.c_ns_per_call()
     res["python_us_per_call"] = call_costs.python_us_per_call(reps)
-    res["export"] = export_bench.run_export_bench(quick)
+    res["export"] = firmware.run_export_bench(quick)
     res["python_face"] = face_costs.python_face(reps, res["c_ns_per_call"])
     res["convergence"] = convergence_study(
         [cases[0].with_changes(duration=1.0)] if quick else None)

@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from derivation import check, printed
+    from sbr_codegen.derivation import check, printed
     from sbr_codegen.report import diff_text
 
     if args.against_generated:

@@ -1,6 +1,6 @@
 """What `make regenerate` would change: the current derivation against the expressions
 recorded in ``generated/manifest.json``, coefficient by coefficient, decided exactly
-(:func:`derivation.check.is_zero`)."""
+(:func:`sbr_codegen.derivation.check.is_zero`)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import json
 
 import sympy as sp
 
-from derivation import check
-from derivation import symbols as S
 from sbr_codegen.codegen.emit import GENERATED
 from sbr_codegen.codegen.models import MODELS
+from sbr_codegen.derivation import check
+from sbr_codegen.derivation import symbols as S
 
 
 def changes(only: str | None = None) -> list[dict[str, str]]:

@@ -23,22 +23,30 @@ from pathlib import Path
 import casadi as ca
 import sympy as sp
 
-from derivation import controllers
-from derivation import symbols as S
 from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import MODELS, ModelSource, geometry, wheel_voltages
+from sbr_codegen.derivation import controllers, sensors
+from sbr_codegen.derivation import symbols as S
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout, or site-packages when installed
+PACKAGE = ROOT / "sbr_codegen"
 GENERATED = ROOT / "generated"
 REGEN_COMMAND = "make regenerate  (python -m sbr_codegen.codegen.emit --out generated)"
+
+
+def source_path(rel: str) -> Path:
+    """The file of a source named as in the checkout (``derivation/symbols.py``,
+    ``sbr_codegen/codegen/functions.py``), in the checkout or an installed package (where
+    the derivation is ``sbr_codegen/derivation/``)."""
+    return PACKAGE / rel if rel.startswith("derivation/") else ROOT / rel
 
 
 def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
     for rel in model.sources + ("sbr_codegen/codegen/functions.py",):
-        h.update(rel.encode() + b"\0" + (ROOT / rel).read_bytes())
+        h.update(rel.encode() + b"\0" + source_path(rel).read_bytes())
     return h.hexdigest()
 
 
@@ -72,6 +80,17 @@ def controller_entry(prefix: str, name: str, law: controllers.ControlLaw) -> dic
             "uses_rider": bool(uses), "source": f"derivation/controllers/{name}.py"}
 
 
+def sensor_entry(prefix: str, name: str, sensor_set: sensors.SensorSet) -> dict:
+    """What the runtime needs to know of one sensor set (read by runtime/sensors.py): its
+    channels in order, their units and the generated EKF update that reads them."""
+    if sensor_set.selected_states != tuple(range(len(S.STATE))):
+        raise ValueError(f"sensor set {name}: the generated EKF update measures every state "
+                         "in STATE order (y = x); this set's channels are not that")
+    return {"channels": [c.name for c in sensor_set.channels],
+            "units": [c.unit for c in sensor_set.channels], "update": f"{prefix}_ekf_update",
+            "source": f"derivation/sensors/{name}.py"}
+
+
 def manifest(models: list[ModelSource]) -> dict:
     laws = controllers.laws()
     paper = next(m for m in models if m.controller)
@@ -92,6 +111,7 @@ def manifest(models: list[ModelSource]) -> dict:
         "signatures": {k: {"args": [list(a) for a in v[0]], "outs": [list(o) for o in v[1]]}
                        for k, v in F.signatures(laws).items()},
         "controllers": {n: controller_entry(paper.prefix, n, law) for n, law in laws.items()},
+        "sensors": {n: sensor_entry(paper.prefix, n, s) for n, s in sensors.sets().items()},
         "models": {},
     }
     for m in models:

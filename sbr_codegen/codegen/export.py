@@ -30,11 +30,11 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from derivation import symbols as S
 from sbr_codegen.codegen import cprint
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen.emit import ROOT, build_functions, sources_sha256
 from sbr_codegen.codegen.models import MODELS, ModelSource
+from sbr_codegen.derivation import symbols as S
 
 FILES = ("sbr_esmc.h", "sbr_esmc.c", "sbr_esmc_math.h", "sbr_esmc_math.c", "main.c",
          "Makefile", "README.md")

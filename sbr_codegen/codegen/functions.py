@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from derivation import symbols as S
-from derivation.controllers import ControlLaw
 from sbr_codegen.codegen.sympy2casadi import Translator, bind
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.controllers import ControlLaw
 
 NX, NU, ND, NP = len(S.STATE), len(S.INPUT), len(S.DISTURBANCE), len(S.PARAMS)
 NXA = NX + len(S.ESTIMATED)

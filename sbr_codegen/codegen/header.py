@@ -13,9 +13,9 @@ import re
 
 import casadi as ca
 
-from derivation import symbols as S
-from derivation.controllers import ControlLaw
 from sbr_codegen.codegen.functions import signatures
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.controllers import ControlLaw
 
 #: Vectors whose entries have names, by the argument names that carry them.
 _ENTRIES: dict[str, tuple[str, ...]] = {

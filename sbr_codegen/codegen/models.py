@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derivation import controllers
+from sbr_codegen.derivation import controllers, sensors
 
 
 @dataclass(frozen=True)
@@ -27,14 +27,14 @@ class ModelSource:
 
 
 def _paper_x_dot() -> list[sp.Expr]:
-    from derivation.newton import state_derivative
+    from sbr_codegen.derivation.newton import state_derivative
 
     return state_derivative()
 
 
 def _paper_coefficients() -> dict[str, sp.Expr]:
-    from derivation.newton import derive, expand_aux
-    from derivation.smc import derive_smc
+    from sbr_codegen.derivation.newton import derive, expand_aux
+    from sbr_codegen.derivation.smc import derive_smc
 
     d, law = derive(), derive_smc()
     names = ("A", "B1", "C1", "B2", "C2", "M1", "M2", "D_theta", "D_x",
@@ -46,7 +46,7 @@ def _paper_coefficients() -> dict[str, sp.Expr]:
 
 def wheel_voltages() -> dict[str, sp.Expr]:
     """v_l, v_r in v_theta, v_delta (Eqs 50-51 inverted), appended to every law's outputs."""
-    from derivation.newton import derive
+    from sbr_codegen.derivation.newton import derive
 
     d = derive()
     return {"v_l": d["v_l"], "v_r": d["v_r"]}
@@ -61,19 +61,21 @@ def law_outputs(law: controllers.ControlLaw) -> dict[str, sp.Expr]:
 
 def smc_law() -> dict[str, sp.Expr]:
     """The paper's SMC law in table constants: v_theta, v_delta, S_theta, S_delta, v_l, v_r."""
-    from derivation.controllers import smc
+    from sbr_codegen.derivation.controllers import smc
 
     return law_outputs(smc.law())
 
 
-#: The files the control laws are read from (hashed into the paper model's header).
+#: The files the control laws and the sensor sets are read from (hashed into the paper
+#: model's header).
 CONTROLLER_SOURCES = tuple(f"derivation/controllers/{n}.py"
                            for n in ("__init__", *controllers.names()))
+SENSOR_SOURCES = tuple(f"derivation/sensors/{n}.py" for n in ("__init__", *sensors.names()))
 
 
 def _lagrange_x_dot(back_emf: str) -> Callable[[], list[sp.Expr]]:
     def x_dot() -> list[sp.Expr]:
-        from derivation.lagrange import state_derivative
+        from sbr_codegen.derivation.lagrange import state_derivative
 
         return state_derivative(back_emf)
 
@@ -96,7 +98,7 @@ MODELS: dict[str, ModelSource] = {
         name="paper",
         prefix="sbr_paper",
         sources=("derivation/symbols.py", "derivation/newton.py", "derivation/smc.py",
-                 *CONTROLLER_SOURCES),
+                 *CONTROLLER_SOURCES, *SENSOR_SOURCES),
         x_dot=_paper_x_dot,
         coefficients=_paper_coefficients,
         controller=True,
@@ -111,7 +113,7 @@ MODELS: dict[str, ModelSource] = {
 
 def geometry() -> dict[str, sp.Expr]:
     """The paper's derived rider quantities in table constants (Eqs 24, 26, 27)."""
-    from derivation import newton as n
+    from sbr_codegen.derivation import newton as n
 
     return {"M": n.expand_aux(n.M), "L": n.expand_aux(n.L), "J_r": n.expand_aux(n.J_r),
             "J": n.expand_aux(n.J)}

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from derivation import printed
-from derivation.check import Result
+from sbr_codegen.derivation import printed
+from sbr_codegen.derivation.check import Result
 
 
 def _display_name(name: str) -> str:

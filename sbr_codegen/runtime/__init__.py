@@ -1,28 +1,35 @@
-"""The runtime: NumPy + ctypes over the compiled generated code, never SymPy.
+"""The runtime: NumPy + ctypes over the compiled generated code, never SymPy or CasADi.
 
-``build`` (compile the library), ``manifest`` (names and orders), ``compiled`` (the NumPy
-face of every generated function, single points or batches), ``scenario`` (TOML settings;
-``textfile`` reads them as text), ``limits`` (work estimates), ``controllers`` (the
-selectable ones), ``lqr`` (LQR design, ELQR gain table), ``signals``, ``sim`` (compiled
-closed-loop rollouts), ``metrics``, and the faces for other tools:
-``scipy_face`` (``ode``: a solve_ivp right-hand side) and ``control_face`` (``linearize``,
-``nonlinear_system``: python-control systems). The names below load lazily, so importing
-the package builds nothing::
+What a user needs, importable from here (and from ``sbr_codegen``)::
 
     from sbr_codegen.runtime import load_case, simulate
-    run = simulate(load_case(1), "ESMC")
+    run = simulate(load_case(1), "ESMC")          # a Run: states, voltages, estimates
+
+- scenarios: :func:`load`, :func:`load_case` (a validated :class:`Scenario`);
+- closed loops: :func:`simulate` (one run, a :class:`Run`), :func:`simulate_batch` (many
+  runs' summaries on threads in C);
+- the generated functions: :mod:`compiled` (single points or batches);
+- faces for other tools: :func:`ode` (a solve_ivp right-hand side), :func:`linearize` and
+  :func:`nonlinear_system` (python-control systems).
+
+The modules: ``build`` (compile the library), ``manifest`` (names and orders), ``compiled``,
+``scenario`` (rules, sections, overlays), ``textfile`` (text input), ``limits`` (work
+estimates), ``controllers`` (the controller registry), ``plants`` (what the loop drives),
+``sensors`` (what the EKF measures), ``lqr`` (LQR design, ELQR gain table), ``signals``,
+``sim``, ``metrics``, ``scipy_face`` and ``control_face``. Everything loads lazily, so
+importing the package builds and loads nothing.
 """
 
 from __future__ import annotations
 
 import importlib
 
-_MODULES = ("compiled", "control_face", "controllers", "limits", "lqr", "metrics", "scenario",
-            "scipy_face", "signals", "sim", "textfile")
+_MODULES = ("build", "compiled", "control_face", "controllers", "limits", "lqr", "manifest",
+            "metrics", "plants", "scenario", "scipy_face", "sensors", "signals", "sim",
+            "textfile")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
-          "load_case": "scenario", "Run": "sim",
-          "simulate": "sim", "simulate_batch": "sim", "ode": "scipy_face",
-          "linearize": "control_face", "nonlinear_system": "control_face"}
+          "load_case": "scenario", "Run": "sim", "simulate": "sim", "simulate_batch": "sim",
+          "ode": "scipy_face", "linearize": "control_face", "nonlinear_system": "control_face"}
 __all__ = sorted((*_MODULES, *_NAMES))
 
 
@@ -32,3 +39,7 @@ def __getattr__(name: str):
     if name in _NAMES:
         return getattr(importlib.import_module(f"{__name__}.{_NAMES[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

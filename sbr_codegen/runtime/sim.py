@@ -22,6 +22,7 @@ import numpy as np
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, lqr
 from sbr_codegen.runtime.controllers import controller as controller_named
+from sbr_codegen.runtime.plants.generated import step_function
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal
 
@@ -142,7 +143,7 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     :func:`sbr_codegen.runtime.lqr.schedule` at the EKF's estimate.
     """
     n, sim = sc.n_steps, sc.simulation
-    plant, ctrl = g.model(sim.model), controller_named(controller)
+    ctrl = controller_named(controller)
     law = getattr(g.model("paper"), ctrl.law)
     table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
     arrays = dict(
@@ -151,7 +152,7 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
         gains=np.ascontiguousarray(gains_of(sc, controller) if gains is None else gains, float),
         Q=np.asfortranarray(sc.ekf.Q), R=np.asfortranarray(sc.ekf.R),
         **(run_signals(sc) if signals is None else signals))
-    cfg = Cfg(plant_rk4=ctypes.cast(plant.rk4_step._fn, ctypes.c_void_p).value,
+    cfg = Cfg(plant_rk4=step_function(sim.model),
               control=ctypes.cast(law._fn, ctypes.c_void_p).value,
               n_steps=n, substeps=sim.substeps, ekf_substeps=sim.ekf_substeps,
               estimate=int(ctrl.estimated),

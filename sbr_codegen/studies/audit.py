@@ -1,6 +1,6 @@
 """The computations of `sbr-codegen audit`: the paper's model (Eqs 3-58,
-:mod:`derivation.newton`) against the independent Lagrangian model
-(:mod:`derivation.lagrange`), evaluated through the generated C functions, in six
+:mod:`sbr_codegen.derivation.newton`) against the independent Lagrangian model
+(:mod:`sbr_codegen.derivation.lagrange`), evaluated through the generated C functions, in six
 sections (:data:`SECTIONS`, :func:`compute`); data only, nothing written.
 
 Every number comes from the generated ``dynamics`` / ``dynamics_jacobians``, except
@@ -9,7 +9,7 @@ where a cause of a difference is removed from the paper's model: the pitch inert
 ``J_pitch``), the yaw inertia (by moving M in the yaw row only, which sees M only
 through J_delta = M D^2/12, Eq 5), and the ``C_theta (1 + sin^2 theta_p)`` of Eqs 8-9
 (rebuilt symbolically from the paper's Eqs 36 and 42 with ``C/(1 + sin^2)`` in the
-pitch row, :mod:`derivation.variants`; the rebuilt model with the factor kept reproduces
+pitch row, :mod:`sbr_codegen.derivation.variants`; the rebuilt model with the factor kept reproduces
 the generated one).
 """
 
@@ -21,11 +21,11 @@ from functools import cache
 import numpy as np
 import sympy as sp
 
-from derivation import lagrange as La
-from derivation import newton as Nw
-from derivation import observability as Ob
-from derivation import symbols as S
-from derivation import variants as V
+from sbr_codegen.derivation import lagrange as La
+from sbr_codegen.derivation import newton as Nw
+from sbr_codegen.derivation import observability as Ob
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation import variants as V
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import Scenario, load_case
@@ -164,7 +164,8 @@ def pole_sweep(n: int = 51) -> dict:
 # ---------------------------------------------------------------------------- large angle
 @cache
 def paper_variant(sin2_factor: bool = True, back_emf: str = "absolute") -> Callable:
-    """(theta_p_ddot, x_wm_ddot)(x, u, p, d) of :func:`derivation.variants.pitch_travel`."""
+    """(theta_p_ddot, x_wm_ddot)(x, u, p, d) of
+    :func:`sbr_codegen.derivation.variants.pitch_travel`."""
     sol = V.pitch_travel(sin2_factor, back_emf)
     fn = sp.lambdify([S.STATE, S.INPUT, S.PARAMS, S.DISTURBANCE], list(sol), "math")
     return lambda x, u, p, dist=Z3: np.array(fn(list(x), list(u), list(p), list(dist)))

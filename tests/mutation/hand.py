@@ -152,7 +152,7 @@ MUTANTS: tuple[HandMutant, ...] = (
                "def c_int(v: int) -> bool:\n    return 1 <= v <= C_INT_MAX",
                "def c_int(v: int) -> bool:\n    return 0 <= v <= C_INT_MAX", (RULES,),
                "substeps = 0 accepted"),
-    HandMutant("rule_model", SECTIONS, "lambda v: v in MODELS)", "lambda v: True)", (RULES,),
+    HandMutant("rule_model", SECTIONS, "lambda v: v in PLANTS)", "lambda v: True)", (RULES,),
                "an unknown plant model accepted"),
     HandMutant("rule_v_max", SECTIONS, '"a voltage > 0 V", positive)',
                '"a voltage > 0 V", anything)', (RULES,), "v_max <= 0 accepted"),

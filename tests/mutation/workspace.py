@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -13,7 +14,7 @@ def tree_files(source: Path) -> list[str]:
     """The files of the checkout at ``source``: tracked and untracked, minus ignored."""
     out = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=source,
                          check=True, capture_output=True, text=True).stdout
-    return [f for f in out.splitlines() if (source / f).is_file()]
+    return [f for f in out.splitlines() if (source / f).is_file() or (source / f).is_symlink()]
 
 
 def copy_tree(source: Path, target: Path) -> Path:
@@ -24,7 +25,10 @@ def copy_tree(source: Path, target: Path) -> Path:
     for rel in tree_files(source):
         dst = target / rel
         dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(source / rel, dst)
+        if (source / rel).is_symlink():  # sbr_codegen/derivation -> ../derivation: in the copy
+            dst.symlink_to(os.readlink(source / rel))
+        else:
+            shutil.copy2(source / rel, dst)
     built = source / "generated" / "build"
     if built.is_dir():
         shutil.copytree(built, target / "generated" / "build")

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime.controllers import REGISTRY
-from sbr_codegen.runtime.manifest import INPUT_NAMES, MODELS, STATE_NAMES
+from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
+from sbr_codegen.runtime.plants import REGISTRY as PLANTS
 from sbr_codegen.runtime.scenario.rules import (
     C_INT_MAX,
     TEXT,
@@ -61,7 +62,7 @@ class Simulation:
     substeps: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
     ekf_substeps: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
     duration: float = key("number", "a duration > 0 s", positive)
-    model: str = key("text", f"one of {', '.join(MODELS)}", lambda v: v in MODELS)
+    model: str = key("text", f"one of {', '.join(PLANTS)}", lambda v: v in PLANTS)
     settle_band: float = key("number", "a band > 0 rad", positive)
     skip: float = key("number", "a time >= 0 s", nonnegative)
     controllers: tuple[str, ...] = key(
