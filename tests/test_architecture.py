@@ -116,8 +116,8 @@ def _cli_calls(path: Path) -> list[int]:
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.List | ast.Tuple):
             words = [e.value if isinstance(e, ast.Constant) else None for e in node.elts]
-            if any(w == "sbr-codegen" for w in words) or any(
-                    a == "-m" and b in CLI_CALLS for a, b in zip(words[:-1], words[1:], strict=True)):
+            pairs = zip(words[:-1], words[1:], strict=True)
+            if "sbr-codegen" in words or any(a == "-m" and b in CLI_CALLS for a, b in pairs):
                 out.append(node.lineno)
     return out
 
