@@ -7,7 +7,7 @@ from sbr_codegen.report import table7_md
 from sbr_codegen.runtime import metrics
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies.claims import FACTOR, PAIR, Paper
-from sbr_codegen.studies.claims.rules import EKF_FRACTION_POINTS, EKF_TIME_FACTOR
+from sbr_codegen.studies.claims.rules import EKF_FRACTION_POINTS, EKF_TIME_MULTIPLE
 from sbr_codegen.studies.reproduce import cases
 from sbr_codegen.studies.reproduce.cases import R_ALTERNATIVE, CaseResult
 from sbr_codegen.studies.reproduce.reproduction import Reproduction
@@ -162,7 +162,7 @@ def _ekf_verdict(paper: Paper, v: dict) -> str:
                 f"{paper.ekf_convergence_time:g} s; reproduced means within "
                 f"{100 * EKF_FRACTION_POINTS[0]:g} / {100 * EKF_FRACTION_POINTS[1]:g} points at "
                 f"0.5 s and L_r within 1 % by "
-                f"{EKF_TIME_FACTOR * paper.ekf_convergence_time:g} s): "
+                f"{EKF_TIME_MULTIPLE * paper.ekf_convergence_time:g} s): "
                 + "; ".join(parts) + ".")
     parts = [f"{_fmt(r['time_M_R'])} s ({labels[k]}) → {r['verdict']}" for k, r in v.items()]
     return (f"Verdict (paper: 100 % at {paper.ekf_convergence_time:g} s; reproduced means "

@@ -88,7 +88,7 @@ def judge(key: str, kind: str, ours: Any, paper: Any, scale: float = 1.0,
 #: truth of the paper's (its 96 % and 86.6 % read off a figure), and L_r_hat within 1 % by
 #: this many times the paper's convergence time (its "100 % at 3.3 s").
 EKF_FRACTION_POINTS = (0.03, 0.05)
-EKF_TIME_FACTOR = 2.0
+EKF_TIME_MULTIPLE = 2.0
 
 
 def ekf_figure_reproduced(paper: Any, f_m: float | None, f_l: float | None,
@@ -110,7 +110,7 @@ def ekf_figure_reproduced(paper: Any, f_m: float | None, f_l: float | None,
     -------
     bool
         Upper limit: both fractions within :data:`EKF_FRACTION_POINTS` of the paper's and
-        L_r_hat settled by :data:`EKF_TIME_FACTOR` times its time. Lower limit: M_R_hat's
+        L_r_hat settled by :data:`EKF_TIME_MULTIPLE` times its time. Lower limit: M_R_hat's
         time agrees by :func:`agrees` ("ratio", within :data:`FACTOR`).
     """
     if paper.ekf_M_R_fraction_at_0_5s is None:
@@ -118,4 +118,4 @@ def ekf_figure_reproduced(paper: Any, f_m: float | None, f_l: float | None,
     (d_m, d_l) = EKF_FRACTION_POINTS
     return (f_m is not None and abs(f_m - paper.ekf_M_R_fraction_at_0_5s) <= d_m
             and f_l is not None and abs(f_l - paper.ekf_L_r_fraction_at_0_5s) <= d_l
-            and t_l is not None and t_l <= EKF_TIME_FACTOR * paper.ekf_convergence_time)
+            and t_l is not None and t_l <= EKF_TIME_MULTIPLE * paper.ekf_convergence_time)
