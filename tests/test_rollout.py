@@ -25,8 +25,8 @@ def test_batch_results_independent_of_batch_size_and_threads():
     assert one == two == split
     # and each equals the full single rollout
     i_mr, i_lr = g.ESTIMATED_INDEX
-    full = sim.simulate(sc.with_changes(M_R=preps[3].cfg.p_true[i_mr],
-                                        L_r=preps[3].cfg.p_true[i_lr]), "ESMC")
+    full = sim.simulate(sc.with_changes(M_R=preps[3].plant.p[i_mr],
+                                        L_r=preps[3].plant.p[i_lr]), "ESMC")
     assert one[3]["M_R_hat"] == full.estimate[-1, 0]
 
 

@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime.controllers import KNOWN, PAPER
-from sbr_codegen.runtime.manifest import INPUT_NAMES, MODELS, STATE_NAMES
+from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
+from sbr_codegen.runtime.plants import NAMES as PLANTS
 from sbr_codegen.runtime.textfile import TextError, name, read_toml, show
 
 #: The paper's two controllers (Tables 1-6); every selectable one: ``controllers.KNOWN``.
@@ -102,7 +103,7 @@ class Simulation:
     substeps: int = _key("integer", f"an integer >= 1 (at most {C_INT_MAX})", _c_int)
     ekf_substeps: int = _key("integer", f"an integer >= 1 (at most {C_INT_MAX})", _c_int)
     duration: float = _key("number", "a duration > 0 s", _pos)
-    model: str = _key("text", f"one of {', '.join(MODELS)}", lambda v: v in MODELS)
+    model: str = _key("text", f"one of {', '.join(PLANTS)}", lambda v: v in PLANTS)
     settle_band: float = _key("number", "a band > 0 rad", _pos)
     skip: float = _key("number", "a time >= 0 s", _nonneg)
     controllers: tuple[str, ...] = _key(

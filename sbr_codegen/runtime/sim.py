@@ -1,7 +1,8 @@
 """Closed-loop simulation of any controller on the generated functions (thin runtime).
 
 Each run is one call into the compiled rollout driver (``runtime/csrc/rollout.c``),
-which steps the generated ``rk4_step`` (true plant), the controller's generated law
+which steps the true plant (:mod:`sbr_codegen.runtime.plants`: a generated model's
+``rk4_step``, or the MuJoCo twin), the controller's generated law
 (``smc``, ``lqr``, ...; :mod:`sbr_codegen.runtime.controllers`) and the ``ekf_*``
 functions; this module only prepares buffers and reads the results. The controller and
 the EKF see the nominal rider (SMC, LQR) or the EKF's estimate (ESMC, ELQR), never the
@@ -20,8 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import limits, lqr
+from sbr_codegen.runtime import limits, lqr, plants
 from sbr_codegen.runtime.controllers import controller as controller_named
+from sbr_codegen.runtime.plants.generated import PlantC
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.signals import disturbance_signal, noise_signal, reference_signal
 
@@ -31,13 +33,13 @@ _P = ctypes.POINTER(ctypes.c_double)
 class Cfg(ctypes.Structure):
     """Mirror of ``sbr_cfg`` in rollout.c."""
 
-    _fields_ = [("plant_rk4", ctypes.c_void_p), ("control", ctypes.c_void_p),
-                ("n_steps", ctypes.c_int), ("substeps", ctypes.c_int),
+    _fields_ = [("plant", PlantC), ("control", ctypes.c_void_p),
+                ("n_steps", ctypes.c_int),
                 ("ekf_substeps", ctypes.c_int), ("estimate", ctypes.c_int),
                 ("saturate", ctypes.c_int),
                 ("Ts", ctypes.c_double), ("v_max", ctypes.c_double),
                 ("settle_band", ctypes.c_double), ("skip", ctypes.c_double),
-                ("p_true", _P), ("p_ctrl", _P), ("gains", _P), ("Q", _P), ("R", _P),
+                ("p_ctrl", _P), ("gains", _P), ("Q", _P), ("R", _P),
                 ("ref", _P), ("dist", _P), ("noise", _P),
                 ("schedule", ctypes.POINTER(lqr.Schedule))]
 
@@ -107,6 +109,7 @@ class Prepared:
 
     cfg: Cfg
     arrays: dict[str, np.ndarray | None]
+    plant: object  # the true plant (runtime/plants/), kept alive with its context
     x0: np.ndarray
     xa0: np.ndarray
     P0: np.ndarray
@@ -142,25 +145,24 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     :func:`sbr_codegen.runtime.lqr.schedule` at the EKF's estimate.
     """
     n, sim = sc.n_steps, sc.simulation
-    plant, ctrl = g.model(sim.model), controller_named(controller)
+    ctrl = controller_named(controller)
     law = getattr(g.model("paper"), ctrl.law)
     table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
+    plant = plants.make(sc, p_true(sc) if p_plant is None else p_plant)
     arrays = dict(
-        p_true=np.ascontiguousarray(p_true(sc) if p_plant is None else p_plant, float),
         p_ctrl=np.ascontiguousarray(g.NOMINAL, float),
         gains=np.ascontiguousarray(gains_of(sc, controller) if gains is None else gains, float),
         Q=np.asfortranarray(sc.ekf.Q), R=np.asfortranarray(sc.ekf.R),
         **(run_signals(sc) if signals is None else signals))
-    cfg = Cfg(plant_rk4=ctypes.cast(plant.rk4_step._fn, ctypes.c_void_p).value,
-              control=ctypes.cast(law._fn, ctypes.c_void_p).value,
-              n_steps=n, substeps=sim.substeps, ekf_substeps=sim.ekf_substeps,
+    cfg = Cfg(plant=plant.c, control=law.address,
+              n_steps=n, ekf_substeps=sim.ekf_substeps,
               estimate=int(ctrl.estimated),
               saturate=int(sc.realism.saturation), Ts=sim.Ts, v_max=sc.realism.v_max,
               settle_band=sim.settle_band, skip=sim.skip,
               schedule=None if table is None else ctypes.pointer(table.c),
               **{k: _ptr(v) for k, v in arrays.items()})
     x0 = np.ascontiguousarray(sc.x0 if x0 is None else x0, float)
-    return Prepared(cfg, arrays, x0, initial_estimate(x0), np.asfortranarray(sc.ekf.P0))
+    return Prepared(cfg, arrays, plant, x0, initial_estimate(x0), np.asfortranarray(sc.ekf.P0))
 
 
 def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:

@@ -7,7 +7,9 @@
  *   gains    = fixed, or interpolated at p_hat's (M_R, L_r) in a gain table (ELQR)
  *   u_k      = control(y_k, ref_k, p_hat, gains)  (a generated law of derivation/controllers/:
  *              SMC Eqs 61-70, LQR, ...), optional wheel-voltage clip
- *   x_{k+1}  = substeps x rk4_step(x, u_k, p_true, d_k, Ts/substeps)   (zero-order hold)
+ *   x_{k+1}  = plant.step(x_k, u_k, d_k, Ts)      (zero-order hold on u_k; the plant of
+ *              runtime/plants/: a generated model, substeps x rk4_step(.., p_true, ..,
+ *              Ts/substeps), or a physics engine; reset from x_0 before the first period)
  *   EKF      predict with u_k over Ts: ekf_substeps x ekf_predict(.., Ts/ekf_substeps),
  *            Q added once, at the last one (so P_pred = F P F^T + Q, F the whole map's)
  * A run falls when |theta_p| >= pi/2 or any value is non-finite: the state is frozen,
@@ -46,14 +48,51 @@ typedef struct {
   double sqrt_M_R_max, sqrt_L_r_max;
 } sbr_schedule;
 
+/* A plant (runtime/plants/): whatever advances the true state one controller period
+ * given the held voltages. step(ctx, x, u, d, Ts, x_next) writes the six states after Ts
+ * from x (a stateful plant, e.g. a physics engine, advances its own state and writes its
+ * measurement of the six states); reset(ctx, x0) puts it at the initial state before the
+ * first period (NULL for a stateless plant). ctx is the run's own (one per run, so batches
+ * on threads share nothing mutable). Both return 0 on success. */
+typedef int (*sbr_plant_step_fn)(void *ctx, const double *x, const double *u, const double *d,
+                                 double Ts, double *x_next);
+typedef int (*sbr_plant_reset_fn)(void *ctx, const double *x0);
 typedef struct {
-  sbr_fn plant_rk4;          /* <model>_rk4_step of the true plant */
+  sbr_plant_step_fn step;
+  sbr_plant_reset_fn reset;
+  void *ctx;
+} sbr_plant;
+
+/* The generated models as a plant: substeps x <model>_rk4_step over Ts, p the true
+ * parameters (NP). */
+typedef struct {
+  sbr_fn rk4;
+  const double *p;
+  int substeps;
+} sbr_generated_plant;
+
+int sbr_generated_plant_step(void *ctx, const double *x, const double *u, const double *d,
+                             double Ts, double *x_next) {
+  const sbr_generated_plant *g = ctx;
+  double h = Ts / g->substeps;
+  memcpy(x_next, x, NX * sizeof(double));
+  for (int s = 0; s < g->substeps; ++s) {
+    double tmp[NX];
+    const double *arg[5] = {x_next, u, g->p, d, &h};
+    double *res[1] = {tmp};
+    g->rk4(arg, res, 0, 0, 0);
+    memcpy(x_next, tmp, NX * sizeof(double));
+  }
+  return 0;
+}
+
+typedef struct {
+  sbr_plant plant;           /* the true plant */
   sbr_fn control;            /* <prefix>_<law>(y, ref, p_hat, gains) -> (v_theta, v_delta,
                                 diag[NDIAG], v_l, v_r): one generated control law */
-  int n_steps, substeps, ekf_substeps, estimate, saturate; /* estimate: p_hat's rider
-                                                              from the EKF */
+  int n_steps, ekf_substeps, estimate, saturate; /* estimate: p_hat's rider from the EKF */
   double Ts, v_max, settle_band, skip;
-  const double *p_true, *p_ctrl, *gains, *Q, *R; /* p: NP; Q: 8x8; R: 6x6 (col-major) */
+  const double *p_ctrl, *gains, *Q, *R; /* p: NP; Q: 8x8; R: 6x6 (col-major) */
   const double *ref;         /* n_steps x 6 */
   const double *dist;        /* n_steps x 3, or NULL */
   const double *noise;       /* (n_steps + 1) x 6, or NULL */
@@ -126,15 +165,8 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   S[1] = v[3];
   const double zero_d[3] = {0.0, 0.0, 0.0};
   const double *d = c->dist ? c->dist + (size_t)k * 3 : zero_d;
-  double h = c->Ts / c->substeps, xn[NX];
-  memcpy(xn, x, sizeof xn);
-  for (int s = 0; s < c->substeps; ++s) {
-    double tmp[NX];
-    const double *arg[5] = {xn, u, c->p_true, d, &h};
-    double *res[1] = {tmp};
-    c->plant_rk4(arg, res, 0, 0, 0);
-    memcpy(xn, tmp, sizeof xn);
-  }
+  double xn[NX];
+  if (c->plant.step(c->plant.ctx, x, u, d, c->Ts, xn)) xn[0] = NAN; /* a failed step falls */
   double xa_p[NXA], P_p[NXA * NXA], h_ekf = c->Ts / c->ekf_substeps;
   for (int s = 0; s < c->ekf_substeps; ++s) {
     static const double no_Q[NXA * NXA] = {0};
@@ -163,6 +195,7 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
   double x[NX], xa[NXA], P[NXA * NXA], u[2], S[2];
   memcpy(x, x0, sizeof x);
   memcpy(xa, xa0, sizeof xa);
+  int failed = c->plant.reset ? c->plant.reset(c->plant.ctx, x0) : 0; /* falls at once */
   memcpy(P, P0, sizeof P);
   sbr_summary s = {0};
   s.last_outside_band = -1;
@@ -173,7 +206,7 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
     if (fabs(x[0]) > c->settle_band) s.last_outside_band = k;
     if (k * c->Ts >= c->skip && fabs(x[0]) > s.max_abs_theta_after_skip)
       s.max_abs_theta_after_skip = fabs(x[0]);
-    if (sbr_closed_loop_step(c, k, x, xa, P, u, S)) {
+    if (failed || sbr_closed_loop_step(c, k, x, xa, P, u, S)) {
       s.fell = 1.0;
       break;
     }

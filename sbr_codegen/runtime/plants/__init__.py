@@ -1,0 +1,41 @@
+"""Plants: whatever advances the true state one controller period given the held voltages.
+
+A plant plugs into the compiled rollout (``runtime/csrc/rollout.c``) as an ``sbr_plant``:
+a C step function ``step(ctx, x, u, d, Ts, x_next)``, an optional ``reset(ctx, x0)`` run
+before the first period, and a per-run context (one per run, so batches on threads share
+nothing mutable). The controllers and the EKF only ever see the six states the plant
+writes (the paper's x, Eqs 20-22), so every controller runs on every plant. Two kinds:
+
+- :mod:`.generated`: the generated models of ``generated/manifest.json`` (paper,
+  lagrangian, lagrangian_relative), ``substeps`` x ``<prefix>_rk4_step`` per period;
+- :mod:`.mujoco`: the MuJoCo twin (3-D rigid bodies, wheel-floor contact with friction,
+  DC motors between chassis and wheels), its MJCF written from p by :mod:`.mjcf`, stepped
+  in C against MuJoCo's C API (the ``mujoco`` extra).
+
+A scenario selects one by ``[simulation] model``; :func:`make` builds the plant of one run.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sbr_codegen.runtime.manifest import MODELS
+
+#: The engine plants (beyond the generated models of the manifest).
+ENGINES: tuple[str, ...] = ("mujoco",)
+#: Every selectable plant: the generated models, then the engines.
+NAMES: tuple[str, ...] = (*MODELS, *ENGINES)
+
+
+def make(sc: Any, p: np.ndarray) -> Any:
+    """The plant of one run of scenario ``sc`` with true parameters ``p``: an object whose
+    ``c`` is the ``sbr_plant`` struct and which keeps its buffers alive."""
+    if sc.simulation.model in ENGINES:
+        from sbr_codegen.runtime.plants import mujoco
+
+        return mujoco.plant(sc, p)
+    from sbr_codegen.runtime.plants import generated
+
+    return generated.plant(sc.simulation.model, p, sc.simulation.substeps)
