@@ -152,7 +152,7 @@ MUTANTS: tuple[HandMutant, ...] = (
                "def _c_int(v: int) -> bool:\n    return 1 <= v <= C_INT_MAX",
                "def _c_int(v: int) -> bool:\n    return 0 <= v <= C_INT_MAX", (RULES,),
                "substeps = 0 accepted"),
-    HandMutant("rule_model", SCENARIO, "lambda v: v in MODELS)", "lambda v: True)", (RULES,),
+    HandMutant("rule_model", SCENARIO, "lambda v: v in PLANTS)", "lambda v: True)", (RULES,),
                "an unknown plant model accepted"),
     HandMutant("rule_v_max", SCENARIO, '"a voltage > 0 V", _pos)', '"a voltage > 0 V", _any)',
                (RULES,), "v_max <= 0 accepted"),
