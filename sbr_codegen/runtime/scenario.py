@@ -30,6 +30,7 @@ import numpy as np
 
 from sbr_codegen.runtime.controllers import KNOWN, PAPER
 from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
+from sbr_codegen.runtime.plants import ENGINES, engine_missing
 from sbr_codegen.runtime.plants import NAMES as PLANTS
 from sbr_codegen.runtime.textfile import TextError, name, read_toml, show
 
@@ -185,6 +186,37 @@ class Limits:
     max_grid_points: int = _key("integer", "an integer >= 1", lambda v: v >= 1)
 
 
+def _one_of(*names: str) -> Callable[[Any], bool]:
+    return lambda v: v in names
+
+
+@dataclass(frozen=True)
+class Mujoco:
+    """[mujoco]: the MuJoCo twin's modelling choices (runtime/plants/mjcf.py writes them
+    into the MJCF; defaults.toml gives each one's reason). Used when model = "mujoco"."""
+
+    timestep: float = _key("number", "a MuJoCo step > 0 s that divides Ts", _pos)
+    integrator: str = _key("text", "one of Euler, RK4, implicit, implicitfast",
+                           _one_of("Euler", "RK4", "implicit", "implicitfast"))
+    cone: str = _key("text", "one of pyramidal, elliptic", _one_of("pyramidal", "elliptic"))
+    impratio: float = _key("number", "a ratio >= 1", lambda v: v >= 1)
+    noslip_iterations: int = _key("integer", "an integer 0-1000", lambda v: 0 <= v <= 1000)
+    solver: str = _key("text", "one of PGS, CG, Newton", _one_of("PGS", "CG", "Newton"))
+    iterations: int = _key("integer", "an integer 1-10000", lambda v: 1 <= v <= 10000)
+    tolerance: float = _key("number", "a tolerance >= 0", _nonneg)
+    condim: int = _key("integer", "one of 1, 3, 4, 6", _one_of(1, 3, 4, 6))
+    friction: tuple[float, ...] = _key("vector", "3 coefficients >= 0 (sliding, torsional "
+                                       "[m], rolling [m])", _nonneg, 3)
+    solref: tuple[float, ...] = _key("vector", "2 numbers > 0 (time constant [s], damping "
+                                     "ratio)", _pos, 2)
+    solimp: tuple[float, ...] = _key("vector", "5 numbers > 0 (d0, dwidth, width [m], "
+                                     "midpoint, power)", _pos, 5)
+    wheel_geom: str = _key("text", "one of sphere, cylinder", _one_of("sphere", "cylinder"))
+    wheel_half_width: float = _key("number", "a half width > 0 m", _pos)
+    yaw_inertia_factor: float = _key("number", "a factor > 0", _pos)
+    roll_inertia_factor: float = _key("number", "a factor > 0", _pos)
+
+
 def _claim(allowed: str = "a number (the paper's value)"):
     return _key("number", allowed, _any, optional=True)
 
@@ -234,7 +266,8 @@ class Paper:
 
 SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
-                             "realism": Realism, "lqr": Lqr, "limits": Limits, "paper": Paper}
+                             "realism": Realism, "lqr": Lqr, "limits": Limits, "paper": Paper,
+                             "mujoco": Mujoco}
 #: The rule of every gain of a [gains.<controller>] table.
 GAIN_RULE = Rule("number", "a number > 0", _pos)
 #: Every settable key -> its section (keys are unique across sections).
@@ -272,6 +305,7 @@ class Scenario:
     lqr: Lqr
     limits: Limits
     paper: Paper
+    mujoco: Mujoco
     file: str = ""  # the file name it was read from, for refusals
 
     @property
@@ -421,12 +455,26 @@ def _consistent(fname: str, sc: Scenario) -> None:
         raise ScenarioError(
             f"{fname}: reference.delta_frequency = {ref.delta_frequency:g} Hz is not allowed "
             f"with Ts = {sim.Ts:g} s; expected at most the Nyquist frequency {0.5 / sim.Ts:g} Hz")
+    if sim.model in ENGINES:
+        _engine_consistent(fname, sc)
     w = 2 * math.pi * ref.delta_frequency
     if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
         raise ScenarioError(
             f"{fname}: reference.delta_amplitude = {ref.delta_amplitude:g} rad is not allowed "
             f"at {ref.delta_frequency:g} Hz; expected a yaw reference whose acceleration "
             "A (2 pi f)^2 is a finite number")
+
+
+def _engine_consistent(fname: str, sc: Scenario) -> None:
+    """An engine plant must be installed, and its step must divide Ts."""
+    why = engine_missing(sc.simulation.model)
+    if why:
+        raise ScenarioError(f"{fname}: simulation.model = {sc.simulation.model}: {why}")
+    ratio = sc.simulation.Ts / sc.mujoco.timestep
+    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        raise ScenarioError(f"{fname}: mujoco.timestep = {sc.mujoco.timestep:g} s is not "
+                            f"allowed with Ts = {sc.simulation.Ts:g} s; expected Ts / timestep "
+                            "a whole number >= 1")
 
 
 # ----------------------------------------------------------------------------- loading

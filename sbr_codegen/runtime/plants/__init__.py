@@ -29,6 +29,15 @@ ENGINES: tuple[str, ...] = ("mujoco",)
 NAMES: tuple[str, ...] = (*MODELS, *ENGINES)
 
 
+def engine_missing(name: str) -> str | None:
+    """Why engine plant ``name`` cannot run here (one line naming the extra), or None."""
+    if name == "mujoco":
+        from sbr_codegen.runtime.plants import mujoco
+
+        return mujoco.missing()
+    return None
+
+
 def make(sc: Any, p: np.ndarray) -> Any:
     """The plant of one run of scenario ``sc`` with true parameters ``p``: an object whose
     ``c`` is the ``sbr_plant`` struct and which keeps its buffers alive."""

@@ -1,0 +1,109 @@
+"""The MuJoCo model of the robot (MJCF), written from the parameter vector p.
+
+Every number comes from p (``generated/manifest.json``'s PARAM_NAMES order: the one table
+of ``derivation/symbols.py``, the rider included) and from the scenario's ``[mujoco]``
+settings (``defaults.toml`` gives each one's reason); the text is deterministic (fixed
+order, ``repr`` of each float), so the same p and settings give the same bytes.
+
+Bodies (MuJoCo frame: x forward, y left, z up; the body frame's origin is the axle):
+
+- ``body``: chassis and rider as one rigid body on a free joint. Mass M = M_V + M_R, COG
+  at L = (M_V h/2 + M_R c_R L_r) / M up the body axis (Eq 27). Pitch inertia about that
+  COG from the parts (the Lagrangian model's reading, ``derivation/lagrange.py``): the
+  chassis J_v about its own COG at h/2 (Eq 25), the rider a uniform rod of length L_r,
+  M_R L_r^2 / 12 about its COG at c_R L_r, each moved to L by the parallel-axis theorem.
+  Roll inertia: ``roll_inertia_factor`` x the pitch one (the paper is planar: no roll).
+  Yaw inertia: ``yaw_inertia_factor`` x the paper's J_delta = M D^2 / 12 (Eq 5).
+  One body, not two: MuJoCo checks the triangle inequality per body, and a rider rod
+  with L_r -> 0 but M_R > 0 would break it on its own.
+- ``wheel_left`` / ``wheel_right``: uniform discs (M_W, R) on hinges about +y at y = +-D/2:
+  spin inertia M_W R^2 / 2 (Eq 23), diametral M_W R^2 / 4 (a thin disc). Their geoms are
+  the only ones that touch the floor (the fall criterion, |theta_p| >= pi/2, is the
+  generated plants'; a chassis-floor contact would stop a fall earlier).
+- Motors (Eqs 28-31, 43-47, L_i = 0): ``<general>`` actuators on the hinges, torque
+  (K_m / r) v - (K_m K_e / r + K_f) omega with omega the hinge speed (the wheel relative
+  to the chassis, what a chassis-mounted motor turns), v the wheel's voltage; the bias is
+  declared ``biastype="affine"`` (MuJoCo's default "none" would drop it silently).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sbr_codegen.runtime.manifest import PARAM_NAMES
+
+
+def _f(v: float) -> str:
+    return repr(float(v))
+
+
+def _vec(*vs: float) -> str:
+    return " ".join(_f(v) for v in vs)
+
+
+def bodies(p: np.ndarray, settings: Any) -> dict[str, float]:
+    """The rigid-body numbers of the model from p: masses, the COG height L, the body's
+    inertias about its COG (roll, pitch, yaw) and the wheels' (diametral, spin)."""
+    v = dict(zip(PARAM_NAMES, map(float, p), strict=True))
+    M_V, M_R, h, L_r, c_R = v["M_V"], v["M_R"], v["h"], v["L_r"], v["c_R"]
+    M = M_V + M_R
+    L = (M_V * h / 2 + M_R * c_R * L_r) / M  # Eq 27
+    pitch = (v["J_v"] + M_V * (h / 2 - L) ** 2  # chassis about its COG (Eq 25), moved to L
+             + M_R * L_r**2 / 12 + M_R * (c_R * L_r - L) ** 2)  # rider rod, moved to L
+    yaw = settings.yaw_inertia_factor * M * v["D"] ** 2 / 12  # Eq 5
+    M_W, R = v["M_W"], v["R"]
+    return {"M": M, "L": L, "I_roll": settings.roll_inertia_factor * pitch, "I_pitch": pitch,
+            "I_yaw": yaw, "M_W": M_W, "I_wheel_spin": M_W * R**2 / 2,  # Eq 23
+            "I_wheel_diam": M_W * R**2 / 4}
+
+
+def mjcf(p: np.ndarray, settings: Any) -> str:
+    """The MJCF text of the robot with parameters ``p`` and ``[mujoco]`` settings."""
+    v = dict(zip(PARAM_NAMES, map(float, p), strict=True))
+    b = bodies(p, settings)
+    s = settings
+    R, D = v["R"], v["D"]
+    gain = v["K_m"] / v["r"]
+    damping = v["K_m"] * v["K_e"] / v["r"] + v["K_f"]
+    contact = (f'condim="{s.condim}" friction="{_vec(*s.friction)}" '
+               f'solref="{_vec(*s.solref)}" solimp="{_vec(*s.solimp)}"')
+    wheel_size = _f(R) if s.wheel_geom == "sphere" else _vec(R, s.wheel_half_width)
+    lines = [
+        '<mujoco model="sbr">',
+        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
+        f'  <option timestep="{_f(s.timestep)}" integrator="{s.integrator}" cone="{s.cone}" '
+        f'impratio="{_f(s.impratio)}" noslip_iterations="{s.noslip_iterations}" '
+        f'solver="{s.solver}" iterations="{s.iterations}" tolerance="{_f(s.tolerance)}" '
+        f'gravity="0 0 {_f(-v["g"])}"/>',
+        "  <worldbody>",
+        f'    <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="1" '
+        f'{contact}/>',
+        f'    <body name="body" pos="0 0 {_f(R)}">',
+        '      <freejoint name="root"/>',
+        f'      <inertial pos="0 0 {_f(b["L"])}" mass="{_f(b["M"])}" '
+        f'diaginertia="{_vec(b["I_roll"], b["I_pitch"], b["I_yaw"])}"/>',
+        f'      <geom name="chassis" type="capsule" fromto="0 0 0 0 0 {_f(v["h"])}" '
+        'size="0.03" contype="0" conaffinity="0"/>',
+    ]
+    if v["M_R"] > 0 and v["L_r"] > 0:
+        lines.append(f'      <geom name="rider" type="capsule" fromto="0 0 0 0 0 '
+                     f'{_f(v["L_r"])}" size="0.05" contype="0" conaffinity="0"/>')
+    for side, y in (("left", D / 2), ("right", -D / 2)):
+        lines += [
+            f'      <body name="wheel_{side}" pos="0 {_f(y)} 0">',
+            f'        <joint name="hinge_{side}" type="hinge" axis="0 1 0"/>',
+            f'        <inertial pos="0 0 0" mass="{_f(b["M_W"])}" '
+            f'diaginertia="{_vec(b["I_wheel_diam"], b["I_wheel_spin"], b["I_wheel_diam"])}"/>',
+            f'        <geom name="wheel_{side}" type="{s.wheel_geom}" size="{wheel_size}" '
+            + ('zaxis="0 1 0" ' if s.wheel_geom == "cylinder" else "")
+            + f'contype="1" conaffinity="0" {contact}/>',
+            "      </body>",
+        ]
+    lines += ["    </body>", "  </worldbody>", "  <actuator>"]
+    for side in ("left", "right"):
+        lines.append(f'    <general name="motor_{side}" joint="hinge_{side}" '
+                     f'gainprm="{_f(gain)}" biastype="affine" biasprm="0 0 {_f(-damping)}"/>')
+    lines += ["  </actuator>", "</mujoco>", ""]
+    return "\n".join(lines)

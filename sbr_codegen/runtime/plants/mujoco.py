@@ -1,0 +1,209 @@
+"""The MuJoCo twin as a plant: the MJCF of :mod:`.mjcf`, stepped in C (``csrc/mujoco_plant.c``).
+
+MuJoCo comes from the ``mujoco`` wheel (the ``mujoco`` extra): its ``libmujoco.so.<version>``
+and ``include/mujoco/`` are found without importing the Python package, and the plant's C
+is compiled against them into ``sbr_mujoco-<hash>.so`` beside the runtime library (same
+cache rules as :mod:`sbr_codegen.runtime.build`, the hash over the source, the generated
+header, the flags and the MuJoCo library's path), linked with an rpath to the wheel's
+folder: no system install. A compiled model is cached per MJCF text (a sweep over riders
+compiles one per rider); each run owns one ``mjData``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import importlib.util
+import os
+import subprocess
+import tempfile
+from collections import OrderedDict
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sbr_codegen.runtime import build
+from sbr_codegen.runtime.plants import mjcf
+from sbr_codegen.runtime.plants.generated import PlantC
+
+SOURCE = Path(__file__).resolve().parent / "csrc" / "mujoco_plant.c"
+EXTRA = "pip install 'sbr-codegen[mujoco]' (or make install)"
+MODEL_CACHE = 64  # compiled models kept (one per rider of a sweep; ~0.1 MB each)
+
+
+class MujocoMissing(RuntimeError):
+    """The ``mujoco`` extra is not installed."""
+
+
+class MujocoModelError(ValueError):
+    """MuJoCo refused the model written from these parameters and settings."""
+
+
+def wheel_folder() -> Path | None:
+    """The installed ``mujoco`` package's folder (with libmujoco.so.* and include/), or None."""
+    spec = importlib.util.find_spec("mujoco")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    folder = Path(next(iter(spec.submodule_search_locations)))
+    if not (folder / "include" / "mujoco" / "mujoco.h").is_file() or not _libmujoco(folder):
+        return None
+    return folder
+
+
+def _libmujoco(folder: Path) -> Path | None:
+    libs = sorted(folder.glob("libmujoco.so.*"))
+    return libs[-1] if libs else None
+
+
+def missing() -> str | None:
+    """Why the MuJoCo plant cannot run here (one line), or None if it can."""
+    if wheel_folder() is None:
+        return f"the MuJoCo plant needs the mujoco extra: {EXTRA}"
+    return None
+
+
+@cache
+def library() -> ctypes.CDLL:
+    """The compiled MuJoCo plant (built on first use, then cached by its hash)."""
+    folder = wheel_folder()
+    if folder is None:
+        raise MujocoMissing(missing())
+    libmj = _libmujoco(folder)
+    gen = build.generated_dir()
+    flags = (*build.OPTFLAGS, "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
+             f"-I{gen}", f"-I{folder / 'include'}")
+    link = (f"-L{folder}", f"-l:{libmj.name}", f"-Wl,-rpath,{folder}", "-lm")
+    h = hashlib.sha256(" ".join((*flags, *link)).encode())
+    for src in (SOURCE, gen / "sbr_paper.h"):
+        h.update(src.name.encode() + b"\0" + src.read_bytes())
+    path = build.build_dir() / f"sbr_mujoco-{h.hexdigest()[:16]}.so"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".so")
+        os.close(fd)
+        proc = subprocess.run([build.find_compiler(), *flags, "-o", tmp, str(SOURCE), *link],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            os.unlink(tmp)
+            raise RuntimeError(f"compiling the MuJoCo plant failed:\n{proc.stderr}")
+        for old in path.parent.glob("sbr_mujoco-*.so"):
+            old.unlink()
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, path)
+    lib = ctypes.CDLL(str(path))
+    vp, P = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
+    for fn, res, args in (("sbr_mj_model_new", vp, [ctypes.c_char_p, ctypes.c_int,
+                                                    ctypes.c_char_p, ctypes.c_int]),
+                          ("sbr_mj_model_free", None, [vp]), ("sbr_mj_run_new", vp, [vp]),
+                          ("sbr_mj_run_free", None, [vp]),
+                          ("sbr_mj_rest_height", ctypes.c_double, [vp]),
+                          ("sbr_mj_reset", ctypes.c_int, [vp, P]),
+                          ("sbr_mj_step", ctypes.c_int, [vp, P, P, P, ctypes.c_double, P]),
+                          ("sbr_mj_measure", None, [vp, P]), ("sbr_mj_data", vp, [vp]),
+                          ("sbr_mj_mjmodel", vp, [vp])):
+        f = getattr(lib, fn)
+        f.restype, f.argtypes = res, args
+    return lib
+
+
+class Model:
+    """One compiled MuJoCo model (freed when the last run using it is gone)."""
+
+    def __init__(self, xml: str, nsub: int):
+        lib = library()
+        err = ctypes.create_string_buffer(1000)
+        self._lib, self.xml, self.nsub = lib, xml, nsub
+        self.ptr = lib.sbr_mj_model_new(xml.encode(), nsub, err, len(err))
+        if not self.ptr:
+            reason = " ".join(err.value.decode(errors="replace").split())
+            raise MujocoModelError(f"MuJoCo refused the robot's model: {reason}")
+
+    @property
+    def rest_height(self) -> float:
+        """The axle height at rest on the (soft) floor [m]."""
+        return self._lib.sbr_mj_rest_height(self.ptr)
+
+    def __del__(self):
+        if getattr(self, "ptr", None):
+            self._lib.sbr_mj_model_free(self.ptr)
+            self.ptr = None
+
+
+_models: OrderedDict[tuple[str, int], Model] = OrderedDict()
+
+
+def model(xml: str, nsub: int) -> Model:
+    """The compiled model of ``xml`` (cached: the same text compiles once)."""
+    key = (xml, nsub)
+    if key in _models:
+        _models.move_to_end(key)
+        return _models[key]
+    m = _models[key] = Model(xml, nsub)
+    while len(_models) > MODEL_CACHE:
+        _models.popitem(last=False)
+    return m
+
+
+def steps_per_period(sc: Any) -> int:
+    """MuJoCo steps per controller period (the scenario's rules make it a whole number)."""
+    return max(1, round(sc.simulation.Ts / sc.mujoco.timestep))
+
+
+@dataclass(eq=False)
+class MujocoPlant:
+    """One run's MuJoCo plant: the sbr_plant struct, its own mjData, the model it steps."""
+
+    c: PlantC
+    model: Model
+    ctx: int
+
+    def reset(self, x0: np.ndarray) -> np.ndarray:
+        """Put the robot at ``x0``; the six states as measured there."""
+        x = np.ascontiguousarray(x0, float)
+        if self.model._lib.sbr_mj_reset(self.ctx, _ptr(x)):
+            raise FloatingPointError("MuJoCo could not start from this state")
+        return self.measure()
+
+    def step(self, u, d=(0.0, 0.0, 0.0), Ts: float = 0.0) -> tuple[np.ndarray, bool]:
+        """One controller period with ``u`` (and ``d``) held: the measured states, and
+        whether MuJoCo's state went bad."""
+        u, d = np.ascontiguousarray(u, float), np.ascontiguousarray(d, float)
+        x = np.empty(6)
+        bad = self.model._lib.sbr_mj_step(self.ctx, None, _ptr(u), _ptr(d), Ts, _ptr(x))
+        return x, bool(bad)
+
+    def measure(self) -> np.ndarray:
+        x = np.empty(6)
+        self.model._lib.sbr_mj_measure(self.ctx, _ptr(x))
+        return x
+
+    @property
+    def data_address(self) -> int:
+        """The address of this run's mjData (for the ``mujoco`` bindings in studies)."""
+        return self.model._lib.sbr_mj_data(self.ctx)
+
+    def __del__(self):
+        if getattr(self, "ctx", None):
+            self.model._lib.sbr_mj_run_free(self.ctx)
+            self.ctx = None
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def new_run(m: Model) -> MujocoPlant:
+    """A fresh run (its own mjData) of compiled model ``m``."""
+    lib = m._lib
+    ctx = lib.sbr_mj_run_new(m.ptr)
+    step = ctypes.cast(lib.sbr_mj_step, ctypes.c_void_p).value
+    reset = ctypes.cast(lib.sbr_mj_reset, ctypes.c_void_p).value
+    return MujocoPlant(PlantC(step, reset, ctx), m, ctx)
+
+
+def plant(sc: Any, p: np.ndarray) -> MujocoPlant:
+    """The MuJoCo plant of one run of ``sc`` with true parameters ``p``."""
+    return new_run(model(mjcf.mjcf(p, sc.mujoco), steps_per_period(sc)))
