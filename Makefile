@@ -9,12 +9,12 @@ MSTAMP  := $(VENV)/.mutate-stamp
 
 .PHONY: install test fuzz regenerate reproduce bench lint clean mutate
 
-# Create .venv and install the project (editable) with its dev extra; redone when
+# Create .venv and install the project (editable) with its dev extra and MuJoCo; redone when
 # pyproject.toml changes.
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev,distributed,control]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control,mujoco]'
 	touch $(STAMP)
 
 # Install the project into .venv.
@@ -53,7 +53,7 @@ bench: install
 # prints the score per module. Long: MODULES=metrics,scenario for a subset, MUTATE_ARGS=--all
 # to include the audit, --hand-only / --no-hand for one half.
 $(MSTAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[dev,distributed,control,mutate]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control,mujoco,mutate]'
 	touch $(MSTAMP)
 
 mutate: $(MSTAMP)

@@ -26,6 +26,7 @@ from sbr_codegen.cli.args import (
 from sbr_codegen.report import animation, files, plots, reproduce_md
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import KNOWN
+from sbr_codegen.runtime.plants import NAMES as PLANTS
 from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
 from sbr_codegen.runtime.sim import Run
 from sbr_codegen.studies import cases, table7
@@ -41,6 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controllers", type=controller_list,
                    help=f"controllers to run (default every one with gains: {','.join(KNOWN)}"
                         "); ESMC and SMC always, for the paper's comparison")
+    p.add_argument("--model", choices=PLANTS,
+                   help="the plant of every case (default the scenarios': paper; mujoco: the "
+                        "MuJoCo twin, the mujoco extra)")
     p.add_argument("--jobs", type=integer_in(1, MAX_THREADS, "a number of processes"),
                    default=min(os.cpu_count() or 1, MAX_THREADS),
                    help="processes for the cases (default: one per core)")
@@ -80,17 +84,18 @@ def run(args: argparse.Namespace) -> int:
     if args.controllers and not set(CONTROLLERS) <= set(args.controllers):
         raise UsageError(f"--controllers {','.join(args.controllers)}: reproduce needs "
                          f"{' and '.join(CONTROLLERS)} (the paper's comparison)")
-    origin = None if args.duration is None else f"--duration {args.duration:g}"
+    changes = {k: v for k, v in (("duration", args.duration), ("model", args.model))
+               if v is not None}
+    origin = " ".join(f"--{k} {v:g}" if isinstance(v, float) else f"--{k} {v}"
+                      for k, v in changes.items()) or None
     scenarios = {}
     for n in args.cases:  # default: every controller that has its gains (designed or set)
         sc = load_case(n)
         every = [c for c, k in KNOWN.items() if k.designed or c in sc.gains]
         scenarios[n] = sc.with_changes(origin, controllers=args.controllers or every,
-                                       **({} if args.duration is None
-                                          else {"duration": args.duration}))
+                                       **changes)
     calibrated = {n: load_case(n, args.defaults).with_changes(
-        origin, controllers=list(CONTROLLERS),
-        **({} if args.duration is None else {"duration": args.duration}))
+        origin, controllers=list(CONTROLLERS), **changes)
         for n in args.cases} if args.defaults else {}
     work = cases.reproduce_work(scenarios, args.duration, args.jobs)
     parts = [work, table7.work(scenarios)]

@@ -18,7 +18,7 @@ from sbr_codegen.cli.args import (
 )
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime import limits
-from sbr_codegen.runtime.manifest import MODELS
+from sbr_codegen.runtime.plants import NAMES as PLANTS
 from sbr_codegen.runtime.scenario import load, load_case
 from sbr_codegen.studies import cases
 
@@ -30,7 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, help="output folder (default results/caseN)")
     p.add_argument("--duration", type=setting("simulation", "duration"),
                    help="override the duration [s]")
-    p.add_argument("--model", choices=MODELS, help="override the plant model")
+    p.add_argument("--model", choices=PLANTS, help="override the plant model (mujoco: the "
+                   "MuJoCo twin, the mujoco extra)")
     p.add_argument("--controllers", type=controller_list,
                    help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
     p.add_argument("--defaults", type=Path, metavar="FILE",

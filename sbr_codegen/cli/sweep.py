@@ -24,6 +24,7 @@ from sbr_codegen.cli.args import (
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import controller
+from sbr_codegen.runtime.plants import NAMES as PLANTS
 from sbr_codegen.runtime.scenario import load, load_case
 from sbr_codegen.runtime.textfile import show
 from sbr_codegen.studies import sweep
@@ -40,6 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
     p.add_argument("--duration", type=setting("simulation", "duration"), default=10.0,
                    help="run length [s]")
+    p.add_argument("--model", choices=PLANTS,
+                   help="the plant (default the scenario's; mujoco: the MuJoCo twin)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--case", type=case_number, default=1,
                      help="base scenario: paper case (default 1)")
@@ -58,9 +61,11 @@ def run(args: argparse.Namespace) -> int:
     base = load(args.scenario, args.defaults) if args.scenario else \
         load_case(args.case, args.defaults)
     origin = f"--duration {args.duration:g}" + (
-        f" --controllers {','.join(args.controllers)}" if args.controllers else "")
+        f" --controllers {','.join(args.controllers)}" if args.controllers else "") + (
+        f" --model {args.model}" if args.model else "")
     sc = base.with_changes(origin, duration=args.duration, **(
-        {"controllers": args.controllers} if args.controllers else {}))
+        {"controllers": args.controllers} if args.controllers else {}), **(
+        {"model": args.model} if args.model else {}))
     what = f"--mr {args.mr.count} x --lr {args.lr.count} points"
     limits.check(sweep.work(sc, args.mr.count, args.lr.count, what), sc.limits,
                  f"{sc.source} with {origin}",

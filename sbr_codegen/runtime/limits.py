@@ -4,7 +4,8 @@ runs, and refused beyond the scenario's ``[limits]`` in one line that gives the 
 The limits are settings of the scenario (section ``[limits]``, defaults in
 ``scenarios/defaults.toml`` with their reasons). A run of ``n = round(duration / Ts)``
 controller periods costs ``n`` periods and ``n * (substeps + ekf_substeps)`` RK4 steps
-(the plant's and the EKF prediction's); keeping its
+(the plant's and the EKF prediction's; an engine plant's steps per period instead of
+``substeps``, :func:`sbr_codegen.runtime.plants.steps_per_period`); keeping its
 time series (``simulate``, ``reproduce``, ``audit``) costs :data:`KEPT_BYTES_PER_STEP`
 per period, a run that keeps only its summary (sweeps, ``simulate --summary-only``) its
 input signals only. Parts of a command that run one after another add their periods;
@@ -16,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sbr_codegen.runtime import plants
 from sbr_codegen.runtime.scenario import Limits, Scenario, ScenarioError
 
 #: One controller period without the plant (SMC, EKF, driver) and one plant RK4 step on
@@ -67,10 +69,11 @@ def runs(sc: Scenario, n_runs: int, kept: int = 0, what: str | None = None) -> W
     """``n_runs`` runs of ``sc`` one after another, ``kept`` of them holding their time
     series at the same time (0: summaries only)."""
     n, sim = periods(sc), sc.simulation
-    rk4 = sim.substeps + sim.ekf_substeps
+    plant = plants.steps_per_period(sc)
+    rk4 = plant + sim.ekf_substeps
     what = what or (f"{n_runs} run{'s' * (n_runs != 1)} of simulation.duration = "
                     f"{sim.duration:g} s at Ts = {sim.Ts:g} s ({_count(n)} periods, "
-                    f"{sim.substeps} + {sim.ekf_substeps} substeps)")
+                    f"{plant} + {sim.ekf_substeps} substeps)")
     return Work(what, n, n * rk4, n * n_runs, n * rk4 * n_runs,
                 signal_bytes(sc) + kept * n * KEPT_BYTES_PER_STEP)
 

@@ -38,6 +38,14 @@ def engine_missing(name: str) -> str | None:
     return None
 
 
+def steps_per_period(sc: Any) -> int:
+    """Plant steps per controller period: the RK4 substeps of a generated model, or
+    Ts / timestep MuJoCo steps (a whole number by the scenario's rules)."""
+    if sc.simulation.model == "mujoco":
+        return max(1, round(sc.simulation.Ts / sc.mujoco.timestep))
+    return sc.simulation.substeps
+
+
 def make(sc: Any, p: np.ndarray) -> Any:
     """The plant of one run of scenario ``sc`` with true parameters ``p``: an object whose
     ``c`` is the ``sbr_plant`` struct and which keeps its buffers alive."""

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime import build
-from sbr_codegen.runtime.plants import mjcf
+from sbr_codegen.runtime.plants import mjcf, steps_per_period
 from sbr_codegen.runtime.plants.generated import PlantC
 
 SOURCE = Path(__file__).resolve().parent / "csrc" / "mujoco_plant.c"
@@ -145,11 +145,6 @@ def model(xml: str, nsub: int) -> Model:
     while len(_models) > MODEL_CACHE:
         _models.popitem(last=False)
     return m
-
-
-def steps_per_period(sc: Any) -> int:
-    """MuJoCo steps per controller period (the scenario's rules make it a whole number)."""
-    return max(1, round(sc.simulation.Ts / sc.mujoco.timestep))
 
 
 @dataclass(eq=False)
