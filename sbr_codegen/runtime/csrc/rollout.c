@@ -51,12 +51,13 @@ typedef struct {
 /* A plant (runtime/plants/): whatever advances the true state one controller period
  * given the held voltages. step(ctx, x, u, d, Ts, x_next) writes the six states after Ts
  * from x (a stateful plant, e.g. a physics engine, advances its own state and writes its
- * measurement of the six states); reset(ctx, x0) puts it at the initial state before the
- * first period (NULL for a stateless plant). ctx is the run's own (one per run, so batches
+ * measurement of the six states); reset(ctx, x0, x) puts it at the initial state before
+ * the first period and writes what it measures there into x, the state the first period
+ * starts from (NULL for a stateless plant: x = x0). ctx is the run's own (one per run, so batches
  * on threads share nothing mutable). Both return 0 on success. */
 typedef int (*sbr_plant_step_fn)(void *ctx, const double *x, const double *u, const double *d,
                                  double Ts, double *x_next);
-typedef int (*sbr_plant_reset_fn)(void *ctx, const double *x0);
+typedef int (*sbr_plant_reset_fn)(void *ctx, const double *x0, double *x);
 typedef struct {
   sbr_plant_step_fn step;
   sbr_plant_reset_fn reset;
@@ -195,7 +196,7 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
   double x[NX], xa[NXA], P[NXA * NXA], u[2], S[2];
   memcpy(x, x0, sizeof x);
   memcpy(xa, xa0, sizeof xa);
-  int failed = c->plant.reset ? c->plant.reset(c->plant.ctx, x0) : 0; /* falls at once */
+  int failed = c->plant.reset ? c->plant.reset(c->plant.ctx, x0, x) : 0; /* falls at once */
   memcpy(P, P0, sizeof P);
   sbr_summary s = {0};
   s.last_outside_band = -1;

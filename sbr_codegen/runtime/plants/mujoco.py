@@ -100,7 +100,9 @@ def library() -> ctypes.CDLL:
                           ("sbr_mj_model_free", None, [vp]), ("sbr_mj_run_new", vp, [vp]),
                           ("sbr_mj_run_free", None, [vp]),
                           ("sbr_mj_rest_height", ctypes.c_double, [vp]),
-                          ("sbr_mj_reset", ctypes.c_int, [vp, P]),
+                          ("sbr_mj_reset", ctypes.c_int, [vp, P, P]),
+                          ("sbr_mj_derivative", None, [vp, P, P, P]),
+                          ("sbr_mj_energy", ctypes.c_double, [vp]),
                           ("sbr_mj_step", ctypes.c_int, [vp, P, P, P, ctypes.c_double, P]),
                           ("sbr_mj_measure", None, [vp, P]), ("sbr_mj_data", vp, [vp]),
                           ("sbr_mj_mjmodel", vp, [vp])):
@@ -157,10 +159,22 @@ class MujocoPlant:
 
     def reset(self, x0: np.ndarray) -> np.ndarray:
         """Put the robot at ``x0``; the six states as measured there."""
-        x = np.ascontiguousarray(x0, float)
-        if self.model._lib.sbr_mj_reset(self.ctx, _ptr(x)):
+        x0, x = np.ascontiguousarray(x0, float), np.empty(6)
+        if self.model._lib.sbr_mj_reset(self.ctx, _ptr(x0), _ptr(x)):
             raise FloatingPointError("MuJoCo could not start from this state")
-        return self.measure()
+        return x
+
+    def derivative(self, x: np.ndarray, u) -> np.ndarray:
+        """d/dt of the six measured states at ``x`` (placed on the floor, rolling) with
+        ``u`` held: MuJoCo's accelerations read as the paper's (this run's data is
+        overwritten)."""
+        x, u, out = np.ascontiguousarray(x, float), np.ascontiguousarray(u, float), np.empty(6)
+        self.model._lib.sbr_mj_derivative(self.ctx, _ptr(x), _ptr(u), _ptr(out))
+        return out
+
+    def energy(self) -> float:
+        """Kinetic + gravitational energy of the state now [J]."""
+        return self.model._lib.sbr_mj_energy(self.ctx)
 
     def step(self, u, d=(0.0, 0.0, 0.0), Ts: float = 0.0) -> tuple[np.ndarray, bool]:
         """One controller period with ``u`` (and ``d``) held: the measured states, and
@@ -202,3 +216,30 @@ def new_run(m: Model) -> MujocoPlant:
 def plant(sc: Any, p: np.ndarray) -> MujocoPlant:
     """The MuJoCo plant of one run of ``sc`` with true parameters ``p``."""
     return new_run(model(mjcf.mjcf(p, sc.mujoco), steps_per_period(sc)))
+
+
+#: Central-difference steps of :func:`linearize`: states (rad, rad/s, m, m/s, rad, rad/s)
+#: and volts. The derivative is smooth at the upright (the contacts stay closed), so the
+#: truncation error h^2 f''' / 6 is below 1e-10 of the entries at 1e-6; a volt enters
+#: linearly (the motor torque is affine in v), so any step is exact.
+FD_STATE_STEP, FD_INPUT_STEP = 1e-6, 1e-3
+
+
+def linearize(sc: Any, p: np.ndarray, x0: np.ndarray | None = None,
+              u0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time (A, B) of the MuJoCo twin at ``x0``, ``u0`` (default the upright at
+    rest): central differences of :meth:`MujocoPlant.derivative`, the accelerations MuJoCo
+    solves at each placed state (contacts included), in the paper's six states."""
+    x0 = np.zeros(6) if x0 is None else np.asarray(x0, float)
+    u0 = np.zeros(2) if u0 is None else np.asarray(u0, float)
+    run = plant(sc, p)
+    A, B = np.empty((6, 6)), np.empty((6, 2))
+    for i in range(6):
+        e = np.zeros(6)
+        e[i] = FD_STATE_STEP
+        A[:, i] = (run.derivative(x0 + e, u0) - run.derivative(x0 - e, u0)) / (2 * e[i])
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = FD_INPUT_STEP
+        B[:, j] = (run.derivative(x0, u0 + e) - run.derivative(x0, u0 - e)) / (2 * e[j])
+    return A, B

@@ -213,11 +213,49 @@ void sbr_mj_run_free(sbr_mj_run *r) {
   free(r);
 }
 
-/* The sbr_plant reset: the robot at x0, resting on the floor. */
-int sbr_mj_reset(void *ctx, const double *x0) {
+/* The sbr_plant reset: the robot at x0, resting on the floor; x its measured states. */
+int sbr_mj_reset(void *ctx, const double *x0, double *x) {
   sbr_mj_run *r = ctx;
   place(r, x0, r->mm->z_rest);
+  measure(r, x);
   return bad_count(r->d) != 0;
+}
+
+/* The measured states' time derivative at the placed state x with voltages u held:
+ * (theta_p_dot, theta_p_ddot, x_wm_dot, x_wm_ddot, delta_dot, delta_ddot) from MuJoCo's
+ * accelerations (mj_forward: the contact forces solved at this state). With a = the axle
+ * and omega, alpha the body's angular velocity and acceleration (world), theta_p_ddot =
+ * alpha . a (omega . (omega x a) = 0), x_wm_ddot = R (mean hinge acceleration +
+ * theta_p_ddot), delta_ddot = -alpha . z. */
+void sbr_mj_derivative(void *ctx, const double *x, const double *u, double *xdot) {
+  sbr_mj_run *r = ctx;
+  const sbr_mj_model *mm = r->mm;
+  mjData *d = r->d;
+  place(r, x, mm->z_rest);
+  d->ctrl[0] = 0.5 * (u[0] + u[1]); /* Eqs 50-51 */
+  d->ctrl[1] = 0.5 * (u[0] - u[1]);
+  mj_forward(mm->m, d);
+  double xm[9], a[3], f[3], zb[3], alpha[3], meas[NX];
+  frames(d, mm, xm, a, f, zb);
+  mju_mulMatVec3(alpha, xm, d->qacc + mm->vroot + 3);
+  measure(r, meas);
+  double thdd = alpha[0] * a[0] + alpha[1] * a[1] + alpha[2] * a[2];
+  double qdd = 0.5 * (d->qacc[mm->vhinge[0]] + d->qacc[mm->vhinge[1]]);
+  xdot[X_TH] = meas[X_THD];
+  xdot[X_THD] = thdd;
+  xdot[X_X] = meas[X_XD];
+  xdot[X_XD] = mm->R * (qdd + thdd);
+  xdot[X_DE] = meas[X_DED];
+  xdot[X_DED] = -alpha[2];
+}
+
+/* Kinetic + gravitational energy of the run's state now [J]. */
+double sbr_mj_energy(void *ctx) {
+  sbr_mj_run *r = ctx;
+  mj_forward(r->mm->m, r->d);
+  mj_energyPos(r->mm->m, r->d);
+  mj_energyVel(r->mm->m, r->d);
+  return r->d->energy[0] + r->d->energy[1];
 }
 
 /* The sbr_plant step: nsub MuJoCo steps with the voltages u and disturbances d held; x
