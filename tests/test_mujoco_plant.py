@@ -2,11 +2,12 @@
 linearisation, the signs of its input responses, its energy, its measurements.
 
 MuJoCo's contacts are soft: the floor gives way by ``pen`` (3e-5 m under these robots) and
-MuJoCo puts the contact point half-way into it, so the wheel rolls on a radius R - pen/2 and
-the friction constraint, which drives the apparent slip v pen / (2R) at that point to zero
-with its damping b = 2 / (d_max timeconst) (MuJoCo's solref -> reference acceleration),
-brakes a rolling wheel at the rate b pen / (2R) (0.04 1/s here). These two numbers are
-the tolerances below.
+MuJoCo puts the contact point half-way into it, so the wheel rolls on R - pen/2 while the
+encoders count R per radian (the plant places its states rolling on that radius). Every
+lever through the contact (traction force = torque / (R - pen/2), the travel per wheel
+turn) is off by pen / (2R) relative (8e-5 to 1.6e-4 here): twice that is the tolerance of
+the linearisation. Without noslip the friction constraint is soft too and lets the wheel
+creep (1e-3 to 2e-2 relative in the damping entries); the defaults switch noslip on.
 """
 
 import numpy as np
@@ -30,12 +31,10 @@ def sc():
     return load_case(1).with_changes(model="mujoco")
 
 
-def _contact(sc, p) -> tuple[float, float]:
-    """(pen / R, b pen / (2R)): the contact's relative lever error and its creep damping."""
+def _lever(sc, p) -> float:
+    """pen / (2R): the contact's relative lever error."""
     R = p[g.PARAM_NAMES.index("R")]
-    pen = R - mj.model(mjcf.mjcf(p, sc.mujoco), 1).rest_height
-    b = 2 / (sc.mujoco.solimp[1] * sc.mujoco.solref[0])
-    return pen / R, b * pen / (2 * R)
+    return (R - mj.model(mjcf.mjcf(p, sc.mujoco), 1).rest_height) / (2 * R)
 
 
 @pytest.mark.parametrize("rider", RIDERS)
@@ -43,28 +42,34 @@ def test_linearisation_matches_the_lagrangian_relative_model(sc, rider):
     p = g.params(M_R=rider[0], L_r=rider[1])
     A, B = mj.linearize(sc, p)
     Al, Bl, _ = g.model("lagrangian_relative").dynamics_jacobians(ZERO6, ZERO2, p, ZERO3)
-    lever, creep = _contact(sc, p)
-    assert 0 < lever < 5e-4 and 0 < creep < 0.1  # the contact is as stiff as stated
-    # Kinematic rows are exact; zero entries stay zero (central differences: ~1e-9).
+    lever = _lever(sc, p)
+    assert 0 < lever < 2e-4  # the contact is as stiff as stated
+    # Kinematic rows are exact; zero entries stay zero (central differences: ~1e-8).
     for i in (0, 2, 4):
         np.testing.assert_allclose(A[i], Al[i], atol=1e-9)
     np.testing.assert_allclose(A[Al == 0], 0, atol=1e-6)
     np.testing.assert_allclose(B[Bl == 0], 0, atol=1e-6)
-    # Pitch and travel (rows 1, 3): every lever through the contact is off by pen/(2R),
-    # twice that allowed; the x_wm_dot column also carries the creep damping.
-    for j in (0, 1):
-        np.testing.assert_allclose(A[[1, 3], j], Al[[1, 3], j], rtol=2 * lever)
+    # Pitch and travel (rows 1, 3): every lever through the contact is off by pen/(2R).
+    np.testing.assert_allclose(A[[1, 3]], Al[[1, 3]], rtol=2 * lever, atol=1e-6)
     np.testing.assert_allclose(B[[1, 3], 0], Bl[[1, 3], 0], rtol=2 * lever)
-    np.testing.assert_allclose(A[[1, 3], 3], Al[[1, 3], 3], atol=creep)
     # Yaw: MuJoCo's wheels are discs with a diametral inertia M_W R^2 / 4 each, which the
     # planar model lacks; with it the yaw inertia scales by J / (J + M_W R^2 / 2).
     J = mjcf.bodies(p, sc.mujoco)["I_yaw"] + _wheel_yaw_share(p)
     ratio = J / (J + p[g.PARAM_NAMES.index("M_W")] * p[0] ** 2 / 2)
     np.testing.assert_allclose(B[5, 1], ratio * Bl[5, 1], rtol=2 * lever)
-    np.testing.assert_allclose(A[5, 5], ratio * Al[5, 5], atol=creep)
-    # The unstable pole: a perturbation of size `creep` in one row moves it by less.
+    np.testing.assert_allclose(A[5, 5], ratio * Al[5, 5], rtol=2 * lever)
+    # The unstable pole moves by no more than the entries do.
     pole, pole_l = (np.linalg.eigvals(a).real.max() for a in (A, Al))
-    assert abs(pole - pole_l) <= creep, (pole, pole_l)
+    assert abs(pole - pole_l) <= 2 * lever * pole_l, (pole, pole_l)
+
+
+def test_without_noslip_the_wheels_creep(sc):
+    """The reason for noslip (defaults.toml): without it the damping entries are off by far
+    more than the lever error."""
+    p = g.params()
+    A, _ = mj.linearize(sc.with_changes(noslip_iterations=0), p)
+    Al, _, _ = g.model("lagrangian_relative").dynamics_jacobians(ZERO6, ZERO2, p, ZERO3)
+    assert np.abs(A[3, 3] / Al[3, 3] - 1) > 20 * _lever(sc, p)
 
 
 def _wheel_yaw_share(p) -> float:
@@ -137,7 +142,7 @@ def test_energy_is_conserved_without_motors_up_to_the_integrator_and_the_contact
     integrator_error = abs(dE - dE_half) * 2**order / (2**order - 1)
     weight = (p[g.PARAM_NAMES.index("M_V")] + 80.0 + 2 * p[g.PARAM_NAMES.index("M_W")]) * \
         p[g.PARAM_NAMES.index("g")]
-    floor = weight * _contact(s, p)[0] * p[0] / 2
+    floor = weight * _lever(s, p) * p[0]  # M g pen / 2
     assert abs(dE) <= integrator_error + floor, (dE, integrator_error, floor)
     # and a motor with back-EMF only takes energy out (a passive, relative-speed EMF)
     assert _energy_change(s, g.params(M_R=80.0, L_r=1.8), x0) < dE - floor

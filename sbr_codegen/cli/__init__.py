@@ -34,6 +34,7 @@ COMMANDS: dict[str, str] = {
     "bench": "benchmarks: generated code against a NumPy baseline",
     "export": "the ESMC controller step as a C99 package for a microcontroller",
     "calibrate": "fit the settings the paper leaves open to the numbers it reports",
+    "crosscheck": "the MuJoCo twin beside the generated models: do the conclusions hold?",
 }
 
 

@@ -125,7 +125,11 @@ static void place(sbr_mj_run *r, const double *x0, double z) {
   d->qpos[mm->qroot + 0] = 0;
   d->qpos[mm->qroot + 1] = 0;
   d->qpos[mm->qroot + 2] = z;
-  double v = x0[X_XD], psid = -x0[X_DED], w[3] = {-s * x0[X_THD], c * x0[X_THD], psid};
+  /* Rolling without slip on the soft floor: MuJoCo's contact point sits half the
+   * penetration inside the wheel, so the wheel rolls on R_eff = R - pen/2 while the
+   * encoders count R per radian (Eqs 14-15): ground speed = x_wm_dot R_eff / R. */
+  double R_eff = mm->R - 0.5 * (mm->R - z), ground = R_eff / mm->R;
+  double v = x0[X_XD] * ground, psid = -x0[X_DED], w[3] = {-s * x0[X_THD], c * x0[X_THD], psid};
   d->qvel[mm->vroot + 0] = c * v; /* the axle moves along the heading (1, 0, 0) rotated */
   d->qvel[mm->vroot + 1] = s * v;
   d->qvel[mm->vroot + 2] = 0;
@@ -133,7 +137,8 @@ static void place(sbr_mj_run *r, const double *x0, double z) {
   mju_quat2Mat(mat, quat);
   mju_mulMatTVec3(d->qvel + mm->vroot + 3, mat, w); /* world -> local */
   for (int i = 0; i < 2; ++i) /* left wheel (i = 0) runs ahead when delta grows */
-    d->qvel[mm->vhinge[i]] = (v + (i ? -1 : 1) * 0.5 * mm->D * x0[X_DED]) / mm->R - x0[X_THD];
+    d->qvel[mm->vhinge[i]] = (v + (i ? -1 : 1) * 0.5 * mm->D * x0[X_DED]) / R_eff -
+                             x0[X_THD];
   r->offset = mm->R * th - x0[X_X];
   r->delta = x0[X_DE];
   mj_forward(mm->m, d);
