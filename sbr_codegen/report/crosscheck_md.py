@@ -132,7 +132,10 @@ def _get(r: C.Crosscheck, name: str, case: int, ctrl: str) -> C.Outcome | None:
 def findings(r: C.Crosscheck) -> list[str]:
     """What differs and which switch accounts for it, in words, from the numbers."""
     out = []
-    g = (lambda name, case, ctrl: _get(r, name, case, ctrl))
+
+    def g(name: str, case: int, ctrl: str) -> C.Outcome | None:
+        return _get(r, name, case, ctrl)
+
     smc = [g(n, 1, "SMC") for n in ("paper", "lagrangian", "lagrangian_relative", "mujoco",
                                     "mujoco_no_yaw_manoeuvre",
                                     "lagrangian_relative_no_yaw_manoeuvre", "mujoco_creep",

@@ -55,6 +55,10 @@ def _library(folder: Path) -> ctypes.CDLL:
     return c
 
 
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
 def firmware(folder: Path, sc: Scenario, case: int = 1) -> Firmware:
     """Run the double export in ``folder`` against MuJoCo through ``sc`` (its true rider,
     x0, reference, Ts; no noise, no disturbance), and the compiled ESMC the same way."""
@@ -66,11 +70,9 @@ def firmware(folder: Path, sc: Scenario, case: int = 1) -> Firmware:
     ref = np.ascontiguousarray(reference_signal(sc, n))
     plant = mj.plant(sc, sim.p_true(sc))
     y, u, est = plant.reset(sc.x0), np.zeros(2), np.zeros(2)
-    P = ctypes.POINTER(ctypes.c_double)
-    ptr = (lambda a: a.ctypes.data_as(P))
     theta, volts, fell_at, zero_d = [y[0]], [], None, np.zeros(3)
     for k in range(n):
-        if lib.sbr_esmc_step(state, ptr(y), ptr(ref[k]), ptr(u)):
+        if lib.sbr_esmc_step(state, _ptr(y), _ptr(ref[k]), _ptr(u)):
             fell_at = (k + 1) * Ts
             break
         y, bad = plant.step(u, zero_d, Ts)
@@ -79,7 +81,7 @@ def firmware(folder: Path, sc: Scenario, case: int = 1) -> Firmware:
             break
         theta.append(y[0])
         volts.append(u[0])
-    lib.sbr_esmc_estimate(state, ptr(est))
+    lib.sbr_esmc_estimate(state, _ptr(est))
     run = sim.simulate(sc, "ESMC")
     m = min(len(theta), len(run.x))
     k = min(len(volts), len(run.u))
