@@ -30,7 +30,7 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert set(res["ratio_to_target"]) == set(bench.TARGETS)
     for key in ("speedup_vs_baseline", "reproduce_seconds", "peak_memory_mb",
                 "python_us_per_call", "sweep_10000x10s_seconds_projected", "substeps",
-                "convergence", "reproduce_wall_seconds"):
+                "convergence", "reproduce_wall_seconds", "mujoco"):
         assert key in res
     face = res["python_face"]
     for tool in ("compiled", "lambdify", "casadi_function"):
@@ -43,6 +43,10 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert set(conv["smallest_within_tolerance"]) == {"substeps", "ekf_substeps"}
     assert set(res["reproduce_profile_seconds"]) == {"simulate", "metrics", "files", "figures",
                                                      "sweep"}
+    mj = res["mujoco"]
+    if "missing" not in mj:
+        assert set(mj["us_per_period"]) == {"generated_paper", "mujoco"}
+        assert [r["timestep"] for r in mj["timestep_study"]["candidates"]][0] == 0.001
     assert all(math.isfinite(v) for v in _numbers(res))
     for key in ("us_per_step", "sweep_runs_per_second", "c_ns_per_call", "python_us_per_call",
                 "us_per_step_by_controller", "reproduce_profile_seconds"):

@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
             f"{f['batch_points']} [ns/point] " + ", ".join(
             f"{k} {v:.0f}" for k, v in row["batch_ns_per_point"].items()))
     _print_convergence(res["convergence"])
+    _print_mujoco(res["mujoco"])
     print("measured / target: " + ", ".join(f"{k} {v:.2f}" for k, v in
                                              res["ratio_to_target"].items() if v is not None))
     return 0
@@ -69,6 +70,26 @@ def _print_convergence(conv: dict) -> None:
                   f"falls {'yes' if w['same_fall'] else 'no'} -> "
                   f"{'within' if w['within_tolerance'] else 'outside'} tolerance")
     print(f"  smallest within tolerance: {conv['smallest_within_tolerance']}")
+
+
+def _print_mujoco(mj: dict) -> None:
+    """µs per period on MuJoCo beside the generated plant, and the timestep study."""
+    if "missing" in mj:
+        print(f"MuJoCo: not measured ({mj['missing']})")
+        return
+    u, ts = mj["us_per_period"], mj["timestep_study"]
+    print(f"controller period [µs CPU] (ESMC + EKF, case 1): generated paper plant "
+          f"{u['generated_paper']:.2f}, MuJoCo {u['mujoco']:.2f}")
+    print(f"MuJoCo timestep study (case 1, {ts['duration']:g} s, against "
+          f"{ts['reference'][0]} at {ts['reference'][1] * 1e3:g} ms; MuJoCo vs the relative Lagrangian model "
+          f"differ by {ts['model_difference_theta_p']:.1e} rad in theta_P):")
+    for r in ts["candidates"]:
+        smc = r["SMC"]
+        fell = "" if smc["fell_at"] is None else f", SMC falls at {smc['fell_at']:.3f} s " \
+            f"(reference {smc['reference_fell_at']:.3f} s)"
+        print(f"  {r['integrator']} {r['timestep'] * 1e3:g} ms: {r['us_per_period']:.1f} µs, "
+              f"ESMC theta_P error {r['ESMC']['theta_p_error_max']:.1e} rad "
+              f"({r['ESMC_error_over_model_difference']:.2f} of the model difference){fell}")
 
 
 def _s(seconds: float | None) -> str:

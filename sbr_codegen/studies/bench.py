@@ -28,11 +28,13 @@ from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import CONTROLLERS, load_case
 from sbr_codegen.studies import export_bench
 from sbr_codegen.studies.bench_controllers import controller_figures
+from sbr_codegen.studies.bench_mujoco import mujoco_figures
 from sbr_codegen.studies.convergence import convergence_study
 
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
            "speedup_vs_baseline": 100.0, "sweep_10000x10s_seconds": 120.0,
-           "regenerate_seconds": 30.0, "derive_and_check_seconds": 20.0}
+           "regenerate_seconds": 30.0, "derive_and_check_seconds": 20.0,
+           "mujoco_us_per_period": 10.0}
 
 
 def _subprocess_seconds(code: str) -> float:
@@ -105,6 +107,7 @@ def run_bench(quick: bool = False) -> dict:
     res["python_face"] = face_costs.python_face(reps, res["c_ns_per_call"])
     res["convergence"] = convergence_study(
         [cases[0].with_changes(duration=1.0)] if quick else None)
+    res["mujoco"] = mujoco_figures(reps, quick)
     res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     measured = {"rollout_us_per_step": res["us_per_step"]["rollout"],
                 "reproduce_seconds": res["reproduce_seconds"],
@@ -112,7 +115,8 @@ def run_bench(quick: bool = False) -> dict:
                 "speedup_vs_baseline": res["speedup_vs_baseline"],
                 "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"],
                 "regenerate_seconds": res["regenerate_seconds"],
-                "derive_and_check_seconds": res["derive_and_check_seconds"]}
+                "derive_and_check_seconds": res["derive_and_check_seconds"],
+                "mujoco_us_per_period": res["mujoco"].get("us_per_period", {}).get("mujoco")}
     res["ratio_to_target"] = {k: None if v is None else v / TARGETS[k]
                               for k, v in measured.items()}
     return res
