@@ -1,0 +1,94 @@
+"""`sbr-codegen crosscheck` and `--model mujoco` through the command line: the JSON shape,
+strict JSON, the refusals (the same limits; the missing extra named in one line)."""
+
+import json
+
+import pytest
+
+from sbr_codegen.cli import main
+from sbr_codegen.runtime.plants import mujoco as mj
+
+needs_mujoco = pytest.mark.skipif(mj.missing() is not None, reason=str(mj.missing()))
+
+
+def _strict(text: str) -> dict:
+    return json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+
+
+@needs_mujoco
+def test_crosscheck_writes_its_report_and_the_promised_json(tmp_path, capsys):
+    out = tmp_path / "cc"
+    assert main(["crosscheck", "--out", str(out), "--json", "--duration", "6",
+                 "--cases", "1,5"]) == 0
+    res = _strict(capsys.readouterr().out)
+    assert res == _strict((out / "crosscheck.json").read_text())
+    assert [(r["M_R"], r["L_r"]) for r in res["riders"]] == [(0.0, 0.0), (80.0, 1.8),
+                                                             (200.0, 3.0)]
+    for r in res["riders"]:
+        assert set(r["unstable_pole"]) == {"paper", "lagrangian", "lagrangian_relative",
+                                           "mujoco"}
+        # MuJoCo's pole is the physical models', not the paper's (which counts the rider
+        # twice) -- except without a rider, where the two agree
+        assert r["unstable_pole"]["mujoco"] == pytest.approx(
+            r["unstable_pole"]["lagrangian_relative"], rel=1e-3)
+    case1 = res["cases"]["1"]
+    assert set(case1) == {"ESMC", "SMC", "LQR", "ELQR"}
+    assert case1["ESMC"]["fell"] is False and case1["ESMC"]["fell_at"] is None
+    assert case1["SMC"]["fell"] is True and 4 < case1["SMC"]["fell_at"] < 6  # 4.65 s
+    assert case1["SMC"]["paper_plant"]["fell_at"] == pytest.approx(6.917)
+    assert abs(case1["ESMC"]["M_R_hat_final"] - 200) < 10
+    fw = res["firmware"]
+    assert fw["fell_at"] is None and fw["max_abs_theta_p_difference"] < 1e-12
+    assert fw["estimate_final"] == pytest.approx(fw["compiled_estimate_final"], rel=1e-9)
+    claims = {c["claim"]: c for c in res["conclusions"]}
+    first = next(c for k, c in claims.items() if k.startswith("Case 1"))
+    assert first["on_paper_plant"] is True and first["on_mujoco"] is True
+    md = (out / "crosscheck.md").read_text()
+    for heading in ("Which of the paper's conclusions hold", "What differs", "1. Lin",
+                    "2. Open", "3. The seven", "4. The exported", "5. Candidate"):
+        assert heading in md
+    for name in ("open_loop.png", "firmware.png"):
+        assert (out / name).stat().st_size > 0
+
+
+@needs_mujoco
+def test_crosscheck_refuses_work_beyond_the_limits(tmp_path, capsys):
+    assert main(["crosscheck", "--duration", "1e7", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "max_steps_per_run" in err[0]
+    assert not (tmp_path / "x").exists()
+
+
+@needs_mujoco
+def test_simulate_with_model_mujoco_runs_every_controller(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert main(["simulate", "--case", "1", "--model", "mujoco", "--duration", "1",
+                 "--controllers", "ESMC,SMC,LQR,ELQR", "--out", str(out)]) == 0
+    s = _strict((out / "summary.json").read_text())
+    assert s["settings"]["simulation"]["model"] == "mujoco"
+    assert all(s[c]["fell"] is False for c in ("ESMC", "SMC", "LQR", "ELQR"))
+
+
+def test_without_the_extra_every_mujoco_command_exits_2_naming_it(tmp_path, capsys,
+                                                                 monkeypatch):
+    monkeypatch.setattr(mj, "wheel_folder", lambda: None)
+    commands = [["simulate", "--case", "1", "--model", "mujoco", "--out", str(tmp_path / "a")],
+                ["sweep", "--model", "mujoco", "--mr", "0:1:2", "--lr", "0:1:2",
+                 "--out", str(tmp_path / "b")],
+                ["reproduce", "--model", "mujoco", "--out", str(tmp_path / "c")],
+                ["crosscheck", "--out", str(tmp_path / "d")]]
+    for argv in commands:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "mujoco extra" in err[0], (argv, err)
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_bad_mujoco_setting_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[rider]\nM_R = 80.0\nL_r = 1.8\n[mujoco]\ncone = "round"\n'
+                   "[gains.ESMC]\nK_theta = 2.0\na_theta = 1.0\nK_delta = 1.0\na_delta = 1.0\n"
+                   "[gains.SMC]\nK_theta = 2.0\na_theta = 1.0\nK_delta = 1.0\na_delta = 1.0\n")
+    assert main(["simulate", "--scenario", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "mujoco.cone" in err and "pyramidal, elliptic" in err
