@@ -13,9 +13,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sbr_codegen.studies import bench  # the NumPy baseline loads SymPy: not at startup
+    from sbr_codegen.bench import suite  # the NumPy baseline loads SymPy: not at startup
 
-    res = bench.run_bench(args.quick)
+    res = suite.run_bench(args.quick)
     if args.json:
         print(json.dumps(res, indent=1, allow_nan=False))
         return 0
@@ -81,7 +81,8 @@ def _print_mujoco(mj: dict) -> None:
     print(f"controller period [µs CPU] (ESMC + EKF, case 1): generated paper plant "
           f"{u['generated_paper']:.2f}, MuJoCo {u['mujoco']:.2f}")
     print(f"MuJoCo timestep study (case 1, {ts['duration']:g} s, against "
-          f"{ts['reference'][0]} at {ts['reference'][1] * 1e3:g} ms; MuJoCo vs the relative Lagrangian model "
+          f"{ts['reference'][0]} at {ts['reference'][1] * 1e3:g} ms; MuJoCo vs the relative "
+          "Lagrangian model "
           f"differ by {ts['model_difference_theta_p']:.1e} rad in theta_P):")
     for r in ts["candidates"]:
         smc = r["SMC"]

@@ -35,9 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _firmware(sc, tmp: Path):
     """Part 4: export the double controller here (codegen as a library), run it."""
+    from sbr_codegen.bench.firmware import controller_settings
     from sbr_codegen.codegen import export
     from sbr_codegen.studies.crosscheck_firmware import firmware
-    from sbr_codegen.studies.export_bench import controller_settings
 
     folder = tmp / "export"
     export.write_folder(folder, export.render(controller_settings(sc), "double", "paper"))

@@ -3,9 +3,9 @@ plant, and the timestep study that gives the reason for ``[mujoco] timestep``.
 
 Timing: CPU time of whole compiled runs (ESMC, case 1), best of ``reps``, the generated
 plant and MuJoCo alternating in the same process. The timestep study runs case 1's ESMC
-and SMC at each candidate step against a reference (:data:`REFERENCE`) and sets the error beside the difference the crosscheck measures (MuJoCo against
-the Lagrangian-relative model, at the reference step): a step is fine enough when its
-error is well below that difference.
+and SMC at each candidate step against a reference (:data:`REFERENCE`) and sets the error
+beside the difference the crosscheck measures (MuJoCo against the Lagrangian-relative
+model, at the reference step): a step is fine enough when its error is well below it.
 """
 
 from __future__ import annotations
