@@ -18,7 +18,7 @@ def _strict(text: str) -> dict:
 @needs_mujoco
 def test_crosscheck_writes_its_report_and_the_promised_json(tmp_path, capsys):
     out = tmp_path / "cc"
-    assert main(["crosscheck", "--out", str(out), "--json", "--duration", "6",
+    assert main(["crosscheck", "--out", str(out), "--json", "--duration", "7",
                  "--cases", "1,5"]) == 0
     res = _strict(capsys.readouterr().out)
     assert res == _strict((out / "crosscheck.json").read_text())
