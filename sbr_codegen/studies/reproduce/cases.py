@@ -190,18 +190,20 @@ SENS_MR = np.linspace(0.0, 250.0, 11)  # kg: the grid of the Fig 29 sweep, plus 
 SENS_LR = np.linspace(0.0, 3.0, 7)     # m   point (case 1's [paper] fig29_* claims)
 
 
-def _sensitivity_grid(duration: float | None) -> tuple[Scenario, np.ndarray, np.ndarray]:
-    """The scenario and the (M_R, L_r) grid of the Fig 29 sweep (with the paper's point)."""
-    sc = load_case(1).with_changes(duration=duration or 20.0)
+def _sensitivity_grid(duration: float | None, model: str = "paper"
+                      ) -> tuple[Scenario, np.ndarray, np.ndarray]:
+    """The scenario and the (M_R, L_r) grid of the Fig 29 sweep (with the paper's point),
+    on the plant ``model``."""
+    sc = load_case(1).with_changes(duration=duration or 20.0, model=model)
     p = sc.paper
     return (sc, np.unique(np.r_[SENS_MR, p.fig29_smc_unstable_M_R]),
             np.unique(np.r_[SENS_LR, p.fig29_smc_unstable_L_r]))
 
 
-def sensitivity(duration: float | None) -> tuple[dict, dict]:
-    """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2): the summary and
-    the sweep itself (grid and maps)."""
-    sc, mr, lr = _sensitivity_grid(duration)
+def sensitivity(duration: float | None, model: str = "paper") -> tuple[dict, dict]:
+    """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2) on the plant
+    ``model``: the summary and the sweep itself (grid and maps)."""
+    sc, mr, lr = _sensitivity_grid(duration, model)
     p, k = sc.paper, {c: float(sc.gains[c][0]) for c in CONTROLLERS}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
@@ -299,8 +301,8 @@ def reproduce_work(scenarios: dict[int, Scenario], sensitivity_duration: float |
     """What :func:`reproduce` will run, estimated before it runs: per case its controllers
     keeping their series and its ESMC again (R alternative), ``workers`` cases at a time,
     beside the Fig 29 sweep."""
-    sens, mr, lr = _sensitivity_grid(sensitivity_duration)
     first = next(iter(scenarios.values())).simulation
+    sens, mr, lr = _sensitivity_grid(sensitivity_duration, first.model)
     per_case = [limits.runs(sc, len(sc.simulation.controllers) + 1,
                             kept=len(sc.simulation.controllers)) for sc in scenarios.values()]
     sweep_work = limits.grid(sens, mr.size * lr.size, "the Fig 29 sweep")
@@ -322,10 +324,10 @@ def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
     return res, alt, times.seconds
 
 
-def _sensitivity_task(duration: float | None, times: PartTimes,
+def _sensitivity_task(duration: float | None, model: str, times: PartTimes,
                       on_sweep: Callable[[dict, PartTimes], None] | None) -> dict:
     with times("sweep"):
-        sens, grid = sensitivity(duration)
+        sens, grid = sensitivity(duration, model)
     if on_sweep is not None:
         on_sweep(grid, times)
     return sens
@@ -361,7 +363,9 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
         else:
             done = map(task, scenarios.items())
         thread = stack.enter_context(ThreadPoolExecutor(1))
-        sweep_future = thread.submit(_sensitivity_task, sensitivity_duration, times, on_sweep)
+        sweep_future = thread.submit(_sensitivity_task, sensitivity_duration,
+                                     next(iter(scenarios.values())).simulation.model, times,
+                                     on_sweep)
         results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
         for n, (res, alt, seconds) in zip(scenarios, done, strict=True):
             results[n], r_alt["cases"][str(n)] = res, alt
