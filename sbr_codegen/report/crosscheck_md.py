@@ -6,10 +6,10 @@ from __future__ import annotations
 from matplotlib.figure import Figure
 
 from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
-from sbr_codegen.runtime.scenario import CONTROLLERS
 from sbr_codegen.studies import crosscheck as C
 
 FIGURES = ("open_loop.png", "firmware.png")
+NOT_MOVED = 1e-9  # a state that moves less than this in an open-loop step did not move
 LABELS = {"paper": "paper", "lagrangian": "Lagrangian", "lagrangian_relative":
           "Lagrangian (relative EMF)", "mujoco": "MuJoCo"}
 
@@ -77,6 +77,9 @@ def open_loop_figure(responses: list[C.Response]) -> Figure:
                         ls="-" if m == "mujoco" else "--", label=LABELS[m])
             ax.set_ylabel(f"{STATE_NAMES[col]}")
             ax.grid(alpha=0.3)
+            if max(abs(x[:, col]).max() for x in resp.x.values()) < NOT_MOVED:
+                ax.set_ylim(-NOT_MOVED, NOT_MOVED)  # rounding only: no autoscaled noise
+                ax.text(0.5, 0.5, "not moved", transform=ax.transAxes, ha="center")
         axes[0, j].set_title(f"{resp.volts:g} V step on {resp.name}")
         axes[-1, j].set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=8)
@@ -120,7 +123,7 @@ def _ladder(r: C.Crosscheck, case: int) -> list[str]:
             continue
         rows.append(f"| {d.switch.name} | {d.switch.what} | " + " | ".join(
             f"{_fate(o[c])}, M̂_R {o[c].M_R_hat_final:.4g} kg, L̂_r {o[c].L_r_hat_final:.3g} m"
-            for c in CONTROLLERS) + " |")
+            if c in o else "—" for c in C.EVERY) + " |")
     return rows
 
 
@@ -152,6 +155,21 @@ def findings(r: C.Crosscheck) -> list[str]:
             f"(the pitch-yaw coupling of a turning 3-D body, which the planar models "
             f"drop). Creeping contacts {creep - mj:+.3f} s, half the timestep "
             f"{half - mj:+.4f} s, the planar yaw inertia {yaw - mj:+.3f} s.")
+    flips: dict[tuple[str, bool], list[C.CaseResult]] = {}
+    for c in r.cases:
+        for ctrl in c.mujoco:
+            if c.paper_plant[ctrl].fell != c.mujoco[ctrl].fell:
+                flips.setdefault((ctrl, c.mujoco[ctrl].fell), []).append(c)
+    for (ctrl, falls_on_mujoco), cs in flips.items():
+        each = "; ".join(f"case {c.number}: {_fate(c.paper_plant[ctrl])} on the paper's plant,"
+                         f" {_fate(c.mujoco[ctrl])} on MuJoCo" for c in cs)
+        la = [g("lagrangian", c.number, ctrl) for c in cs]
+        why = "" if None in la else "; on the Lagrangian model: " + ", ".join(
+            f"case {c.number} {_fate(o)}" for c, o in zip(cs, la, strict=True)) + (
+            " (the cause is the paper's pitch model, not the engine)"
+            if all(o.fell == c.mujoco[ctrl].fell for c, o in zip(cs, la, strict=True)) else "")
+        where = "MuJoCo" if falls_on_mujoco else "the paper's plant"
+        out.append(f"- **{ctrl}** falls on {where} only ({each}){why}.")
     low = [(c.number, c) for c in r.cases if c.rider[0] == 0]
     esmc = {n: g(n, low[0][0], "ESMC") for n in ("mujoco", "mujoco_planar_yaw",
                                                  "mujoco_no_yaw_manoeuvre")} if low else {}
@@ -238,10 +256,11 @@ def render(r: C.Crosscheck) -> str:
               f"({fw.estimate_final[0]:.6g} kg, {fw.estimate_final[1]:.6g} m) against "
               f"({fw.compiled_estimate_final[0]:.6g} kg, {fw.compiled_estimate_final[1]:.6g} "
               f"m).", "", f"![firmware]({FIGURES[1]})"]
-    L += ["", "## 5. Candidate differences switched off one at a time (ESMC, SMC)", ""]
+    L += ["", "## 5. Candidate differences switched off one at a time", "",
+          "Every controller on the four plants, ESMC and SMC on the switches.", ""]
     for n in sorted({n for d in r.differences for n in d.outcomes}):
-        L += [f"Case {n}:", "", "| rung | what | " + " | ".join(CONTROLLERS) + " |",
-              "|---|---|" + "---|" * len(CONTROLLERS), *_ladder(r, n), ""]
+        L += [f"Case {n}:", "", "| rung | what | " + " | ".join(C.EVERY) + " |",
+              "|---|---|" + "---|" * len(C.EVERY), *_ladder(r, n), ""]
     return "\n".join(L) + "\n"
 
 

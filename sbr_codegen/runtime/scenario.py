@@ -204,13 +204,14 @@ class Mujoco:
     solver: str = _key("text", "one of PGS, CG, Newton", _one_of("PGS", "CG", "Newton"))
     iterations: int = _key("integer", "an integer 1-10000", lambda v: 1 <= v <= 10000)
     tolerance: float = _key("number", "a tolerance >= 0", _nonneg)
-    condim: int = _key("integer", "one of 1, 3, 4, 6", _one_of(1, 3, 4, 6))
-    friction: tuple[float, ...] = _key("vector", "3 coefficients >= 0 (sliding, torsional "
-                                       "[m], rolling [m])", _nonneg, 3)
-    solref: tuple[float, ...] = _key("vector", "2 numbers > 0 (time constant [s], damping "
-                                     "ratio)", _pos, 2)
-    solimp: tuple[float, ...] = _key("vector", "5 numbers > 0 (d0, dwidth, width [m], "
-                                     "midpoint, power)", _pos, 5)
+    contact: str = _key("text", "one of frictionless, frictional, torsional, rolling",
+                        _one_of("frictionless", "frictional", "torsional", "rolling"))
+    friction: tuple[float, ...] = _key("vector", "a list of 3 coefficients >= 0 (sliding, "
+                                       "torsional [m], rolling [m])", _nonneg, 3)
+    solref: tuple[float, ...] = _key("vector", "a list of 2 numbers > 0 (time constant [s], "
+                                     "damping ratio)", _pos, 2)
+    solimp: tuple[float, ...] = _key("vector", "a list of 5 numbers > 0 (d0, dwidth, width "
+                                     "[m], midpoint, power)", _pos, 5)
     wheel_geom: str = _key("text", "one of sphere, cylinder", _one_of("sphere", "cylinder"))
     wheel_half_width: float = _key("number", "a half width > 0 m", _pos)
     yaw_inertia_factor: float = _key("number", "a factor > 0", _pos)

@@ -184,8 +184,8 @@ def work(cases_: dict[int, Scenario]) -> limits.Work:
     pair on every switch) and part 4's two runs of case 1."""
     parts = []
     for sc in cases_.values():
-        parts.append(limits.runs(sc.with_changes(model="mujoco"),
-                                 len(EVERY) + 2 * (len(SWITCHES) - 1), what="crosscheck"))
+        n_runs = 3 * len(EVERY) + sum(len(_controllers(s)) for s in SWITCHES)
+        parts.append(limits.runs(sc.with_changes(model="mujoco"), n_runs, what="crosscheck"))
     return limits.combine(f"crosscheck of {len(cases_)} cases", *parts)
 
 
@@ -238,12 +238,18 @@ class Difference:
     outcomes: dict[int, dict[str, Outcome]]
 
 
+def _controllers(switch: Switch) -> tuple[str, ...]:
+    """Every controller on the ladder's four plants; the paper's pair on the switches."""
+    return EVERY if switch.name in MODELS else CONTROLLERS
+
+
 def differences(cases_: dict[int, Scenario], threads: int = 2) -> list[Difference]:
-    """Part 5: ESMC and SMC of every case on every rung of :data:`SWITCHES`."""
+    """Part 5: every case on every rung of :data:`SWITCHES` (every controller on the four
+    plants, ESMC and SMC on the switches)."""
     jobs = [(sc.with_changes(model=s.plant, **_changes(s, sc)), c)
-            for s in SWITCHES for sc in cases_.values() for c in CONTROLLERS]
+            for s in SWITCHES for sc in cases_.values() for c in _controllers(s)]
     done = iter(_run_all(jobs, threads))
-    return [Difference(s, {n: {c: next(done) for c in CONTROLLERS} for n in cases_})
+    return [Difference(s, {n: {c: next(done) for c in _controllers(s)} for n in cases_})
             for s in SWITCHES]
 
 

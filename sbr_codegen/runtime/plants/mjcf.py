@@ -34,6 +34,9 @@ import numpy as np
 
 from sbr_codegen.runtime.manifest import PARAM_NAMES
 
+#: [mujoco] contact -> MuJoCo's condim: the contact's constraint dimensions.
+CONDIM = {"frictionless": 1, "frictional": 3, "torsional": 4, "rolling": 6}
+
 
 def _f(v: float) -> str:
     return repr(float(v))
@@ -67,7 +70,7 @@ def mjcf(p: np.ndarray, settings: Any) -> str:
     R, D = v["R"], v["D"]
     gain = v["K_m"] / v["r"]
     damping = v["K_m"] * v["K_e"] / v["r"] + v["K_f"]
-    contact = (f'condim="{s.condim}" friction="{_vec(*s.friction)}" '
+    contact = (f'condim="{CONDIM[s.contact]}" friction="{_vec(*s.friction)}" '
                f'solref="{_vec(*s.solref)}" solimp="{_vec(*s.solimp)}"')
     wheel_size = _f(R) if s.wheel_geom == "sphere" else _vec(R, s.wheel_half_width)
     lines = [
