@@ -1,10 +1,11 @@
 """A non-finite value inside a run is a clean fall: the run stops at that step, the
 outputs up to it are the unbroken run's, and nothing non-finite reaches them.
 
-The rollout takes the plant as a C function pointer (``Cfg.plant_rk4``); here it is the
-generated ``rk4_step`` behind a ctypes callback that starts returning NaN at a chosen
-call, so the fall detection of ``rollout.c`` is exercised by a real run of
-:func:`sim.simulate`, not by a copy of its logic.
+The rollout steps the generated plant through its RK4 function pointer (``rk4`` of the
+context in ``runtime/plants/generated.py``); here it is the generated ``rk4_step`` behind a
+ctypes callback that starts returning NaN at a chosen call, so the fall detection of
+``rollout.c`` is exercised by a real run of :func:`sim.simulate`, not by a copy of its
+logic.
 """
 
 import ctypes
@@ -74,7 +75,7 @@ def test_nan_from_the_plant_is_a_fall_at_that_step(patched_prepare, controller, 
     cb = _breaking_plant(BREAK_STEP * substeps + substep)
 
     def edit(pr):
-        pr.cfg.plant_rk4 = ctypes.cast(cb, ctypes.c_void_p).value
+        pr.plant.ctx.rk4 = ctypes.cast(cb, ctypes.c_void_p).value
         return cb
 
     patched_prepare(edit)
@@ -92,7 +93,7 @@ def test_nan_from_the_plant_in_a_batch_summary(patched_prepare):
     sc = _scenario()
     cb = _breaking_plant(BREAK_STEP * sc.simulation.substeps + 1)
     pr = sim.prepare(sc, "ESMC")
-    pr.cfg.plant_rk4 = ctypes.cast(cb, ctypes.c_void_p).value
+    pr.plant.ctx.rk4 = ctypes.cast(cb, ctypes.c_void_p).value
     (s,) = sim.simulate_batch([pr], 1)
     assert s["fell"] == 1.0 and s["steps_done"] == BREAK_STEP
     assert all(math.isfinite(v) for v in s.values())

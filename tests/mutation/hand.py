@@ -28,6 +28,8 @@ SCENARIO = "sbr_codegen/runtime/scenario.py"
 NEWTON = "derivation/newton.py"
 CLOSED = "tests/test_closed_loops.py"
 NONFINITE = "tests/test_nonfinite.py"
+MUJOCO_C = "sbr_codegen/runtime/plants/csrc/mujoco_plant.c"
+MUJOCO = "tests/test_mujoco_plant.py"
 SUMMARIES = "tests/test_sweep_summaries.py"
 RULES = "tests/test_scenario_rules.py"
 TEST_TIMEOUT = 900  # s per mutant (regeneration, rebuild and tests)
@@ -89,6 +91,20 @@ MUTANTS: tuple[HandMutant, ...] = (
                "{xa_u, P_u, u, ((const sbr_generated_plant *)c->plant.ctx)->p, Q, &h_ekf}",
                (f"{CLOSED}::test_reference_with_friction_in_the_plant",),
                "the EKF predicts with the true plant's parameters"),
+    # --- the MuJoCo plant (C) ----------------------------------------------------------
+    HandMutant("mujoco_yaw_sign", MUJOCO_C, "double turn = -atan2(f[1], f[0]) - r->delta;",
+               "double turn = atan2(f[1], f[0]) - r->delta;",
+               (f"{MUJOCO}::test_reset_measures_the_initial_state",
+                f"{MUJOCO}::test_first_period_voltages_equal_the_generated_plants"),
+               "MuJoCo's heading read as delta without the paper's sign (Eq 21)"),
+    HandMutant("mujoco_x_wm_dot_without_pitch", MUJOCO_C,
+               "x[X_XD] = mm->R * (qd + thd);", "x[X_XD] = mm->R * qd;",
+               (f"{MUJOCO}::test_linearisation_matches_the_lagrangian_relative_model",),
+               "x_wm_dot from the hinge speeds alone (relative to the chassis, not Eq 20's)"),
+    HandMutant("mujoco_rolls_on_the_nominal_radius", MUJOCO_C,
+               "double R_eff = mm->R - 0.5 * (mm->R - z)", "double R_eff = mm->R",
+               (f"{MUJOCO}::test_linearisation_matches_the_lagrangian_relative_model",),
+               "the robot placed rolling on R instead of the contact's R - pen/2"),
     # --- the C runtime: the online summary of a sweep -----------------------------------
     HandMutant("summary_settling_off_by_one", ROLLOUT,
                "if (fabs(x[0]) > c->settle_band) s.last_outside_band = k;",

@@ -46,6 +46,9 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py", "tests/test_lqr_design.py"),
     "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",
                                            "tests/test_controller_registry.py"),
+    "sbr_codegen/runtime/plants/mjcf.py": ("tests/test_mujoco_plant.py",),
+    "sbr_codegen/runtime/plants/mujoco.py": ("tests/test_mujoco_plant.py",
+                                             "tests/test_mujoco_crosscheck.py"),
     # studies
     "sbr_codegen/bench/convergence.py": ("tests/test_convergence.py",
                                            "tests/test_convergence_parts.py"),
@@ -74,6 +77,8 @@ MODULES: dict[str, tuple[str, ...]] = {
        for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},
     "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",),
     "sbr_codegen/studies/reproduce/table7.py": ("tests/test_verdicts.py", "tests/test_calibrate.py"),
+    "sbr_codegen/studies/crosscheck.py": ("tests/test_mujoco_crosscheck.py",),
+    "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
     "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
 }
@@ -82,7 +87,7 @@ MODULES: dict[str, tuple[str, ...]] = {
 #: calibration or compiles and runs the exported package: seconds per mutant); --all or
 #: --modules NAME includes them.
 SLOW = ("audit", "variants", "calibrate", "catalog", "classify", "evaluate", "flat",
-        "open_settings", "table7", "export", "cprint")
+        "open_settings", "table7", "export", "cprint", "crosscheck", "crosscheck_firmware")
 
 #: Modules of the core that are not mutated, and why.
 LEFT_OUT: dict[str, str] = {
