@@ -3,8 +3,9 @@
 ``build`` (compile the library), ``manifest`` (names and orders), ``compiled`` (the NumPy
 face of every generated function, single points or batches), ``scenario`` (TOML settings;
 ``textfile`` reads them as text), ``limits`` (work estimates), ``controllers`` (the
-selectable ones), ``lqr`` (LQR design, ELQR gain table), ``signals``, ``sim`` (compiled
-closed-loop rollouts), ``metrics``, and the faces for other tools:
+selectable ones), ``lqr`` (LQR design, ELQR gain table), ``signals``, ``plants`` (the true
+plant of a run: a generated model or the MuJoCo twin), ``sim`` (compiled closed-loop
+rollouts), ``metrics``, and the faces for other tools:
 ``scipy_face`` (``ode``: a solve_ivp right-hand side) and ``control_face`` (``linearize``,
 ``nonlinear_system``: python-control systems). The names below load lazily, so importing
 the package builds nothing::
