@@ -34,6 +34,12 @@ import numpy as np
 
 from sbr_codegen.runtime.manifest import PARAM_NAMES
 
+#: Each run's mjData arena (contacts, constraints, solver stack). MuJoCo's default for
+#: this model is 13 MB, which a sweep's batch of 256 runs would hold at once; a run here
+#: uses at most 29 kB (measured, maxuse_arena: cylinder wheels, rolling contacts,
+#: pyramidal cones, 5 V; 6 kB with the defaults), so 512 kB leaves a 17-fold margin.
+ARENA = "512K"
+
 #: [mujoco] contact -> MuJoCo's condim: the contact's constraint dimensions.
 CONDIM = {"frictionless": 1, "frictional": 3, "torsional": 4, "rolling": 6}
 
@@ -80,6 +86,7 @@ def mjcf(p: np.ndarray, settings: Any) -> str:
         f'impratio="{_f(s.impratio)}" noslip_iterations="{s.noslip_iterations}" '
         f'solver="{s.solver}" iterations="{s.iterations}" tolerance="{_f(s.tolerance)}" '
         f'gravity="0 0 {_f(-v["g"])}"/>',
+        f'  <size memory="{ARENA}"/>',
         "  <worldbody>",
         f'    <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="1" '
         f'{contact}/>',
