@@ -16,7 +16,7 @@ import numpy as np
 
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.plants import engine_missing
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, load_case
 
 #: The reference: MuJoCo's RK4 at a quarter of the default step (RK4 at 1 ms already agrees
 #: with implicitfast at 1/8 ms to within the latter's own error).
@@ -58,7 +58,8 @@ def timestep_study(duration: float, reps: int = 1) -> dict:
     """Errors of each candidate (integrator, step) against the reference step, case 1."""
     sc = load_case(1).with_changes(model="mujoco", duration=duration)
     ref_sc = sc.with_changes(integrator=REFERENCE[0], timestep=REFERENCE[1])
-    ref = {c: sim.simulate(ref_sc, c) for c in CONTROLLERS}
+    pair = sc.simulation.controllers  # case 1's: ESMC and SMC
+    ref = {c: sim.simulate(ref_sc, c) for c in pair}
     planar = sim.simulate(sc.with_changes(model="lagrangian_relative"), "ESMC")
     n = min(len(planar.x), len(ref["ESMC"].x))
     model_difference = float(np.abs(planar.x[:n, 0] - ref["ESMC"].x[:n, 0]).max())
@@ -67,7 +68,7 @@ def timestep_study(duration: float, reps: int = 1) -> dict:
         s = sc.with_changes(integrator=integrator, timestep=step)
         row = {"integrator": integrator, "timestep": step,
                "us_per_period": _cpu_us_per_period(s, reps)}
-        row.update({c: _error(sim.simulate(s, c), ref[c]) for c in CONTROLLERS})
+        row.update({c: _error(sim.simulate(s, c), ref[c]) for c in pair})
         row["ESMC_error_over_model_difference"] = \
             row["ESMC"]["theta_p_error_max"] / model_difference
         rows.append(row)

@@ -23,7 +23,8 @@ import numpy as np
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, metrics, sim
 from sbr_codegen.runtime.plants import mujoco as mj
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.studies.claims import PAIR, paper_of
 
 GENERATED = ("paper", "lagrangian", "lagrangian_relative")
 MODELS = (*GENERATED, "mujoco")
@@ -190,8 +191,8 @@ def work(cases_: dict[int, Scenario]) -> limits.Work:
 
 
 def _paper_says(sc: Scenario) -> dict[str, bool]:
-    said = {"ESMC": getattr(sc.paper, "esmc_stable", None),
-            "SMC": getattr(sc.paper, "smc_stable", None)}
+    p = paper_of(sc)
+    said = {"ESMC": p.esmc_stable, "SMC": p.smc_stable}
     return {c: bool(v) for c, v in said.items() if v is not None}
 
 
@@ -240,7 +241,7 @@ class Difference:
 
 def _controllers(switch: Switch) -> tuple[str, ...]:
     """Every controller on the ladder's four plants; the paper's pair on the switches."""
-    return EVERY if switch.name in MODELS else CONTROLLERS
+    return EVERY if switch.name in MODELS else PAIR
 
 
 def differences(cases_: dict[int, Scenario], threads: int = 2) -> list[Difference]:
@@ -285,7 +286,7 @@ def conclusions(results: list[CaseResult]) -> list[Conclusion]:
             holds["mujoco"], f"paper plant: ESMC {_fate(r.paper_plant['ESMC'])}, SMC "
             f"{_fate(r.paper_plant['SMC'])}; MuJoCo: ESMC {_fate(r.mujoco['ESMC'])}, SMC "
             f"{_fate(r.mujoco['SMC'])}"))
-    for c in CONTROLLERS:
+    for c in PAIR:
         said = [r for r in results if c in r.paper_says]
         if said:
             agree = {m: [r.number for r in said
