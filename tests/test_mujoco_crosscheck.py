@@ -66,6 +66,7 @@ def test_simulate_with_model_mujoco_runs_every_controller(tmp_path, capsys):
                  "--controllers", "ESMC,SMC,LQR,ELQR", "--out", str(out)]) == 0
     s = _strict((out / "summary.json").read_text())
     assert s["settings"]["simulation"]["model"] == "mujoco"
+    assert s["settings"]["mujoco"]["timestep"] == 0.001  # the plant's settings are stated
     assert all(s[c]["fell"] is False for c in ("ESMC", "SMC", "LQR", "ELQR"))
 
 

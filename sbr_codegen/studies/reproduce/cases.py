@@ -178,14 +178,18 @@ def verdicts(paper: Paper, ours: CaseResult) -> dict[str, Verdict]:
 
 
 def settings_of(sc: Scenario) -> dict:
-    """The settings a report states (the paper leaves them open)."""
+    """The settings a report states (the paper leaves them open; on the MuJoCo plant its
+    [mujoco] settings too)."""
+    engine = {} if sc.simulation.model != "mujoco" else {"mujoco": {
+        k: list(v) if isinstance(v, tuple) else v
+        for k, v in dataclasses.asdict(sc.mujoco).items()}}
     return {"simulation": dataclasses.asdict(sc.simulation), "initial_state": sc.x0.tolist(),
             "reference": dataclasses.asdict(sc.reference),
             "P0_diag": np.diag(sc.ekf.P0).tolist(), "Q_diag": np.diag(sc.ekf.Q).tolist(),
             "R_diag": np.diag(sc.ekf.R).tolist(),
             "lqr": dataclasses.asdict(sc.lqr),
             "realism": {k: list(v) if isinstance(v, tuple) else v
-                        for k, v in dataclasses.asdict(sc.realism).items()}}
+                        for k, v in dataclasses.asdict(sc.realism).items()}, **engine}
 
 
 def r_alternative(sc: Scenario, times: PartTimes | None = None) -> dict:
