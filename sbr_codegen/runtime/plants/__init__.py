@@ -1,20 +1,60 @@
-"""Plants: whatever advances the true state one controller period, given the voltages held
-over it (zero-order hold), the plant's parameters and the disturbance.
+"""Plants: whatever advances the true state one controller period given the held voltages.
 
-The compiled rollout (``runtime/csrc/rollout.c``) never knows which plant it drives: it calls
-the plant through a C function pointer once per substep of each period. A plant is chosen by
-name (``[simulation] model`` of a scenario, ``--model`` on the commands) from
-:data:`REGISTRY`. Today every plant is a generated model (:mod:`.generated`: the paper's
-Newtonian model and the independent Lagrangian ones, each through its generated
-``<prefix>_rk4_step``); a physics engine plugs in behind the same interface. The controllers
-and the EKF always run on the paper's model, whatever the plant.
+A plant plugs into the compiled rollout (``runtime/csrc/rollout.c``) as an ``sbr_plant``:
+a C step function ``step(ctx, x, u, d, Ts, x_next)``, an optional ``reset(ctx, x0)`` run
+before the first period, and a per-run context (one per run, so batches on threads share
+nothing mutable). The controllers and the EKF only ever see the six states the plant
+writes (the paper's x, Eqs 20-22), so every controller runs on every plant. Two kinds:
+
+- :mod:`.generated`: the generated models of ``generated/manifest.json`` (paper,
+  lagrangian, lagrangian_relative), ``substeps`` x ``<prefix>_rk4_step`` per period;
+- :mod:`.mujoco`: the MuJoCo twin (3-D rigid bodies, wheel-floor contact with friction,
+  DC motors between chassis and wheels), its MJCF written from p by :mod:`.mjcf`, stepped
+  in C against MuJoCo's C API (the ``mujoco`` extra).
+
+A scenario selects one by ``[simulation] model``; :func:`make` builds the plant of one run.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
+
 from sbr_codegen.runtime.manifest import MODELS
 
-#: The plant registry: every plant a scenario can name (the paper's model first).
-REGISTRY: tuple[str, ...] = MODELS
+#: The engine plants (beyond the generated models of the manifest).
+ENGINES: tuple[str, ...] = ("mujoco",)
+#: The plant registry: every selectable plant, the generated models, then the engines.
+REGISTRY: tuple[str, ...] = (*MODELS, *ENGINES)
 
-__all__ = ["REGISTRY"]
+
+def engine_missing(name: str) -> str | None:
+    """Why engine plant ``name`` cannot run here (one line naming the extra), or None."""
+    if name == "mujoco":
+        from sbr_codegen.runtime.plants import mujoco
+
+        return mujoco.missing()
+    return None
+
+
+def steps_per_period(sc: Any) -> int:
+    """Plant steps per controller period: the RK4 substeps of a generated model, or
+    Ts / timestep MuJoCo steps (a whole number by the scenario's rules)."""
+    if sc.simulation.model == "mujoco":
+        from sbr_codegen.runtime.plants import mujoco
+
+        return mujoco.steps_per_period(sc)
+    return sc.simulation.substeps
+
+
+def make(sc: Any, p: np.ndarray) -> Any:
+    """The plant of one run of scenario ``sc`` with true parameters ``p``: an object whose
+    ``c`` is the ``sbr_plant`` struct and which keeps its buffers alive."""
+    if sc.simulation.model in ENGINES:
+        from sbr_codegen.runtime.plants import mujoco
+
+        return mujoco.plant(sc, p)
+    from sbr_codegen.runtime.plants import generated
+
+    return generated.plant(sc.simulation.model, p, sc.simulation.substeps)
