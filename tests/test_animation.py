@@ -22,7 +22,7 @@ def test_one_second_run_renders_to_a_gif_with_the_expected_frames(one_second, tm
     Image = pytest.importorskip("PIL.Image")
     sc, runs = one_second
     fps, dpi = 10.0, 40
-    anim = animation.animate(runs, p=sim.p_true(sc), fps=fps, size=(2.0, 3.0))
+    anim = animation.animate(runs, p=sc.plant_params(), fps=fps, size=(2.0, 3.0))
     gif = tmp_path / "runs.gif"
     animation.save_gif(anim, gif, fps=fps, dpi=dpi)
     with Image.open(gif) as im:

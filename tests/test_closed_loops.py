@@ -111,7 +111,7 @@ def test_reference_with_friction_in_the_plant(loops, impl):
     """The robot has motor friction (K_f, zero at nominal); the controller and the EKF
     assume none. The same run in every loop, and one that friction changes."""
     sc = load_case(1).with_changes(duration=2.0)
-    p_plant = sim.p_true(sc)
+    p_plant = sc.plant_params()
     p_plant[g.PARAM_NAMES.index("K_f")] = 0.2
     fast = sim.simulate(sc, "ESMC", p_plant=p_plant)
     _assert_same_run(loops[impl](sc, "ESMC", p_plant=p_plant), fast, TOLERANCE[impl])

@@ -95,7 +95,7 @@ def ctypes_loop(lib: ctypes.CDLL, precision: str, sc):
     lib.sbr_esmc_init_default(state)
     y, r, u, est = (np.zeros(k, dtype) for k in (6, 6, 2, 2))
     x, xn, u_d = sc.x0.copy(), np.zeros(6), np.zeros(2)
-    p, d, h = sim.p_true(sc), np.zeros(3), np.array([sc.simulation.Ts / substeps])
+    p, d, h = sc.plant_params(), np.zeros(3), np.array([sc.simulation.Ts / substeps])
     arg = (_P * 5)(*(a.ctypes.data_as(_P) for a in (x, u_d, p, d, h)))
     res = (_P * 1)(xn.ctypes.data_as(_P))
     rk4 = g.runtime_library().sbr_paper_rk4_step

@@ -152,11 +152,35 @@ def test_rule_enforces_what_it_says(tmp_path, section, key, rule):
 def test_every_settable_key_is_validated_by_with_changes_too():
     sc = load_case(1)
     for section, key, rule in RULES:
+        if section == "robot":  # set by with_robot: the wheel radius R is not the EKF's R
+            _, rejected = probes(rule)
+            with pytest.raises(ScenarioError, match=re.escape(f"robot.{key}")):
+                sc.with_robot(**{key: rejected[0]})
+            continue
         if key not in scenario.KEY_SECTION or section == "ekf":
             continue
         _, rejected = probes(rule)
         with pytest.raises(ScenarioError, match=re.escape(f"{section}.{key}")):
             sc.with_changes(**{key: rejected[0]})
+
+
+def test_the_robot_section_follows_the_parameter_table():
+    """[robot] has one key per constant of the manifest but the rider's, each with the
+    table's unit and sign; a scenario's robot reaches the plant and the controllers'
+    parameters, the rider only the plant's."""
+    from sbr_codegen.runtime import manifest as m
+
+    rules = scenario.rules("robot")
+    assert list(rules) == [n for n in m.PARAM_NAMES if n not in m.ESTIMATED_NAMES]
+    for n, unit, sign in zip(m.PARAM_NAMES, m.PARAM_UNITS, m.PARAM_SIGNS, strict=True):
+        if n in rules:
+            assert f"({unit})" in rules[n].allowed
+            assert rules[n].check(0.0) is (sign == "nonnegative")
+    sc = load_case(1).with_robot(K_m=0.12)
+    i, j = m.PARAM_NAMES.index("K_m"), m.PARAM_NAMES.index("M_R")
+    assert sc.robot_params()[i] == sc.plant_params()[i] == 0.12
+    assert sc.robot_params()[j] == m.NOMINAL[j] and sc.plant_params()[j] == sc.rider.M_R
+    assert load_case(1).robot_params().tolist() == m.NOMINAL.tolist()
 
 
 @pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf, True, "2.0"])

@@ -85,7 +85,7 @@ def test_closed_loop_replay_of_the_compiled_rollout():
     run = sim.simulate(sc, "SMC")
     Ts, x = sc.simulation.Ts, run.x[0]
     k_now = [0]
-    rhs = ode(u=lambda t, x: run.u[k_now[0]], p=sim.p_true(sc))
+    rhs = ode(u=lambda t, x: run.u[k_now[0]], p=sc.plant_params())
     for k in range(len(run.u)):
         k_now[0] = k
         sol = solve_ivp(rhs, (k * Ts, (k + 1) * Ts), x, method="DOP853", **TIGHT)

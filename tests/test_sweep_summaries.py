@@ -97,7 +97,7 @@ def test_a_batch_run_from_another_state_with_other_gains_is_that_run(base):
     """prepare's overrides (initial state, gains, plant) are what the batch runs."""
     x0 = np.array([2e-3, -1e-2, 0.1, 0.0, 0.05, 0.0])
     gains = np.array([4.0, 1.5, 2.0, 0.5])
-    p_plant = sim.p_true(base.with_changes(M_R=150.0, L_r=2.0))
+    p_plant = base.plant_params(M_R=150.0, L_r=2.0)
     (s,) = sim.simulate_batch([sim.prepare(base, "ESMC", p_plant=p_plant, gains=gains,
                                            x0=x0)], 1)
     initial = dict(zip(g.STATE_NAMES, x0, strict=True))

@@ -46,7 +46,6 @@ SMC_CONTROLLERS = tuple(c for c, k in REGISTRY.items() if k.law == "smc")
 
 NX, NXA = len(S.STATE), len(S.STATE) + len(S.ESTIMATED)
 EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # (M_R, L_r) in p
-NOMINAL_P = np.array([S.NOMINAL[s.name] for s in S.PARAMS], dtype=float)
 HALF_PI = math.pi / 2
 
 
@@ -144,13 +143,9 @@ class NumpyClosedLoop:
         esmc, saturate, v_max = controller == "ESMC", sc.realism.saturation, sc.realism.v_max
         ref = reference_signal(sc, n)
         dist, noise = disturbance_signal(sc, n), noise_signal(sc, n)
-        if p_plant is None:
-            p_true = NOMINAL_P.copy()
-            p_true[EST_INDEX[0]], p_true[EST_INDEX[1]] = sc.rider.M_R, sc.rider.L_r
-        else:
-            p_true = np.asarray(p_plant, float)
+        p_true = sc.plant_params() if p_plant is None else np.asarray(p_plant, float)
         p_true_l = p_true.tolist()
-        p_ctrl = NOMINAL_P
+        p_ctrl = sc.robot_params()
         gains = [float(v) for v in sc.gains[controller]]
         Q, Rm = sc.ekf.Q, sc.ekf.R
         d_zero = [0.0, 0.0, 0.0]

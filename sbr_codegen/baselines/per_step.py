@@ -22,14 +22,14 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
         n_steps: int | None = None) -> sim.Run:
     """One closed-loop run, the same :class:`~sbr_codegen.runtime.sim.Run` as the
     compiled path (cut at a fall; the plant's parameters ``p_plant``, by default
-    :func:`sim.p_true`)."""
+    ``sc.plant_params()``)."""
     n = sc.n_steps if n_steps is None else n_steps
     plant, paper = g.model(sc.simulation.model), g.model("paper")
     Ts, sub, m = sc.simulation.Ts, sc.simulation.substeps, sc.simulation.ekf_substeps
     Qs = (np.zeros_like(sc.ekf.Q), sc.ekf.Q)  # the EKF's Q: none, then at the last substep
     v_max = sc.realism.v_max
-    p_true = sim.p_true(sc) if p_plant is None else np.asarray(p_plant, float)
-    p_ctrl = g.NOMINAL.copy()
+    p_true = sc.plant_params() if p_plant is None else np.asarray(p_plant, float)
+    p_ctrl = sc.robot_params()
     i_mr, i_lr = g.ESTIMATED_INDEX
     ctrl = controller_named(controller)
     law = getattr(paper, ctrl.law)

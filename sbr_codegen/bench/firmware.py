@@ -22,9 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.build import ensure_built, find_compiler, generated_dir
-from sbr_codegen.runtime.manifest import NOMINAL
 from sbr_codegen.runtime.scenario import Scenario, defaults_path, load_case
 from sbr_codegen.runtime.signals import reference_signal
 from sbr_codegen.timing import machine
@@ -59,7 +57,7 @@ def controller_settings(sc: Scenario, controller: str = "ESMC") -> ControllerSet
     package_root = Path(__file__).resolve().parents[2]
     defaults = Path(str(defaults_path())).relative_to(package_root).as_posix()
     return ControllerSettings(
-        p=tuple(float(v) for v in NOMINAL), gains=flat(sc.gains[controller]),
+        p=tuple(float(v) for v in sc.robot_params()), gains=flat(sc.gains[controller]),
         P0=flat(sc.ekf.P0), Q=flat(sc.ekf.Q), R=flat(sc.ekf.R), Ts=sc.simulation.Ts,
         saturate=sc.realism.saturation, v_max=sc.realism.v_max,
         origin=f"the nominal rider of derivation/symbols.py; P0, Q, R, Ts, saturation and "
@@ -117,7 +115,7 @@ def run_loop(exe: Path, sc: Scenario, timing_reps: int = 0) -> LoopRun:
     reference, Ts and substeps of the scenario, no noise and no disturbance."""
     n = sc.n_steps
     head = np.array([n, sc.simulation.substeps, timing_reps], np.int32).tobytes()
-    data = np.r_[sc.simulation.Ts, sim.p_true(sc), sc.x0, reference_signal(sc, n).ravel()]
+    data = np.r_[sc.simulation.Ts, sc.plant_params(), sc.x0, reference_signal(sc, n).ravel()]
     proc = subprocess.run([str(exe)], input=head + data.astype(np.float64).tobytes(),
                           capture_output=True)
     if proc.returncode != 0:

@@ -108,6 +108,7 @@ def manifest(models: list[ModelSource]) -> dict:
         "model_names": [m.name for m in models],
         "nominal": [c.nominal for c in S.TABLE],
         "units": [c.unit for c in S.TABLE],
+        "param_signs": ["positive" if c.symbol.is_positive else "nonnegative" for c in S.TABLE],
         "signatures": {k: {"args": [list(a) for a in v[0]], "outs": [list(o) for o in v[1]]}
                        for k, v in F.signatures(laws).items()},
         "controllers": {n: controller_entry(paper.prefix, n, law) for n, law in laws.items()},

@@ -21,7 +21,7 @@ from matplotlib.patches import Circle
 from sbr_codegen import atomic
 from sbr_codegen.runtime.manifest import NOMINAL, PARAM_NAMES, STATE_NAMES
 from sbr_codegen.runtime.scenario import Scenario
-from sbr_codegen.runtime.sim import Run, p_true
+from sbr_codegen.runtime.sim import Run
 
 COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
 CASE_GIF_SECONDS, CASE_GIF_FPS = 8.0, 8.0  # `reproduce`'s case1.gif: about 65 small frames
@@ -141,4 +141,4 @@ def save_case_gif(runs: dict[str, Run], sc: Scenario, path: Path) -> None:
     after the first fall, at most :data:`CASE_GIF_SECONDS`."""
     falls = [r.fell_at for r in runs.values() if r.fell_at is not None]
     t_max = min([CASE_GIF_SECONDS, *(f + 1.0 for f in falls)])
-    save_gif(animate(runs, p=p_true(sc), fps=CASE_GIF_FPS, t_max=t_max), path, CASE_GIF_FPS)
+    save_gif(animate(runs, p=sc.plant_params(), fps=CASE_GIF_FPS, t_max=t_max), path, CASE_GIF_FPS)

@@ -27,7 +27,7 @@ from functools import cache
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
+from sbr_codegen.runtime.manifest import INPUT_NAMES, PARAM_NAMES, STATE_NAMES
 from sbr_codegen.runtime.scenario import Scenario, ScenarioError
 
 NX, NU = len(STATE_NAMES), len(INPUT_NAMES)
@@ -78,10 +78,12 @@ def _designed(sc: Scenario, design, *args):
 
 
 def nominal_gain(sc: Scenario) -> np.ndarray:
-    """LQR's gains: K at the nominal rider (80 kg, 1.8 m), row-major (the law's order).
-    Like the SMC, the LQR is designed on the paper's model whatever the plant."""
+    """LQR's gains: K at the scenario's robot and the nominal rider (80 kg, 1.8 m),
+    row-major (the law's order). Like the SMC, the LQR is designed on the paper's model
+    whatever the plant."""
     Q, R = weights(sc)
-    return _designed(sc, _nominal, Q.tobytes(), R.tobytes()).copy()
+    return _designed(sc, _nominal, Q.tobytes(), R.tobytes(),
+                     sc.robot_params().tobytes()).copy()
 
 
 def _matrices(q: bytes, r: bytes) -> tuple[np.ndarray, np.ndarray]:
@@ -90,9 +92,9 @@ def _matrices(q: bytes, r: bytes) -> tuple[np.ndarray, np.ndarray]:
 
 
 @cache
-def _nominal(q: bytes, r: bytes) -> np.ndarray:
+def _nominal(q: bytes, r: bytes, p: bytes) -> np.ndarray:
     Q, R = _matrices(q, r)
-    return lqr_gain(*linearize(g.NOMINAL), Q, R).ravel()
+    return lqr_gain(*linearize(np.frombuffer(p)), Q, R).ravel()
 
 
 def _newton_kleinman(A: np.ndarray, B: np.ndarray, K: np.ndarray, Q: np.ndarray,
@@ -141,20 +143,22 @@ def grid(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
 
 
 def schedule(sc: Scenario) -> GainTable:
-    """ELQR's gain table for the scenario's weights and grid (cached per process)."""
+    """ELQR's gain table for the scenario's weights, grid and robot (cached per process)."""
     Q, R = weights(sc)
     mr, lr = grid(sc)
-    return _designed(sc, _table, Q.tobytes(), R.tobytes(), mr.tobytes(), lr.tobytes())
+    return _designed(sc, _table, Q.tobytes(), R.tobytes(), mr.tobytes(), lr.tobytes(),
+                     sc.robot_params().tobytes())
 
 
 @cache
-def _table(q: bytes, r: bytes, mr_b: bytes, lr_b: bytes) -> GainTable:
+def _table(q: bytes, r: bytes, mr_b: bytes, lr_b: bytes, p_b: bytes) -> GainTable:
     Q, R = _matrices(q, r)
     mr, lr = np.frombuffer(mr_b), np.frombuffer(lr_b)
+    robot = dict(zip(PARAM_NAMES, np.frombuffer(p_b), strict=True))
     table = np.empty((len(mr), len(lr), NU, NX))
     previous = None
     for i, m in enumerate(mr):  # each M_R row from the row before it, all L_r at once
-        AB = [linearize(g.params(M_R=m, L_r=l)) for l in lr]
+        AB = [linearize(g.params(**{**robot, "M_R": m, "L_r": l})) for l in lr]
         A, B = (np.array(x) for x in zip(*AB, strict=True))
         if previous is None:
             previous = np.array([lqr_gain(A[0], B[0], Q, R)] * len(lr))

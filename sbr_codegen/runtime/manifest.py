@@ -22,6 +22,9 @@ REFERENCE_NAMES: tuple[str, ...] = tuple(MANIFEST["reference_names"])
 GAIN_NAMES: tuple[str, ...] = tuple(MANIFEST["gain_names"])
 MODELS: tuple[str, ...] = tuple(MANIFEST["model_names"])  # the paper's first
 SIGNATURES: dict = MANIFEST["signatures"]
+PARAM_UNITS: tuple[str, ...] = tuple(MANIFEST["units"])
+#: Per parameter, "positive" or "nonnegative" (the symbol's assumption in the table).
+PARAM_SIGNS: tuple[str, ...] = tuple(MANIFEST["param_signs"])
 NOMINAL: np.ndarray = np.array(MANIFEST["nominal"], dtype=float)
 NOMINAL.setflags(write=False)
 #: Where the EKF's estimated parameters (M_R, L_r) sit in p.

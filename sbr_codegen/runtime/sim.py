@@ -93,11 +93,6 @@ class Run:
                             index=pd.Index(self.t, name="t"))
 
 
-def p_true(sc: Scenario) -> np.ndarray:
-    """The plant's parameters: nominal, with the scenario's true rider."""
-    return g.params(M_R=sc.rider.M_R, L_r=sc.rider.L_r)
-
-
 def initial_estimate(x0: np.ndarray) -> np.ndarray:
     """The EKF's initial augmented state: the initial state and the nominal rider."""
     return np.r_[x0, g.NOMINAL[list(g.ESTIMATED_INDEX)]]
@@ -148,9 +143,9 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     ctrl = controller_named(controller)
     law = getattr(g.model("paper"), ctrl.law)
     table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
-    plant = plants.make(sc, p_true(sc) if p_plant is None else p_plant)
+    plant = plants.make(sc, sc.plant_params() if p_plant is None else p_plant)
     arrays = dict(
-        p_ctrl=np.ascontiguousarray(g.NOMINAL, float),
+        p_ctrl=np.ascontiguousarray(sc.robot_params(), float),
         gains=np.ascontiguousarray(gains_of(sc, controller) if gains is None else gains, float),
         Q=np.asfortranarray(sc.ekf.Q), R=np.asfortranarray(sc.ekf.R),
         **(run_signals(sc) if signals is None else signals))
@@ -167,7 +162,7 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
 
 def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
     """One closed-loop run of ``controller`` (ESMC, SMC, LQR, ELQR, ...) in one compiled
-    call (the plant's parameters ``p_plant``, by default :func:`p_true`; ValueError for an
+    call (the plant's parameters ``p_plant``, by default ``sc.plant_params()``; ValueError for an
     unknown name)."""
     limits.check(limits.runs(sc, 1, kept=1), sc.limits, sc.source, HINT, "summarize()")
     pr = prepare(sc, controller, p_plant=p_plant)

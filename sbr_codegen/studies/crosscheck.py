@@ -220,7 +220,7 @@ def planar_yaw_factor(sc: Scenario, p: np.ndarray) -> float:
 
 def _changes(switch: Switch, sc: Scenario) -> dict:
     if switch.name == "mujoco_planar_yaw":
-        return {"yaw_inertia_factor": planar_yaw_factor(sc, sim.p_true(sc))}
+        return {"yaw_inertia_factor": planar_yaw_factor(sc, sc.plant_params())}
     if switch.name == "mujoco_half_step":
         return {"timestep": sc.mujoco.timestep / 2}
     if switch.name == "mujoco_ekf_distrusts_yaw":

@@ -68,7 +68,7 @@ def firmware(folder: Path, sc: Scenario, case: int = 1) -> Firmware:
     lib.sbr_esmc_init_default(state)
     n, Ts = sc.n_steps, sc.simulation.Ts
     ref = np.ascontiguousarray(reference_signal(sc, n))
-    plant = mj.plant(sc, sim.p_true(sc))
+    plant = mj.plant(sc, sc.plant_params())
     y, u, est = plant.reset(sc.x0), np.zeros(2), np.zeros(2)
     theta, volts, fell_at, zero_d = [y[0]], [], None, np.zeros(3)
     for k in range(n):

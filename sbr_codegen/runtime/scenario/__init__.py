@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime.controllers import REGISTRY
-from sbr_codegen.runtime.manifest import STATE_NAMES
+from sbr_codegen.runtime.manifest import STATE_NAMES, params
 from sbr_codegen.runtime.plants import ENGINES, engine_missing
 from sbr_codegen.runtime.scenario.overlays import (
     case_numbers,
@@ -47,6 +47,7 @@ from sbr_codegen.runtime.scenario.sections import (
     Realism,
     Reference,
     Rider,
+    Robot,
     Simulation,
     check_setting,
     checked,
@@ -67,6 +68,7 @@ class Scenario:
 
     name: str
     case: Case
+    robot: Robot
     rider: Rider
     gains: Mapping[str, np.ndarray]  # controller -> its set gains (SMC: K_theta, a_theta, ...)
     simulation: Simulation
@@ -118,6 +120,28 @@ class Scenario:
             s: dataclasses.replace(getattr(self, s), **v) for s, v in by_section.items()})
         consistent(where, out)
         return out
+
+    def robot_overrides(self) -> dict[str, float]:
+        """The robot's constants this scenario sets (``[robot]``), by name."""
+        return {k: v for k, v in dataclasses.asdict(self.robot).items() if v is not None}
+
+    def robot_params(self) -> np.ndarray:
+        """The parameter vector as the controllers and the EKF know it: the robot
+        (``[robot]`` over the table's nominal values) with the nominal rider."""
+        return params(**self.robot_overrides())
+
+    def plant_params(self, M_R: float | None = None, L_r: float | None = None) -> np.ndarray:
+        """The plant's parameter vector: the robot with the true rider (or the rider
+        ``M_R``, ``L_r`` given, as a sweep's grid point)."""
+        return params(**self.robot_overrides(), M_R=self.rider.M_R if M_R is None else M_R,
+                      L_r=self.rider.L_r if L_r is None else L_r)
+
+    def with_robot(self, origin: str | None = None, /, **constants: float) -> Scenario:
+        """A copy with robot constants set by name (e.g. K_m=0.12), each validated by its
+        [robot] rule; ``origin`` names where they come from in a refusal."""
+        where = self.source if origin is None else f"{self.source} with {origin}"
+        values = {k: checked(where, "robot", k, v) for k, v in constants.items()}
+        return dataclasses.replace(self, robot=dataclasses.replace(self.robot, **values))
 
     def with_gains(self, controller: str, gains: np.ndarray) -> Scenario:
         """A copy with one controller's set gains replaced (each > 0)."""

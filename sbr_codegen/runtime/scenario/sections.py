@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime.controllers import REGISTRY
-from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
+from sbr_codegen.runtime.manifest import (
+    ESTIMATED_NAMES,
+    INPUT_NAMES,
+    PARAM_NAMES,
+    PARAM_SIGNS,
+    PARAM_UNITS,
+    STATE_NAMES,
+)
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
 from sbr_codegen.runtime.scenario.rules import (
     C_INT_MAX,
@@ -43,6 +50,20 @@ class Case:
 
     number: int | None = key("integer", "an integer >= 1", lambda v: v >= 1, optional=True)
     title: str | None = key("text", TEXT, optional=True)
+
+
+#: [robot]: the robot's constants (every row of derivation/symbols.py's table but the rider's
+#: M_R and L_r), each optional: unset, the table's nominal value. The controllers and the
+#: EKF know the robot (only the rider is unknown to them); the keys and their units come
+#: from generated/manifest.json, so a constant added to the table is a key here.
+ROBOT_NAMES = tuple(n for n in PARAM_NAMES if n not in ESTIMATED_NAMES)
+Robot = dataclasses.make_dataclass(
+    "Robot", [(n, float | None, key("number", f"a value {'> 0' if sign == 'positive' else '>= 0'}"
+                                    f" ({unit})", positive if sign == "positive" else nonnegative,
+                                    optional=True))
+              for n, sign, unit in zip(PARAM_NAMES, PARAM_SIGNS, PARAM_UNITS, strict=True)
+              if n in ROBOT_NAMES],
+    frozen=True, namespace={"__module__": __name__})
 
 
 @dataclass(frozen=True)
@@ -178,7 +199,8 @@ class Mujoco:
     roll_inertia_factor: float = key("number", "a factor > 0", positive)
 
 
-SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
+SECTIONS: dict[str, type] = {"case": Case, "robot": Robot, "rider": Rider,
+                             "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
                              "realism": Realism, "lqr": Lqr, "limits": Limits,
                              "mujoco": Mujoco}
@@ -187,9 +209,10 @@ PASSTHROUGH: dict[str, Rule] = {
     "paper": Rule("scalar", "a number, true or false, or " + TEXT)}
 #: The rule of every gain of a [gains.<controller>] table.
 GAIN_RULE = Rule("number", "a number > 0", positive)
-#: Every settable key -> its section (keys are unique across sections).
+#: Every settable key -> its section (keys are unique across these sections; the robot's
+#: constants are set by ``Scenario.with_robot``: the wheel radius R is not the EKF's R).
 KEY_SECTION: dict[str, str] = {f.name: s for s, cls in SECTIONS.items()
-                               for f in dataclasses.fields(cls) if s != "case"}
+                               for f in dataclasses.fields(cls) if s not in ("case", "robot")}
 
 
 def rules(section: str) -> dict[str, Rule]:

@@ -63,12 +63,12 @@ def linear_growth(sc: Scenario, ctrl: str, Ts: float, eps: float = 1e-7) -> dict
     if ctrl != "SMC":
         raise ValueError("the linearisation covers SMC (ESMC adds the EKF's dynamics)")
     plant = g.model(sc.simulation.model)
-    p_true = g.params(M_R=sc.rider.M_R, L_r=sc.rider.L_r)
+    p_true, p_ctrl = sc.plant_params(), sc.robot_params()
     n_sub = sc.simulation.substeps
     h = Ts / n_sub
 
     def step(x: np.ndarray) -> np.ndarray:
-        u = np.array(g.smc(x, np.zeros(6), g.NOMINAL, sc.gains[ctrl])[:2])
+        u = np.array(g.smc(x, np.zeros(6), p_ctrl, sc.gains[ctrl])[:2])
         for _ in range(n_sub):
             x = plant.rk4_step(x, u, p_true, np.zeros(3), h)
         return x

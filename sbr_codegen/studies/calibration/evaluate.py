@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies.calibration.open_settings import METRIC_SETTINGS, SETTINGS, with_settings
@@ -50,7 +49,7 @@ class Evaluator:
         preps = []
         for sc, (_, ctrl, m, lr) in jobs:
             base = sc.with_changes(duration=min(FIG29.duration, sc.simulation.duration))
-            preps.append(sim.prepare(base, ctrl, p_plant=g.params(M_R=m, L_r=lr)))
+            preps.append(sim.prepare(base, ctrl, p_plant=base.plant_params(M_R=m, L_r=lr)))
         return sim.simulate_batch(preps, self.threads) if preps else []
 
     def measure(self, points: Sequence[dict[str, float]], keys: Sequence[str],

@@ -183,7 +183,9 @@ def settings_of(sc: Scenario) -> dict:
     engine = {} if sc.simulation.model != "mujoco" else {"mujoco": {
         k: list(v) if isinstance(v, tuple) else v
         for k, v in dataclasses.asdict(sc.mujoco).items()}}
-    return {"simulation": dataclasses.asdict(sc.simulation), "initial_state": sc.x0.tolist(),
+    robot = {"robot": sc.robot_overrides()} if sc.robot_overrides() else {}
+    return {**robot, "simulation": dataclasses.asdict(sc.simulation),
+            "initial_state": sc.x0.tolist(),
             "reference": dataclasses.asdict(sc.reference),
             "P0_diag": np.diag(sc.ekf.P0).tolist(), "Q_diag": np.diag(sc.ekf.Q).tolist(),
             "R_diag": np.diag(sc.ekf.R).tolist(),

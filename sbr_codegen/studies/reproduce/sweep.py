@@ -13,7 +13,6 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.controllers import controller
 from sbr_codegen.runtime.scenario import Scenario
@@ -33,7 +32,7 @@ def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
         gains = sim.gains_of(sc, ctrl).copy()
         if ctrl in k_theta:
             gains[controller(ctrl).gain_names.index("K_theta")] = k_theta[ctrl]
-        preps = [sim.prepare(sc, ctrl, p_plant=g.params(M_R=m, L_r=lr), gains=gains,
+        preps = [sim.prepare(sc, ctrl, p_plant=sc.plant_params(M_R=m, L_r=lr), gains=gains,
                               signals=shared)
                  for m, lr in points]
         sums = sim.simulate_batch(preps, threads)
