@@ -249,7 +249,11 @@ def derive() -> Derivation:
     b2 = d.add("B2", "53", sp.factor_terms(sp.diff(n_x, C_theta)))
     c2 = d.add("C2", "53", sp.factor_terms(n_x.subs(C_theta, 0).subs(dist0)))
     d_x = d.add("D_x", "53", sp.factor_terms(n_x - n_x.subs(dist0)))
-    c_theta_u = m1 * S.v_theta - m2 * S.x_wm_dot  # Eq 48 as M1 v_theta - M2 x_wm_dot
+    # Eq 48 as M1 v_theta - M2 x_wm_dot, plus whatever else the torques carry (nothing in
+    # the paper; a load torque or another constant a user adds to the motor model), so an
+    # edit of Eqs 28-31 cannot vanish between the free-body equations and Eqs 52-53.
+    rest = sp.expand(c_th_v - m1 * S.v_theta + m2 * S.x_wm_dot)
+    c_theta_u = m1 * S.v_theta - m2 * S.x_wm_dot + rest
     d.add("theta_p_ddot", "52", (c1 - b1 * c_theta_u - d_theta) / a_det)
     d.add("x_wm_ddot", "53", (c2 + b2 * c_theta_u + d_x) / a_det)
 

@@ -67,7 +67,9 @@ L_i = Constant(sp.Symbol("L_i", nonnegative=True), 0.0, "H", "L_i", "motor induc
 
 _BY_NAME = {c.name: c for c in TABLE}
 
-R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r = (c.symbol for c in TABLE)
+#: Every row's symbol is a module attribute of its name (``symbols.K_m``), so a row added to
+#: the table is usable at once (``from sbr_codegen.derivation.symbols import K_m``).
+globals().update({c.name: c.symbol for c in TABLE})
 
 #: Nominal values by name (the rider at 80 kg, 1.8 m).
 NOMINAL: dict[str, float] = {c.name: c.nominal for c in TABLE}
@@ -101,7 +103,8 @@ STATE_DOT = (theta_p_dot, theta_p_ddot, x_wm_dot, x_wm_ddot, delta_dot, delta_dd
 INPUT = (v_theta, v_delta)
 DISTURBANCE = (f_dp, f_dl, f_dr)
 PARAMS = tuple(c.symbol for c in TABLE)
-ESTIMATED = (M_R, L_r)  # appended to the state in the EKF: xa = x + (M_R, L_r)
+#: The rider, estimated by the EKF: appended to the state, xa = x + (M_R, L_r).
+ESTIMATED = (_BY_NAME["M_R"].symbol, _BY_NAME["L_r"].symbol)
 REFERENCE = (theta_d, theta_d_dot, theta_d_ddot, delta_d, delta_d_dot, delta_d_ddot)
 GAINS = (K_theta, a_theta, K_delta, a_delta)
 

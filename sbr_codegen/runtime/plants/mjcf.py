@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from sbr_codegen.runtime.manifest import PARAM_NAMES
+from sbr_codegen.runtime.manifest import NOMINAL, PARAM_NAMES
 
 #: Each run's mjData arena (contacts, constraints, solver stack). MuJoCo's default for
 #: this model is 13 MB, which a sweep's batch of 256 runs would hold at once; a run here
@@ -44,6 +44,28 @@ ARENA = "512K"
 CONDIM = {"frictionless": 1, "frictional": 3, "torsional": 4, "rolling": 6}
 
 
+class _Read(dict):
+    """p by name, remembering which constants were read (what the MJCF expresses)."""
+
+    def __init__(self, p: np.ndarray):
+        super().__init__(zip(PARAM_NAMES, map(float, p), strict=True))
+        self.read: set[str] = set()
+
+    def __getitem__(self, name: str) -> float:
+        self.read.add(name)
+        return super().__getitem__(name)
+
+
+def unexpressed(p: np.ndarray, settings: Any) -> list[str]:
+    """The constants of p that the MJCF does not express and that differ from their nominal
+    value (a constant added to the table is one until this writer reads it): the MuJoCo
+    model would silently leave them out, so a scenario with them is refused."""
+    v = _Read(p)
+    _text(v, settings)
+    return [n for i, n in enumerate(PARAM_NAMES)
+            if n not in v.read and float(p[i]) != float(NOMINAL[i])]
+
+
 def _f(v: float) -> str:
     return repr(float(v))
 
@@ -52,10 +74,10 @@ def _vec(*vs: float) -> str:
     return " ".join(_f(v) for v in vs)
 
 
-def bodies(p: np.ndarray, settings: Any) -> dict[str, float]:
+def bodies(p: np.ndarray | _Read, settings: Any) -> dict[str, float]:
     """The rigid-body numbers of the model from p: masses, the COG height L, the body's
     inertias about its COG (roll, pitch, yaw) and the wheels' (diametral, spin)."""
-    v = dict(zip(PARAM_NAMES, map(float, p), strict=True))
+    v = p if isinstance(p, _Read) else _Read(p)
     M_V, M_R, h, L_r, c_R = v["M_V"], v["M_R"], v["h"], v["L_r"], v["c_R"]
     M = M_V + M_R
     L = (M_V * h / 2 + M_R * c_R * L_r) / M  # Eq 27
@@ -69,9 +91,16 @@ def bodies(p: np.ndarray, settings: Any) -> dict[str, float]:
 
 
 def mjcf(p: np.ndarray, settings: Any) -> str:
-    """The MJCF text of the robot with parameters ``p`` and ``[mujoco]`` settings."""
-    v = dict(zip(PARAM_NAMES, map(float, p), strict=True))
-    b = bodies(p, settings)
+    """The MJCF text of the robot with parameters ``p`` and ``[mujoco]`` settings
+    (ValueError naming any constant it cannot express, :func:`unexpressed`)."""
+    missing = unexpressed(p, settings)
+    if missing:
+        raise ValueError(f"the MuJoCo model does not express {', '.join(missing)}")
+    return _text(_Read(p), settings)
+
+
+def _text(v: _Read, settings: Any) -> str:
+    b = bodies(v, settings)
     s = settings
     R, D = v["R"], v["D"]
     gain = v["K_m"] / v["r"]

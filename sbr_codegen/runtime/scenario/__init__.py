@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime.controllers import REGISTRY
-from sbr_codegen.runtime.manifest import STATE_NAMES, params
+from sbr_codegen.runtime.manifest import PARAM_NAMES, STATE_NAMES, params
 from sbr_codegen.runtime.plants import ENGINES, engine_missing
 from sbr_codegen.runtime.scenario.overlays import (
     case_numbers,
@@ -185,6 +185,15 @@ def _engine_consistent(fname: str, sc: Scenario) -> None:
         raise ScenarioError(f"{fname}: mujoco.timestep = {sc.mujoco.timestep:g} s is not "
                             f"allowed with Ts = {sc.simulation.Ts:g} s; expected Ts / timestep "
                             "a whole number >= 1")
+    from sbr_codegen.runtime.plants import mjcf  # the writer knows what it expresses
+
+    p = sc.plant_params()
+    missing = mjcf.unexpressed(p, sc.mujoco)
+    if missing:
+        name = missing[0]
+        raise ScenarioError(f"{fname}: robot.{name} = {p[PARAM_NAMES.index(name)]:g} is not "
+                            "allowed with model = mujoco; the MuJoCo model does not express "
+                            "it (runtime/plants/mjcf.py): expected its nominal value")
 
 
 def _build(cls: type, fname: str, section: str, values: dict) -> Any:
