@@ -37,7 +37,7 @@ from sbr_codegen.derivation.printed import Printed
 from sbr_codegen.derivation.smc import derive_smc
 
 #: What the paper assumes when it prints its closed forms (motor friction K_f = 0).
-PAPER_ASSUMPTIONS = {S.K_f: 0}
+PAPER_ASSUMPTIONS = {S.K_f: 0, S.alpha_slope: 0}
 
 s_t, c_t, s_d, c_d = sp.symbols("s_theta c_theta s_delta c_delta", real=True)
 _TRIG = {

@@ -122,7 +122,8 @@ def _system(back_emf: str) -> tuple[me.ReferenceFrame, list[me.RigidBody], list,
     """Inertial frame, bodies (with potential energies), force list, yaw kinetic energy."""
     if back_emf not in BACK_EMF:
         raise ValueError(f"back_emf must be one of {BACK_EMF}, not {back_emf!r}")
-    N = me.ReferenceFrame("N")  # x forward, y up; rotations about N.z
+    N = me.ReferenceFrame("N")  # x forward along the ground, y its normal; rotations about N.z
+    up = sp.sin(S.alpha_slope) * N.x + sp.cos(S.alpha_slope) * N.y  # against gravity
     O = me.Point("O")
     O.set_vel(N, 0)
     axle = O.locatenew("A", q_x * N.x + S.R * N.y)
@@ -136,7 +137,7 @@ def _system(back_emf: str) -> tuple[me.ReferenceFrame, list[me.RigidBody], list,
         p.v2pt_theory(axle, N, B)
         if mass != 0:
             body = me.RigidBody(name, p, B, mass, (me.inertia(B, 0, 0, j_cog), p))
-            body.potential_energy = mass * S.g * p.pos_from(O).dot(N.y)
+            body.potential_energy = mass * S.g * p.pos_from(O).dot(up)
             bodies.append(body)
         return p
 
@@ -153,7 +154,7 @@ def _system(back_emf: str) -> tuple[me.ReferenceFrame, list[me.RigidBody], list,
         centre.set_vel(N, centre.pos_from(O).dt(N))
         wheel = me.RigidBody(f"wheel{side}", centre, frame, S.M_W,
                              (me.inertia(frame, 0, 0, J_w), centre))
-        wheel.potential_energy = S.M_W * S.g * S.R
+        wheel.potential_energy = S.M_W * S.g * centre.pos_from(O).dot(up)
         bodies.append(wheel)
         omega = x_w.diff(_t) / S.R
         if back_emf == "relative":

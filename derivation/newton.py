@@ -30,6 +30,7 @@ from sbr_codegen.derivation.symbols import (
     K_m,
     L_r,
     R,
+    alpha_slope,
     c_R,
     f_dl,
     f_dp,
@@ -138,12 +139,15 @@ s_th, c_th = sp.sin(S.theta_p), sp.cos(S.theta_p)
 EQ3 = sp.Eq(J * S.theta_p_ddot, (V_L + V_R) * L * s_th - (H_L + H_R) * L * c_th - (C_L + C_R))
 # Eq 4: J_delta delta_ddot = H_L D/2 - H_R D/2
 EQ4 = sp.Eq(J_delta * S.delta_ddot, H_L * D / 2 - H_R * D / 2)
-# Eq 6: M x_ddot = f_dp + H_L + H_R
-EQ6 = sp.Eq(M * x_dd, f_dp + H_L + H_R)
+# Gravity in the ground's frame (x along the slope, y normal to it): components along x and
+# y per unit mass; on the paper's flat floor (alpha_slope = 0) they are 0 and -g.
+G_X, G_Y = -g * sp.sin(alpha_slope), -g * sp.cos(alpha_slope)
+# Eq 6: M x_ddot = f_dp + H_L + H_R (+ M G_X, gravity along a slope)
+EQ6 = sp.Eq(M * x_dd, f_dp + H_L + H_R + M * G_X)
 # Eq 8: F_Ctheta = (C_L + C_R)/L sin(theta_p)
 F_Ctheta = (C_L + C_R) / L * s_th
-# Eq 9 (Eq 7 with Eq 8): M y_ddot = V_L + V_R - M g + F_Ctheta
-EQ9 = sp.Eq(M * y_dd, V_L + V_R - M * g + F_Ctheta)
+# Eq 9 (Eq 7 with Eq 8): M y_ddot = V_L + V_R - M g + F_Ctheta (-M g -> M G_Y on a slope)
+EQ9 = sp.Eq(M * y_dd, V_L + V_R + M * G_Y + F_Ctheta)
 # Eq 10 with Eq 20: x = L sin(theta_p) + (x_WL + x_WR)/2 = L sin(theta_p) + x_wm
 X_CHASSIS = L * sp.sin(theta) + x_wm
 # Eq 13: y = -L - (-L cos(theta_p)) = -L (1 - cos(theta_p))
@@ -151,9 +155,9 @@ Y_CHASSIS = -L * (1 - sp.cos(theta))
 # Eqs 11-12 with Eqs 14-15 (theta_W = x_W / R):  J_w x_W_ddot / R = C - H_T R
 EQ11 = sp.Eq(J_w * x_WL_dd / R, C_L - H_TL * R)
 EQ12 = sp.Eq(J_w * x_WR_dd / R, C_R - H_TR * R)
-# Eqs 16-17: M_W x_W_ddot = f_d + H_T - H
-EQ16 = sp.Eq(M_W * x_WL_dd, f_dl + H_TL - H_L)
-EQ17 = sp.Eq(M_W * x_WR_dd, f_dr + H_TR - H_R)
+# Eqs 16-17: M_W x_W_ddot = f_d + H_T - H (+ M_W G_X, gravity along a slope)
+EQ16 = sp.Eq(M_W * x_WL_dd, f_dl + H_TL - H_L + M_W * G_X)
+EQ17 = sp.Eq(M_W * x_WR_dd, f_dr + H_TR - H_R + M_W * G_X)
 # Eqs 20-22: x_wm = (x_WL + x_WR)/2, tan(delta) = (x_WL - x_WR)/D
 WHEEL_L = x_wm + D * sp.tan(delta) / 2
 WHEEL_R = x_wm - D * sp.tan(delta) / 2

@@ -41,11 +41,21 @@ def _c0(name: str, nominal: float, unit: str, paper: str, meaning: str) -> Const
     return Constant(sp.Symbol(name, nonnegative=True), nominal, unit, paper, meaning)
 
 
+def _cr(name: str, nominal: float, unit: str, paper: str, meaning: str) -> Constant:
+    # Real, of either sign (an angle that may point either way).
+    return Constant(sp.Symbol(name, real=True), nominal, unit, paper, meaning)
+
+
 # Nomenclature and acronyms table of the paper (Table 8), plus Eqs 25 and 27.
 TABLE: tuple[Constant, ...] = (
     _c("R", 0.2, "m", "R", "wheel radius"),
     _c("D", 0.48, "m", "D", "lateral distance between the wheels' contact patches"),
     _c("g", 9.8, "m/s^2", "g", "acceleration due to gravity"),
+    # Not in the paper (flat indoor floors); its outdoor future work needs it. The free-body
+    # diagram's frame is the ground's: x along the slope, y normal to it, so theta_p is
+    # measured from the ground's normal and gravity has the components -g sin(alpha_slope)
+    # along x and -g cos(alpha_slope) along y (nominal 0: the paper's flat floor).
+    _cr("alpha_slope", 0.0, "rad", "-", "ground inclination along the travel (uphill +)"),
     _c("M_W", 3.0, "kg", "M_W", "mass of one wheel"),
     _c("M_V", 30.0, "kg", "M_V", "mass of the chassis (robot)"),
     _c("h", 1.03, "m", "h", "height of the chassis"),

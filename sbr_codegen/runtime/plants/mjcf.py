@@ -74,6 +74,13 @@ def _vec(*vs: float) -> str:
     return " ".join(_f(v) for v in vs)
 
 
+def _gravity(v: _Read) -> str:
+    """Gravity in the ground's frame (x along the travel, z the ground's normal): a slope
+    alpha_slope tilts it, -g (sin alpha, 0, cos alpha), as in the free-body equations."""
+    a, g = v["alpha_slope"], v["g"]
+    return _vec(-g * np.sin(a), 0.0, -g * np.cos(a))
+
+
 def bodies(p: np.ndarray | _Read, settings: Any) -> dict[str, float]:
     """The rigid-body numbers of the model from p: masses, the COG height L, the body's
     inertias about its COG (roll, pitch, yaw) and the wheels' (diametral, spin)."""
@@ -114,7 +121,7 @@ def _text(v: _Read, settings: Any) -> str:
         f'  <option timestep="{_f(s.timestep)}" integrator="{s.integrator}" cone="{s.cone}" '
         f'impratio="{_f(s.impratio)}" noslip_iterations="{s.noslip_iterations}" '
         f'solver="{s.solver}" iterations="{s.iterations}" tolerance="{_f(s.tolerance)}" '
-        f'gravity="0 0 {_f(-v["g"])}"/>',
+        f'gravity="{_gravity(v)}"/>',
         f'  <size memory="{ARENA}"/>',
         "  <worldbody>",
         f'    <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="1" '
