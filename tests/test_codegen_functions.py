@@ -111,7 +111,7 @@ def test_a_control_law_has_the_one_documented_signature(fns):
     calls by position."""
     f = fns["smc"]
     assert f.name_in() == ["x", "ref", "p_hat", "gains"]
-    assert [f.size1_in(k) for k in range(4)] == [6, 6, 14, 4]
+    assert [f.size1_in(k) for k in range(4)] == [6, 6, len(S.PARAMS), 4]
     assert f.name_out() == ["v_theta", "v_delta", "S_theta", "S_delta", "v_l", "v_r"]
 
 

@@ -12,22 +12,22 @@ from tests.points import physical_points
 
 
 @pytest.mark.parametrize("name,doc", [
-    # x: 6 states, u: 2 voltages, p: the 14 constants of the table, d: 3 disturbances
-    ("dynamics", "dynamics(x[6], u[2], p[14], d[3]) -> x_dot[6]"),
-    ("rk4_step", "rk4_step(x[6], u[2], p[14], d[3], dt) -> x_next[6]"),  # dt: a scalar
-    ("dynamics_jacobians", "dynamics_jacobians(x[6], u[2], p[14], d[3]) -> "
+    # x: 6 states, u: 2 voltages, p: every constant of the table (NP), d: 3 disturbances
+    ("dynamics", "dynamics(x[6], u[2], p[{NP}], d[3]) -> x_dot[6]"),
+    ("rk4_step", "rk4_step(x[6], u[2], p[{NP}], d[3], dt) -> x_next[6]"),  # dt: a scalar
+    ("dynamics_jacobians", "dynamics_jacobians(x[6], u[2], p[{NP}], d[3]) -> "
                            "df_dx[6x6], df_du[6x2], df_dtheta[6x2]"),
     # xa: the states and (M_R, L_r); P, Q: their 8 x 8 covariances; y: 6 measurements
-    ("ekf_predict", "ekf_predict(xa[8], P[8x8], u[2], p[14], Q[8x8], dt) -> "
+    ("ekf_predict", "ekf_predict(xa[8], P[8x8], u[2], p[{NP}], Q[8x8], dt) -> "
                     "xa_pred[8], P_pred[8x8]"),
     ("ekf_update", "ekf_update(xa_pred[8], P_pred[8x8], y[6], R_meas[6x6]) -> "
                    "xa[8], P[8x8], innovation[6]"),
-    ("smc", "smc(x[6], ref[6], p_hat[14], gains[4]) -> "
+    ("smc", "smc(x[6], ref[6], p_hat[{NP}], gains[4]) -> "
             "v_theta, v_delta, S_theta, S_delta, v_l, v_r"),
-    ("geometry", "geometry(p[14]) -> M, L, J_r, J"),
+    ("geometry", "geometry(p[{NP}]) -> M, L, J_r, J"),
 ])
 def test_signature_in_doc_and_repr(name, doc):
-    assert len(g.PARAM_NAMES) == 14
+    doc = doc.format(NP=len(g.PARAM_NAMES))
     fn = getattr(g, name)
     assert fn.__doc__ == doc
     assert repr(fn) == f"<generated {doc}>"
@@ -48,7 +48,8 @@ def test_a_thread_count_must_be_a_positive_integer(threads):
         g.dynamics(pts["x"], pts["u"], pts["p"], pts["d"], threads=threads)
 
 
-@pytest.mark.parametrize("k,arg,rows", [(0, "x", 6), (1, "u", 2), (2, "p", 14), (3, "d", 3)])
+@pytest.mark.parametrize("k,arg,rows", [(0, "x", 6), (1, "u", 2), (2, "p", len(g.PARAM_NAMES)),
+                                        (3, "d", 3)])
 def test_a_float_for_a_vector_is_refused(k, arg, rows):
     """A Python float is one point of a scalar argument only (dt); for a vector it is the
     shape error, never a write into one entry of the call's buffer."""

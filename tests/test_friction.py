@@ -33,8 +33,15 @@ def without_friction_shifted(expr: sp.Expr) -> sp.Expr:
     return expr.subs(S.K_f, 0).subs(K_E_WITH_FRICTION)
 
 
+#: Each zero-at-nominal constant and where its known answer is checked.
+KNOWN_ANSWERS = {"alpha_slope": "tests/test_slope.py (the equilibrium, closed form and closed "
+                                "loop), tests/test_lagrange.py (the cart-pole on an incline); "
+                                "tests/points.py samples it, so every agreement test sees it",
+                 "K_f": "this file (friction is back-EMF damping)"}
+
+
 def test_every_zero_parameter_has_a_known_answer():
-    assert ZERO_AT_NOMINAL == ("K_f",)
+    assert ZERO_AT_NOMINAL == tuple(KNOWN_ANSWERS)
 
 
 @pytest.mark.parametrize("name", ["M2", "M3", "eq48", "eq49", "eq46"])

@@ -18,9 +18,12 @@ ARGS = S.STATE + S.INPUT + S.PARAMS + S.DISTURBANCE
 N = 1000
 
 
-def _rel(a, b):
+def _rel(a, b, floor=0.0):
+    """|a - b| relative to the larger of |a|, |b| and ``floor``: a value that is a small
+    difference of large terms (a row near 0 at one point) carries the rounding of those
+    terms, so its error is judged against the row's size (``floor``), not its own."""
     a, b = np.asarray(a, float), np.asarray(b, float)
-    scale = np.maximum(np.abs(a), np.abs(b))
+    scale = np.maximum(np.maximum(np.abs(a), np.abs(b)), floor)
     return np.where(scale > 0, np.abs(a - b) / np.where(scale > 0, scale, 1), 0.0)
 
 
@@ -39,11 +42,16 @@ def _printed_x_dot():
 def test_dynamics_generated_vs_sympy_vs_printed(pts):
     f_sym = sp.lambdify(ARGS, newton.state_derivative(), "numpy")
     f_pri = sp.lambdify(ARGS, _printed_x_dot(), "numpy")
+    # each row's size over the points; 1e-3 of it is where cancellation starts to dominate
+    floor = 1e-3 * np.abs(g.dynamics(pts["x"], pts["u"], pts["p"], pts["d"])).max(axis=0)
     for i in range(N):
         x, u, p, d = (pts[k][i] for k in "xupd")
         gen = g.dynamics(x, u, p, d)
-        assert _rel(gen, f_sym(*x, *u, *p, *d)).max() <= 1e-12
-        assert _rel(gen, f_pri(*x, *u, *p, *d)).max() <= 1e-12
+        assert _rel(gen, f_sym(*x, *u, *p, *d), floor).max() <= 1e-12
+        # the printed forms are the paper's flat floor: compared with the slope at 0
+        flat = p.copy()
+        flat[S.PARAMS.index(S.alpha_slope)] = 0.0
+        assert _rel(g.dynamics(x, u, flat, d), f_pri(*x, *u, *flat, *d), floor).max() <= 1e-12
 
 
 def test_jacobians_vs_symbolic_and_central_differences(pts):

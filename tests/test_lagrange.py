@@ -10,6 +10,7 @@ from sympy.core.function import AppliedUndef
 
 from sbr_codegen.derivation import lagrange as La
 from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation.check import is_zero
 
 ALLOWED = set(S.PARAMS + S.STATE + S.INPUT + S.DISTURBANCE)
 NO_INPUT = {**{u: 0 for u in S.INPUT}, **{d: 0 for d in S.DISTURBANCE}}
@@ -66,7 +67,7 @@ def test_cart_pole_limit_is_exact():
       theta_ddot = ((m_c + m) g sin(th) - cos(th) (F + m l th_dot^2 sin(th)))
                    / (l (m_c + m sin^2(th)))
     """
-    limit = {S.M_R: 0, S.J_v: 0, S.K_m: 0, S.K_f: 0, S.f_dp: 0}
+    limit = {S.M_R: 0, S.J_v: 0, S.K_m: 0, S.K_f: 0, S.f_dp: 0, S.alpha_slope: 0}
     m, l, m_c, F = S.M_V, S.h / 2, 3 * S.M_W, S.f_dl + S.f_dr
     s, c, w = sp.sin(S.theta_p), sp.cos(S.theta_p), S.theta_p_dot
     x_dd = (F + m * s * (l * w**2 - S.g * c)) / (m_c + m * s**2)
@@ -78,9 +79,30 @@ def test_cart_pole_limit_is_exact():
             assert diff == 0
 
 
+def test_cart_pole_on_an_incline_is_exact():
+    """The same limit on a slope alpha (x along it, theta from its normal): from
+    T = (m_c + m) x'^2/2 + m l cos(th) x' th' + m l^2 th'^2/2 and
+    V = (2 M_W + m) g x sin(a) + m g l cos(th - a) (gravity pulls on the wheels' mass, not
+    on the rolling inertia in m_c), by hand:
+      x_ddot     = (F - (2 M_W + m) g sin(a) + m (l th'^2 sin(th) - g cos(th) sin(th - a)))
+                   / (m_c + m sin^2(th))
+      theta_ddot = (g sin(th - a) - cos(th) x_ddot) / l
+    """
+    limit = {S.M_R: 0, S.J_v: 0, S.K_m: 0, S.K_f: 0, S.f_dp: 0}
+    m, l, m_c, F, a = S.M_V, S.h / 2, 3 * S.M_W, S.f_dl + S.f_dr, S.alpha_slope
+    s, c, w = sp.sin(S.theta_p), sp.cos(S.theta_p), S.theta_p_dot
+    x_dd = (F - (2 * S.M_W + m) * S.g * sp.sin(a) + m * (l * w**2 * s - S.g * c
+                                                    * sp.sin(S.theta_p - a))) / (m_c + m * s**2)
+    th_dd = (S.g * sp.sin(S.theta_p - a) - c * x_dd) / l
+    for back_emf in La.BACK_EMF:
+        f = La.state_derivative(back_emf)
+        for ours, textbook in ((f[1], th_dd), (f[3], x_dd)):
+            assert is_zero(sp.expand_trig(ours.subs(limit) - textbook))
+
+
 def test_cart_pole_check_is_sharp():
     # The same comparison catches a wrong cart mass (2 M_W: wheel spin forgotten).
-    limit = {S.M_R: 0, S.J_v: 0, S.K_m: 0, S.K_f: 0, S.f_dp: 0}
+    limit = {S.M_R: 0, S.J_v: 0, S.K_m: 0, S.K_f: 0, S.f_dp: 0, S.alpha_slope: 0}
     m, l, s, c = S.M_V, S.h / 2, sp.sin(S.theta_p), sp.cos(S.theta_p)
     wrong = (S.f_dl + S.f_dr + m * s * (l * S.theta_p_dot**2 - S.g * c)) / (2 * S.M_W + m * s**2)
     diff = sp.cancel(sp.together(La.state_derivative()[3].subs(limit) - wrong))

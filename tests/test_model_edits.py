@@ -57,10 +57,12 @@ def test_the_generated_code_carries_the_new_constant(edited):
     tree, _ = edited
     manifest = json.loads((tree / "generated" / "manifest.json").read_text())
     names = manifest["param_names"]
-    assert names[names.index("K_f") + 1] == "t_a" and len(names) == 15
+    before = json.loads((ROOT / "generated" / "manifest.json").read_text())["param_names"]
+    assert names == before[:before.index("K_f") + 1] + ["t_a"] + before[before.index("K_f") + 1:]
     assert "t_a" in manifest["models"]["paper"]["expressions"]["x_dot[1]"]
     header = (tree / "generated" / "sbr_paper.h").read_text()
-    assert "#define SBR_PAPER_NP 15" in header and "#define SBR_PAPER_P_t_a" in header
+    assert f"#define SBR_PAPER_NP {len(names)}" in header
+    assert f"#define SBR_PAPER_P_t_a {names.index('t_a')}" in header
 
 
 def test_simulate_and_sweep_take_the_constant_from_the_robot_section(edited, tmp_path):
@@ -95,7 +97,7 @@ def test_the_faces_and_the_export_follow(edited, tmp_path):
     code = ("import numpy as np\n"
             "from sbr_codegen.runtime import compiled as g, ode, linearize\n"
             "p = g.params(t_a=0.2)\n"
-            "assert p.shape == (15,) and g.PARAM_NAMES[10] == 't_a'\n"
+            "assert p.shape == (len(g.PARAM_NAMES),) and p[g.PARAM_NAMES.index('t_a')] == 0.2\n"
             "x0 = np.zeros(6)\n"
             "f = ode(u=[0.0, 0.0], p=p)(0.0, x0)\n"
             "f0 = ode(u=[0.0, 0.0], p=g.params())(0.0, x0)\n"
@@ -105,7 +107,8 @@ def test_the_faces_and_the_export_follow(edited, tmp_path):
     assert _run([sys.executable, "-c", code], tree, env).stdout.split() == ["6", "2"]
     out = tmp_path / "export"
     _run([sys.executable, "-m", "sbr_codegen", "export", "--out", str(out)], tree, env)
-    assert "SBR_ESMC_P_t_a 10" in (out / "sbr_esmc.h").read_text()
+    names = json.loads((tree / "generated" / "manifest.json").read_text())["param_names"]
+    assert f"SBR_ESMC_P_t_a {names.index('t_a')}" in (out / "sbr_esmc.h").read_text()
     _run(["make", "-C", str(out)], tree, env)  # the export's strict flags
 
 

@@ -43,7 +43,8 @@ def _metrics(sc, run, n=None):
     n = len(run.t) if n is None else n
     delta_d = signals.reference_signal(sc, len(run.t))[:n, 3]
     return metrics.run_metrics(run.t[:n], run.x[:n], run.u[:, 0], delta_d, run.fell_at,
-                               settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
+                               settle_band=sc.simulation.settle_band, skip=sc.simulation.skip,
+                               theta_d=signals.reference_signal(sc, len(run.t))[:n, 0])
 
 
 def test_the_grid_has_every_kind_of_run(full_runs):

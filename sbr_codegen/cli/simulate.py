@@ -16,6 +16,7 @@ from sbr_codegen.cli.args import (
     out_folder,
     setting,
 )
+from sbr_codegen.cli.paths import scenario_file
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
@@ -26,7 +27,8 @@ from sbr_codegen.studies.reproduce import cases
 def add_arguments(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--case", type=case_number, help="the paper's case 1-7")
-    src.add_argument("--scenario", type=Path, help="a scenario TOML file")
+    src.add_argument("--scenario", type=scenario_file,
+                     help="a scenario TOML file, or a shipped one by name (slope5)")
     p.add_argument("--out", type=Path, help="output folder (default results/caseN)")
     p.add_argument("--duration", type=setting("simulation", "duration"),
                    help="override the duration [s]")

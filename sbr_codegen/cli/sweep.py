@@ -21,6 +21,7 @@ from sbr_codegen.cli.args import (
     out_folder,
     setting,
 )
+from sbr_codegen.cli.paths import scenario_file
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import controller
@@ -46,7 +47,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group()
     src.add_argument("--case", type=case_number, default=1,
                      help="base scenario: paper case (default 1)")
-    src.add_argument("--scenario", type=Path, help="base scenario TOML file")
+    src.add_argument("--scenario", type=scenario_file,
+                     help="base scenario TOML file, or a shipped one by name (slope5)")
     p.add_argument("--threads", type=integer_in(1, MAX_THREADS, "a number of C threads"),
                    default=min(os.cpu_count() or 1, MAX_THREADS), help="C threads")
     p.add_argument("--scheduler", help="Dask scheduler address (distributed run)")

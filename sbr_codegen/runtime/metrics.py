@@ -80,14 +80,19 @@ def run_metrics(
     *,
     settle_band: float,
     skip: float = 1.0,
+    theta_d: np.ndarray | float = 0.0,
 ) -> dict[str, float | bool | None]:
-    """Metrics of one closed-loop run; keys and definitions:
+    """Metrics of one closed-loop run; keys and definitions (the pitch error is
+    theta_p - theta_d, the pitch reference: 0 in the paper, the slope's equilibrium pitch on
+    a slope):
 
     - ``fell`` ``fell_at is not None``; ``fell_at`` as given (float or None).
-    - ``max_abs_theta_after_skip`` max |theta_p| over samples with ``t >= skip``
+    - ``max_abs_theta_after_skip`` max |theta_p - theta_d| over samples with ``t >= skip``
       (None if there are none, e.g. the run fell before ``skip``).
-    - ``settling_time`` ``settling_time(t, theta_p, settle_band)``; None if the run fell.
-    - ``steady_state_error`` mean |theta_p| over the last 10 % of the run, i.e. samples with
+    - ``settling_time`` ``settling_time(t, theta_p - theta_d, settle_band)``; None if the
+      run fell.
+    - ``steady_state_error`` mean |theta_p - theta_d| over the last 10 % of the run, i.e.
+      samples with
       ``t >= t_end - 0.1 (t_end - t_0)`` (always at least the last sample); None if it fell
       (a fallen run has no steady state).
     - ``x_wm_end`` x_wm at the last sample; ``max_abs_x_wm_dot`` max |x_wm_dot|.
@@ -114,7 +119,7 @@ def run_metrics(
                 "max_abs_v_theta", "rms_v_theta", "chattering")
         return with_reasons({**values, **dict.fromkeys(keys)},
                              {**reasons, **dict.fromkeys(keys, NO_SAMPLE)})
-    theta = x[:, THETA_P]
+    theta = x[:, THETA_P] - np.asarray(theta_d, dtype=float)
     after = np.abs(theta[t >= skip])
     duration = float(t[-1] - t[0])
     tail = np.abs(theta[t >= t[-1] - 0.1 * duration])

@@ -12,10 +12,12 @@ from sbr_codegen.runtime.scenario import Scenario
 
 
 def reference_signal(sc: Scenario, n: int) -> np.ndarray:
-    """(n, 6) = theta_d, its rates (all 0), delta_d = A sin(w t) and its exact derivatives."""
+    """(n, 6) = theta_d (the constant theta_pd), its rates (0), delta_d = A sin(w t) and its
+    exact derivatives."""
     t = np.arange(n) * sc.simulation.Ts
     a, w = sc.reference.delta_amplitude, 2 * np.pi * sc.reference.delta_frequency
     ref = np.zeros((n, 6))
+    ref[:, 0] = sc.reference.theta_pd
     ref[:, 3], ref[:, 4], ref[:, 5] = a * np.sin(w * t), a * w * np.cos(w * t), \
         -a * w**2 * np.sin(w * t)
     return ref

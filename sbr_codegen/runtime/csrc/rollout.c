@@ -29,6 +29,7 @@ typedef int (*sbr_fn)(const double **arg, double **res, casadi_int *iw, double *
 
 enum {
   NX = SBR_PAPER_NX,
+  NREF = SBR_PAPER_NREF,
   NXA = SBR_PAPER_NXA,
   NP = SBR_PAPER_NP,
   IDX_MR = SBR_PAPER_P_M_R,
@@ -151,7 +152,7 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
     gains = scheduled;
   }
   {
-    const double *arg[4] = {y, c->ref + (size_t)k * 6, p_hat, gains};
+    const double *arg[4] = {y, c->ref + (size_t)k * NREF, p_hat, gains};
     double *res[6] = {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5]};
     c->control(arg, res, 0, 0, 0);
   }
@@ -189,6 +190,12 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   return 0;
 }
 
+/* |theta_p - theta_Pd| at period k (the reference's last period for the final state). */
+static double pitch_error(const sbr_cfg *c, int k, const double *x) {
+  int row = k < c->n_steps ? k : c->n_steps - 1;
+  return fabs(x[0] - c->ref[(size_t)row * NREF]);
+}
+
 /* A whole run. Any output pointer may be NULL. Returns the number of completed steps. */
 int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const double *P0,
                 double *x_out, double *u_out, double *est_out, double *s_out,
@@ -204,9 +211,9 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
   if (x_out) memcpy(x_out, x, sizeof x);
   if (est_out) memcpy(est_out, xa + XA_MR, 2 * sizeof(double));
   for (k = 0; k < c->n_steps; ++k) {
-    if (fabs(x[0]) > c->settle_band) s.last_outside_band = k;
-    if (k * c->Ts >= c->skip && fabs(x[0]) > s.max_abs_theta_after_skip)
-      s.max_abs_theta_after_skip = fabs(x[0]);
+    double e = pitch_error(c, k, x);
+    if (e > c->settle_band) s.last_outside_band = k;
+    if (k * c->Ts >= c->skip && e > s.max_abs_theta_after_skip) s.max_abs_theta_after_skip = e;
     if (failed || sbr_closed_loop_step(c, k, x, xa, P, u, S)) {
       s.fell = 1.0;
       break;
@@ -217,7 +224,7 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
     if (est_out) memcpy(est_out + (size_t)(k + 1) * 2, xa + XA_MR, 2 * sizeof(double));
     if (s_out) memcpy(s_out + (size_t)k * 2, S, sizeof S);
   }
-  if (!s.fell && fabs(x[0]) > c->settle_band) s.last_outside_band = k;
+  if (!s.fell && pitch_error(c, k, x) > c->settle_band) s.last_outside_band = k;
   s.steps_done = k;
   s.M_R_hat = xa[XA_MR];
   s.L_r_hat = xa[XA_LR];

@@ -99,8 +99,10 @@ Initial = dataclasses.make_dataclass(
 
 @dataclass(frozen=True)
 class Reference:
-    """[reference]: theta_Pd = 0; delta_d = delta_amplitude sin(2 pi delta_frequency t)."""
+    """[reference]: theta_Pd = theta_pd (a constant pitch, 0 in the paper);
+    delta_d = delta_amplitude sin(2 pi delta_frequency t)."""
 
+    theta_pd: float = key("number", "a number (rad)", anything)
     delta_amplitude: float = key("number", "a number (rad)", anything)
     delta_frequency: float = key("number", "a frequency >= 0 Hz", nonnegative)
 

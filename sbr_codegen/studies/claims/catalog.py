@@ -115,7 +115,8 @@ def _span(r: Run) -> dict[str, np.ndarray]:
 def _run_metrics(r: Run, sc: Scenario) -> dict:
     k = len(r.u)
     return metrics.run_metrics(r.t[:k], r.x[:k], r.u[:, 0], r.ref[:, 3], r.fell_at,
-                               settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
+                               settle_band=sc.simulation.settle_band, skip=sc.simulation.skip,
+                               theta_d=r.ref[:, 0])
 
 
 # --- measurements ---------------------------------------------------------------------------

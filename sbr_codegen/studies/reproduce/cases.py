@@ -81,7 +81,8 @@ def controller_metrics(r: sim.Run, sc: Scenario) -> dict:
     that fell during its first period has no sample: its metrics are None)."""
     n = len(r.u)
     m = metrics.run_metrics(r.t[:n], r.x[:n], r.u[:, 0], r.ref[:, 3], r.fell_at,
-                            settle_band=sc.simulation.settle_band, skip=sc.simulation.skip)
+                            settle_band=sc.simulation.settle_band, skip=sc.simulation.skip,
+                            theta_d=r.ref[:, 0])
     m["x_wm_end"] = float(r.x[-1, 2])  # the last state (after the last control)
     m["null_reasons"].pop("x_wm_end", None)
     m["steps"] = n
