@@ -117,6 +117,21 @@ def test_reference_with_friction_in_the_plant(loops, impl):
     assert np.abs(fast.x[:, 3] - sim.simulate(sc, "ESMC").x[:, 3]).max() > 1e-4
 
 
+@pytest.mark.parametrize("impl", sorted(TOLERANCE))
+def test_reference_with_a_full_measurement_covariance(loops, impl):
+    """R with off-diagonal terms (correlated sensor errors): the rollout runs the batch
+    update, not the channel-by-channel one of a diagonal R (which would ignore the
+    correlations), as both references do; the correlations change the estimates."""
+    sc = load_case(1).with_changes(duration=2.0)
+    std = np.sqrt(np.array([1e-10, 1e-8, 1e-10, 1e-8, 1e-10, 1e-8]))
+    corr = np.full((6, 6), 0.6) + 0.4 * np.eye(6)
+    full = sc.with_changes(R=corr * np.outer(std, std))
+    fast = sim.simulate(full, "ESMC")
+    _assert_same_run(loops[impl](full, "ESMC"), fast, TOLERANCE[impl])
+    diagonal = sim.simulate(full.with_changes(R=np.diag(std**2)), "ESMC")
+    assert np.abs(fast.estimate - diagonal.estimate).max() > 1e-3
+
+
 @pytest.mark.parametrize("case", range(1, 8))
 def test_per_step_reference_on_every_case_over_2_s(loops, case):
     sc = load_case(case).with_changes(duration=2.0)

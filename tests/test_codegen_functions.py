@@ -29,7 +29,8 @@ def _toy_x_dot() -> list[sp.Expr]:
             xwd,
             -S.K_e * xwd + S.R * S.v_theta + S.M_R * th / 100,
             ded,
-            S.v_delta / (S.J_v + S.M_R * S.L_r**2) - S.K_f * ded + S.f_dl - 2 * S.f_dr]
+            S.v_delta / (S.J_v + S.M_R * S.L_r**2) - S.K_f * ded + S.f_dl - 2 * S.f_dr
+            + S.g * sp.tan(de) / 10]
 
 
 def toy_f(x, u, p, d) -> np.ndarray:
@@ -43,7 +44,8 @@ def toy_f(x, u, p, d) -> np.ndarray:
         xwd,
         -P["K_e"] * xwd + P["R"] * u[0] + P["M_R"] * th / 100,
         ded,
-        u[1] / (P["J_v"] + P["M_R"] * P["L_r"] ** 2) - P["K_f"] * ded + d[1] - 2 * d[2]])
+        u[1] / (P["J_v"] + P["M_R"] * P["L_r"] ** 2) - P["K_f"] * ded + d[1] - 2 * d[2]
+        + P["g"] * np.tan(x[4]) / 10])
 
 
 def toy_rk4(x, u, p, d, dt) -> np.ndarray:
@@ -209,18 +211,26 @@ def test_ekf_update_joseph_form_with_projection(fns, seed):
     np.testing.assert_allclose(P_new, I_KH @ P @ I_KH.T + K @ R @ K.T, rtol=1e-10, atol=1e-12)
 
 
-def test_spd_solve_and_symmetric_from_upper():
-    rng = np.random.default_rng(9)
-    A = rng.normal(size=(5, 5))
-    S_num, B_num = A @ A.T + np.eye(5), rng.normal(size=(5, 3))
-    Ssym, Bsym = ca.SX.sym("S", 5, 5), ca.SX.sym("B", 5, 3)
-    solve = ca.Function("s", [Ssym, Bsym], [F.spd_solve(Ssym, Bsym)])
-    np.testing.assert_allclose(np.array(solve(S_num, B_num)), np.linalg.solve(S_num, B_num),
-                               rtol=1e-12)
-    M = ca.SX.sym("M", 4, 4)
-    sym = ca.Function("u", [M], [F.symmetric_from_upper(M)])
-    X = rng.normal(size=(4, 4))  # not symmetric: the upper triangle wins
-    np.testing.assert_array_equal(np.array(sym(X)), np.triu(X) + np.triu(X, 1).T)
+@pytest.mark.parametrize("seed", range(3))
+def test_ekf_update_diagonal_is_the_joseph_form_with_projection(fns, seed):
+    """The channel-by-channel update takes R's diagonal (r_meas): the Joseph posterior of
+    R = diag(r_meas), the rider projected onto >= 0 (innovations large enough to cross 0)."""
+    rng = np.random.default_rng(10 + seed)
+    A = rng.normal(size=(NXA, NXA))
+    P, r = A @ A.T + 0.1 * np.eye(NXA), rng.uniform(0.1, 2.0, NX)
+    xa, y = np.r_[rng.normal(size=NX), 0.3, 0.2], rng.normal(size=NX) * 3
+    xa_new, P_new, innov = _np(*fns["ekf_update_diagonal"](xa, P, y, r))
+    H = np.hstack([np.eye(NX), np.zeros((NX, 2))])
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + np.diag(r))
+    I_KH = np.eye(NXA) - K @ H
+    corrected = xa + K @ (y - xa[:NX])
+    np.testing.assert_allclose(innov.ravel(), y - xa[:NX], rtol=1e-15)
+    np.testing.assert_allclose(xa_new.ravel(), np.r_[corrected[:NX], np.maximum(corrected[NX:], 0)],
+                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(P_new, I_KH @ P @ I_KH.T + K @ np.diag(r) @ K.T, rtol=1e-10,
+                               atol=1e-12)
+    assert (corrected[NX:] < 0).any() or seed > 0  # seed 0 exercises the projection
+
 
 
 def test_with_estimates_replaces_exactly_the_rider():

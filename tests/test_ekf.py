@@ -49,12 +49,24 @@ def _state_block_error(A: np.ndarray, exact: np.ndarray) -> float:
     return float(np.abs(A - exact)[:NX, :NX].max() / np.abs(exact[:NX, :NX]).max())
 
 
+def _update(kind: str, xa, P, y, R):
+    """The generated update the rollout runs: batch (any R) or channel by channel (the
+    rollout's choice for a diagonal R, which it then passes as its diagonal)."""
+    if kind == "diagonal":
+        return g.ekf_update_diagonal(xa, P, y, np.diag(R))
+    return g.ekf_update(xa, P, y, R)
+
+
+UPDATES = ("batch", "diagonal")
+
+
+@pytest.mark.parametrize("kind", UPDATES)
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_update_is_the_joseph_form_not_the_simple_one(seed):
+def test_update_is_the_joseph_form_not_the_simple_one(seed, kind):
     xa, P, R = _ill_conditioned(seed)
     exact = _exact_posterior(P, R)
     joseph, simple = _numpy_forms(P, R)
-    _, P_gen, _ = g.ekf_update(xa, P, xa[:NX], R)
+    _, P_gen, _ = _update(kind, xa, P, xa[:NX], R)
     err_gen, err_joseph = _state_block_error(P_gen, exact), _state_block_error(joseph, exact)
     err_simple = _state_block_error(simple, exact)
     assert err_joseph < 1e-13  # the Joseph form keeps the small posterior ...
@@ -78,7 +90,28 @@ def test_update_equals_its_formulas_on_a_well_conditioned_case():
     np.testing.assert_allclose(P_new, joseph, rtol=1e-10, atol=1e-12)
 
 
-def test_update_projects_the_rider_onto_physical_values():
+def test_diagonal_update_equals_the_batch_update():
+    """The two generated updates on the same diagonal R (random covariances, well
+    conditioned: R of the size of P's diagonal): the same posterior to 1e-13 of each
+    entry's scale (sqrt(P_aa P_bb), |xa_a| + sqrt(P_aa); rounding: measured 6e-15 and
+    9e-16), the same innovation."""
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        A = rng.normal(size=(NXA, NXA)) * 10.0 ** rng.uniform(-4, 1, NXA)
+        P = A @ A.T + np.diag(10.0 ** rng.uniform(-8, 0, NXA))
+        R = np.diag(np.diag(P)[:NX] * 10.0 ** rng.uniform(-2, 1, NX))
+        xa, y = np.r_[rng.normal(size=NX), 90.0, 2.0], rng.normal(size=NX)
+        xb, Pb, ib = _update("batch", xa, P, y, R)
+        xd, Pd, i_d = _update("diagonal", xa, P, y, R)
+        d = np.sqrt(np.diag(P))
+        assert (np.abs(xd - xb) / (np.abs(xa) + d)).max() <= 1e-13
+        assert (np.abs(Pd - Pb) / np.outer(d, d)).max() <= 1e-13
+        np.testing.assert_array_equal(i_d, ib)
+        np.testing.assert_array_equal(Pd, Pd.T)
+
+
+@pytest.mark.parametrize("kind", UPDATES)
+def test_update_projects_the_rider_onto_physical_values(kind):
     """An innovation that drives M_R and L_r below zero: they stop at 0, the states not."""
     rng = np.random.default_rng(5)
     P = np.eye(NXA)
@@ -88,14 +121,14 @@ def test_update_projects_the_rider_onto_physical_values():
     xa = np.r_[np.zeros(NX), 0.5, 0.2]
     y = np.zeros(NX)
     y[1], y[3] = -5.0, 5.0
-    xa_new, _, _ = g.ekf_update(xa, P, y, R)
+    xa_new, _, _ = _update(kind, xa, P, y, R)
     K = np.linalg.solve(H @ P @ H.T + R, H @ P).T
     unprojected = xa + K @ y
     assert (unprojected[NX:] < 0).all()
     np.testing.assert_allclose(xa_new[:NX], unprojected[:NX], rtol=1e-12, atol=1e-15)
     assert (xa_new[NX:] == 0).all()
     y[1], y[3] = 0.1, -0.1  # a small innovation: no projection
-    xa_new, _, _ = g.ekf_update(xa, P, y, R)
+    xa_new, _, _ = _update(kind, xa, P, y, R)
     np.testing.assert_allclose(xa_new, xa + K @ y, rtol=1e-12)
     del rng
 

@@ -38,6 +38,13 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
     ref = signals.reference_signal(sc, n)
     dist = signals.disturbance_signal(sc, n)
     noise = signals.noise_signal(sc, n)
+    R = sc.ekf.R
+    if np.array_equal(R, np.diag(np.diag(R))):  # as rollout.c: channel by channel
+        def update(xa, P, y):
+            return paper.ekf_update_diagonal(xa, P, y, np.diag(R))
+    else:
+        def update(xa, P, y):
+            return paper.ekf_update(xa, P, y, R)
     x = sc.x0
     xa = sim.initial_estimate(x)
     P = sc.ekf.P0.copy()
@@ -45,7 +52,7 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
     fell_at = None
     for k in range(n):
         y = x + (noise[k] if noise is not None else 0.0)
-        xa_u, P_u, _ = paper.ekf_update(xa, P, y, sc.ekf.R)
+        xa_u, P_u, _ = update(xa, P, y)
         p_hat = p_ctrl.copy()
         if ctrl.estimated:
             p_hat[i_mr], p_hat[i_lr] = xa_u[6], xa_u[7]

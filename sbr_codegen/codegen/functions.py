@@ -25,6 +25,12 @@ import sympy as sp
 
 from derivation import symbols as S
 from derivation.controllers import ControlLaw
+from sbr_codegen.codegen.measurement_update import (
+    Measurement,
+    joseph_update,
+    sequential_update,
+    symmetric_from_upper,
+)
 from sbr_codegen.codegen.sympy2casadi import Translator, bind
 
 NX, NU, ND, NP = len(S.STATE), len(S.INPUT), len(S.DISTURBANCE), len(S.PARAMS)
@@ -48,6 +54,9 @@ SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, i
     "ekf_update": ((("xa_pred", NXA, 1), ("P_pred", NXA, NXA), ("y", NX, 1),
                     ("R_meas", NX, NX)),
                    (("xa", NXA, 1), ("P", NXA, NXA), ("innovation", NX, 1))),
+    "ekf_update_diagonal": ((("xa_pred", NXA, 1), ("P_pred", NXA, NXA), ("y", NX, 1),
+                             ("r_meas", NX, 1)),
+                            (("xa", NXA, 1), ("P", NXA, NXA), ("innovation", NX, 1))),
 }
 
 
@@ -81,9 +90,17 @@ def _function(prefix: str, name: str, args: list[ca.SX], outs: list[ca.SX],
 
 @dataclass(frozen=True)
 class Plant:
-    """A model's continuous dynamics as a CasADi map (x, u, p, d) -> x_dot."""
+    """A model's continuous dynamics as a CasADi map (x, u, p, d) -> x_dot.
+
+    ``f_tan`` is the same map with every tan(x_j) an argument t (tan of x[``tan_of``]):
+    f(x, ..) = f_tan(x, .., tan(x[tan_of])) operation for operation, and the Jacobian takes
+    d tan(x_j) / dx_j = 1 + tan(x_j)^2 from the value already computed, where CasADi's AD
+    of tan would call cos (a libm call per differentiated stage of the EKF prediction).
+    """
 
     f: ca.Function
+    f_tan: ca.Function  # (x, u, p, d, t) -> x_dot
+    tan_of: tuple[int, ...]
 
     @classmethod
     def from_sympy(cls, x_dot: list[sp.Expr]) -> Plant:
@@ -93,9 +110,32 @@ class Plant:
         x, u, p, d = _args(SIGNATURES["dynamics"])
         binding = {**bind(S.STATE, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
                    **bind(S.DISTURBANCE, d)}
-        tr = Translator(binding)
         rows = [min((e, sp.cancel(e)), key=sp.count_ops) for e in x_dot]
-        return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in rows])]))
+        tans = sorted({a for e in rows for a in e.atoms(sp.tan) if a.args[0] in S.STATE},
+                      key=sp.default_sort_key)
+        t = ca.SX.sym("t", len(tans))
+        # The same translation (same operand order) with each tan(x_j) bound to t_k.
+        tan_binding = dict(zip(tans, ca.vertsplit(t), strict=True))
+        tr, tr_tan = Translator(binding), Translator({**binding, **tan_binding})
+        return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in rows])]),
+                   ca.Function("f_tan", [x, u, p, d, t], [ca.vertcat(*[tr_tan(e) for e in rows])]),
+                   tuple(S.STATE.index(a.args[0]) for a in tans))
+
+    def derivatives(self, z, theta, u, p):
+        """f at (z, theta) with d = 0, and its Jacobians df/dz, df/dtheta (tan's derivative
+        from its value: class docstring)."""
+        t = ca.vertcat(*[ca.tan(z[j]) for j in self.tan_of])
+        t_s = ca.SX.sym("t", len(self.tan_of))
+        zs, ths = ca.SX.sym("z", NX), ca.SX.sym("theta", 2)
+        us, ps = ca.SX.sym("u", NU), ca.SX.sym("p", NP)
+        f_t = self.f_tan(zs, us, with_estimates(ps, ths), ca.SX.zeros(ND), t_s)
+        dt_dz = ca.SX(len(self.tan_of), NX)  # d tan(z_j) / dz = (1 + tan^2) e_j
+        for k, j in enumerate(self.tan_of):
+            dt_dz[k, j] = 1 + t_s[k] ** 2
+        df_dz = ca.jacobian(f_t, zs) + ca.jacobian(f_t, t_s) @ dt_dz
+        stage = ca.Function("stage", [zs, ths, us, ps, t_s],
+                            [f_t, df_dz, ca.jacobian(f_t, ths)])
+        return stage(z, theta, u, p, t)
 
     def rk4(self, x, u, p, d, dt):
         """One classical Runge-Kutta 4 step of the continuous dynamics."""
@@ -117,16 +157,11 @@ class Plant:
         once at one point (sparse, 16 entries) instead of pushing every direction through
         the whole RK4 graph as AD of the map would.
         """
-        z, th = ca.SX.sym("z", NX), ca.SX.sym("theta", 2)
-        us, ps = ca.SX.sym("u", NU), ca.SX.sym("p", NP)
-        f_z = self.f(z, us, with_estimates(ps, th), ca.SX.zeros(ND))
-        stage = ca.Function("stage", [z, th, us, ps],
-                            [f_z, ca.jacobian(f_z, z), ca.jacobian(f_z, th)])
         E = ca.horzcat(ca.SX.eye(NX), ca.SX(NX, 2))       # d x / d(x, theta)
         E_theta = ca.horzcat(ca.SX(2, NX), ca.SX.eye(2))  # d theta / d(x, theta)
         z_i, S_i, ks, dks = x, E, [], []
         for c in (0.5, 0.5, 1.0, None):
-            k, df_dx, df_dtheta = stage(z_i, theta, u, p)
+            k, df_dx, df_dtheta = self.derivatives(z_i, theta, u, p)
             dk = df_dx @ S_i + df_dtheta @ E_theta
             ks.append(k)
             dks.append(dk)
@@ -179,38 +214,6 @@ def controller_function(prefix: str, name: str, law: ControlLaw,
     return _function(prefix, name, [x, ref, p_hat, gains], outs, sig)
 
 
-def symmetric_from_upper(M: ca.SX) -> ca.SX:
-    """The symmetric matrix with M's upper triangle: a covariance comes out exactly
-    symmetric, and the lower triangle's operations are never emitted."""
-    n = M.shape[0]
-    out = ca.SX(n, n)
-    for i in range(n):
-        for j in range(i, n):
-            out[i, j] = M[i, j]
-            out[j, i] = M[i, j]
-    return out
-
-
-def spd_solve(S_mat: ca.SX, B: ca.SX) -> ca.SX:
-    """S^-1 B for symmetric positive-definite S: Cholesky S = U^T U, then two triangular
-    substitutions (about half the operations of CasADi's generic symbolic solve)."""
-    n = S_mat.shape[0]
-    U = ca.chol(S_mat)
-    z: list[ca.SX] = []
-    for i in range(n):  # U^T z = B
-        row = B[i, :]
-        for j in range(i):
-            row = row - U[j, i] * z[j]
-        z.append(row / U[i, i])
-    x: list[ca.SX | None] = [None] * n
-    for i in reversed(range(n)):  # U x = z
-        row = z[i]
-        for j in range(i + 1, n):
-            row = row - U[i, j] * x[j]
-        x[i] = row / U[i, i]
-    return ca.vertcat(*x)
-
-
 def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
     """EKF on xa = x + (M_R, L_r) with random-walk parameters and y = x (six states).
 
@@ -235,16 +238,20 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
                         [ca.vertcat(x_next, theta), symmetric_from_upper(P_pred)])
 
     xp, Pp, y, Rm = _args(SIGNATURES["ekf_update"])
-    H = ca.horzcat(ca.SX.eye(NX), ca.SX.zeros(NX, NXA - NX))
-    innovation = y - xp[:NX]
-    S_cov = H @ Pp @ H.T + Rm
-    K = spd_solve(S_cov, H @ Pp).T  # = P H^T S^-1, S symmetric positive definite
-    I_KH = ca.SX.eye(NXA) - K @ H
-    P_new = symmetric_from_upper(I_KH @ Pp @ I_KH.T + K @ Rm @ K.T)
-    corrected = xp + K @ innovation
-    projected = ca.vertcat(corrected[:NX], ca.fmax(corrected[NX:], 0))
-    update = _function(prefix, "ekf_update", [xp, Pp, y, Rm], [projected, P_new, innovation])
-    return [predict, update]
+    full_state = Measurement.of(xp, xp[:NX])  # y = x: H = [I_6 0]
+    corrected, P_new, innovation = joseph_update(xp, Pp, y, full_state, Rm)
+    update = _function(prefix, "ekf_update", [xp, Pp, y, Rm],
+                       [physical(corrected), P_new, innovation])
+    xd, Pd, yd, rd = _args(SIGNATURES["ekf_update_diagonal"])
+    corrected, P_new, innovation = sequential_update(xd, Pd, yd, Measurement.of(xd, xd[:NX]), rd)
+    diagonal = _function(prefix, "ekf_update_diagonal", [xd, Pd, yd, rd],
+                         [physical(corrected), P_new, innovation])
+    return [predict, update, diagonal]
+
+
+def physical(xa: ca.SX) -> ca.SX:
+    """The estimate with (M_R, L_r) projected onto M_R >= 0, L_r >= 0."""
+    return ca.vertcat(xa[:NX], ca.fmax(xa[NX:], 0))
 
 
 def geometry_function(prefix: str, quantities: dict[str, sp.Expr]) -> ca.Function:

@@ -43,7 +43,7 @@ from sbr_codegen.runtime.manifest import (
 __all__ = ["STATE_NAMES", "INPUT_NAMES", "DISTURBANCE_NAMES", "PARAM_NAMES", "REFERENCE_NAMES",
            "GAIN_NAMES", "ESTIMATED_INDEX", "NOMINAL", "SIGNATURES", "params", "model",
            "runtime_library", "CompilerNotFound", "dynamics", "dynamics_jacobians", "rk4_step",
-           "smc", "ekf_predict", "ekf_update", "geometry"]
+           "smc", "ekf_predict", "ekf_update", "ekf_update_diagonal", "geometry"]
 
 CASADI_INT = ctypes.c_longlong  # generated/<prefix>.h: #define casadi_int long long int
 _void_p = ctypes.c_void_p
@@ -251,4 +251,5 @@ rk4_step = _paper.rk4_step
 smc = _paper.smc
 ekf_predict = _paper.ekf_predict
 ekf_update = _paper.ekf_update
+ekf_update_diagonal = _paper.ekf_update_diagonal
 geometry = _paper.geometry

@@ -19,17 +19,17 @@ int main(int argc, char **argv) {
   double p[SBR_PAPER_NP] = SBR_PAPER_NOMINAL_P;
   double x[NX] = {0.01, 0.02, 0.0, 0.1, 0.05, 0.01}, u[SBR_PAPER_NU] = {1.0, 0.2};
   double d[SBR_PAPER_ND] = {0}, ref[SBR_PAPER_NREF] = {0}, gains[SBR_PAPER_NGAINS] = {2, 1, 1, 1};
-  double dt = 1e-3, xa[NXA], P[NXA * NXA] = {0}, Q[NXA * NXA] = {0}, R[NX * NX] = {0};
+  double dt = 1e-3, xa[NXA], P[NXA * NXA] = {0}, Q[NXA * NXA] = {0}, R[NX * NX] = {0}, r[NX];
   double out[NXA * NXA], out2[NXA * NXA], out3[NXA * NXA], sink = 0;
   for (int i = 0; i < NXA; ++i) { P[i * (NXA + 1)] = 1e-2; Q[i * (NXA + 1)] = 1e-8; }
-  for (int i = 0; i < NX; ++i) { xa[i] = x[i]; R[i * (NX + 1)] = 1e-6; }
+  for (int i = 0; i < NX; ++i) { xa[i] = x[i]; R[i * (NX + 1)] = r[i] = 1e-6; }
   xa[SBR_PAPER_XA_M_R] = p[SBR_PAPER_P_M_R];
   xa[SBR_PAPER_XA_L_r] = p[SBR_PAPER_P_L_r];
   double *o1[1] = {out}, *o3[3] = {out, out2, out3};
   double s0, s1, s2, s3, s4, s5, *o6[6] = {&s0, &s1, &s2, &s3, &s4, &s5};
-  const char *names[6] = {"dynamics", "dynamics_jacobians", "rk4_step", "smc", "ekf_predict",
-                          "ekf_update"};
-  for (int f = 0; f < 6; ++f) {
+  const char *names[7] = {"dynamics", "dynamics_jacobians", "rk4_step", "smc", "ekf_predict",
+                          "ekf_update", "ekf_update_diagonal"};
+  for (int f = 0; f < 7; ++f) {
     double t0 = now();
     for (long k = 0; k < n; ++k) {
       x[0] = 0.01 + 1e-9 * (k & 1023);
@@ -38,7 +38,7 @@ int main(int argc, char **argv) {
       const double *a_rk4[5] = {x, u, p, d, &dt};
       const double *a_smc[4] = {x, ref, p, gains};
       const double *a_pred[6] = {xa, P, u, p, Q, &dt};
-      const double *a_upd[4] = {xa, P, x, R};
+      const double *a_upd[4] = {xa, P, x, R}, *a_diag[4] = {xa, P, x, r};
       switch (f) {
         case 0: sbr_paper_dynamics(a_dyn, o1, 0, 0, 0); sink += out[1]; break;
         case 1: sbr_paper_dynamics_jacobians(a_dyn, o3, 0, 0, 0); sink += out[7]; break;
@@ -46,6 +46,7 @@ int main(int argc, char **argv) {
         case 3: sbr_paper_smc(a_smc, o6, 0, 0, 0); sink += s0; break;
         case 4: sbr_paper_ekf_predict(a_pred, o3, 0, 0, 0); sink += out[0]; break;
         case 5: sbr_paper_ekf_update(a_upd, o3, 0, 0, 0); sink += out[0]; break;
+        case 6: sbr_paper_ekf_update_diagonal(a_diag, o3, 0, 0, 0); sink += out[0]; break;
       }
     }
     printf("%s %.1f\n", names[f], (now() - t0) / n * 1e9);

@@ -2,7 +2,8 @@
  *
  * One controller period Ts (sbr_closed_loop_step), in this order:
  *   y_k      = x_k + noise_k                      (measurement: the six states)
- *   EKF      update with y_k (the prediction came from the previous period)
+ *   EKF      update with y_k (the prediction came from the previous period), channel by
+ *            channel when R is diagonal
  *   p_hat    = p_ctrl, with (M_R, L_r) <- the EKF estimate for an E-controller (ESMC, ELQR)
  *   gains    = fixed, or interpolated at p_hat's (M_R, L_r) in a gain table (ELQR)
  *   u_k      = control(y_k, ref_k, p_hat, gains)  (a generated law of derivation/controllers/:
@@ -90,15 +91,33 @@ void sbr_scheduled_gains(const sbr_schedule *s, double M_R, double L_r, double *
     gains[k] = (1 - a) * ((1 - b) * g00[k] + b * g01[k]) + a * ((1 - b) * g10[k] + b * g11[k]);
 }
 
+/* 1 if the measurement covariance R (NX x NX) is diagonal, with its diagonal in r; else 0.
+ * The EKF update then runs channel by channel (ekf_update_diagonal: the same posterior as
+ * the batch ekf_update, exact for any R, at a fraction of its operations). */
+static int diagonal_R(const double *R, double *r) {
+  int off = 0;
+  for (int j = 0; j < NX; ++j)
+    for (int i = 0; i < NX; ++i) {
+      if (i == j) r[i] = R[j * NX + i];
+      else off |= R[j * NX + i] != 0.0;
+    }
+  return !off;
+}
+
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
 int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
                          double *u, double *S) {
   double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[6], scheduled[MAX_GAINS];
   for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
   {
-    const double *arg[4] = {xa, P, y, c->R};
+    double r[NX]; /* a diagonal R: its variances, for the sequential update */
+    const int diagonal = diagonal_R(c->R, r);
+    const double *arg[4] = {xa, P, y, diagonal ? r : c->R};
     double *res[3] = {xa_u, P_u, innov};
-    sbr_paper_ekf_update(arg, res, 0, 0, 0);
+    if (diagonal)
+      sbr_paper_ekf_update_diagonal(arg, res, 0, 0, 0);
+    else
+      sbr_paper_ekf_update(arg, res, 0, 0, 0);
   }
   memcpy(p_hat, c->p_ctrl, sizeof p_hat);
   if (c->estimate) { /* ekf_update keeps the estimates physical (M_R, L_r >= 0) */
