@@ -30,7 +30,7 @@ CSRC = PACKAGE / "runtime" / "csrc"
 # x*(1/y), about 1 ulp) buys 10-20 %; -ffast-math is NOT used: its -ffinite-math-only
 # would let the compiler assume away the NaN checks of the rollout's fall detection.
 OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
-            "-freciprocal-math", "-fno-semantic-interposition")
+            "-freciprocal-math")
 
 
 class CompilerNotFound(RuntimeError):
