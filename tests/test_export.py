@@ -84,15 +84,42 @@ def _lib(path: Path) -> ctypes.CDLL:
     return lib
 
 
-def ctypes_loop(lib: ctypes.CDLL, precision: str, sc):
+def config_type(precision: str) -> type[ctypes.Structure]:
+    """sbr_esmc_config of sbr_esmc.h in ``precision``."""
+    real = REAL[precision][0]
+
+    class Config(ctypes.Structure):
+        _fields_ = [("p", real * F.NP), ("gains", real * F.NGAINS),
+                    ("P0", real * F.NXA**2), ("Q", real * F.NXA**2), ("R", real * F.NX**2),
+                    ("Ts", real), ("saturate", ctypes.c_int), ("v_max", real)]
+
+    return Config
+
+
+def config_of(precision: str, sc) -> ctypes.Structure:
+    """The exported controller's configuration for scenario ``sc`` (what
+    ``sbr-codegen export`` writes in as defaults for case 1), for sbr_esmc_init."""
+    st = B.controller_settings(sc)
+    cfg = config_type(precision)()
+    for name in ("p", "gains", "P0", "Q", "R"):
+        getattr(cfg, name)[:] = getattr(st, name)
+    cfg.Ts, cfg.saturate, cfg.v_max = st.Ts, int(st.saturate), st.v_max
+    return cfg
+
+
+def ctypes_loop(lib: ctypes.CDLL, precision: str, sc, config: ctypes.Structure | None = None):
     """Close the loop in Python: the export's step, then the plant's generated RK4
-    substeps (sbr_paper_rk4_step of the runtime library), as the compiled rollout does."""
+    substeps (sbr_paper_rk4_step of the runtime library), as the compiled rollout does.
+    The controller starts from its defaults, or from ``config`` (sbr_esmc_init)."""
     real, dtype = REAL[precision]
     rp = ctypes.POINTER(real)
     n, substeps = sc.n_steps, sc.simulation.substeps
     ref = reference_signal(sc, n).astype(dtype)
     state = ctypes.create_string_buffer(lib.sbr_esmc_state_size())
-    lib.sbr_esmc_init_default(state)
+    if config is None:
+        lib.sbr_esmc_init_default(state)
+    else:
+        assert lib.sbr_esmc_init(state, ctypes.byref(config)) == 0
     y, r, u, est = (np.zeros(k, dtype) for k in (6, 6, 2, 2))
     x, xn, u_d = sc.x0.copy(), np.zeros(6), np.zeros(2)
     p, d, h = sim.p_true(sc), np.zeros(3), np.array([sc.simulation.Ts / substeps])
@@ -150,6 +177,69 @@ def test_float_export_balances_the_robot_and_finds_the_rider(loops, case1):
           f"M_R error {m_r_err:.3g} kg, L_r error {l_r_err:.3g} m")
 
 
+@pytest.fixture(scope="module")
+def saturated():
+    """Case 3 (a 16-17 V voltage demand at its start) with each wheel clipped at 7.6 V
+    (sbr_esmc_init, saturate = 1): the left wheel is clipped in 43 steps, the right one in
+    24, one of them alone in 19 (so the clip of each wheel and the recombination
+    v_theta = v_l + v_r, v_delta = v_l - v_r all matter); the robot stays up."""
+    sc = load_case(3).with_changes(saturation=True, v_max=7.6)
+    return sc, sim.simulate(sc, "ESMC")
+
+
+def _wheels(u: np.ndarray) -> np.ndarray:
+    return np.c_[u[:, 0] + u[:, 1], u[:, 0] - u[:, 1]] / 2  # (v_l, v_r), Eqs 50-51
+
+
+def test_saturated_double_export_reproduces_the_compiled_rollout(builds, saturated):
+    sc, rollout = saturated
+    clipped = np.abs(_wheels(rollout.u)) >= sc.realism.v_max * (1 - 1e-12)  # v_l +- v_r rounded
+    assert rollout.fell_at is None and (clipped.sum(axis=0) >= 20).all()
+    assert (clipped[:, 0] != clipped[:, 1]).sum() >= 10
+    x, u, est = ctypes_loop(_lib(builds["double", "strict"]), "double", sc,
+                            config_of("double", sc))
+    assert len(x) == len(rollout.x)  # measured: 4e-17, 1e-13, 8e-11
+    assert np.abs(x - rollout.x).max() <= 1e-9
+    assert np.abs(u - rollout.u).max() <= 1e-9
+    assert np.abs(est - rollout.estimate).max() <= 1e-9
+
+
+def test_saturated_float_export_clips_as_the_compiled_rollout(builds, saturated):
+    """float32: upright; every wheel within v_max up to the one rounding of v_l +- v_r; the
+    clip of each wheel active as in double; voltages within 1 mV of the double rollout's
+    (measured 0.23 mV: float32 rounding through the EKF; a wrong clip or recombination
+    moves them by volts); pitch and rider within 1 % as in the unsaturated float test
+    (measured 3e-7 of the peak pitch, 6e-6 of the rider)."""
+    sc, rollout = saturated
+    x, u, est = ctypes_loop(_lib(builds["float", "strict"]), "float", sc,
+                            config_of("float", sc))
+    v_max = sc.realism.v_max
+    assert len(x) == sc.n_steps + 1
+    wheels = np.abs(_wheels(u))
+    assert wheels.max() <= v_max * (1 + 2.0**-22)
+    assert ((wheels >= v_max * (1 - 2.0**-22)).sum(axis=0) >= 20).all()
+    assert np.abs(u - rollout.u).max() <= 1e-3
+    assert np.abs(x[:, 0] - rollout.x[:, 0]).max() <= 0.01 * np.abs(rollout.x[:, 0]).max()
+    rider = sc.rider
+    assert abs(est[-1, 0] - rider.M_R) <= 0.01 * rider.M_R
+    assert abs(est[-1, 1] - rider.L_r) <= 0.01 * rider.L_r
+
+
+def test_export_with_a_full_measurement_covariance_reproduces_the_rollout(builds, case1):
+    """Correlated measurement errors (R with off-diagonal terms, through sbr_esmc_init): the
+    export's batch update, as the rollout's; the correlations change the estimate."""
+    std = np.sqrt(np.array([1e-10, 1e-8, 1e-10, 1e-8, 1e-10, 1e-8]))
+    sc = case1.with_changes(R=(np.full((6, 6), 0.6) + 0.4 * np.eye(6)) * np.outer(std, std))
+    rollout = sim.simulate(sc, "ESMC")
+    x, u, est = ctypes_loop(_lib(builds["double", "strict"]), "double", sc,
+                            config_of("double", sc))
+    assert len(x) == len(rollout.x)  # measured: 8e-16, 2e-13, 8e-11
+    assert np.abs(x - rollout.x).max() <= 1e-9
+    assert np.abs(u - rollout.u).max() <= 1e-9
+    assert np.abs(est - rollout.estimate).max() <= 1e-9
+    assert np.abs(est - sim.simulate(case1, "ESMC").estimate).max() > 1.0
+
+
 def test_sanitized_closed_loop_in_c_is_clean_and_agrees(builds, case1, rollout, loops):
     for p in E.PRECISIONS:
         run = B.run_loop(builds[p, "sanitized"], case1)  # raises on a sanitizer abort
@@ -201,14 +291,8 @@ def test_cortex_m4f_figures_are_null_with_a_reason_without_the_cross_compiler(mo
 def test_defaults_are_the_single_sources_values(builds, settings, case1):
     """sbr_esmc_default_config reads back the nominal table, defaults.toml and case 1."""
     for p in E.PRECISIONS:
-        real, dtype = REAL[p]
-
-        class Config(ctypes.Structure):
-            _fields_ = [("p", real * F.NP), ("gains", real * F.NGAINS),
-                        ("P0", real * F.NXA**2), ("Q", real * F.NXA**2), ("R", real * F.NX**2),
-                        ("Ts", real), ("saturate", ctypes.c_int), ("v_max", real)]
-
-        cfg = Config()
+        dtype = REAL[p][1]
+        cfg = config_type(p)()
         _lib(builds[p, "strict"]).sbr_esmc_default_config(ctypes.byref(cfg))
 
         def same(got, want, dtype=dtype):

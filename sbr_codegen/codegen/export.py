@@ -41,7 +41,9 @@ FILES = ("sbr_esmc.h", "sbr_esmc.c", "sbr_esmc_math.h", "sbr_esmc_math.c", "main
 PRECISIONS = tuple(cprint.PRECISIONS)
 #: models that carry a controller (the SMC law and the EKF are designed on them)
 CONTROLLER_MODELS = tuple(name for name, m in MODELS.items() if m.controller)
-STEP_FUNCTIONS = ("ekf_update", "smc", "ekf_predict")  # in the order of one step
+#: in the order of one step; the EKF update is one of the first two (diagonal R: channel by
+#: channel, as in the simulations)
+STEP_FUNCTIONS = ("ekf_update", "ekf_update_diagonal", "smc", "ekf_predict")
 _TEMPLATES = "export_templates"
 _GENERATOR = ("sbr_codegen/codegen/export.py", "sbr_codegen/codegen/cprint.py")
 
