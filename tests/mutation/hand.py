@@ -24,6 +24,7 @@ from tests.mutation.workspace import copy_tree, replace_once
 
 ROLLOUT = "sbr_codegen/runtime/csrc/rollout.c"
 FUNCTIONS = "sbr_codegen/codegen/functions.py"
+UPDATE = "sbr_codegen/codegen/measurement_update.py"
 SCENARIO = "sbr_codegen/runtime/scenario.py"
 NEWTON = "derivation/newton.py"
 CLOSED = "tests/test_closed_loops.py"
@@ -125,14 +126,22 @@ MUTANTS: tuple[HandMutant, ...] = (
     HandMutant("reaching_law_sign", "derivation/smc.py", "-S.K_theta * sp.tanh(S_theta)",
                "S.K_theta * sp.tanh(S_theta)", ("tests/test_derivation.py",),
                "the sign of the pitch reaching law (Eq 63)", regenerate=True),
-    HandMutant("joseph_to_simple_update", FUNCTIONS,
-               "P_new = symmetric_from_upper(I_KH @ Pp @ I_KH.T + K @ Rm @ K.T)",
-               "P_new = symmetric_from_upper(I_KH @ Pp)", ("tests/test_ekf.py",),
-               "the Joseph update replaced by the simple (I - KH) P form", regenerate=True),
+    HandMutant("joseph_to_simple_update", UPDATE,
+               "P_new = symmetric_from_upper(I_KH @ P @ I_KH.T + K @ R @ K.T)",
+               "P_new = symmetric_from_upper(I_KH @ P)", ("tests/test_ekf.py",),
+               "the batch Joseph update replaced by the simple (I - KH) P form", regenerate=True),
+    HandMutant("sequential_update_without_the_closed_form_row", UPDATE,
+               "            elif j in (a, b):\n", "            elif False:\n",
+               ("tests/test_ekf.py",),
+               "the measured entry's row of the channel-by-channel update by the simple form "
+               "(P_ab - k_a c_b) instead of the Joseph form's r k", regenerate=True),
     HandMutant("no_estimate_projection", FUNCTIONS,
-               "projected = ca.vertcat(corrected[:NX], ca.fmax(corrected[NX:], 0))",
-               "projected = corrected", ("tests/test_ekf.py",),
+               "return ca.vertcat(xa[:NX], ca.fmax(xa[NX:], 0))", "return xa",
+               ("tests/test_ekf.py",),
                "the EKF's (M_R, L_r) no longer projected onto >= 0", regenerate=True),
+    HandMutant("rollout_diagonal_R_ignores_correlations", ROLLOUT, "  return !off;",
+               "  return 1;", (f"{CLOSED}::test_reference_with_a_full_measurement_covariance",),
+               "a full R taken as its diagonal (the channel-by-channel update)"),
     HandMutant("predict_without_process_noise", FUNCTIONS,
                "ca.horzcat(M[:, NX:].T, P[NX:, NX:])) + Q", "ca.horzcat(M[:, NX:].T, P[NX:, NX:]))",
                (f"{CLOSED}::test_reference_reproduces_the_compiled_run",),

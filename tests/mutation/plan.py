@@ -55,6 +55,8 @@ MODULES: dict[str, tuple[str, ...]] = {
                                      "tests/test_sweep_grid.py"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
+    "sbr_codegen/codegen/measurement_update.py": ("tests/test_measurement_update.py",
+                                                  "tests/test_codegen_functions.py"),
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
                                             "tests/test_codegen_functions.py"),
     # derivation: SymPy only, exact checks against the paper and symbolic identities
