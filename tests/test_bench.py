@@ -26,7 +26,11 @@ def test_bench_json_has_the_promised_keys(capsys):
     for key in ("us_per_step_by_controller", "sweep_runs_per_second_by_controller"):
         assert list(res[key])[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
     assert set(res["c_ns_per_call"]) == {"dynamics", "dynamics_jacobians", "rk4_step", "smc",
-                                         "ekf_predict", "ekf_update"}
+                                         "ekf_predict", "ekf_update", "ekf_update_diagonal"}
+    kernels = res["rollout_kernels_ns_per_call"]
+    assert list(res)[list(res).index("us_per_step") + 1] == "rollout_kernels_ns_per_call"
+    assert set(kernels) == {"ekf_update_diagonal", "ekf_predict", "rk4_step", "smc", "sum"}
+    assert kernels["sum"] == sum(v for k, v in kernels.items() if k != "sum")  # 1 substep
     assert set(res["ratio_to_target"]) == set(bench.TARGETS)
     for key in ("speedup_vs_baseline", "reproduce_seconds", "peak_memory_mb",
                 "python_us_per_call", "sweep_10000x10s_seconds_projected", "substeps",
@@ -44,6 +48,7 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert set(res["reproduce_profile_seconds"]) == {"simulate", "metrics", "files", "figures",
                                                      "sweep"}
     assert all(math.isfinite(v) for v in _numbers(res))
-    for key in ("us_per_step", "sweep_runs_per_second", "c_ns_per_call", "python_us_per_call",
+    for key in ("us_per_step", "rollout_kernels_ns_per_call", "sweep_runs_per_second",
+                "c_ns_per_call", "python_us_per_call",
                 "us_per_step_by_controller", "reproduce_profile_seconds"):
         assert all(v > 0 for v in _numbers(res[key])), key

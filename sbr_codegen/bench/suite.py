@@ -69,6 +69,15 @@ def run_bench(quick: bool = False) -> dict:
     t_roll = best_of(lambda: sim.simulate(long, "ESMC"), reps) / long.n_steps
     res["us_per_step"] = {"baseline": t_base * 1e6, "per_step_calls": t_step * 1e6,
                           "rollout": t_roll * 1e6}
+    # Beside the rollout's period, the C cost of each generated call it makes per period
+    # and their sum over the period: a slower machine shows in both.
+    ns = call_costs.c_ns_per_call()
+    R = sc.ekf.R
+    update = "ekf_update_diagonal" if np.array_equal(R, np.diag(np.diag(R))) else "ekf_update"
+    calls = {update: 1, "smc": 1, "rk4_step": sc.simulation.substeps,
+             "ekf_predict": sc.simulation.ekf_substeps}
+    res["rollout_kernels_ns_per_call"] = {**{k: ns[k] for k in calls},
+                                          "sum": sum(n * ns[k] for k, n in calls.items())}
     res["substeps"] = {k: getattr(sc.simulation, k) for k in ("substeps", "ekf_substeps")}
     res["speedup_vs_baseline"] = t_base / t_roll
     res["speedup_vs_per_step_calls"] = t_step / t_roll
@@ -98,7 +107,7 @@ def run_bench(quick: bool = False) -> dict:
         "emit.emit_all(pathlib.Path(tempfile.mkdtemp()))")
     res["derive_and_check_seconds"] = None if quick else _subprocess_seconds(
         "from derivation import check; check.verdict(check.compare())")
-    res["c_ns_per_call"] = call_costs.c_ns_per_call()
+    res["c_ns_per_call"] = ns
     res["python_us_per_call"] = call_costs.python_us_per_call(reps)
     res["export"] = export_bench.run_export_bench(quick)
     res["python_face"] = face_costs.python_face(reps, res["c_ns_per_call"])

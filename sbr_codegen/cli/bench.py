@@ -26,6 +26,9 @@ def run(args: argparse.Namespace) -> int:
           f"/ {sub['ekf_substeps']} EKF substeps  "
           f"(speed-up {res['speedup_vs_baseline']:.0f}x vs baseline, "
           f"{res['speedup_vs_per_step_calls']:.0f}x vs per-step calls)")
+    k = res["rollout_kernels_ns_per_call"]
+    print("  its generated calls, C ns per call: " + ", ".join(
+        f"{n} {v:.0f}" for n, v in k.items() if n != "sum") + f" ({k['sum']:.0f} per period)")
     print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s simulating; "
           f"the whole `reproduce` command {res['reproduce_wall_seconds']:.2f} s (seconds per "
           "part, summed over its processes: " + ", ".join(
