@@ -95,12 +95,9 @@ void sbr_scheduled_gains(const sbr_schedule *s, double M_R, double L_r, double *
  * The EKF update then runs channel by channel (ekf_update_diagonal: the same posterior as
  * the batch ekf_update, exact for any R, at a fraction of its operations). */
 static int diagonal_R(const double *R, double *r) {
-  int off = 0;
-  for (int j = 0; j < NX; ++j)
-    for (int i = 0; i < NX; ++i) {
-      if (i == j) r[i] = R[j * NX + i];
-      else off |= R[j * NX + i] != 0.0;
-    }
+  int off = 0; /* branch-free: the compiler unrolls and vectorises it */
+  for (int k = 0; k < NX * NX; ++k) off |= (k % (NX + 1) != 0) & (R[k] != 0.0);
+  for (int i = 0; i < NX; ++i) r[i] = R[i * (NX + 1)];
   return !off;
 }
 
