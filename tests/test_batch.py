@@ -39,6 +39,8 @@ def sample(arg: str, n: int, seed: int, rows: int = 1) -> np.ndarray:
         return _matrix(rng, 8, n)
     if arg == "R_meas":
         return _matrix(rng, 6, n)
+    if arg == "r_meas":  # the variances of a diagonal R
+        return rng.uniform(0.1, 2.0, (n, 6))
     if arg == "dt":
         return rng.uniform(1e-4, 1e-2, n)
     if arg == "ref":
