@@ -68,6 +68,51 @@ def test_one_row_two_settings_is_a_flat_direction(short):
     assert max(f.ranges[n][1] / f.ranges[n][0] for n in f.undetermined) > 1.5
 
 
+def test_a_verdict_row_is_refused_and_a_spent_budget_still_gives_a_fit(short):
+    """Paths the default fit never takes: a row that is a verdict (not a number) is refused
+    before any run; a budget too small for the search stops it with a message, and the
+    analysis still completes at the best point reached (here the start)."""
+    with pytest.raises(ValueError, match=r"^1\.smc_stable is a verdict or a bound"):
+        C.fit(["1.smc_stable"], ["Ts"], scenarios=short)
+    rows = ["3.max_delta_difference"]
+    said: list[str] = []
+    f = C.fit(rows, ["delta_amplitude"], scenarios=short, targets={rows[0]: 0.012}, seed=0,
+              budget=2, samples_per_dim=4, progress=said.append)
+    assert "evaluation budget spent" in said
+    assert f.values == f.start and np.isfinite(f.cost) and f.rows == tuple(rows)
+
+
+def test_region_samples_are_the_ends_of_the_undetermined_ranges():
+    """classify.region_samples (only reached when a fit leaves an active setting
+    undetermined): for each such setting, the region's points with its smallest and
+    largest value, each once, at most ``limit``; settings outside the fit are skipped."""
+    from types import SimpleNamespace
+
+    from sbr_codegen.studies.calibration.classify import region_samples
+
+    region = ({"a": 1.0, "b": 5.0}, {"a": 3.0, "b": 4.0}, {"a": 2.0, "b": 9.0})
+    f = SimpleNamespace(undetermined=("a", "b", "c"), active=("a", "b"), region=region)
+    picks = region_samples(f)
+    assert picks == [region[0], region[1], region[2]]  # min a, max a (= min b), max b
+    assert region_samples(f, limit=2) == [region[0], region[1]]
+    assert region_samples(SimpleNamespace(undetermined=("c",), active=(), region=region)) == []
+
+
+def test_the_linearised_pole_is_smc_only_and_tells_the_falling_case(short):
+    """Case 1's SMC (K_theta = 2) falls at ~6.9 s, case 4's (K_theta = 50) does not
+    (tests/test_closed_loops.py): a pole outside the unit circle for the first (measured
+    growth 1.24 /s), none for the second (|lambda| = 1: the travel and yaw integrators).
+    ESMC is refused (its loop includes the EKF)."""
+    from sbr_codegen.studies.calibration.classify import linear_growth
+
+    with pytest.raises(ValueError, match="covers SMC"):
+        linear_growth(short[1], "ESMC", 1e-3)
+    falling, standing = linear_growth(short[1], "SMC", 1e-3), linear_growth(short[4], "SMC", 1e-3)
+    assert falling["growth_per_s"] > 0.5
+    assert falling["growth_per_s"] == pytest.approx(np.log(falling["abs_lambda"]) / 1e-3)
+    assert standing["abs_lambda"] <= 1 + 1e-9
+
+
 def test_fit_is_deterministic_for_a_seed(short):
     rows = ["3.max_delta_difference", "6.smc_oscillation_end"]
     targets = {"3.max_delta_difference": 0.012, "6.smc_oscillation_end": 0.04}

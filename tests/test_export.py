@@ -411,6 +411,43 @@ def test_a_previous_export_is_replaced_whole(exports, settings, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["pkg"]  # no temporary folder left
 
 
+def test_render_refuses_what_the_cli_never_passes(settings):
+    """The API's own checks (the CLI's choices stop these before render): one line naming
+    the value and the allowed ones."""
+    with pytest.raises(E.ExportError, match=r"^--precision 'quad' is not allowed; expected "
+                                            r"one of double, float$"):
+        E.render(settings, "quad")
+    with pytest.raises(E.ExportError, match=r"^--model 'lagrangian' is not allowed"):
+        E.render(settings, "double", "lagrangian")
+
+
+def test_export_writes_the_package_and_a_failed_write_leaves_nothing(exports, settings,
+                                                                     tmp_path, monkeypatch):
+    """export() writes every file and names them; when a rename of the replacement fails
+    (moving the previous export aside, or the new one into place), the previous export
+    is where it was, unchanged, and no temporary folder is left."""
+    out = tmp_path / "pkg"
+    assert E.export(out, settings, "float") == sorted(E.FILES)
+    assert (out / "sbr_esmc.h").read_text() == exports["float"][1]["sbr_esmc.h"]
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    real_replace = E.os.replace
+    for failing_call in (1, 2):
+        calls = []
+
+        def replace(src, dst, failing_call=failing_call, calls=calls):
+            calls.append(src)
+            if len(calls) == failing_call:
+                raise OSError("disk full")
+            real_replace(src, dst)
+
+        monkeypatch.setattr(E.os, "replace", replace)
+        with pytest.raises(OSError, match="disk full"):
+            E.write_folder(out, exports["double"][1])
+        monkeypatch.undo()
+        assert [p.name for p in tmp_path.iterdir()] == ["pkg"], failing_call
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before, failing_call
+
+
 def test_printer_refuses_what_it_cannot_print():
     import casadi as ca
 
@@ -422,5 +459,14 @@ def test_printer_refuses_what_it_cannot_print():
                               cprint.PRECISIONS["float"])
     with pytest.raises(ValueError, match="non-finite constant"):
         cprint.PRECISIONS["float"].literal(float("inf"))
+    with pytest.raises(TypeError, match="needs an SX Function"):
+        cprint.print_function(ca.Function("m", [ca.MX.sym("m")], [ca.MX.sym("m") * 0]), "m",
+                              cprint.PRECISIONS["double"])
+    sparse = ca.Function("s", [x], [ca.SX(2, 1)])
+    with pytest.raises(ValueError, match="output o0 is sparse; build it with densify"):
+        cprint.print_function(sparse, "s", cprint.PRECISIONS["double"])
+    with pytest.raises(ValueError, match="input i0 is sparse"):
+        cprint.print_function(ca.Function("t", [ca.SX.sym("v", ca.Sparsity.lower(2))],
+                                          [ca.SX(1.0)]), "t", cprint.PRECISIONS["double"])
     assert cprint.PRECISIONS["float"].literal(1 / 6) == "0.16666667f"
     assert cprint.PRECISIONS["double"].literal(2.0) == "2.0"

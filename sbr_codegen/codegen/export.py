@@ -346,6 +346,7 @@ def write_folder(out: Path, files: dict[str, str]) -> None:
     check_out(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}."))
+    old: Path | None = None
     try:
         for name, text in files.items():
             (tmp / name).write_text(text)
@@ -359,7 +360,11 @@ def write_folder(out: Path, files: dict[str, str]) -> None:
         else:
             os.replace(tmp, out)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out.exists():
+            os.replace(old, out)  # the previous export back where it was
+        for folder in (tmp, old):
+            if folder is not None:
+                shutil.rmtree(folder, ignore_errors=True)
         raise
 
 
