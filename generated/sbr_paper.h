@@ -137,7 +137,7 @@
  *   arg[0] xa_pred[8] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot, M_R, L_r)
  *   arg[1] P_pred[8x8, column-major]
  *   arg[2] y[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
- *   arg[3] r_meas[6]
+ *   arg[3] r_meas[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
  *   res[0] xa[8] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot, M_R, L_r)
  *   res[1] P[8x8, column-major]
  *   res[2] innovation[6] = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)

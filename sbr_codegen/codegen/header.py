@@ -24,7 +24,7 @@ _ENTRIES: dict[str, tuple[str, ...]] = {
     "xa_pred": S.names(S.STATE + S.ESTIMATED), "u": S.names(S.INPUT),
     "d": S.names(S.DISTURBANCE), "p": S.names(S.PARAMS), "p_hat": S.names(S.PARAMS),
     "ref": S.names(S.REFERENCE), "gains": S.names(S.GAINS),
-    "innovation": S.names(S.STATE),
+    "innovation": S.names(S.STATE), "r_meas": S.names(S.STATE),
 }
 _DIMS = {"NX": S.STATE, "NU": S.INPUT, "ND": S.DISTURBANCE, "NP": S.PARAMS,
          "NXA": S.STATE + S.ESTIMATED, "NREF": S.REFERENCE, "NGAINS": S.GAINS}
