@@ -37,7 +37,8 @@ REGEN_COMMAND = "make regenerate  (python -m sbr_codegen.codegen.emit --out gene
 
 def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
-    for rel in model.sources + ("sbr_codegen/codegen/functions.py",):
+    for rel in model.sources + ("sbr_codegen/codegen/functions.py",
+                                "sbr_codegen/codegen/measurement_update.py"):
         h.update(rel.encode() + b"\0" + (ROOT / rel).read_bytes())
     return h.hexdigest()
 

@@ -135,38 +135,32 @@ def sequential_update(xa: ca.SX, P: ca.SX, z: ca.SX, meas: Measurement,
     Pc = [[P[a, b] for b in range(n)] for a in range(n)]
     dx = [ca.SX(0)] * n  # xa - xa_pred so far
     for i in range(innovation.shape[0]):
-        row = meas.H[i, :]
-        j = meas.selected_entry(i)
-        if j is not None:
-            c = [Pc[a][j] for a in range(n)]
-            nu = innovation[i] - dx[j]
-        else:
-            c = [sum((Pc[a][b] * row[b] for b in range(n)), ca.SX(0)) for a in range(n)]
-            nu = innovation[i] - sum((row[b] * dx[b] for b in range(n)), ca.SX(0))
-        s = (c[j] if j is not None else sum((row[a] * c[a] for a in range(n)), ca.SX(0))) + r[i]
+        row = [meas.H[i, b] for b in range(n)]  # structural zeros and ones simplify away
+        c = [sum(Pc[a][b] * row[b] for b in range(n)) for a in range(n)]  # P H_i^T
+        s = sum(row[a] * c[a] for a in range(n)) + r[i]
         k = [c[a] / s for a in range(n)]
-        Pc = _channel_covariance(Pc, c, k, r[i], j, row)
+        nu = innovation[i] - sum(row[b] * dx[b] for b in range(n))
+        Pc = _channel_covariance(Pc, c, k, r[i], meas.selected_entry(i), row)
         dx = [dx[a] + k[a] * nu for a in range(n)]
     P_new = ca.vertcat(*[ca.horzcat(*Pc[a]) for a in range(n)])
     return xa + ca.vertcat(*dx), P_new, innovation
 
 
 def _channel_covariance(P: list[list[ca.SX]], c: list[ca.SX], k: list[ca.SX], r: ca.SX,
-                        j: int | None, row: ca.SX) -> list[list[ca.SX]]:
-    """One channel's Joseph update of P (nested lists, symmetric): closed form for a
-    selection of entry ``j``, the product form otherwise (module docstring)."""
+                        j: int | None, row: list[ca.SX]) -> list[list[ca.SX]]:
+    """One channel's Joseph update of P (nested lists, symmetric), from its upper
+    triangle: closed form for a selection of entry ``j``, the product form otherwise
+    (module docstring)."""
     n = len(c)
+    upper: dict[tuple[int, int], ca.SX] = {}
     if j is None:
         A = [[P[a][b] - k[a] * c[b] for b in range(n)] for a in range(n)]  # (I - k h) P
-        Ah = [sum((A[a][b] * row[b] for b in range(n)), ca.SX(0)) for a in range(n)]
-    out = [[ca.SX(0)] * n for _ in range(n)]
-    for a in range(n):
-        for b in range(a, n):
-            if j is None:
-                v = A[a][b] - Ah[a] * k[b] + r * k[a] * k[b]
-            elif j in (a, b):
-                v = r * k[b if a == j else a]
-            else:
-                v = P[a][b] - k[a] * c[b]
-            out[a][b] = out[b][a] = v
-    return out
+        Ah = [sum(A[a][b] * row[b] for b in range(n)) for a in range(n)]
+        for a in range(n):
+            for b in range(a, n):
+                upper[a, b] = A[a][b] - Ah[a] * k[b] + r * k[a] * k[b]
+    else:
+        for a in range(n):
+            for b in range(a, n):
+                upper[a, b] = r * k[b if a == j else a] if j in (a, b) else P[a][b] - k[a] * c[b]
+    return [[upper[min(a, b), max(a, b)] for b in range(n)] for a in range(n)]

@@ -131,7 +131,8 @@ MUTANTS: tuple[HandMutant, ...] = (
                "P_new = symmetric_from_upper(I_KH @ P)", ("tests/test_ekf.py",),
                "the batch Joseph update replaced by the simple (I - KH) P form", regenerate=True),
     HandMutant("sequential_update_without_the_closed_form_row", UPDATE,
-               "            elif j in (a, b):\n", "            elif False:\n",
+               "r * k[b if a == j else a] if j in (a, b) else P[a][b] - k[a] * c[b]",
+               "P[a][b] - k[a] * c[b]",
                ("tests/test_ekf.py",),
                "the measured entry's row of the channel-by-channel update by the simple form "
                "(P_ab - k_a c_b) instead of the Joseph form's r k", regenerate=True),
