@@ -155,12 +155,19 @@ def loops(builds, case1):
     return {p: ctypes_loop(_lib(builds[p, "strict"]), p, case1) for p in E.PRECISIONS}
 
 
-def test_double_export_reproduces_the_compiled_rollout(loops, rollout):
-    x, u, est = loops["double"]
-    assert rollout.fell_at is None and len(x) == len(rollout.x)
+def assert_reproduces(loop, rollout) -> None:
+    """The double export's closed loop is the compiled rollout's run, sample for sample,
+    to 1e-9 (x, u, estimates)."""
+    x, u, est = loop
+    assert len(x) == len(rollout.x)
     assert np.abs(x - rollout.x).max() <= 1e-9
     assert np.abs(u - rollout.u).max() <= 1e-9
     assert np.abs(est - rollout.estimate).max() <= 1e-9
+
+
+def test_double_export_reproduces_the_compiled_rollout(loops, rollout):
+    assert rollout.fell_at is None
+    assert_reproduces(loops["double"], rollout)
 
 
 def test_float_export_balances_the_robot_and_finds_the_rider(loops, case1):
@@ -196,12 +203,8 @@ def test_saturated_double_export_reproduces_the_compiled_rollout(builds, saturat
     clipped = np.abs(_wheels(rollout.u)) >= sc.realism.v_max * (1 - 1e-12)  # v_l +- v_r rounded
     assert rollout.fell_at is None and (clipped.sum(axis=0) >= 20).all()
     assert (clipped[:, 0] != clipped[:, 1]).sum() >= 10
-    x, u, est = ctypes_loop(_lib(builds["double", "strict"]), "double", sc,
-                            config_of("double", sc))
-    assert len(x) == len(rollout.x)  # measured: 4e-17, 1e-13, 8e-11
-    assert np.abs(x - rollout.x).max() <= 1e-9
-    assert np.abs(u - rollout.u).max() <= 1e-9
-    assert np.abs(est - rollout.estimate).max() <= 1e-9
+    loop = ctypes_loop(_lib(builds["double", "strict"]), "double", sc, config_of("double", sc))
+    assert_reproduces(loop, rollout)  # measured: 4e-17, 1e-13, 8e-11
 
 
 def test_saturated_float_export_clips_as_the_compiled_rollout(builds, saturated):
@@ -231,13 +234,9 @@ def test_export_with_a_full_measurement_covariance_reproduces_the_rollout(builds
     std = np.sqrt(np.array([1e-10, 1e-8, 1e-10, 1e-8, 1e-10, 1e-8]))
     sc = case1.with_changes(R=(np.full((6, 6), 0.6) + 0.4 * np.eye(6)) * np.outer(std, std))
     rollout = sim.simulate(sc, "ESMC")
-    x, u, est = ctypes_loop(_lib(builds["double", "strict"]), "double", sc,
-                            config_of("double", sc))
-    assert len(x) == len(rollout.x)  # measured: 8e-16, 2e-13, 8e-11
-    assert np.abs(x - rollout.x).max() <= 1e-9
-    assert np.abs(u - rollout.u).max() <= 1e-9
-    assert np.abs(est - rollout.estimate).max() <= 1e-9
-    assert np.abs(est - sim.simulate(case1, "ESMC").estimate).max() > 1.0
+    loop = ctypes_loop(_lib(builds["double", "strict"]), "double", sc, config_of("double", sc))
+    assert_reproduces(loop, rollout)  # measured: 8e-16, 2e-13, 8e-11
+    assert np.abs(loop[2] - sim.simulate(case1, "ESMC").estimate).max() > 1.0
 
 
 def test_sanitized_closed_loop_in_c_is_clean_and_agrees(builds, case1, rollout, loops):
