@@ -5,11 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
-import tempfile
-import time
-from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -20,7 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from sbr_codegen.bench import suite  # the NumPy baseline loads SymPy: not at startup
 
-    res = suite.run_bench(args.quick, reproduce_wall=_reproduce_wall)
+    res = suite.run_bench(args.quick)
     if args.json:
         print(json.dumps(res, indent=1, allow_nan=False))
         return 0
@@ -58,20 +53,6 @@ def run(args: argparse.Namespace) -> int:
     print("measured / target: " + ", ".join(f"{k} {v:.2f}" for k, v in
                                              res["ratio_to_target"].items() if v is not None))
     return 0
-
-
-def _reproduce_wall(quick: bool) -> tuple[float, dict[str, float]]:
-    """Wall seconds of the whole `sbr-codegen reproduce` in a fresh process (files and
-    figures included; ``quick``: 1 s cases), and its seconds per part (summary.json's
-    ``profile_seconds``: summed over its processes, so they overlap)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "sbr_codegen", "reproduce", "--out", tmp,
-               *(["--duration", "1"] if quick else [])]
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True)
-        wall = time.perf_counter() - t0
-        profile = json.loads((Path(tmp) / "summary.json").read_text())["profile_seconds"]
-    return wall, profile
 
 
 def _print_convergence(conv: dict) -> None:
