@@ -1,6 +1,6 @@
 """The computations of `sbr-codegen audit`: the paper's model (Eqs 3-58,
-:mod:`derivation.newton`) against the independent Lagrangian model
-(:mod:`derivation.lagrange`), evaluated through the generated C functions, in six
+:mod:`sbr_codegen.derivation.newton`) against the independent Lagrangian model
+(:mod:`sbr_codegen.derivation.lagrange`), evaluated through the generated C functions, in six
 sections (:data:`SECTIONS`, :func:`compute`); data only, nothing written.
 
 Every number comes from the generated ``dynamics`` / ``dynamics_jacobians``, except
@@ -9,7 +9,7 @@ where a cause of a difference is removed from the paper's model: the pitch inert
 ``J_pitch``), the yaw inertia (by moving M in the yaw row only, which sees M only
 through J_delta = M D^2/12, Eq 5), and the ``C_theta (1 + sin^2 theta_p)`` of Eqs 8-9
 (rebuilt symbolically from the paper's Eqs 36 and 42 with ``C/(1 + sin^2)`` in the
-pitch row, :mod:`derivation.variants`; the rebuilt model with the factor kept reproduces
+pitch row, :mod:`sbr_codegen.derivation.variants`; the rebuilt model with the factor kept reproduces
 the generated one).
 """
 
@@ -21,14 +21,15 @@ from functools import cache
 import numpy as np
 import sympy as sp
 
-from derivation import lagrange as La
-from derivation import newton as Nw
-from derivation import observability as Ob
-from derivation import symbols as S
-from derivation import variants as V
+from sbr_codegen.derivation import lagrange as La
+from sbr_codegen.derivation import newton as Nw
+from sbr_codegen.derivation import observability as Ob
+from sbr_codegen.derivation import symbols as S
+from sbr_codegen.derivation import variants as V
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
-from sbr_codegen.runtime.scenario import CONTROLLERS, Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.studies.claims import PAIR, paper_of
 from sbr_codegen.studies.reproduce.cases import LOWER_CASE, UPPER_CASE
 
 SECTIONS = ("linearization", "poles", "large_angle", "passivity", "closed_loop",
@@ -163,7 +164,8 @@ def pole_sweep(n: int = 51) -> dict:
 # ---------------------------------------------------------------------------- large angle
 @cache
 def paper_variant(sin2_factor: bool = True, back_emf: str = "absolute") -> Callable:
-    """(theta_p_ddot, x_wm_ddot)(x, u, p, d) of :func:`derivation.variants.pitch_travel`."""
+    """(theta_p_ddot, x_wm_ddot)(x, u, p, d) of
+    :func:`sbr_codegen.derivation.variants.pitch_travel`."""
     sol = V.pitch_travel(sin2_factor, back_emf)
     fn = sp.lambdify([S.STATE, S.INPUT, S.PARAMS, S.DISTURBANCE], list(sol), "math")
     return lambda x, u, p, dist=Z3: np.array(fn(list(x), list(u), list(p), list(dist)))
@@ -334,7 +336,7 @@ def passivity(n: int = 2000, seed: int = 0) -> dict:
 def closed_loop_work(sc: Scenario) -> limits.Work:
     """What :func:`closed_loop` runs at ``sc``'s duration: 7 cases x 2 plants x 2
     controllers, one plant's two runs in memory at a time."""
-    return limits.runs(sc, 7 * len(MODELS) * len(CONTROLLERS), kept=len(CONTROLLERS))
+    return limits.runs(sc, 7 * len(MODELS) * len(PAIR), kept=len(PAIR))
 
 
 def closed_loop(duration: float) -> dict:
@@ -347,14 +349,14 @@ def closed_loop(duration: float) -> dict:
     for n in range(1, 8):
         sc = load_case(n).with_changes(duration=duration)
         row: dict = {"title": sc.title, "M_R": sc.rider.M_R, "L_r": sc.rider.L_r,
-                     "paper_claim_stable": {c: getattr(sc.paper, f"{c.lower()}_stable")
-                                            for c in CONTROLLERS}}
+                     "paper_claim_stable": {c: getattr(paper_of(sc), f"{c.lower()}_stable")
+                                            for c in PAIR}}
         for plant in MODELS:
-            runs = {c: sim.simulate(sc.with_changes(model=plant), c) for c in CONTROLLERS}
+            runs = {c: sim.simulate(sc.with_changes(model=plant), c) for c in PAIR}
             row[plant] = {c: {"fell": r.fell_at is not None, "fell_at": r.fell_at,
                               "estimate_end": [float(v) for v in r.estimate[-1]]}
                           for c, r in runs.items()}
-        row["changed"] = [c for c in CONTROLLERS
+        row["changed"] = [c for c in PAIR
                           if row["paper"][c]["fell"] != row["lagrangian"][c]["fell"]]
         changed += [f"case {n} {c}" for c in row["changed"]]
         cases[str(n)] = row
