@@ -25,6 +25,7 @@ import numpy as np
 
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.manifest import STATE_NAMES
+from sbr_codegen.runtime.plants import ENGINES, engine_missing
 from sbr_codegen.runtime.scenario.overlays import (
     case_numbers,
     case_path,
@@ -42,6 +43,7 @@ from sbr_codegen.runtime.scenario.sections import (
     Initial,
     Limits,
     Lqr,
+    Mujoco,
     Realism,
     Reference,
     Rider,
@@ -74,6 +76,7 @@ class Scenario:
     realism: Realism
     lqr: Lqr
     limits: Limits
+    mujoco: Mujoco
     paper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     file: str = ""  # the file name it was read from, for refusals
 
@@ -138,12 +141,26 @@ def consistent(fname: str, sc: Scenario) -> None:
         raise ScenarioError(
             f"{fname}: reference.delta_frequency = {ref.delta_frequency:g} Hz is not allowed "
             f"with Ts = {sim.Ts:g} s; expected at most the Nyquist frequency {0.5 / sim.Ts:g} Hz")
+    if sim.model in ENGINES:
+        _engine_consistent(fname, sc)
     w = 2 * math.pi * ref.delta_frequency
     if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
         raise ScenarioError(
             f"{fname}: reference.delta_amplitude = {ref.delta_amplitude:g} rad is not allowed "
             f"at {ref.delta_frequency:g} Hz; expected a yaw reference whose acceleration "
             "A (2 pi f)^2 is a finite number")
+
+
+def _engine_consistent(fname: str, sc: Scenario) -> None:
+    """An engine plant must be installed, and its step must divide Ts."""
+    why = engine_missing(sc.simulation.model)
+    if why:
+        raise ScenarioError(f"{fname}: simulation.model = {sc.simulation.model}: {why}")
+    ratio = sc.simulation.Ts / sc.mujoco.timestep
+    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        raise ScenarioError(f"{fname}: mujoco.timestep = {sc.mujoco.timestep:g} s is not "
+                            f"allowed with Ts = {sc.simulation.Ts:g} s; expected Ts / timestep "
+                            "a whole number >= 1")
 
 
 def _build(cls: type, fname: str, section: str, values: dict) -> Any:

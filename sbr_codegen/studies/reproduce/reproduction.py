@@ -77,16 +77,18 @@ def rider_geometry() -> dict:
             "L_vs_M_R": by_mr[:, 0], "J_r_vs_M_R": by_mr[:, 1]}
 
 
-def _sensitivity_grid(duration: float | None) -> tuple[Scenario, np.ndarray, np.ndarray]:
-    """The scenario and the (M_R, L_r) axes of the Fig 29 sweep (with the paper's point)."""
-    sc = load_case(FIG29.case).with_changes(duration=duration or FIG29.duration)
+def _sensitivity_grid(duration: float | None, model: str = "paper"
+                      ) -> tuple[Scenario, np.ndarray, np.ndarray]:
+    """The scenario and the (M_R, L_r) axes of the Fig 29 sweep (with the paper's point),
+    on the plant ``model``."""
+    sc = load_case(FIG29.case).with_changes(duration=duration or FIG29.duration, model=model)
     return (sc, *FIG29.axes(paper_of(sc)))
 
 
-def sensitivity(duration: float | None) -> tuple[dict, dict]:
-    """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2): the summary and
-    the sweep itself (grid and maps)."""
-    sc, mr, lr = _sensitivity_grid(duration)
+def sensitivity(duration: float | None, model: str = "paper") -> tuple[dict, dict]:
+    """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2) on the plant
+    ``model``: the summary and the sweep itself (grid and maps)."""
+    sc, mr, lr = _sensitivity_grid(duration, model)
     p, k = paper_of(sc), {c: float(sc.gains[c][0]) for c in PAIR}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
@@ -120,8 +122,8 @@ def reproduce_work(scenarios: dict[int, Scenario], sensitivity_duration: float |
     """What :func:`reproduce` will run, estimated before it runs: per case its controllers
     keeping their series and its ESMC again (R alternative), ``workers`` cases at a time,
     beside the Fig 29 sweep."""
-    sens, mr, lr = _sensitivity_grid(sensitivity_duration)
     first = next(iter(scenarios.values())).simulation
+    sens, mr, lr = _sensitivity_grid(sensitivity_duration, first.model)
     per_case = [limits.runs(sc, len(sc.simulation.controllers) + 1,
                             kept=len(sc.simulation.controllers)) for sc in scenarios.values()]
     sweep_work = limits.grid(sens, mr.size * lr.size, "the Fig 29 sweep")
@@ -143,10 +145,10 @@ def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
     return res, alt, times.seconds
 
 
-def _sensitivity_task(duration: float | None, times: PartTimes,
+def _sensitivity_task(duration: float | None, model: str, times: PartTimes,
                       on_sweep: Callable[[dict, PartTimes], None] | None) -> dict:
     with times("sweep"):
-        sens, grid = sensitivity(duration)
+        sens, grid = sensitivity(duration, model)
     if on_sweep is not None:
         on_sweep(grid, times)
     return sens
@@ -181,7 +183,9 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
         else:
             done = map(task, scenarios.items())
         thread = stack.enter_context(ThreadPoolExecutor(1))
-        sweep_future = thread.submit(_sensitivity_task, sensitivity_duration, times, on_sweep)
+        sweep_future = thread.submit(_sensitivity_task, sensitivity_duration,
+                                     next(iter(scenarios.values())).simulation.model, times,
+                                     on_sweep)
         results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
         for n, (res, alt, seconds) in zip(scenarios, done, strict=True):
             results[n], r_alt["cases"][str(n)] = res, alt
