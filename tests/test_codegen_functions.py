@@ -27,7 +27,7 @@ def _toy_x_dot() -> list[sp.Expr]:
     return [thd,
             S.g * sp.sin(th) / (S.h + S.L_r) - S.K_m * S.v_theta / (S.M_R + S.M_V) + S.f_dp / S.M_V,
             xwd,
-            -S.K_e * xwd + S.R * S.v_theta + S.M_R * th / 100,
+            -S.K_e * xwd + S.R * S.v_theta + S.M_R * th / 100 + sp.tan(th) / 10,
             ded,
             S.v_delta / (S.J_v + S.M_R * S.L_r**2) - S.K_f * ded + S.f_dl - 2 * S.f_dr
             + S.g * sp.tan(de) / 10]
@@ -42,7 +42,7 @@ def toy_f(x, u, p, d) -> np.ndarray:
         P["g"] * np.sin(th) / (P["h"] + P["L_r"]) - P["K_m"] * u[0] / (P["M_R"] + P["M_V"])
         + d[0] / P["M_V"],
         xwd,
-        -P["K_e"] * xwd + P["R"] * u[0] + P["M_R"] * th / 100,
+        -P["K_e"] * xwd + P["R"] * u[0] + P["M_R"] * th / 100 + np.tan(th) / 10,
         ded,
         u[1] / (P["J_v"] + P["M_R"] * P["L_r"] ** 2) - P["K_f"] * ded + d[1] - 2 * d[2]
         + P["g"] * np.tan(x[4]) / 10])
@@ -192,6 +192,17 @@ def test_ekf_prediction(fns, seed):
         e[j] = h
         Fd[:, j] = (_augmented(xa + e, u, p, 0.01) - _augmented(xa - e, u, p, 0.01)) / (2 * h)
     np.testing.assert_allclose(P_pred, Fd @ P @ Fd.T + Q, rtol=1e-6, atol=1e-8)
+
+
+def test_the_prediction_differentiates_tan_from_its_value(fns):
+    """d tan(x_j)/dx_j = 1 + tan(x_j)^2 from the value each RK4 stage already has: the
+    prediction's only cos calls are the derivative of the toy's sin(theta_p), one per
+    stage (CasADi's AD of tan would add cos(delta) at every stage: 4 more here; the
+    cos(theta_p) of tan(theta_p)'s it would share with sin's derivative)."""
+    cg = ca.CodeGenerator("toy.c")
+    cg.add(fns["ekf_predict"])
+    text = cg.dump()
+    assert text.count("=cos(") == 4 and text.count("=tan(") == 8
 
 
 @pytest.mark.parametrize("seed", range(3))
