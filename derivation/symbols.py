@@ -41,11 +41,21 @@ def _c0(name: str, nominal: float, unit: str, paper: str, meaning: str) -> Const
     return Constant(sp.Symbol(name, nonnegative=True), nominal, unit, paper, meaning)
 
 
+def _cr(name: str, nominal: float, unit: str, paper: str, meaning: str) -> Constant:
+    # Real, of either sign (an angle that may point either way).
+    return Constant(sp.Symbol(name, real=True), nominal, unit, paper, meaning)
+
+
 # Nomenclature and acronyms table of the paper (Table 8), plus Eqs 25 and 27.
 TABLE: tuple[Constant, ...] = (
     _c("R", 0.2, "m", "R", "wheel radius"),
     _c("D", 0.48, "m", "D", "lateral distance between the wheels' contact patches"),
     _c("g", 9.8, "m/s^2", "g", "acceleration due to gravity"),
+    # Not in the paper (flat indoor floors); its outdoor future work needs it. The free-body
+    # diagram's frame is the ground's: x along the slope, y normal to it, so theta_p is
+    # measured from the ground's normal and gravity has the components -g sin(alpha_slope)
+    # along x and -g cos(alpha_slope) along y (nominal 0: the paper's flat floor).
+    _cr("alpha_slope", 0.0, "rad", "-", "ground inclination along the travel (uphill +)"),
     _c("M_W", 3.0, "kg", "M_W", "mass of one wheel"),
     _c("M_V", 30.0, "kg", "M_V", "mass of the chassis (robot)"),
     _c("h", 1.03, "m", "h", "height of the chassis"),
@@ -67,7 +77,9 @@ L_i = Constant(sp.Symbol("L_i", nonnegative=True), 0.0, "H", "L_i", "motor induc
 
 _BY_NAME = {c.name: c for c in TABLE}
 
-R, D, g, M_W, M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r = (c.symbol for c in TABLE)
+#: Every row's symbol is a module attribute of its name (``symbols.K_m``), so a row added to
+#: the table is usable at once (``from sbr_codegen.derivation.symbols import K_m``).
+globals().update({c.name: c.symbol for c in TABLE})
 
 #: Nominal values by name (the rider at 80 kg, 1.8 m).
 NOMINAL: dict[str, float] = {c.name: c.nominal for c in TABLE}
@@ -101,7 +113,8 @@ STATE_DOT = (theta_p_dot, theta_p_ddot, x_wm_dot, x_wm_ddot, delta_dot, delta_dd
 INPUT = (v_theta, v_delta)
 DISTURBANCE = (f_dp, f_dl, f_dr)
 PARAMS = tuple(c.symbol for c in TABLE)
-ESTIMATED = (M_R, L_r)  # appended to the state in the EKF: xa = x + (M_R, L_r)
+#: The rider, estimated by the EKF: appended to the state, xa = x + (M_R, L_r).
+ESTIMATED = (_BY_NAME["M_R"].symbol, _BY_NAME["L_r"].symbol)
 REFERENCE = (theta_d, theta_d_dot, theta_d_ddot, delta_d, delta_d_dot, delta_d_ddot)
 GAINS = (K_theta, a_theta, K_delta, a_delta)
 
