@@ -9,8 +9,12 @@ from sbr_codegen.runtime.scenario import load_case
 
 
 def test_plant_error_falls_with_the_fourth_power_of_the_step():
-    """At a coarse Ts (4 ms) RK4's order shows: halving the step divides the error by ~16."""
-    sc = load_case(1).with_changes(duration=2.0, Ts=0.004)
+    """At a coarse Ts (8 ms) RK4's order shows: halving the step divides the error by ~16.
+    (At 4 ms the EKF's error at 4 substeps, 1e-16 rad, is at the closed loop's rounding
+    floor, 1.4e-16 rad between the same run at 64 and 128 substeps, so that ratio measured
+    rounding; at 8 ms every error compared is at least 10x the floor: 3e-13, 2e-14,
+    1.4e-15 rad for the EKF, ratios 16 and 14.)"""
+    sc = load_case(1).with_changes(duration=2.0, Ts=0.008)
     res = convergence_study([sc], counts=(1, 2, 4))
     for setting in SETTINGS:
         err = [res["worst"][setting][n]["theta_p_error_max"] for n in ("1", "2", "4")]
