@@ -76,15 +76,22 @@ def rider_figure(geometry: dict) -> Figure:
     curves = ((geometry["L_vs_L_r"], geometry["J_r_vs_L_r"], "L_r"),
               (geometry["L_vs_M_R"], geometry["J_r_vs_M_R"], "M_R"))
     for ax, (L, Jr, what) in zip(axes, curves, strict=True):
-        ax.plot(pct, L, "o-", label="L [m]")
+        # two y-axes: each line, its axis label and its ticks share one colour, and one
+        # legend names both lines
+        lines = ax.plot(pct, L, "o-", color="tab:blue",
+                        label="L: axle to the COG, Eq 27 [m] (left)")
         ax2 = ax.twinx()
-        ax2.plot(pct, Jr, "s-", color="tab:orange", label="J_r [kg m^2]")
+        lines += ax2.plot(pct, Jr, "s-", color="tab:orange",
+                          label="J_r: the rider as a rod, Eq 26 [kg m^2] (right)")
         ax.set_xlabel(f"increase of {what} over nominal [%]")
-        ax.set_ylabel("L [m]")
-        ax2.set_ylabel("J_r [kg m^2]")
+        for axis, line, label in ((ax, lines[0], "L [m]"), (ax2, lines[1], "J_r [kg m^2]")):
+            axis.set_ylabel(label, color=line.get_color())
+            axis.tick_params(axis="y", colors=line.get_color())
+        ax.legend(handles=lines, loc="upper left", fontsize=8)
         ax.grid(alpha=0.3)
         ax.set_title(f"steps of {what}")
-    fig.subplots_adjust(left=0.07, right=0.93, bottom=0.15, top=0.9, wspace=0.37)
+    fig.suptitle("Fig 28: L and J_r for +10 % steps of L_r and of M_R from the nominal rider")
+    fig.subplots_adjust(left=0.07, right=0.93, bottom=0.15, top=0.84, wspace=0.37)
     return fig
 
 
@@ -108,7 +115,8 @@ def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> 
             limits = {"vmin": 0.0, "vmax": 1.0} if key == "fell" else {}
             im = ax.pcolormesh(lr_edges, mr_edges, data, cmap="viridis", **limits)
             fig.colorbar(im, ax=ax, label=label)
-            ax.set_title(f"{ctrl}: {key}")
+            ax.set_title(f"{ctrl}: {key}" + (" (blank: fell or never settled)"
+                                             if key == "settling_time" else ""))
             ax.set_xlabel("L_r [m]")
             ax.set_ylabel("M_R [kg]")
     fig.subplots_adjust(left=0.075, right=0.945, bottom=0.055, top=0.965, wspace=0.15,
@@ -151,16 +159,17 @@ def large_angle_figure(curves: dict) -> Figure:
     axes = fig.subplots(1, 3)
     pitch, yaw = curves["pitch"], curves["yaw"]
     panels = ((axes[0], pitch, curves["theta_p"], "theta_p_ddot(u=0)", "theta_p [rad]",
-               ("paper", "lagrangian", "paper_lagrangian_inertia")),
+               ("paper", "lagrangian", "paper_lagrangian_inertia"), "[rad/s^2]"),
               (axes[1], pitch, curves["theta_p"], "dtheta_p_ddot/dv_theta", "theta_p [rad]",
                ("paper", "lagrangian", "paper_lagrangian_inertia",
-                "paper_lagrangian_inertia_no_sin2")),
+                "paper_lagrangian_inertia_no_sin2"), "[rad/s^2 per V]"),
               (axes[2], yaw, curves["delta"], "ddelta_ddot/dv_delta", "delta [rad]",
-               ("paper", "lagrangian", "paper_J_delta_cos2")))
-    for ax, values, grid, q, xlabel, names in panels:
+               ("paper", "lagrangian", "paper_J_delta_cos2"), "[rad/s^2 per V]"))
+    for ax, values, grid, q, xlabel, names, unit in panels:
         for k, name in enumerate(names):
             ax.plot(grid, [v[name][q] for v in values], ("-", "--", ":", "-.")[k], label=name)
         ax.set_xlabel(xlabel)
+        ax.set_ylabel(f"{q} {unit}")
         ax.set_title(q, fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
