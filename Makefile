@@ -7,14 +7,15 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed-stamp
 MSTAMP  := $(VENV)/.mutate-stamp
 
-.PHONY: install test fuzz regenerate reproduce bench lint clean mutate
+.PHONY: install test fuzz regenerate reproduce bench lint clean mutate docs docs-browser \
+	docs-calibration chromium
 
-# Create .venv and install the project (editable) with its dev extra; redone when
-# pyproject.toml changes.
+# Create .venv and install the project (editable) with its dev, distributed, control and
+# docs extras; redone when pyproject.toml changes.
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev,distributed,control]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control,docs]'
 	touch $(STAMP)
 
 # Install the project into .venv.
@@ -53,7 +54,7 @@ bench: install
 # prints the score per module. Long: MODULES=metrics,scenario for a subset, MUTATE_ARGS=--all
 # to include the audit, --hand-only / --no-hand for one half.
 $(MSTAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[dev,distributed,control,mutate]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control,docs,mutate]'
 	touch $(MSTAMP)
 
 mutate: $(MSTAMP)
@@ -61,9 +62,31 @@ mutate: $(MSTAMP)
 
 # Static checks.
 lint: install
-	$(BIN)/ruff check derivation sbr_codegen tests
+	$(BIN)/ruff check derivation sbr_codegen tests docs
+
+# The documentation site, into site/ (open site/index.html): Sphinx + MyST-NB, strict
+# (-W -n: a warning or a broken link fails), offline; executes the tutorials and runs
+# `reproduce` and `audit` for the results pages (docs/conf.py, docs/_ext/sbr_docs).
+docs: install
+	rm -rf site docs/_generated docs/jupyter_execute
+	$(BIN)/python -m sphinx -b html -E -W -n --keep-going -q docs site
+
+# The calibration page's committed outputs (docs/data/calibration/), run again (~2 min).
+docs-calibration: install
+	PYTHONPATH=docs/_ext $(BIN)/python -m sbr_docs.results
+
+# Debian's Chromium for the browser test, installed when missing (as root: apt-get).
+chromium:
+	command -v chromium >/dev/null || (apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium)
+
+# The built site in headless Chromium: pages and figures render, no console error
+# (tests/test_docs_browser.py; run after `make docs`).
+docs-browser: install chromium
+	$(BIN)/python -m pytest tests/test_docs_browser.py -m browser -n 0 -p no:cacheprovider
 
 # Remove the venv, build products and results (generated/ sources are kept).
 clean:
-	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache generated/build
+	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache generated/build site \
+	    docs/_generated docs/jupyter_execute docs/reference/api/sbr_codegen*.md
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from sbr_codegen.runtime import metrics, sim
+from sbr_codegen.runtime.comparison import COMPARISON_ROWS
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies.reproduce import cases
 
@@ -73,7 +74,7 @@ def test_a_summary_only_run_gives_its_final_estimates_and_says_what_it_lacks():
             assert e[key] is None and e["null_reasons"][key] == metrics.SUMMARY_ONLY, key
         assert "final_error" not in e["null_reasons"]
     comparison = summary.comparison
-    keys = [k for k, _, _ in metrics.COMPARISON_ROWS] + ["v_theta_difference_at_0.01s"]
+    keys = [k for k, _, _ in COMPARISON_ROWS] + ["v_theta_difference_at_0.01s"]
     assert all(comparison[k] is None for k in keys)
     assert comparison["null_reasons"] == dict.fromkeys(keys, metrics.SUMMARY_ONLY)
 

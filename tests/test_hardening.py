@@ -13,7 +13,7 @@ import pytest
 
 from sbr_codegen import atomic
 from sbr_codegen.cli import main
-from sbr_codegen.runtime import limits, metrics, sim
+from sbr_codegen.runtime import comparison, limits, metrics, sim
 from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
 from sbr_codegen.studies.reproduce import cases
 from tests.test_scenarios import BASE  # a minimal scenario: a rider and both gains
@@ -99,10 +99,10 @@ def test_metrics_of_an_empty_run_are_null_with_reasons():
     assert m["fell"] is True and m["fell_at"] == 0.001
     assert all(v is None for k, v in m.items() if k not in ("fell", "fell_at", "null_reasons"))
     assert set(m["null_reasons"]) == {k for k, v in m.items() if v is None}
-    rows = metrics.comparison_rows({"t": empty, "x": np.zeros((0, 6)), "v_theta": empty},
+    rows = comparison.comparison_rows({"t": empty, "x": np.zeros((0, 6)), "v_theta": empty},
                                    {"t": np.zeros(3), "x": np.zeros((3, 6)),
                                     "v_theta": np.zeros(3)})
-    assert all(rows[k] is None for k, _, _ in metrics.COMPARISON_ROWS)
+    assert all(rows[k] is None for k, _, _ in comparison.COMPARISON_ROWS)
     assert metrics.ekf_metrics(empty, empty, 3.0)["final_error"] is None
 
 

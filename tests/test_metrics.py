@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from sbr_codegen.runtime import comparison as c
 from sbr_codegen.runtime import metrics as m
 
 
@@ -246,14 +247,14 @@ def pair(duration: float = 60.0, ts: float = 1e-2):
 
 def test_comparison_rows_known_differences():
     esmc, smc = pair()
-    rows = m.comparison_rows(esmc, smc)
-    assert list(rows) == [k for k, _, _ in m.COMPARISON_ROWS] + ["null_reasons"]
+    rows = c.comparison_rows(esmc, smc)
+    assert list(rows) == [k for k, _, _ in c.COMPARISON_ROWS] + ["null_reasons"]
     assert rows["max_theta_p_difference"] == pytest.approx(0.0005)
     assert rows["max_delta_difference"] == pytest.approx(0.012)
     assert rows["x_wm_difference_at_end"] == pytest.approx(6.2)
     assert rows["max_x_wm_dot_difference"] == pytest.approx(0.18)
     assert rows["initial_v_theta_difference"] == pytest.approx(9.0)
-    assert m.comparison_rows(smc, esmc) == rows  # symmetric
+    assert c.comparison_rows(smc, esmc) == rows  # symmetric
 
 
 def test_comparison_rows_common_span_when_one_run_fell():
@@ -261,7 +262,7 @@ def test_comparison_rows_common_span_when_one_run_fell():
     n = 3001  # SMC fell at 30 s
     smc = {k: v[:n] for k, v in smc.items()}
     esmc["x"][n:, :] = 1e3  # anything after the common span must be ignored
-    rows = m.comparison_rows(esmc, smc)
+    rows = c.comparison_rows(esmc, smc)
     assert rows["x_wm_difference_at_end"] == pytest.approx(6.2 * 30.0 / 60.0)
     assert rows["max_x_wm_dot_difference"] == pytest.approx(0.18)
     assert rows["max_theta_p_difference"] == pytest.approx(0.0005)
@@ -270,19 +271,19 @@ def test_comparison_rows_common_span_when_one_run_fell():
 def test_comparison_rows_rejects_different_grids_and_identical_runs_give_zero():
     esmc, smc = pair(duration=1.0)
     with pytest.raises(ValueError):
-        m.comparison_rows(esmc, dict(smc, t=smc["t"] * 1.01))
-    rows = m.comparison_rows(esmc, esmc)
+        c.comparison_rows(esmc, dict(smc, t=smc["t"] * 1.01))
+    rows = c.comparison_rows(esmc, esmc)
     assert rows.pop("null_reasons") == {} and all(v == 0.0 for v in rows.values())
 
 
 def test_v_theta_difference_at():
     esmc, smc = pair(duration=1.0)
     smc["v_theta"] = 9.8 - 650.0 * esmc["t"]  # 9 V apart at 0, 2.5 V apart at 0.01 s
-    assert m.v_theta_difference_at(esmc, smc, 0.01) == pytest.approx(2.5)
+    assert c.v_theta_difference_at(esmc, smc, 0.01) == pytest.approx(2.5)
     # the voltage is held over each 0.01 s step: at 0.015 s the one applied since 0.01 s
-    assert m.v_theta_difference_at(esmc, smc, 0.015) == pytest.approx(2.5)
-    assert m.v_theta_difference_at(esmc, smc, 0.02) == pytest.approx(4.0)
-    assert m.v_theta_difference_at(esmc, smc, 2.0) is None
+    assert c.v_theta_difference_at(esmc, smc, 0.015) == pytest.approx(2.5)
+    assert c.v_theta_difference_at(esmc, smc, 0.02) == pytest.approx(4.0)
+    assert c.v_theta_difference_at(esmc, smc, 2.0) is None
 
 
 def test_oscillation_end_and_undershoot():

@@ -5,6 +5,7 @@ the interpolation span, one-sample and unequal runs, the documented defaults."""
 import numpy as np
 import pytest
 
+from sbr_codegen.runtime import comparison as c
 from sbr_codegen.runtime import metrics as m
 
 
@@ -69,9 +70,9 @@ def test_fraction_and_difference_at_the_ends_of_the_span():
     # the voltage is held over each period: u[k] on [t_k, t_k+1), never interpolated
     for when, diff in ((0.0, 0.0), (1.0, 10.0), (0.95, 9.0), (0.05, 0.0), (0.1, 1.0),
                        (1.1 - 1e-6, 10.0)):
-        assert m.v_theta_difference_at(run, other, when) == pytest.approx(diff)
-    assert m.v_theta_difference_at(run, other, 1.1 + 1e-6) is None
-    assert m.v_theta_difference_at(run, other, -1e-6) is None
+        assert c.v_theta_difference_at(run, other, when) == pytest.approx(diff)
+    assert c.v_theta_difference_at(run, other, 1.1 + 1e-6) is None
+    assert c.v_theta_difference_at(run, other, -1e-6) is None
 
 
 def test_difference_at_uses_the_common_span_of_unequal_runs():
@@ -79,29 +80,29 @@ def test_difference_at_uses_the_common_span_of_unequal_runs():
     long = {"t": t, "x": _states(11), "v_theta": 10.0 * t}
     short = {k: v[:6] for k, v in long.items()}  # fell at 0.5 s
     short["v_theta"] = np.zeros(6)
-    assert m.v_theta_difference_at(long, short, 0.5) == pytest.approx(5.0)
-    assert m.v_theta_difference_at(long, short, 0.6) is None
+    assert c.v_theta_difference_at(long, short, 0.5) == pytest.approx(5.0)
+    assert c.v_theta_difference_at(long, short, 0.6) is None
 
 
 def test_one_sample_runs_compare_and_empty_runs_have_no_rows():
     one = {"t": np.zeros(1), "x": _states(1, 0.2), "v_theta": np.array([3.0])}
     other = {"t": np.zeros(1), "x": _states(1), "v_theta": np.array([1.0])}
-    rows = m.comparison_rows(one, other)
+    rows = c.comparison_rows(one, other)
     assert rows["max_theta_p_difference"] == pytest.approx(0.2)
     assert rows["initial_v_theta_difference"] == pytest.approx(2.0)
     empty = {"t": np.zeros(0), "x": _states(0), "v_theta": np.zeros(0)}
-    rows = m.comparison_rows(empty, other)  # a run that fell in its first period
+    rows = c.comparison_rows(empty, other)  # a run that fell in its first period
     reasons = rows.pop("null_reasons")
     assert set(rows) == set(reasons) and all(v is None for v in rows.values())
-    assert set(reasons.values()) == {m.NO_COMMON}
+    assert set(reasons.values()) == {c.NO_COMMON}
 
 
 def test_initial_voltage_difference_is_at_the_first_sample():
     t = np.arange(3) * 0.1
     a = {"t": t, "x": _states(3), "v_theta": np.array([1.0, 5.0, 5.0])}
     b = {"t": t, "x": _states(3), "v_theta": np.array([4.0, 4.0, 4.0])}
-    assert m.comparison_rows(a, b)["initial_v_theta_difference"] == 3.0
-    assert m.comparison_rows(b, a)["initial_v_theta_difference"] == 3.0
+    assert c.comparison_rows(a, b)["initial_v_theta_difference"] == 3.0
+    assert c.comparison_rows(b, a)["initial_v_theta_difference"] == 3.0
 
 
 @pytest.mark.parametrize("offset", [5e-9, 1e-6])
@@ -111,5 +112,5 @@ def test_time_grids_must_agree_to_a_nanosecond(offset):
     a = {"t": t, "x": _states(3), "v_theta": np.zeros(3)}
     b = dict(a, t=t + offset)
     with pytest.raises(ValueError, match="^ESMC and SMC runs are not sampled on the same time"):
-        m.comparison_rows(a, b)
-    m.comparison_rows(a, dict(a, t=t + 5e-10))  # rounding-level differences are fine
+        c.comparison_rows(a, b)
+    c.comparison_rows(a, dict(a, t=t + 5e-10))  # rounding-level differences are fine

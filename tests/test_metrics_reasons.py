@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
+from sbr_codegen.runtime import comparison as c
 from sbr_codegen.runtime import metrics as m
 
 RUN_KEYS = ["fell", "fell_at", "max_abs_theta_after_skip", "settling_time",
@@ -67,12 +68,12 @@ def test_overflowing_metrics_are_none_without_a_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         res = m.run_metrics(*_run(3, v=v), None, settle_band=0.01, skip=0.0)
-        rows = m.comparison_rows({"t": np.arange(3) * 0.1, "x": np.full((3, 6), 1e308),
+        rows = c.comparison_rows({"t": np.arange(3) * 0.1, "x": np.full((3, 6), 1e308),
                                   "v_theta": v},
                                  {"t": np.arange(3) * 0.1, "x": np.full((3, 6), -1e308),
                                   "v_theta": -v})
         infinite = {"t": np.arange(3) * 0.1, "x": np.full((3, 6), np.inf), "v_theta": v}
-        same_inf = m.comparison_rows(infinite, infinite)  # inf - inf: invalid, not a warning
+        same_inf = c.comparison_rows(infinite, infinite)  # inf - inf: invalid, not a warning
         ekf = m.ekf_metrics(np.arange(3) * 0.1, np.array([np.inf, 1.0, np.inf]), np.inf)
         ekf_over = m.ekf_metrics(np.arange(3) * 0.1, np.array([1e308, 1.0, 1e308]), -1e308)
         t, x, v3, d = _run(3)
@@ -207,28 +208,28 @@ def test_summary_with_no_period_done():
 def test_held_value_is_the_sample_of_the_current_period():
     t = np.arange(4) * 0.1 + 2.0  # starts at 2 s
     u = np.array([1.0, 2.0, 3.0, 4.0])
-    assert m.held_value_at(t, u, 2.0) == 1.0
-    assert m.held_value_at(t, u, 2.0 + 0.3) == 4.0  # 0.3 / 0.1 rounds below 3: still 3
-    assert m.held_value_at(t, u, 2.25) == 3.0
-    assert m.held_value_at(t, u, 2.4 - 1e-6) == 4.0
-    assert m.held_value_at(t, u, 2.4 + 1e-6) is None
-    assert m.held_value_at(t, u, 1.99) is None
-    assert m.held_value_at(t[:2], u[:1], 2.05) == 1.0  # one voltage, two samples
-    assert m.held_value_at(t[:1], u[:1], 2.0) is None  # one sample: no step to hold over
-    assert m.held_value_at(t[:2], u[:0], 2.0) is None
+    assert c.held_value_at(t, u, 2.0) == 1.0
+    assert c.held_value_at(t, u, 2.0 + 0.3) == 4.0  # 0.3 / 0.1 rounds below 3: still 3
+    assert c.held_value_at(t, u, 2.25) == 3.0
+    assert c.held_value_at(t, u, 2.4 - 1e-6) == 4.0
+    assert c.held_value_at(t, u, 2.4 + 1e-6) is None
+    assert c.held_value_at(t, u, 1.99) is None
+    assert c.held_value_at(t[:2], u[:1], 2.05) == 1.0  # one voltage, two samples
+    assert c.held_value_at(t[:1], u[:1], 2.0) is None  # one sample: no step to hold over
+    assert c.held_value_at(t[:2], u[:0], 2.0) is None
 
 
 def test_difference_is_none_when_either_run_has_no_voltage_then():
     t = np.arange(3) * 0.1
     a = {"t": t, "x": np.zeros((3, 6)), "v_theta": np.array([1.0, 2.0, 3.0])}
     b = {"t": t, "x": np.zeros((3, 6)), "v_theta": np.array([1.0, 2.0])}
-    assert m.v_theta_difference_at(a, b, 0.15) == 0.0
-    assert m.v_theta_difference_at(a, dict(b, v_theta=np.array([1.0, 2.5])), 0.15) == 0.5
-    assert m.v_theta_difference_at(a, b, 0.25) is None  # a holds 3 V, b has no voltage
+    assert c.v_theta_difference_at(a, b, 0.15) == 0.0
+    assert c.v_theta_difference_at(a, dict(b, v_theta=np.array([1.0, 2.5])), 0.15) == 0.5
+    assert c.v_theta_difference_at(a, b, 0.25) is None  # a holds 3 V, b has no voltage
     with pytest.raises(ValueError, match="not sampled on the same time grid"):
-        m.v_theta_difference_at(a, dict(b, t=t * 2), 0.0)
+        c.v_theta_difference_at(a, dict(b, t=t * 2), 0.0)
     huge = dict(a, v_theta=np.array([1e308] * 3))
-    assert m.v_theta_difference_at(huge, dict(a, v_theta=np.array([-1e308] * 3)), 0.0) is None
+    assert c.v_theta_difference_at(huge, dict(a, v_theta=np.array([-1e308] * 3)), 0.0) is None
 
 
 def test_fraction_at_of_a_single_sample_run():

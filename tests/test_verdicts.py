@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.metrics import COMPARISON_ROWS
+from sbr_codegen.runtime.comparison import COMPARISON_ROWS
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies import claims
 from sbr_codegen.studies.claims import Paper

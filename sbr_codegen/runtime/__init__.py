@@ -16,17 +16,17 @@ The modules: ``build`` (compile the library), ``manifest`` (names and orders), `
 ``scenario`` (rules, sections, overlays), ``textfile`` (text input), ``limits`` (work
 estimates), ``controllers`` (the controller registry), ``plants`` (what the loop drives),
 ``sensors`` (what the EKF measures), ``lqr`` (LQR design, ELQR gain table), ``signals``,
-``sim``, ``metrics``, ``scipy_face`` and ``control_face``. Everything loads lazily, so
-importing the package builds and loads nothing.
+``sim``, ``metrics`` (of one run), ``comparison`` (ESMC against SMC), ``scipy_face`` and
+``control_face``. Everything loads lazily, so importing the package builds and loads nothing.
 """
 
 from __future__ import annotations
 
 import importlib
 
-_MODULES = ("build", "compiled", "control_face", "controllers", "limits", "lqr", "manifest",
-            "metrics", "plants", "scenario", "scipy_face", "sensors", "signals", "sim",
-            "textfile")
+_MODULES = ("build", "comparison", "compiled", "control_face", "controllers", "limits", "lqr",
+            "manifest", "metrics", "plants", "scenario", "scipy_face", "sensors", "signals",
+            "sim", "textfile")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
           "load_case": "scenario", "Run": "sim", "simulate": "sim", "simulate_batch": "sim",
           "ode": "scipy_face", "linearize": "control_face", "nonlinear_system": "control_face"}

@@ -38,7 +38,14 @@ class CompilerNotFound(RuntimeError):
 
 
 def generated_dir() -> Path:
-    """The folder of the generated C, headers and manifest.json (checkout or wheel)."""
+    """The folder of the generated C, headers and manifest.json (checkout or wheel).
+
+    Returns
+    -------
+    Path
+        The checkout's ``generated/`` or the wheel's ``sbr_codegen/_generated``
+        (FileNotFoundError if neither holds a manifest).
+    """
     checkout = PACKAGE.parent / "generated"
     if (checkout / "manifest.json").is_file() and (PACKAGE.parent / "pyproject.toml").is_file():
         return checkout
@@ -54,7 +61,14 @@ def _writable(folder: Path) -> bool:
 
 
 def build_dir() -> Path:
-    """Where compiled libraries go: beside the sources if writable, else the user cache."""
+    """Where compiled libraries go: beside the sources if writable, else the user cache.
+
+    Returns
+    -------
+    Path
+        ``$SBR_CODEGEN_CACHE`` if set, else ``<generated>/build`` if writable, else
+        ``$XDG_CACHE_HOME/sbr-codegen`` (default ``~/.cache/sbr-codegen``).
+    """
     if os.environ.get("SBR_CODEGEN_CACHE"):
         return Path(os.environ["SBR_CODEGEN_CACHE"])
     beside = generated_dir() / "build"
@@ -68,6 +82,13 @@ def build_dir() -> Path:
 
 
 def find_compiler() -> str:
+    """The C compiler to build with: ``$CC``, else the first of cc, gcc, clang found.
+
+    Returns
+    -------
+    str
+        Its path (:class:`CompilerNotFound` if there is none).
+    """
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cand and shutil.which(cand):
             return shutil.which(cand)
@@ -78,7 +99,17 @@ def find_compiler() -> str:
 
 @dataclass(frozen=True)
 class BuildConfig:
-    """What goes into the runtime library and how it is compiled."""
+    """What goes into the runtime library and how it is compiled.
+
+    Parameters
+    ----------
+    generated : Path
+        The folder of the generated C and headers.
+    runtime_c : tuple of Path
+        The hand-written drivers (``runtime/csrc/*.c``).
+    optflags : tuple of str, optional
+        Optimisation flags (default :data:`OPTFLAGS`).
+    """
 
     generated: Path
     runtime_c: tuple[Path, ...]
@@ -86,18 +117,32 @@ class BuildConfig:
 
     @property
     def cflags(self) -> tuple[str, ...]:
+        """Every compiler flag: the optimisation flags, then those of a shared C99 library
+        with POSIX threads that includes the generated headers."""
         return (*self.optflags, "-fPIC", "-shared", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
                 "-pthread", f"-I{self.generated}")
 
     def sources(self) -> list[Path]:
-        """Every C file of the library: the generated models, then the runtime drivers."""
+        """Every C file of the library: the generated models, then the runtime drivers.
+
+        Returns
+        -------
+        list of Path
+            The sources (FileNotFoundError if no generated C exists).
+        """
         models = sorted(self.generated.glob("*.c"))
         if not models:
             raise FileNotFoundError(f"no generated C in {self.generated}: run make regenerate")
         return [*models, *self.runtime_c]
 
     def digest(self) -> str:
-        """SHA-256 over flags, sources and the headers they include."""
+        """SHA-256 over flags, sources and the headers they include.
+
+        Returns
+        -------
+        str
+            Its first 16 hexadecimal digits (the library's name carries them).
+        """
         h = hashlib.sha256(" ".join(self.optflags).encode())
         for src in [*self.sources(), *sorted(self.generated.glob("*.h"))]:
             h.update(src.name.encode() + b"\0" + src.read_bytes())
@@ -105,17 +150,48 @@ class BuildConfig:
 
 
 def default_config() -> BuildConfig:
+    """The library of this installation: the generated code and every runtime driver.
+
+    Returns
+    -------
+    BuildConfig
+        Built from :func:`generated_dir` and ``runtime/csrc/*.c``.
+    """
     return BuildConfig(generated_dir(), tuple(sorted(CSRC.glob("*.c"))))
 
 
 def library_path(cfg: BuildConfig | None = None) -> Path:
+    """Where the library of ``cfg`` is (or will be) built.
+
+    Parameters
+    ----------
+    cfg : BuildConfig, optional
+        What to build (default :func:`default_config`).
+
+    Returns
+    -------
+    Path
+        ``<build_dir>/sbr_runtime-<digest>.so``.
+    """
     cfg = cfg or default_config()
     return build_dir() / f"sbr_runtime-{cfg.digest()}.so"
 
 
 @cache
 def ensure_built(cfg: BuildConfig | None = None) -> Path:
-    """Path of the compiled runtime library, building it if missing or stale."""
+    """Path of the compiled runtime library, building it if missing or stale.
+
+    Parameters
+    ----------
+    cfg : BuildConfig, optional
+        What to build (default :func:`default_config`).
+
+    Returns
+    -------
+    Path
+        The library (:class:`CompilerNotFound` without a C compiler, RuntimeError with
+        the compiler's output if compiling fails).
+    """
     cfg = cfg or default_config()
     lib = library_path(cfg)
     if lib.exists():
@@ -137,6 +213,18 @@ def ensure_built(cfg: BuildConfig | None = None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m sbr_codegen.runtime.build``: build the library and print its path.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Ignored (the command takes no argument).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     del argv
     print(f"built {ensure_built()}")
     return 0

@@ -93,6 +93,15 @@ class GeneratedFunction:
     for a scalar, ``(N, rows, cols)`` for a matrix); the others are broadcast to every
     point, all N points are evaluated in one C call (``runtime/csrc/batch.c``, on up to
     ``threads`` threads) and every output gains the same leading axis.
+
+    Parameters
+    ----------
+    lib : ctypes.CDLL
+        The compiled runtime library (:func:`runtime_library`).
+    full_name : str
+        The C function, ``<prefix>_<name>`` (e.g. ``sbr_paper_dynamics``).
+    name : str
+        Its name without the prefix, the key of its signature in the manifest.
     """
 
     def __init__(self, lib: ctypes.CDLL, full_name: str, name: str):
@@ -218,7 +227,14 @@ def _batch_entry(lib: ctypes.CDLL):
 
 
 class GeneratedModel:
-    """All compiled functions of one model prefix."""
+    """All compiled functions of one model prefix, as attributes named without it
+    (``model("paper").dynamics`` is ``sbr_paper_dynamics``).
+
+    Parameters
+    ----------
+    name : str
+        A model of the manifest (ValueError naming the known ones for another).
+    """
 
     def __init__(self, name: str):
         info = MANIFEST["models"].get(name)
@@ -234,13 +250,31 @@ class GeneratedModel:
 
 @cache
 def runtime_library() -> ctypes.CDLL:
-    """The compiled library: every generated model plus the rollout driver."""
+    """The compiled library: every generated model plus the rollout driver.
+
+    Returns
+    -------
+    ctypes.CDLL
+        Loaded once (built first if missing or stale).
+    """
     return ctypes.CDLL(str(ensure_built()))
 
 
 @cache
 def model(name: str = "paper") -> GeneratedModel:
-    """The compiled functions of model ``name`` ("paper", or another in the manifest)."""
+    """The compiled functions of one generated model.
+
+    Parameters
+    ----------
+    name : str, optional
+        "paper" (default), or another model of the manifest ("lagrangian",
+        "lagrangian_relative").
+
+    Returns
+    -------
+    GeneratedModel
+        Its functions, loaded once per process.
+    """
     return GeneratedModel(name)
 
 

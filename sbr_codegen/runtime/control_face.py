@@ -33,7 +33,25 @@ def _control():
 
 def linearize(x0, u0, p, model: str = "paper"):
     """StateSpace dx' = A dx + B du, y = x, about (x0, u0) with no disturbance (d = 0):
-    A = df/dx, B = df/du of the generated ``model`` at one point."""
+    A = df/dx, B = df/du of the generated ``model`` at one point.
+
+    Parameters
+    ----------
+    x0 : array_like, shape (6,)
+        The state to linearise about.
+    u0 : array_like, shape (2,)
+        The input to linearise about [V].
+    p : array_like, shape (14,)
+        The parameters (``compiled.params(...)``).
+    model : str, optional
+        The generated model (default "paper").
+
+    Returns
+    -------
+    control.StateSpace
+        States, inputs and outputs named as the generated code names them (ValueError
+        for a batch of points).
+    """
     ct = _control()
     A, B, _ = g.model(model).dynamics_jacobians(x0, u0, p, np.zeros(len(g.DISTURBANCE_NAMES)))
     if A.ndim != 2:
@@ -50,6 +68,20 @@ def nonlinear_system(p, model: str = "paper", d=None):
 
     ``p`` and ``d`` (zero if None) are the system's default ``params`` {"p": ..., "d": ...};
     ``params=`` of python-control's simulation functions overrides them per run.
+
+    Parameters
+    ----------
+    p : array_like, shape (14,)
+        The parameters.
+    model : str, optional
+        The generated model (default "paper").
+    d : array_like, shape (3,), optional
+        The disturbance forces [N] (default zero).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        dx/dt of the compiled ``dynamics``, y = x.
     """
     ct = _control()
     f = g.model(model).dynamics

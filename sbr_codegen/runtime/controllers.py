@@ -17,18 +17,37 @@ from sbr_codegen.runtime.manifest import MANIFEST
 
 @dataclass(frozen=True)
 class Controller:
-    """One selectable controller: a generated law, and whether it uses the EKF."""
+    """One selectable controller: a generated law, and whether it uses the EKF.
+
+    Parameters
+    ----------
+    name : str
+        The controller's name (``SMC``, ``ESMC``, ``LQR``, ...).
+    law : str
+        The control law (a file of ``derivation/controllers/``).
+    function : str
+        The generated C function, ``<prefix>_<law>``.
+    gain_names : tuple of str
+        The law's gains, in the order the function takes them.
+    diagnostics : tuple of str
+        The two diagnostics the law returns (SMC: its sliding surfaces).
+    design : str
+        "set": gains from the scenario's ``[gains.<name>]``; "lqr": designed.
+    estimated : bool
+        Whether p_hat's rider (and a designed gain) comes from the EKF's estimate.
+    """
 
     name: str
     law: str
-    function: str             # the generated C function, <prefix>_<law>
+    function: str
     gain_names: tuple[str, ...]
     diagnostics: tuple[str, ...]
-    design: str               # "set": gains from [gains.<name>]; "lqr": designed
-    estimated: bool           # p_hat's rider (and a designed gain) from the EKF estimate
+    design: str
+    estimated: bool
 
     @property
     def designed(self) -> bool:
+        """Whether the gains are designed (LQR) rather than set in the scenario."""
         return self.design != "set"
 
 
@@ -53,7 +72,18 @@ REGISTRY: dict[str, Controller] = _known()
 
 
 def controller(name: str) -> Controller:
-    """The controller called ``name``; ValueError (one line) naming the known ones."""
+    """The controller called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`REGISTRY`.
+
+    Returns
+    -------
+    Controller
+        Its entry (ValueError, one line naming the known ones, for another name).
+    """
     try:
         return REGISTRY[name]
     except KeyError:

@@ -32,15 +32,33 @@ GRID_POINT_BYTES = 2000.0
 
 @dataclass(frozen=True)
 class Work:
-    """What (part of) a command will do; ``what`` names the settings that size it."""
+    """What (part of) a command will do.
+
+    Parameters
+    ----------
+    what : str
+        The settings that size it, as a refusal names them.
+    steps_per_run : float
+        Controller periods of its longest run.
+    substeps_per_run : float
+        RK4 steps (plant and EKF) of its longest run.
+    steps : float
+        Periods summed over its runs.
+    substeps : float
+        RK4 steps summed over its runs.
+    peak_bytes : float
+        Memory it holds at once.
+    grid_points : int, optional
+        Points of a sweep grid (0: not a sweep).
+    """
 
     what: str
-    steps_per_run: float      # controller periods of its longest run
-    substeps_per_run: float   # RK4 steps (plant and EKF) of its longest run
-    steps: float              # periods summed over its runs
-    substeps: float           # RK4 steps summed over its runs
-    peak_bytes: float         # memory it holds at once
-    grid_points: int = 0      # points of a sweep grid (0: not a sweep)
+    steps_per_run: float
+    substeps_per_run: float
+    steps: float
+    substeps: float
+    peak_bytes: float
+    grid_points: int = 0
 
 
 #: No work at all (a part of a command that does not run).
@@ -48,14 +66,36 @@ NOTHING = Work("nothing", 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def periods(sc: Scenario) -> float:
-    """round(duration / Ts) as a float: never overflows (inf for absurd inputs)."""
+    """The periods of one run of ``sc``, round(duration / Ts).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+
+    Returns
+    -------
+    float
+        As a float, so it never overflows (inf for absurd inputs).
+    """
     n = sc.simulation.duration / sc.simulation.Ts
     return float(round(n)) if math.isfinite(n) else math.inf
 
 
 def signal_bytes(sc: Scenario) -> float:
-    """Memory of a run's input signals (:func:`sbr_codegen.runtime.sim.run_signals`): the
-    reference (6 doubles a period), the noise (6) and the disturbances (3) when on."""
+    """Memory of a run's input signals (:func:`sbr_codegen.runtime.sim.run_signals`).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+
+    Returns
+    -------
+    float
+        Bytes: the reference (6 doubles a period), the noise (6) and the disturbances (3)
+        when they are on.
+    """
     r = sc.realism
     noise = any(r.noise_std)
     dist = any((r.disturbance_f_dp, r.disturbance_f_dl, r.disturbance_f_dr)) and \
@@ -64,8 +104,24 @@ def signal_bytes(sc: Scenario) -> float:
 
 
 def runs(sc: Scenario, n_runs: int, kept: int = 0, what: str | None = None) -> Work:
-    """``n_runs`` runs of ``sc`` one after another, ``kept`` of them holding their time
-    series at the same time (0: summaries only)."""
+    """Runs of one scenario, one after another.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario of every run.
+    n_runs : int
+        How many runs.
+    kept : int, optional
+        How many of them hold their time series at the same time (0: summaries only).
+    what : str, optional
+        What a refusal calls them (default: the count, duration, Ts and substeps).
+
+    Returns
+    -------
+    Work
+        Their work and peak memory.
+    """
     n, sim = periods(sc), sc.simulation
     rk4 = sim.substeps + sim.ekf_substeps
     what = what or (f"{n_runs} run{'s' * (n_runs != 1)} of simulation.duration = "
@@ -76,7 +132,22 @@ def runs(sc: Scenario, n_runs: int, kept: int = 0, what: str | None = None) -> W
 
 
 def grid(sc: Scenario, n_points: int, what: str) -> Work:
-    """A sweep of ``n_points`` grid points of ``sc``, each of its controllers at each."""
+    """A sweep over a grid of riders, every controller of ``sc`` at every point.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The sweep's scenario.
+    n_points : int
+        Grid points.
+    what : str
+        What a refusal calls the sweep.
+
+    Returns
+    -------
+    Work
+        Its work and peak memory (summaries only, plus the maps).
+    """
     n_ctrl = len(sc.simulation.controllers)
     w = runs(sc, n_ctrl * n_points)
     return Work(f"{what} ({n_points:,} points x {n_ctrl} controllers, "
@@ -86,7 +157,20 @@ def grid(sc: Scenario, n_points: int, what: str) -> Work:
 
 
 def combine(what: str, *parts: Work) -> Work:
-    """Parts that run one after another: periods add up, memory is the largest part's."""
+    """Parts that run one after another: periods add up, memory is the largest part's.
+
+    Parameters
+    ----------
+    what : str
+        What a refusal calls the whole.
+    *parts : Work
+        The parts.
+
+    Returns
+    -------
+    Work
+        The whole.
+    """
     return Work(what, max(p.steps_per_run for p in parts),
                 max(p.substeps_per_run for p in parts), sum(p.steps for p in parts),
                 sum(p.substeps for p in parts), max(p.peak_bytes for p in parts),
@@ -116,7 +200,20 @@ def _duration(s: float) -> str:
 
 
 def excess(work: Work, lim: Limits) -> list[str]:
-    """The limits ``work`` exceeds, each as "estimate (limit ..., [limits] key)"."""
+    """The limits ``work`` exceeds.
+
+    Parameters
+    ----------
+    work : Work
+        The estimate.
+    lim : Limits
+        The scenario's ``[limits]``.
+
+    Returns
+    -------
+    list of str
+        One "estimate (limit ..., [limits] key)" per limit exceeded (empty: within all).
+    """
     steps_s = work.steps * SECONDS_PER_STEP + work.substeps * SECONDS_PER_SUBSTEP
     checks = [
         (work.grid_points, lim.max_grid_points, "max_grid_points",
@@ -136,9 +233,21 @@ def excess(work: Work, lim: Limits) -> list[str]:
 
 def check(work: Work, lim: Limits, source: str, hint: str,
           memory_hint: str | None = None) -> None:
-    """Refuse ``work`` (one ScenarioError line naming ``source``, the estimate, the limits
-    and ``hint``, and ``memory_hint`` too when memory is the only limit exceeded) if it
-    exceeds any of ``lim``; return quietly otherwise."""
+    """Refuse ``work`` if it exceeds any of ``lim``; return quietly otherwise.
+
+    Parameters
+    ----------
+    work : Work
+        The estimate.
+    lim : Limits
+        The scenario's ``[limits]``.
+    source : str
+        What the refusal names first (the scenario file, the command).
+    hint : str
+        What to do instead, ending the refusal.
+    memory_hint : str, optional
+        Added to ``hint`` when memory is the only limit exceeded.
+    """
     over = excess(work, lim)
     if over:
         if memory_hint and all("max_memory_gb" in o for o in over):

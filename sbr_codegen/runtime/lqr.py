@@ -15,7 +15,7 @@
   where that gain does not stabilise). The grid is uniform in (sqrt M_R, sqrt L_r): the
   gain changes fastest for light and short riders, and the square-root spacing makes
   bilinear interpolation about 6x more accurate than a uniform grid with as many nodes
-  (README, "Controllers", has the measured error).
+  (the docs' "Controllers" page measures the error).
 """
 
 from __future__ import annotations
@@ -36,13 +36,41 @@ NK_MAX_STEPS = 50
 
 
 def linearize(p: np.ndarray, model: str = "paper") -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of x_dot = A x + B u at the upright, rider in ``p`` (generated Jacobians)."""
+    """The linearisation at the upright (x = 0, u = 0, d = 0) from the generated Jacobians.
+
+    Parameters
+    ----------
+    p : numpy.ndarray, shape (14,)
+        The parameters (the rider in them).
+    model : str, optional
+        The generated model (default "paper").
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (6, 6)
+        df/dx.
+    B : numpy.ndarray, shape (6, 2)
+        df/du.
+    """
     A, B, _ = g.model(model).dynamics_jacobians(np.zeros(NX), np.zeros(NU), p, np.zeros(3))
     return A, B
 
 
 def weights(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Bryson's rule: Q = diag(1 / max_i^2) over the states, R likewise over the inputs."""
+    """Bryson's rule: Q = diag(1 / max_i^2) over the states, R likewise over the inputs.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[lqr]`` gives ``max_<state>`` and ``max_<input>``.
+
+    Returns
+    -------
+    Q : numpy.ndarray, shape (6, 6)
+        The state weight.
+    R : numpy.ndarray, shape (2, 2)
+        The input weight.
+    """
     q = [getattr(sc.lqr, f"max_{n}") for n in STATE_NAMES]
     r = [getattr(sc.lqr, f"max_{n}") for n in INPUT_NAMES]
     return np.diag(1 / np.square(q)), np.diag(1 / np.square(r))
@@ -55,7 +83,26 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
     ``control.lqr`` (python-control, the ``[control]`` extra) with ``backend="control"``.
     python-control solves the same equation with the same SciPy routine (without slycot)
     and its gain agrees to rounding (tests/test_controllers.py), but importing it costs
-    about 1.5 s against SciPy's 0.5 s, so SciPy is the default."""
+    about 1.5 s against SciPy's 0.5 s, so SciPy is the default.
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (6, 6)
+        df/dx.
+    B : numpy.ndarray, shape (6, 2)
+        df/du.
+    Q : numpy.ndarray, shape (6, 6)
+        The state weight.
+    R : numpy.ndarray, shape (2, 2)
+        The input weight.
+    backend : str, optional
+        "scipy" (default) or "control".
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 6)
+        K.
+    """
     if backend == "control":
         import control
 
@@ -78,8 +125,20 @@ def _designed(sc: Scenario, design, *args):
 
 
 def nominal_gain(sc: Scenario) -> np.ndarray:
-    """LQR's gains: K at the nominal rider (80 kg, 1.8 m), row-major (the law's order).
-    Like the SMC, the LQR is designed on the paper's model whatever the plant."""
+    """LQR's gains: K at the nominal rider. Like the SMC, the LQR is designed on the
+    paper's model whatever the plant.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[lqr]`` weights.
+
+    Returns
+    -------
+    numpy.ndarray, shape (12,)
+        K row-major, the order of the ``lqr`` law's gains (ScenarioError, one line, when
+        the weights admit no design).
+    """
     Q, R = weights(sc)
     return _designed(sc, _nominal, Q.tobytes(), R.tobytes()).copy()
 
@@ -125,7 +184,19 @@ class Schedule(ctypes.Structure):
 
 @dataclass(frozen=True)
 class GainTable:
-    """Exact LQR gains at the nodes (``gains`` [M_R][L_r][12]) and their C view."""
+    """Exact LQR gains at the nodes of ELQR's table and their C view.
+
+    Parameters
+    ----------
+    M_R : numpy.ndarray
+        The nodes' rider masses [kg].
+    L_r : numpy.ndarray
+        The nodes' rider heights [m].
+    gains : numpy.ndarray, shape (n_M_R, n_L_r, 12)
+        K at each node, row-major.
+    c : Schedule
+        The same table as ``rollout.c`` reads it.
+    """
 
     M_R: np.ndarray
     L_r: np.ndarray
@@ -134,14 +205,39 @@ class GainTable:
 
 
 def grid(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """The nodes of the gain table: uniform in sqrt(M_R) and sqrt(L_r)."""
+    """The nodes of the gain table: uniform in sqrt(M_R) and sqrt(L_r).
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[lqr]`` schedule maxima and node counts.
+
+    Returns
+    -------
+    M_R : numpy.ndarray
+        Masses from 0 to ``schedule_M_R_max`` [kg].
+    L_r : numpy.ndarray
+        Heights from 0 to ``schedule_L_r_max`` [m].
+    """
     s = sc.lqr
     return (np.linspace(0, np.sqrt(s.schedule_M_R_max), s.schedule_n_M_R) ** 2,
             np.linspace(0, np.sqrt(s.schedule_L_r_max), s.schedule_n_L_r) ** 2)
 
 
 def schedule(sc: Scenario) -> GainTable:
-    """ELQR's gain table for the scenario's weights and grid (cached per process)."""
+    """ELQR's gain table for the scenario's weights and grid (cached per process).
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[lqr]`` weights and schedule.
+
+    Returns
+    -------
+    GainTable
+        The exact gains at every node (ScenarioError, one line, when the weights admit no
+        design).
+    """
     Q, R = weights(sc)
     mr, lr = grid(sc)
     return _designed(sc, _table, Q.tobytes(), R.tobytes(), mr.tobytes(), lr.tobytes())
@@ -172,7 +268,22 @@ def _table(q: bytes, r: bytes, mr_b: bytes, lr_b: bytes) -> GainTable:
 
 def interpolated(tab: GainTable, M_R: float, L_r: float) -> np.ndarray:
     """The C interpolation of ``tab`` at one rider (``sbr_scheduled_gains``), for tests
-    and the error measurement."""
+    and the error measurement.
+
+    Parameters
+    ----------
+    tab : GainTable
+        The table.
+    M_R : float
+        The rider's mass [kg].
+    L_r : float
+        The rider's height [m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (12,)
+        The bilinearly interpolated K, row-major (the edge's gain outside the grid).
+    """
     lib = g.runtime_library()
     lib.sbr_scheduled_gains.restype = None
     out = np.empty(tab.gains.shape[-1])

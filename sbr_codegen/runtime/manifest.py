@@ -29,7 +29,19 @@ ESTIMATED_INDEX: tuple[int, ...] = tuple(PARAM_NAMES.index(n) for n in ESTIMATED
 
 
 def params(**overrides: float) -> np.ndarray:
-    """The parameter vector in PARAM_NAMES order: nominal values with ``overrides``."""
+    """The parameter vector in PARAM_NAMES order: nominal values with ``overrides``.
+
+    Parameters
+    ----------
+    **overrides : float
+        Values by parameter name, e.g. ``M_R=200.0, L_r=3.0`` (ValueError naming the
+        known ones for an unknown name).
+
+    Returns
+    -------
+    numpy.ndarray, shape (14,)
+        A fresh vector.
+    """
     p = NOMINAL.copy()
     for name, value in overrides.items():
         if name not in PARAM_NAMES:

@@ -1,4 +1,5 @@
-"""Closed-loop metrics for one run and for an ESMC-vs-SMC pair (paper Results, Tables 1-7).
+"""Closed-loop metrics of one run (paper Results, Tables 1-7; the ESMC-vs-SMC rows of
+Tables 1-6 are :mod:`sbr_codegen.runtime.comparison`).
 
 Inputs are NumPy arrays sampled at the controller rate: ``t`` (N,) seconds from 0 with a
 uniform step; ``x`` (N, 6) with columns ``theta_p, theta_p_dot, x_wm, x_wm_dot, delta,
@@ -19,15 +20,6 @@ import numpy as np
 
 THETA_P, THETA_P_DOT, X_WM, X_WM_DOT, DELTA, DELTA_DOT = range(6)
 
-#: Rows of the paper's Tables 1-6, in order: (key in ``comparison_rows``, label, unit).
-COMPARISON_ROWS: list[tuple[str, str, str]] = [
-    ("max_theta_p_difference", "Max theta_P difference", "rad"),
-    ("max_delta_difference", "Max delta difference", "rad"),
-    ("x_wm_difference_at_end", "Difference in x_wm after 1 min", "m"),
-    ("max_x_wm_dot_difference", "Max difference in velocity x_wm_dot", "m/s"),
-    ("initial_v_theta_difference", "Initial v_theta difference", "V"),
-]
-
 
 NO_SAMPLE = "no completed period (the run fell during its first)"
 OVERFLOW = "not a finite number (overflows a double)"
@@ -37,8 +29,20 @@ UPRIGHT = "the run did not fall"
 
 
 def with_reasons(values: dict, reasons: dict[str, str]) -> dict:
-    """``values`` with non-finite floats replaced by None and ``"null_reasons"``: the reason
-    of each None (from ``reasons``)."""
+    """``values`` with non-finite floats replaced by None, and the reason of each None.
+
+    Parameters
+    ----------
+    values : dict
+        Metric -> float, bool or None.
+    reasons : dict of str to str
+        Metric -> why it is None, for every metric that may be.
+
+    Returns
+    -------
+    dict
+        The values and ``"null_reasons"`` (metric -> reason of each None).
+    """
     out, why = {}, {}
     for key, v in values.items():
         if isinstance(v, float) and not math.isfinite(v):
@@ -59,9 +63,18 @@ def _rms(v: np.ndarray) -> float:
 def settling_time(t: np.ndarray, y: np.ndarray, band: float) -> float | None:
     """First sample time ``t[k]`` such that ``|y[j]| <= band`` for every ``j >= k``.
 
-    ``y`` is an error signal (deviation from its target). Returns ``t[0]`` if ``y`` is in the
-    band throughout and ``None`` if the last sample is outside it (or ``y`` is empty); a
-    non-finite sample counts as outside. The band edge is inclusive.
+    Parameters
+    ----------
+    t, y : numpy.ndarray, shape (N,)
+        Sample times [s] and an error signal (a non-finite sample is outside).
+    band : float
+        The band's half-width (the edge is inside).
+
+    Returns
+    -------
+    float or None
+        ``t[0]`` if ``y`` is in the band throughout; None if the last sample is outside it
+        (or ``y`` is empty).
     """
     inside = np.abs(np.asarray(y, dtype=float)) <= band  # NaN compares False: outside
     if inside.size == 0 or not inside[-1]:
@@ -84,23 +97,37 @@ def run_metrics(
     """Metrics of one closed-loop run; keys and definitions:
 
     - ``fell`` ``fell_at is not None``; ``fell_at`` as given (float or None).
-    - ``max_abs_theta_after_skip`` max |theta_p| over samples with ``t >= skip``
+    - ``max_abs_theta_after_skip`` max abs(theta_p) over samples with ``t >= skip``
       (None if there are none, e.g. the run fell before ``skip``).
     - ``settling_time`` ``settling_time(t, theta_p, settle_band)``; None if the run fell.
-    - ``steady_state_error`` mean |theta_p| over the last 10 % of the run, i.e. samples with
-      ``t >= t_end - 0.1 (t_end - t_0)`` (always at least the last sample); None if it fell
-      (a fallen run has no steady state).
-    - ``x_wm_end`` x_wm at the last sample; ``max_abs_x_wm_dot`` max |x_wm_dot|.
-    - ``max_delta_tracking_error`` max |delta - delta_d|.
-    - ``v_theta_initial`` v_theta[0]; ``max_abs_v_theta`` max |v_theta|.
+    - ``steady_state_error`` mean abs(theta_p) over the last 10 % of the run, i.e. samples
+      with ``t >= t_end - 0.1 (t_end - t_0)`` (always at least the last sample); None if it
+      fell (a fallen run has no steady state).
+    - ``x_wm_end`` x_wm at the last sample; ``max_abs_x_wm_dot`` max abs(x_wm_dot).
+    - ``max_delta_tracking_error`` max abs(delta - delta_d).
+    - ``v_theta_initial`` v_theta[0]; ``max_abs_v_theta`` max abs(v_theta).
     - ``rms_v_theta`` sqrt(mean(v_theta**2)) over the samples (uniform step, so the sample
       mean is the time mean up to one sample).
-    - ``chattering`` total variation per second, ``sum|diff(v_theta)| / (t_end - t_0)``
+    - ``chattering`` total variation per second, ``sum(abs(diff(v_theta))) / (t_end - t_0)``
       [V/s]; 0 for a single-sample run. A square wave of amplitude A (+-A) and frequency f
       gives 4 A f.
 
     With no sample (N = 0: the run fell during its first period) every metric but
     ``fell`` and ``fell_at`` is None.
+
+    Parameters
+    ----------
+    t, x, v_theta, delta_d : numpy.ndarray
+        Times (N,) [s], states (N, 6), pitch voltage (N,) [V], yaw reference (N,) [rad].
+    fell_at : float or None
+        When the run fell (None: it did not).
+    settle_band, skip : float
+        The settling band of theta_p [rad]; the start of the "after skip" maximum [s].
+
+    Returns
+    -------
+    dict
+        The metrics above and ``"null_reasons"`` (:func:`with_reasons`).
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float).reshape(-1, 6)
@@ -146,11 +173,26 @@ def _outside(band: float) -> str:
 def summary_metrics(s: dict[str, float], fell_at: float | None, *, Ts: float,
                     settle_band: float, skip: float) -> dict:
     """The metrics of :func:`run_metrics` that a rollout's online summary gives
-    (``sim.summarize``: periods done, last period outside the band, max |v_theta|, max
-    |theta_p| at ``t >= skip``, final x_wm); the others need the time series: None.
+    (``sim.summarize``: periods done, last period outside the band, max abs(v_theta), max
+    abs(theta_p) at ``t >= skip``, final x_wm); the others need the time series: None.
 
     The summary sees the state before each period, the one it fell from included, so a
-    settling time is ``(last outside + 1) Ts`` (None if it fell or ends outside)."""
+    settling time is ``(last outside + 1) Ts`` (None if it fell or ends outside).
+
+    Parameters
+    ----------
+    s : dict of str to float
+        The rollout's summary (:func:`sbr_codegen.runtime.sim.summarize`).
+    fell_at : float or None
+        When the run fell (None: it did not).
+    Ts, settle_band, skip : float
+        The sampling time [s], the settling band [rad], the "after skip" start [s].
+
+    Returns
+    -------
+    dict
+        The keys of :func:`run_metrics` and ``"null_reasons"``.
+    """
     done, fell, last = int(s["steps_done"]), fell_at is not None, s["last_outside_band"]
     seen = done if fell else done - 1  # the last period whose state the summary saw
     values = {"fell": fell, "fell_at": fell_at,
@@ -192,6 +234,20 @@ def ekf_metrics(
     - ``overshoot_pct_of_truth`` the same excursion as % of ``|truth|`` (None at truth 0);
       the paper's "overshoot of 6 %" does not say which reference it uses.
     - ``final_error`` ``e[-1]``; ``final_error_pct`` ``100 e[-1] / |truth|`` (None at 0).
+
+    Parameters
+    ----------
+    t, estimate : numpy.ndarray, shape (N,)
+        Sample times [s] and the estimate of one parameter.
+    truth : float
+        Its true value.
+    tolerances : tuple of float, optional
+        The bands of the ``time_within_<pct>pct`` keys, as fractions.
+
+    Returns
+    -------
+    dict
+        The metrics above and ``"null_reasons"``.
     """
     est = np.asarray(estimate, dtype=float)
     truth = float(truth)
@@ -228,8 +284,18 @@ def estimate_fraction_at(
 ) -> float | None:
     """``estimate(when) / truth`` (a fraction: 0.96 means "96 % of M_R at 0.5 s").
 
-    ``estimate(when)`` is linearly interpolated between samples; None if ``truth == 0``,
-    if ``when`` lies outside ``[t[0], t[-1]]`` or if the fraction overflows a double.
+    Parameters
+    ----------
+    t, estimate : numpy.ndarray, shape (N,)
+        Sample times [s] and the estimate (linearly interpolated between samples).
+    truth, when : float
+        The true value and the time [s].
+
+    Returns
+    -------
+    float or None
+        None if ``truth == 0``, if ``when`` lies outside ``[t[0], t[-1]]`` or if the
+        fraction overflows a double.
     """
     t = np.asarray(t, dtype=float)
     if truth == 0 or t.size == 0 or not t[0] <= when <= t[-1]:
@@ -239,88 +305,23 @@ def estimate_fraction_at(
     return f if math.isfinite(f) else None
 
 
-NO_COMMON = "a run fell during its first period: no common samples"
-
-
-def _common(esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray]) -> int:
-    """The number of common samples (0 if a run has none); ValueError on different grids."""
-    n = min(len(esmc["t"]), len(smc["t"]))
-    if not np.allclose(esmc["t"][:n], smc["t"][:n], rtol=0.0, atol=1e-9):
-        raise ValueError("ESMC and SMC runs are not sampled on the same time grid")
-    return n
-
-
-def comparison_rows(
-    esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray]
-) -> dict[str, float]:
-    """The paper's "maximum difference between ESMC and SMC" rows (Tables 1-6).
-
-    Each run is a dict with ``"t"`` (N,), ``"x"`` (N, 6), ``"v_theta"`` (N,). Both must be
-    sampled on the same grid from the same start (else ValueError). If one run fell earlier
-    (shorter arrays), every row is computed over the common span only, i.e. the first
-    ``n = min(N_E, N_S)`` samples, and "end" means the last common sample ``n - 1``.
-
-    - ``max_theta_p_difference`` max_t |theta_E - theta_S|; ``max_delta_difference``
-      likewise for delta; ``max_x_wm_dot_difference`` likewise for x_wm_dot.
-    - ``x_wm_difference_at_end`` |x_wm_E - x_wm_S| at the end ("after 1 min" in the paper).
-    - ``initial_v_theta_difference`` |v_E[0] - v_S[0]|.
-
-    Every row is None when there is no common sample (a run fell during its first period).
-    """
-    n = _common(esmc, smc)
-    keys = [k for k, _, _ in COMPARISON_ROWS]
-    if n == 0:
-        return with_reasons(dict.fromkeys(keys), dict.fromkeys(keys, NO_COMMON))
-    xe = np.asarray(esmc["x"], dtype=float)[:n]
-    xs = np.asarray(smc["x"], dtype=float)[:n]
-    with np.errstate(over="ignore", invalid="ignore"):  # overflow -> None below
-        d = np.abs(xe - xs)
-        ve, vs = float(esmc["v_theta"][0]), float(smc["v_theta"][0])
-        rows = {
-            "max_theta_p_difference": float(d[:, THETA_P].max()),
-            "max_delta_difference": float(d[:, DELTA].max()),
-            "x_wm_difference_at_end": float(d[-1, X_WM]),
-            "max_x_wm_dot_difference": float(d[:, X_WM_DOT].max()),
-            "initial_v_theta_difference": abs(ve - vs),
-        }
-    return with_reasons(rows, {})
-
-
-def held_value_at(t: np.ndarray, u: np.ndarray, when: float) -> float | None:
-    """u(when) of a signal held over each step (u[k] on [t_k, t_k+1), as the controller's
-    voltages are); None outside ``[t[0], t[0] + len(u) Ts)``."""
-    t, u = np.asarray(t, dtype=float), np.asarray(u, dtype=float)
-    if len(u) == 0 or len(t) < 2:
-        return None
-    k = int(np.floor((when - t[0]) / (t[1] - t[0]) + 1e-9))
-    return float(u[k]) if 0 <= k < len(u) else None
-
-
-def v_theta_difference_at(
-    esmc: dict[str, np.ndarray], smc: dict[str, np.ndarray], when: float
-) -> float | None:
-    """|v_E(when) - v_S(when)| of the held voltages; None outside the common span.
-
-    Table 5 (Case 6) reports "v_theta difference at 0.01 sec" instead of the initial one.
-    The voltage applied at ``when`` is the one held since the last sample (not an
-    interpolation between samples: for a sampling time that does not divide ``when`` the
-    two differ, and a sample-rate oscillation would average out).
-    """
-    n = _common(esmc, smc)
-    t = np.asarray(esmc["t"], dtype=float)[:n]
-    ve = held_value_at(t, np.asarray(esmc["v_theta"], dtype=float)[:n], when)
-    vs = held_value_at(t, np.asarray(smc["v_theta"], dtype=float)[:n], when)
-    if ve is None or vs is None:
-        return None
-    d = abs(ve - vs)  # Python floats: an overflow is inf, refused below
-    return d if math.isfinite(d) else None
-
-
 def oscillation_end(t: np.ndarray, v: np.ndarray, gap: int = 3) -> float:
     """When the initial oscillation of ``v`` has stopped (Case 6: "oscillations come to a
     halt after 0.01 seconds"): the local extrema of v from the first sample on belong to
-    one oscillation while each follows the previous within ``gap`` samples; the result is
-    the sample after the oscillation's last extremum (``t[1]`` if v does not oscillate)."""
+    one oscillation while each follows the previous within ``gap`` samples.
+
+    Parameters
+    ----------
+    t, v : numpy.ndarray, shape (N,)
+        Sample times [s] and the signal.
+    gap : int, optional
+        The most samples between two extrema of one oscillation.
+
+    Returns
+    -------
+    float
+        The sample after the oscillation's last extremum (``t[1]`` if v does not oscillate).
+    """
     d = np.sign(np.diff(np.asarray(v, dtype=float)))
     extrema = np.r_[0, np.flatnonzero(d[1:] * d[:-1] < 0) + 1]
     k = 0
@@ -331,7 +332,20 @@ def oscillation_end(t: np.ndarray, v: np.ndarray, gap: int = 3) -> float:
 
 def undershoot(theta: np.ndarray, theta_dot0: float) -> float:
     """How far theta goes to the side opposite its initial tilt (opposite its initial
-    rate when it starts upright): Table 7's "undershoot"; 0 if it never does."""
+    rate when it starts upright): Table 7's "undershoot".
+
+    Parameters
+    ----------
+    theta : numpy.ndarray
+        The pitch angle [rad].
+    theta_dot0 : float
+        The initial pitch rate [rad/s].
+
+    Returns
+    -------
+    float
+        The largest excursion to that side [rad]; 0 if it never goes there.
+    """
     theta = np.asarray(theta, dtype=float)
     side = np.sign(theta[0]) if theta[0] != 0 else np.sign(theta_dot0)
     return max(0.0, float(np.max(-side * theta))) if side != 0 else 0.0

@@ -28,7 +28,19 @@ Input = Callable[[float, np.ndarray], np.ndarray] | np.ndarray | list | tuple | 
 
 
 class RightHandSide:
-    """f(t, x) = dynamics(x, u(t, x), p, d(t)) for solve_ivp (see the module docstring)."""
+    """f(t, x) = dynamics(x, u(t, x), p, d(t)) for solve_ivp (see the module docstring).
+
+    Parameters
+    ----------
+    u : array_like or callable
+        The input (2,), or ``u(t, x)``; None for zero.
+    p : array_like or None
+        The parameters (14,); None for the nominal ones.
+    d : array_like or callable
+        The disturbance (3,), or ``d(t)``; None for zero.
+    model : str
+        The generated model.
+    """
 
     def __init__(self, u: Input, p, d, model: str):
         self.model = model
@@ -66,6 +78,22 @@ def _columns(v: np.ndarray) -> np.ndarray:
 
 
 def ode(u: Input = None, p=None, d=None, model: str = "paper") -> RightHandSide:
-    """Right-hand side f(t, x) for solve_ivp: u (2,) or u(t, x), p (14,) (nominal if
-    None), d (3,) or d(t) (zero if None), ``model`` as in :func:`compiled.model`."""
+    """Right-hand side f(t, x) for ``scipy.integrate.solve_ivp``.
+
+    Parameters
+    ----------
+    u : array_like, shape (2,), or callable, optional
+        The input [V], constant, or ``u(t, x)`` for a closed loop (default zero).
+    p : array_like, shape (14,), optional
+        The parameters (default nominal).
+    d : array_like, shape (3,), or callable, optional
+        The disturbance [N], constant or ``d(t)`` (default zero).
+    model : str, optional
+        The generated model, as in :func:`sbr_codegen.runtime.compiled.model`.
+
+    Returns
+    -------
+    RightHandSide
+        ``f(t, x)``: (6,) for x of shape (6,), (6, k) in one batched call for (6, k).
+    """
     return RightHandSide(u, p, d, model)

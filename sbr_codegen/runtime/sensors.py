@@ -15,7 +15,19 @@ from sbr_codegen.runtime.manifest import MANIFEST
 @dataclass(frozen=True)
 class SensorSet:
     """One sensor set: its channels in measurement order, their units and the generated
-    EKF update (``<prefix>_ekf_update``) that takes them."""
+    EKF update that takes them.
+
+    Parameters
+    ----------
+    name : str
+        The set's name (a file of ``derivation/sensors/``).
+    channels : tuple of str
+        What it measures, in measurement order.
+    units : tuple of str
+        The unit of each channel.
+    update : str
+        The generated EKF update, ``<prefix>_ekf_update``.
+    """
 
     name: str
     channels: tuple[str, ...]
@@ -30,7 +42,18 @@ REGISTRY: dict[str, SensorSet] = {
 
 
 def sensor_set(name: str) -> SensorSet:
-    """The sensor set called ``name``; ValueError (one line) naming the known ones."""
+    """The sensor set called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`REGISTRY`.
+
+    Returns
+    -------
+    SensorSet
+        Its entry (ValueError, one line naming the known ones, for another name).
+    """
     try:
         return REGISTRY[name]
     except KeyError:

@@ -12,7 +12,20 @@ from sbr_codegen.runtime.scenario import Scenario
 
 
 def reference_signal(sc: Scenario, n: int) -> np.ndarray:
-    """(n, 6) = theta_d, its rates (all 0), delta_d = A sin(w t) and its exact derivatives."""
+    """The reference of every period: theta_d = 0 and delta_d = A sin(w t) (Eqs 59-60).
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[reference]`` gives A and w / (2 pi), ``[simulation]`` Ts.
+    n : int
+        Periods.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 6)
+        theta_d, its two rates (all 0), delta_d and its exact first and second derivatives.
+    """
     t = np.arange(n) * sc.simulation.Ts
     a, w = sc.reference.delta_amplitude, 2 * np.pi * sc.reference.delta_frequency
     ref = np.zeros((n, 6))
@@ -22,7 +35,20 @@ def reference_signal(sc: Scenario, n: int) -> np.ndarray:
 
 
 def disturbance_signal(sc: Scenario, n: int) -> np.ndarray | None:
-    """(n, 3) disturbance forces (f_dp, f_dl, f_dr): one pulse, or None when off."""
+    """The disturbance forces of every period: one pulse, or nothing.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[realism]`` gives the pulse's forces, start and duration.
+    n : int
+        Periods.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3), or None
+        (f_dp, f_dl, f_dr) [N] per period; None when every force or the duration is 0.
+    """
     r = sc.realism
     forces = [r.disturbance_f_dp, r.disturbance_f_dl, r.disturbance_f_dr]
     start, dur = r.disturbance_start, r.disturbance_duration
@@ -35,7 +61,20 @@ def disturbance_signal(sc: Scenario, n: int) -> np.ndarray | None:
 
 
 def noise_signal(sc: Scenario, n: int) -> np.ndarray | None:
-    """(n+1, 6) seeded Gaussian measurement noise, or None when off."""
+    """Seeded Gaussian measurement noise of every sample, or nothing.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[realism]`` gives the standard deviation per state and the seed.
+    n : int
+        Periods (the noise has one row more: every sample).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n + 1, 6), or None
+        The noise added to each measured state; None when every deviation is 0.
+    """
     std = np.asarray(sc.realism.noise_std, float)
     if not std.any():
         return None

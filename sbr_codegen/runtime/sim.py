@@ -60,15 +60,35 @@ def _lib() -> ctypes.CDLL:
 
 @dataclass
 class Run:
-    """One simulated run; arrays end where the run fell and never contain NaN."""
+    """One simulated run; arrays end where the run fell and never contain NaN.
+
+    Parameters
+    ----------
+    controller : str
+        The controller that ran (ESMC, SMC, LQR, ELQR, ...).
+    t : numpy.ndarray, shape (n + 1,)
+        Sample times [s].
+    x : numpy.ndarray, shape (n + 1, 6)
+        The true states.
+    u : numpy.ndarray, shape (n, 2)
+        v_theta, v_delta [V], each held over [t_k, t_k+1).
+    S : numpy.ndarray, shape (n, 2)
+        The law's two diagnostics (SMC: the sliding surfaces).
+    estimate : numpy.ndarray, shape (n + 1, 2)
+        The EKF's (M_R, L_r).
+    ref : numpy.ndarray, shape (n, 6)
+        The reference of every period.
+    fell_at : float or None
+        When the run fell [s] (None: it completed the duration).
+    """
 
     controller: str
-    t: np.ndarray        # (n+1,) s
-    x: np.ndarray        # (n+1, 6) true states
-    u: np.ndarray        # (n, 2) v_theta, v_delta (held over [t_k, t_k+1))
-    S: np.ndarray        # (n, 2) the law's diagnostics (SMC: the sliding surfaces)
-    estimate: np.ndarray  # (n+1, 2) EKF's (M_R, L_r)
-    ref: np.ndarray      # (n, 6) reference
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    S: np.ndarray
+    estimate: np.ndarray
+    ref: np.ndarray
     fell_at: float | None
 
     def __repr__(self) -> str:
@@ -77,9 +97,14 @@ class Run:
                 f"M_R_hat {self.estimate[-1, 0]:.1f} kg, L_r_hat {self.estimate[-1, 1]:.2f} m)")
 
     def to_dataframe(self):
-        """A pandas DataFrame indexed by t [s]: the states, u, S and the reference (held
-        over [t_k, t_k+1): NaN at the last sample), the EKF estimate. Needs pandas,
-        which sbr-codegen does not depend on."""
+        """The run as a table. Needs pandas, which sbr-codegen does not depend on.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Indexed by t [s]: the states, u, S and the reference (held over
+            [t_k, t_k+1): NaN at the last sample), the EKF estimate.
+        """
         try:
             import pandas as pd
         except ImportError:
@@ -93,18 +118,54 @@ class Run:
 
 
 def p_true(sc: Scenario) -> np.ndarray:
-    """The plant's parameters: nominal, with the scenario's true rider."""
+    """The plant's parameters: nominal, with the scenario's true rider.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[rider]``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (14,)
+        p in PARAM_NAMES order.
+    """
     return g.params(M_R=sc.rider.M_R, L_r=sc.rider.L_r)
 
 
 def initial_estimate(x0: np.ndarray) -> np.ndarray:
-    """The EKF's initial augmented state: the initial state and the nominal rider."""
+    """The EKF's initial augmented state: the initial state and the nominal rider.
+
+    Parameters
+    ----------
+    x0 : numpy.ndarray, shape (6,)
+        The initial state.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8,)
+        xa = x0 + (M_R, L_r) nominal.
+    """
     return np.r_[x0, g.NOMINAL[list(g.ESTIMATED_INDEX)]]
 
 
 @dataclass
 class Prepared:
-    """Buffers of one run, kept alive while the C code holds pointers to them."""
+    """Buffers of one run, kept alive while the C code holds pointers to them.
+
+    Parameters
+    ----------
+    cfg : Cfg
+        The C configuration (pointers into ``arrays``).
+    arrays : dict of str to numpy.ndarray or None
+        The buffers it points to.
+    x0 : numpy.ndarray, shape (6,)
+        The initial state.
+    xa0 : numpy.ndarray, shape (8,)
+        The EKF's initial augmented state.
+    P0 : numpy.ndarray, shape (8, 8)
+        The EKF's initial covariance (column-major).
+    """
 
     cfg: Cfg
     arrays: dict[str, np.ndarray | None]
@@ -118,15 +179,39 @@ def _ptr(a: np.ndarray | None):
 
 
 def gains_of(sc: Scenario, controller: str) -> np.ndarray:
-    """A controller's gains: set in the scenario ([gains.<name>]), or designed (LQR: K at
-    the nominal rider, :func:`sbr_codegen.runtime.lqr.nominal_gain`)."""
+    """A controller's gains: set in the scenario, or designed.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[gains.<name>]`` (a set controller) or ``[lqr]`` (a designed one).
+    controller : str
+        The controller's name.
+
+    Returns
+    -------
+    numpy.ndarray
+        The gains in the law's order (LQR: K at the nominal rider,
+        :func:`sbr_codegen.runtime.lqr.nominal_gain`).
+    """
     c = controller_named(controller)
     return lqr.nominal_gain(sc) if c.designed else sc.gains[controller]
 HINT = "use a shorter duration or a longer Ts"
 
 
 def run_signals(sc: Scenario) -> dict[str, np.ndarray | None]:
-    """The input signals of a run (reference, disturbance, noise); shareable across runs."""
+    """The input signals of a run, shareable across runs (checked against the limits).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray or None
+        ``"ref"``, ``"dist"`` and ``"noise"`` (:mod:`sbr_codegen.runtime.signals`).
+    """
     limits.check(limits.runs(sc, 1), sc.limits, sc.source, HINT)
     n = sc.n_steps
     return {"ref": np.ascontiguousarray(reference_signal(sc, n)),
@@ -141,6 +226,26 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     ``signals`` (from :func:`run_signals`) lets a batch share one copy of its inputs. An
     estimated controller with designed gains (ELQR) interpolates them in the gain table of
     :func:`sbr_codegen.runtime.lqr.schedule` at the EKF's estimate.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    controller : str
+        The controller's name.
+    p_plant : numpy.ndarray, optional
+        The plant's parameters (default :func:`p_true`).
+    gains : numpy.ndarray, optional
+        The controller's gains (default :func:`gains_of`).
+    x0 : numpy.ndarray, optional
+        The initial state (default the scenario's).
+    signals : dict, optional
+        The input signals (default :func:`run_signals`).
+
+    Returns
+    -------
+    Prepared
+        The configuration and its buffers.
     """
     n, sim = sc.n_steps, sc.simulation
     ctrl = controller_named(controller)
@@ -165,9 +270,22 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
 
 
 def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
-    """One closed-loop run of ``controller`` (ESMC, SMC, LQR, ELQR, ...) in one compiled
-    call (the plant's parameters ``p_plant``, by default :func:`p_true`; ValueError for an
-    unknown name)."""
+    """One closed-loop run in one compiled call.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (checked against its ``[limits]`` first).
+    controller : str
+        ESMC, SMC, LQR, ELQR, or a law you added (ValueError for an unknown name).
+    p_plant : numpy.ndarray, optional
+        The plant's parameters (default :func:`p_true`).
+
+    Returns
+    -------
+    Run
+        The time series, up to the fall if the robot fell.
+    """
     limits.check(limits.runs(sc, 1, kept=1), sc.limits, sc.source, HINT, "summarize()")
     pr = prepare(sc, controller, p_plant=p_plant)
     n = sc.n_steps
@@ -182,8 +300,21 @@ def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -
 
 
 def fell_time(sc: Scenario, done: int | float) -> float | None:
-    """When a run that completed ``done`` periods fell: the end of the period during which
-    it fell (12 significant digits), or None if it completed them all."""
+    """When a run that completed ``done`` periods fell.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its periods and Ts).
+    done : int or float
+        The periods completed.
+
+    Returns
+    -------
+    float or None
+        The end of the period during which it fell (12 significant digits), or None if it
+        completed them all.
+    """
     return None if done >= sc.n_steps else float(f"{(done + 1) * sc.simulation.Ts:.12g}")
 
 
@@ -193,7 +324,21 @@ def _as_dict(s: Summary) -> dict[str, float]:
 
 def summarize(sc: Scenario, controller: str) -> dict[str, float]:
     """One run that keeps no time series, only the rollout's online summary (what a sweep
-    keeps): memory of its input signals only, so long runs fit."""
+    keeps): memory of its input signals only, so long runs fit.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    controller : str
+        The controller's name.
+
+    Returns
+    -------
+    dict of str to float
+        steps_done, fell, last_outside_band, max_abs_v_theta, max_abs_theta_after_skip,
+        M_R_hat, L_r_hat, x_wm_end.
+    """
     pr = prepare(sc, controller)
     s = Summary()
     _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
@@ -202,7 +347,20 @@ def summarize(sc: Scenario, controller: str) -> dict[str, float]:
 
 
 def simulate_batch(preps: list[Prepared], n_threads: int = 2) -> list[dict[str, float]]:
-    """Summaries of many independent runs, spread over ``n_threads`` threads in C."""
+    """Summaries of many independent runs, spread over threads in C.
+
+    Parameters
+    ----------
+    preps : list of Prepared
+        The runs (:func:`prepare`).
+    n_threads : int, optional
+        C threads (1-64).
+
+    Returns
+    -------
+    list of dict
+        One summary per run, as :func:`summarize` returns it.
+    """
     n = len(preps)
     cfgs = (Cfg * n)(*[p.cfg for p in preps])
     x0 = np.ascontiguousarray(np.stack([p.x0 for p in preps]))

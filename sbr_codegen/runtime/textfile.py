@@ -16,7 +16,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-MAX_FILE_BYTES = 1_000_000  # a scenario file is a few kB; anything this big is not one
+#: Bytes of the largest text file read: a scenario file is a few kB; anything this big is not one.
+MAX_FILE_BYTES = 1_000_000
 
 
 class TextError(ValueError):
@@ -29,7 +30,18 @@ _SHORT.maxstring = _SHORT.maxother = _SHORT.maxlong = 40
 
 
 def show(value: Any) -> str:
-    """A short one-line rendering of a (user's) value for a refusal (strings quoted)."""
+    """A short one-line rendering of a (user's) value for a refusal (strings quoted).
+
+    Parameters
+    ----------
+    value : object
+        Anything a user gave.
+
+    Returns
+    -------
+    str
+        One printable line, shortened.
+    """
     try:
         return _SHORT.repr(value)
     except Exception:  # e.g. an integer too long for str()
@@ -37,14 +49,39 @@ def show(value: Any) -> str:
 
 
 def name(text: str) -> str:
-    """A file name or key as given when it is short printable text, else :func:`show`."""
+    """A file name or key as given when it is short printable text, else :func:`show`.
+
+    Parameters
+    ----------
+    text : str
+        The name.
+
+    Returns
+    -------
+    str
+        What a refusal prints for it.
+    """
     ok = isinstance(text, str) and 0 < len(text) <= 60 and text.isprintable()
     return text if ok else show(text)
 
 
 def read_text(path: Path | Any, what: str = "scenario file (TOML)") -> str:
     """The text of ``path``, refused in one line unless it is a readable regular file of
-    at most MAX_FILE_BYTES of UTF-8 without NUL characters (a leading BOM is dropped)."""
+    at most :data:`MAX_FILE_BYTES` of UTF-8 without NUL characters (a leading BOM is
+    dropped).
+
+    Parameters
+    ----------
+    path : path-like or importlib resource
+        The file.
+    what : str, optional
+        What the file is, for the refusal.
+
+    Returns
+    -------
+    str
+        The text (:class:`TextError`, one line, for anything else).
+    """
     shown, expected = name(str(path)), f"expected a {what}"
     try:
         if not path.is_file():
@@ -75,7 +112,20 @@ def read_text(path: Path | Any, what: str = "scenario file (TOML)") -> str:
 
 
 def read_toml(path: Path | Any, what: str = "scenario file (TOML)") -> dict:
-    """The TOML table of the text of ``path`` (:func:`read_text`), or one line on why not."""
+    """The TOML table of the text of ``path`` (:func:`read_text`), or one line on why not.
+
+    Parameters
+    ----------
+    path : path-like or importlib resource
+        The file.
+    what : str, optional
+        What the file is, for the refusal.
+
+    Returns
+    -------
+    dict
+        The parsed table (:class:`TextError`, one line, if it is not TOML).
+    """
     fname = name(getattr(path, "name", str(path)))
     text = read_text(path, what)
     try:

@@ -21,6 +21,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     # runtime
     "sbr_codegen/runtime/metrics.py": ("tests/test_metrics.py", "tests/test_metrics_edges.py",
                                        "tests/test_metrics_reasons.py"),
+    "sbr_codegen/runtime/comparison.py": ("tests/test_metrics.py", "tests/test_metrics_edges.py",
+                                          "tests/test_metrics_reasons.py"),
     "sbr_codegen/runtime/signals.py": ("tests/test_signals.py",),
     **{f"sbr_codegen/runtime/scenario/{m}.py": (
         "tests/test_scenarios.py", "tests/test_scenario_rules.py", "tests/test_scenario_errors.py",

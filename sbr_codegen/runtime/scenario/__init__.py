@@ -61,12 +61,44 @@ __all__ = ["KEY_SECTION", "SECTIONS", "Rule", "Scenario", "ScenarioError", "case
 class Scenario:
     """A validated scenario: one attribute per section (``sc.simulation.Ts``), the set gains
     per controller, and ``paper``, the case file's ``[paper]`` table passed through as data
-    (what the article reports for this case; read by :mod:`sbr_codegen.studies.claims`)."""
+    (what the article reports for this case; read by :mod:`sbr_codegen.studies.claims`).
+    Made by :func:`load` and :func:`load_case`; the sections' keys are those of the
+    scenario reference.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (its file's stem).
+    case : Case
+        ``[case]``.
+    rider : Rider
+        ``[rider]``, the true rider.
+    gains : Mapping of str to numpy.ndarray
+        Controller -> its set gains (SMC: K_theta, a_theta, K_delta, a_delta).
+    simulation : Simulation
+        ``[simulation]``.
+    initial : Initial
+        ``[initial]``.
+    reference : Reference
+        ``[reference]``.
+    ekf : Ekf
+        ``[ekf]``.
+    realism : Realism
+        ``[realism]``.
+    lqr : Lqr
+        ``[lqr]``.
+    limits : Limits
+        ``[limits]``.
+    paper : Mapping, optional
+        ``[paper]``, passed through as data.
+    file : str, optional
+        The file name it was read from, for refusals.
+    """
 
     name: str
     case: Case
     rider: Rider
-    gains: Mapping[str, np.ndarray]  # controller -> its set gains (SMC: K_theta, a_theta, ...)
+    gains: Mapping[str, np.ndarray]
     simulation: Simulation
     initial: Initial
     reference: Reference
@@ -75,7 +107,7 @@ class Scenario:
     lqr: Lqr
     limits: Limits
     paper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    file: str = ""  # the file name it was read from, for refusals
+    file: str = ""
 
     @property
     def source(self) -> str:
@@ -90,19 +122,35 @@ class Scenario:
 
     @property
     def title(self) -> str:
+        """The case's title, else the scenario's name."""
         return self.case.title or self.name
 
     @property
     def x0(self) -> np.ndarray:
+        """The initial state, shape (6,), in STATE_NAMES order."""
         return np.array([getattr(self.initial, k) for k in STATE_NAMES], dtype=float)
 
     @property
     def n_steps(self) -> int:
+        """The controller periods of a run, round(duration / Ts)."""
         return int(round(self.simulation.duration / self.simulation.Ts))
 
     def with_changes(self, origin: str | None = None, /, **changes: Any) -> Scenario:
-        """A copy with settings replaced by key (e.g. duration, M_R, R), re-validated;
-        ``origin`` names where the changes come from in a refusal (e.g. "--duration 5")."""
+        """A copy with settings replaced by key, re-validated.
+
+        Parameters
+        ----------
+        origin : str, optional
+            Where the changes come from, for a refusal (e.g. "--duration 5").
+        **changes : object
+            New values by key (unique across sections: ``duration=2.0``, ``M_R=250.0``,
+            ``R=...``).
+
+        Returns
+        -------
+        Scenario
+            The copy (ScenarioError, one line, for an unknown key or a value not allowed).
+        """
         where = self.source if origin is None else f"{self.source} with {origin}"
         by_section: dict[str, dict[str, Any]] = {}
         for key, value in changes.items():
@@ -117,7 +165,20 @@ class Scenario:
         return out
 
     def with_gains(self, controller: str, gains: np.ndarray) -> Scenario:
-        """A copy with one controller's set gains replaced (each > 0)."""
+        """A copy with one controller's set gains replaced.
+
+        Parameters
+        ----------
+        controller : str
+            A controller whose gains are set.
+        gains : numpy.ndarray
+            Its gains in the law's order, each > 0.
+
+        Returns
+        -------
+        Scenario
+            The copy (ScenarioError, one line, for gains not allowed).
+        """
         g = np.asarray(gains, dtype=float)
         n = len(REGISTRY[controller].gain_names)
         if g.shape != (n,) or not (np.isfinite(g).all() and (g > 0).all()):
@@ -128,7 +189,15 @@ class Scenario:
 
 def consistent(fname: str, sc: Scenario) -> None:
     """Rules between keys: at least one sampling period, a yaw reference Ts can sample
-    (below the Nyquist frequency 1/(2 Ts)) whose derivatives are finite numbers."""
+    (below the Nyquist frequency 1/(2 Ts)) whose derivatives are finite numbers.
+
+    Parameters
+    ----------
+    fname : str
+        The file, for refusals.
+    sc : Scenario
+        The scenario (ScenarioError, one line, if a rule fails).
+    """
     sim, ref = sc.simulation, sc.reference
     if sim.duration < sim.Ts:  # so n_steps = round(duration / Ts) >= 1
         raise ScenarioError(f"{fname}: simulation.duration = {sim.duration:g} s is not allowed "

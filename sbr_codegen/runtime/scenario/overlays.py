@@ -29,7 +29,19 @@ _CASE_FILE = re.compile(r"case([1-9][0-9]*)\.toml")
 
 
 def read(path: Path | Any) -> dict:
-    """A TOML file's tables (text checked first; one-line :class:`ScenarioError`)."""
+    """A TOML file's tables.
+
+    Parameters
+    ----------
+    path : path-like or importlib resource
+        The file.
+
+    Returns
+    -------
+    dict
+        Its tables (the text checked first; ScenarioError, one line, if it is not a TOML
+        file).
+    """
     try:
         return read_toml(path)
     except TextError as exc:
@@ -53,7 +65,22 @@ def _gains(fname: str, table: Any) -> dict[str, dict[str, float]]:
 
 
 def merge(fname: str, base: dict, over: dict) -> dict:
-    """``base`` updated with the validated sections of ``over`` (file ``fname``)."""
+    """``base`` updated with the validated sections of ``over``.
+
+    Parameters
+    ----------
+    fname : str
+        The file ``over`` comes from, for refusals.
+    base : dict
+        The layers merged so far.
+    over : dict
+        The next layer's tables.
+
+    Returns
+    -------
+    dict
+        A new merge (a later layer wins; a passed-through section is replaced whole).
+    """
     out = {k: {c: dict(g) for c, g in v.items()} if k == "gains" else dict(v)
            for k, v in base.items()}
     for section, table in over.items():
@@ -78,24 +105,59 @@ def merge(fname: str, base: dict, over: dict) -> dict:
 
 
 def defaults_path() -> Any:
-    """The shared defaults file (every setting the paper leaves open, with its reason)."""
+    """The shared defaults file (every setting the paper leaves open, with its reason).
+
+    Returns
+    -------
+    importlib.resources.abc.Traversable
+        ``sbr_codegen/runtime/scenarios/defaults.toml``.
+    """
     return resources.files(_FOLDER) / "defaults.toml"
 
 
 def case_path(n: int) -> Any:
-    """The file of case ``n`` (``case<n>.toml``; it may not exist)."""
+    """The file of case ``n``.
+
+    Parameters
+    ----------
+    n : int
+        The case number.
+
+    Returns
+    -------
+    importlib.resources.abc.Traversable
+        ``case<n>.toml`` of the package (it may not exist).
+    """
     return resources.files(_FOLDER) / f"case{n}.toml"
 
 
 def case_numbers() -> tuple[int, ...]:
-    """The case files shipped with the package, by number (the paper's: 1-7)."""
+    """The case files shipped with the package, by number.
+
+    Returns
+    -------
+    tuple of int
+        The numbers, sorted (the paper's: 1-7).
+    """
     found = (_CASE_FILE.fullmatch(p.name) for p in resources.files(_FOLDER).iterdir())
     return tuple(sorted(int(m.group(1)) for m in found if m))
 
 
 def read_defaults(overlay: Path | None = None) -> dict:
     """defaults.toml, validated, with an optional overlay file merged over it under the same
-    rules; an overlay may set only the sections of defaults.toml."""
+    rules.
+
+    Parameters
+    ----------
+    overlay : Path, optional
+        An overlay (e.g. ``calibrated.toml``); it may set only the sections of
+        defaults.toml.
+
+    Returns
+    -------
+    dict
+        The merged tables.
+    """
     data = merge("defaults.toml", {}, read(defaults_path()))
     if overlay is None:
         return data

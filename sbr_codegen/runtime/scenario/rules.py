@@ -21,6 +21,7 @@ from sbr_codegen.runtime.textfile import show
 C_INT_MAX = 2**31 - 1  # the C rollout counts steps and substeps in an int
 MAX_TEXT = 1000  # characters of a text setting (a title, the paper's statement)
 TEXT = f"one line of at most {MAX_TEXT} printable characters"
+#: The kinds of value a key may hold.
 KINDS = ("number", "integer", "flag", "text", "names", "vector", "matrix", "scalar")
 
 
@@ -32,8 +33,17 @@ class ScenarioError(ValueError):
 class Rule:
     """How one key is validated: its kind, an extra check and the words for what is allowed.
 
-    ``kind`` is one of :data:`KINDS` ("scalar": a number, a flag or a text, as a section
-    passed through as data holds); ``size`` is a vector's length or a matrix's order.
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS` ("scalar": a number, a flag or a text, as a section passed
+        through as data holds).
+    allowed : str
+        What is allowed, as a refusal says it.
+    check : callable, optional
+        An extra check of the value (True: allowed).
+    size : int, optional
+        A vector's length or a matrix's order.
     """
 
     kind: str
@@ -44,38 +54,129 @@ class Rule:
 
 def key(kind: str, allowed: str, check: Callable[[Any], bool] | None = None, size: int = 0,
         optional: bool = False):
-    """A dataclass field validated by ``Rule(kind, allowed, check, size)`` (``optional``:
-    default None, the key may be absent)."""
+    """A dataclass field validated by ``Rule(kind, allowed, check, size)``.
+
+    Parameters
+    ----------
+    kind : str
+        As :class:`Rule`.
+    allowed : str
+        As :class:`Rule`.
+    check : callable, optional
+        As :class:`Rule`.
+    size : int, optional
+        As :class:`Rule`.
+    optional : bool, optional
+        Whether the key may be absent (its default is then None).
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its rule in ``metadata["rule"]``.
+    """
     meta = {"rule": Rule(kind, allowed, check, size)}
     return field(default=None, metadata=meta) if optional else field(metadata=meta)
 
 
 def positive(v: float) -> bool:
+    """A check of :class:`Rule`: ``v > 0``.
+
+    Parameters
+    ----------
+    v : float
+        The value.
+
+    Returns
+    -------
+    bool
+        Whether it is allowed.
+    """
     return v > 0
 
 
 def nonnegative(v: float) -> bool:
+    """A check of :class:`Rule`: ``v >= 0``.
+
+    Parameters
+    ----------
+    v : float
+        The value.
+
+    Returns
+    -------
+    bool
+        Whether it is allowed.
+    """
     return v >= 0
 
 
 def anything(v: float) -> bool:
+    """A check of :class:`Rule` that allows every value of the kind.
+
+    Parameters
+    ----------
+    v : float
+        The value.
+
+    Returns
+    -------
+    bool
+        True.
+    """
     return True
 
 
 def c_int(v: int) -> bool:
+    """A check of :class:`Rule`: a count the C rollout can hold, 1 to :data:`C_INT_MAX`.
+
+    Parameters
+    ----------
+    v : int
+        The value.
+
+    Returns
+    -------
+    bool
+        Whether it is allowed.
+    """
     return 1 <= v <= C_INT_MAX
 
 
 def fail(fname: str, where: str, value: Any, allowed: str, said: str | None = None) -> None:
-    """Refuse ``where = value`` (or what ``said`` describes) naming what is allowed."""
+    """Refuse ``where = value`` naming what is allowed: raises :class:`ScenarioError`.
+
+    Parameters
+    ----------
+    fname : str
+        The file, for the refusal ("" for none).
+    where : str
+        The key, ``section.key``.
+    value : object
+        The value refused.
+    allowed : str
+        What is allowed.
+    said : str, optional
+        How to show the value instead (e.g. "<a non-symmetric matrix>").
+    """
     lead = f"{fname}: " if fname else ""
     raise ScenarioError(f"{lead}{where} = {said or show(value)} is not allowed; "
                         f"expected {allowed}")
 
 
 def as_float(v: Any) -> float | None:
-    """``v`` as a float if it is a number (not a bool); integers past the float range
-    become infinite, so the finiteness rule refuses them."""
+    """``v`` as a float if it is a number (not a bool).
+
+    Parameters
+    ----------
+    v : object
+        A value as read.
+
+    Returns
+    -------
+    float or None
+        The float (infinite for an integer past the float range, so the finiteness rule
+        refuses it), or None if ``v`` is not a number.
+    """
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         return None
     try:
@@ -98,8 +199,27 @@ def _is_integer(v: Any) -> bool:
 
 
 def validate(fname: str, where: str, rule: Rule, value: Any, semidefinite: bool = False) -> Any:
-    """``value`` checked against ``rule`` and converted (numbers to float, lists of names to
-    tuples, matrices to arrays); ``semidefinite``: a matrix may be singular (Q)."""
+    """``value`` checked against ``rule`` and converted.
+
+    Parameters
+    ----------
+    fname : str
+        The file, for refusals.
+    where : str
+        The key, ``section.key``.
+    rule : Rule
+        Its rule.
+    value : object
+        The value as read.
+    semidefinite : bool, optional
+        Whether a matrix may be singular (Q).
+
+    Returns
+    -------
+    object
+        Numbers as float, lists of names as tuples, matrices as arrays (ScenarioError, one
+        line, if not allowed).
+    """
     if rule.kind == "matrix":
         return _matrix(fname, where, value, rule, semidefinite)
     if rule.kind == "names":

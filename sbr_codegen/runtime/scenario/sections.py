@@ -70,10 +70,11 @@ class Simulation:
         REGISTRY.__contains__)
 
 
-#: [initial]: the initial state, one key per state in STATE_NAMES order (theta_p, ...).
 Initial = dataclasses.make_dataclass(
     "Initial", [(n, float, key("number", "a number", anything)) for n in STATE_NAMES],
-    frozen=True, namespace={"__module__": __name__})
+    frozen=True, namespace={"__module__": __name__, "__doc__": (
+        "[initial]: the initial state, one key per state in STATE_NAMES order (theta_p, "
+        "...).")})
 
 
 @dataclass(frozen=True)
@@ -119,9 +120,6 @@ class Realism:
     disturbance_duration: float = key("number", "a duration >= 0 s", nonnegative)
 
 
-#: [lqr]: Bryson's rule, Q = diag(1 / max_state^2), R = diag(1 / max_input^2), one
-#: ``max_<name>`` per state and input; and the grid of ELQR's gain table (runtime/lqr.py).
-#: A weight 1/max^2 must be a finite non-zero number; a table node is one LQR design.
 Lqr = dataclasses.make_dataclass(
     "Lqr", [*((f"max_{n}", float, key("number", "a maximum deviation from 1e-150 to 1e150",
                                        lambda v: 1e-150 <= v <= 1e150))
@@ -130,7 +128,11 @@ Lqr = dataclasses.make_dataclass(
             ("schedule_L_r_max", float, key("number", "a height > 0 m", positive)),
             ("schedule_n_M_R", int, key("integer", "an integer 2-500", lambda v: 2 <= v <= 500)),
             ("schedule_n_L_r", int, key("integer", "an integer 2-500", lambda v: 2 <= v <= 500))],
-    frozen=True, namespace={"__module__": __name__})
+    frozen=True, namespace={"__module__": __name__, "__doc__": (
+        "[lqr]: Bryson's rule, Q = diag(1 / max_state^2), R = diag(1 / max_input^2), one "
+        "``max_<name>`` per state and input; and the grid of ELQR's gain table "
+        "(runtime/lqr.py). A weight 1/max^2 must be a finite non-zero number; a table node "
+        "is one LQR design.")})
 
 
 @dataclass(frozen=True)
@@ -146,6 +148,7 @@ class Limits:
     max_grid_points: int = key("integer", "an integer >= 1", lambda v: v >= 1)
 
 
+#: Every section of a scenario file -> its dataclass.
 SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
                              "realism": Realism, "lqr": Lqr, "limits": Limits}
@@ -185,7 +188,25 @@ def rules(section: str) -> dict[str, Rule]:
 
 
 def checked(fname: str, section: str, key_name: str, value: Any) -> Any:
-    """The validated (and converted) value of ``section.key_name`` in file ``fname``."""
+    """The validated (and converted) value of one key.
+
+    Parameters
+    ----------
+    fname : str
+        The file it comes from, for refusals ("" for none).
+    section : str
+        Its section (or ``gains.<controller>``, or a passed-through section).
+    key_name : str
+        The key.
+    value : object
+        The value as read.
+
+    Returns
+    -------
+    object
+        The value converted by the key's rule (ScenarioError, one line, if it is not
+        allowed or the key is unknown).
+    """
     if section in PASSTHROUGH:
         return validate(fname, f"{section}.{name(key_name)}", PASSTHROUGH[section], value)
     rule = rules(section).get(key_name)
@@ -198,5 +219,20 @@ def checked(fname: str, section: str, key_name: str, value: Any) -> Any:
 
 def check_setting(section: str, key_name: str, value: Any) -> Any:
     """``value`` validated by the rule of ``section.key_name`` (the command line's arguments
-    go through here: one rule per setting, whether it comes from a file or an option)."""
+    go through here: one rule per setting, whether it comes from a file or an option).
+
+    Parameters
+    ----------
+    section : str
+        The key's section.
+    key_name : str
+        The key.
+    value : object
+        The value.
+
+    Returns
+    -------
+    object
+        The converted value (ScenarioError, one line, if it is not allowed).
+    """
     return checked("", section, key_name, value)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sbr_codegen.runtime import metrics
+from sbr_codegen.runtime import comparison, metrics
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.sim import Run
 from sbr_codegen.studies.claims.paper import FIG29, PAIR, Paper, kind_of, paper_of
@@ -122,7 +122,7 @@ def _run_metrics(r: Run, sc: Scenario) -> dict:
 
 def _comparison(n: int, key: str):
     return lambda R, _: Measure(
-        metrics.comparison_rows(_span(R[n, "ESMC"]), _span(R[n, "SMC"]))[key])
+        comparison.comparison_rows(_span(R[n, "ESMC"]), _span(R[n, "SMC"]))[key])
 
 
 def _stable(n: int, ctrl: str):
@@ -135,7 +135,7 @@ def _initial_voltage(n: int, ctrl: str):
 
 def _v_theta_at(n: int, when: float):
     return lambda R, _: Measure(
-        metrics.v_theta_difference_at(_span(R[n, "ESMC"]), _span(R[n, "SMC"]), when))
+        comparison.v_theta_difference_at(_span(R[n, "ESMC"]), _span(R[n, "SMC"]), when))
 
 
 def _oscillation(n: int, ctrl: str):
@@ -214,7 +214,7 @@ _KEYS: dict[str, tuple] = {
            ("v_theta_initial", _initial_voltage, "initial v_theta [V]"),
            ("oscillation_end", _oscillation, "oscillation stops [s]"))},
     **{key: (PAIR, (lambda n, key=key: _comparison(n, key)), f"{label} [{unit}]")
-       for key, label, unit in metrics.COMPARISON_ROWS},
+       for key, label, unit in comparison.COMPARISON_ROWS},
     "v_theta_difference_at_0_01s": (PAIR, lambda n: _v_theta_at(n, 0.01),
                                     "v_theta difference at 0.01 s [V]"),
     **{key: (("ESMC",), (lambda n, what=what: _ekf(n, what)), label)

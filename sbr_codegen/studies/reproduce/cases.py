@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sbr_codegen.runtime import comparison, metrics, sim
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import metrics, sim
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies.claims import PAIR, Paper, Verdict, agrees, judge, kind_of, paper_of
 from sbr_codegen.studies.claims.rules import ekf_figure_reproduced
@@ -110,8 +110,8 @@ def run_scenario(sc: Scenario, times: PartTimes | None = None
 def _comparison(runs: dict[str, sim.Run]) -> dict:
     pair = {c: {"t": r.t[:len(r.u)], "x": r.x[:len(r.u)], "v_theta": r.u[:, 0]}
             for c, r in runs.items()}
-    out = metrics.comparison_rows(pair["ESMC"], pair["SMC"])
-    out["v_theta_difference_at_0.01s"] = at = metrics.v_theta_difference_at(
+    out = comparison.comparison_rows(pair["ESMC"], pair["SMC"])
+    out["v_theta_difference_at_0.01s"] = at = comparison.v_theta_difference_at(
         pair["ESMC"], pair["SMC"], 0.01)
     if at is None:
         out["null_reasons"]["v_theta_difference_at_0.01s"] = "a run ended before 0.01 s"
@@ -135,7 +135,7 @@ def run_summary(sc: Scenario) -> CaseResult:
                                    (s["M_R_hat"], s["L_r_hat"]))
     res = CaseResult(out, paper, ekf=ekf)
     if set(PAIR) <= out.keys():
-        keys = [k for k, _, _ in metrics.COMPARISON_ROWS] + ["v_theta_difference_at_0.01s"]
+        keys = [k for k, _, _ in comparison.COMPARISON_ROWS] + ["v_theta_difference_at_0.01s"]
         res.comparison = metrics.with_reasons(dict.fromkeys(keys),
                                               dict.fromkeys(keys, metrics.SUMMARY_ONLY))
     res.verdicts = verdicts(paper, res)
@@ -164,7 +164,7 @@ def verdicts(paper: Paper, ours: CaseResult) -> dict[str, Verdict]:
             v[key] = judge(key, kind_of(key), not ours.fell(ctrl), claims[key])
     if ours.comparison is None:  # ESMC or SMC did not run: no Tables 1-6 rows
         return v
-    rows = {k: ours.comparison.get(k) for k, _, _ in metrics.COMPARISON_ROWS}
+    rows = {k: ours.comparison.get(k) for k, _, _ in comparison.COMPARISON_ROWS}
     rows["v_theta_difference_at_0_01s"] = ours.comparison["v_theta_difference_at_0.01s"]
     rows["esmc_v_theta_initial"] = ours.metrics["ESMC"]["v_theta_initial"]
     rows["smc_v_theta_initial"] = ours.metrics["SMC"]["v_theta_initial"]
