@@ -68,8 +68,10 @@ lint: install
 # (-W -n: a warning or a broken link fails), offline; executes the tutorials and runs
 # `reproduce` and `audit` for the results pages (docs/conf.py, docs/_ext/sbr_docs).
 docs: install
-	rm -rf site docs/_generated docs/jupyter_execute
-	$(BIN)/python -m sphinx -b html -E -W -n --keep-going -q docs site
+	rm -rf site build/docs docs/_generated
+	$(BIN)/python -m sphinx -b html -E -W -n --keep-going -q -d build/docs/doctrees docs \
+	    build/docs/site
+	mv build/docs/site site
 
 # The calibration page's committed outputs (docs/data/calibration/), run again (~2 min).
 docs-calibration: install
@@ -88,5 +90,5 @@ docs-browser: install chromium
 # Remove the venv, build products and results (generated/ sources are kept).
 clean:
 	rm -rf $(VENV) results build *.egg-info .pytest_cache .ruff_cache generated/build site \
-	    docs/_generated docs/jupyter_execute docs/reference/api/sbr_codegen*.md
+	    docs/_generated docs/reference/api/sbr_codegen*.md
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
