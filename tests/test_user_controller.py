@@ -85,4 +85,15 @@ def test_pd_law_regenerates_runs_and_stays_upright(tmp_path):
     assert s["PD"]["fell"] is False and s["PD"]["steps"] == 5000
     assert s["PD"]["max_abs_theta_after_skip"] < 1e-4
     assert s["PD"]["steady_state_error"] < 1e-5
+    # Table 7 measures the new law beside the others, and names K_theta only for the laws
+    # that have one (PD's first gain is K_p)
+    code = ("import json\n"
+            "from sbr_codegen.runtime.scenario import load_case\n"
+            "from sbr_codegen.studies.reproduce import cases, table7\n"
+            "sc = load_case(4).with_gains('PD', [4000.0, 1000.0, 100.0, 50.0])\n"
+            "sc = sc.with_changes(duration=1.0, controllers=['PD', 'ESMC', 'SMC'])\n"
+            "t = table7.measure({4: sc}, {4: cases.run_scenario(sc)[1]}, threads=1)\n"
+            "print(json.dumps({'rows': list(t['rows']), 'K_theta': t['K_theta']}))\n")
+    t7 = json.loads(_run([sys.executable, "-c", code], tree, env).stdout)
+    assert t7 == {"rows": ["PD", "ESMC", "SMC"], "K_theta": {"ESMC": 2.0, "SMC": 50.0}}
     assert not (ROOT / "derivation" / "controllers" / "pd.py").exists()

@@ -17,6 +17,7 @@ from importlib import resources
 import numpy as np
 
 from sbr_codegen.runtime import limits, sim
+from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies.claims import paper_of
 from sbr_codegen.studies.reproduce import cases, sweep
@@ -119,7 +120,8 @@ def measure(scenarios: dict[int, Scenario], results: dict[int, CaseResult],
                                    "payload_held": held["unsaturated"][c]},
                    "saturated": {**_row(sat), "payload_held": held["saturated"][c]}}
     return {"case": CASE, "rider": {"M_R": sc.rider.M_R, "L_r": sc.rider.L_r},
-            "K_theta": {c: float(g[0]) for c, g in sc.gains.items()},
+            "K_theta": {c: float(g[REGISTRY[c].gain_names.index("K_theta")])
+                        for c, g in sc.gains.items() if "K_theta" in REGISTRY[c].gain_names},
             "v_max_saturated": SATURATED_V_MAX,
             "payload_grid": {"M_R": PAYLOAD_M_R.tolist(), "L_r": PAYLOAD_L_R.tolist(),
                              "duration": min(PAYLOAD_DURATION, sc.simulation.duration)},
