@@ -1,6 +1,7 @@
 """`sbr-codegen bench --json --quick`: the command's contract (strict JSON with every figure
-the README's speed table promises, all finite, timings positive). Timings are measured, never
-asserted; --quick skips the two SymPy subprocess timings (None)."""
+the benchmark log's tables (docs/project/benchmarks.md) report, all finite, timings
+positive). Timings are measured, never asserted; --quick skips the two SymPy subprocess
+timings (None)."""
 
 import json
 import math

@@ -14,7 +14,7 @@ from sbr_codegen.runtime import controllers, lqr, sim
 from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
 from tests import golden
 
-ELQR_TOLERANCE = 0.01  # max |K_interp - K| / max |K| over the grid (README, "Controllers")
+ELQR_TOLERANCE = 0.01  # max |K_interp - K| / max |K| over the grid (docs/reference/controllers.md)
 
 
 def _trajectory_text() -> str:

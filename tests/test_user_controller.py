@@ -1,6 +1,6 @@
-"""The README's worked example, done for real: a user adds a PD law as one SymPy file under
-derivation/controllers/, regenerates, and runs a scenario with it -- in a temporary copy
-of the tree (nothing is left in the checkout)."""
+"""The PD example of the docs (tutorial 3), done for real: a user adds a PD law as one SymPy
+file under derivation/controllers/, regenerates, runs a scenario with it and measures it in
+Table 7 -- in a temporary copy of the tree (nothing is left in the checkout)."""
 
 import json
 import os
@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: derivation/controllers/pd.py of the README walk-through ("Adding a control law").
+#: derivation/controllers/pd.py of the walk-through (docs/tutorials/03-control-law-and-table7.md).
 PD_LAW = '''"""PD control of the pitch and yaw errors (Eqs 59-60)."""
 
 import sympy as sp
