@@ -5,12 +5,16 @@ What a user needs, importable from here (and from ``sbr_codegen``)::
     from sbr_codegen.runtime import load_case, simulate
     run = simulate(load_case(1), "ESMC")          # a Run: states, voltages, estimates
 
-- scenarios: :func:`load`, :func:`load_case` (a validated :class:`Scenario`);
-- closed loops: :func:`simulate` (one run, a :class:`Run`), :func:`simulate_batch` (many
-  runs' summaries on threads in C);
-- the generated functions: :mod:`compiled` (single points or batches);
-- faces for other tools: :func:`ode` (a solve_ivp right-hand side), :func:`linearize` and
-  :func:`nonlinear_system` (python-control systems).
+- scenarios: :func:`~sbr_codegen.runtime.scenario.load`,
+  :func:`~sbr_codegen.runtime.scenario.load_case` (a validated
+  :class:`~sbr_codegen.runtime.scenario.Scenario`);
+- closed loops: :func:`~sbr_codegen.runtime.sim.simulate` (one run, a
+  :class:`~sbr_codegen.runtime.sim.Run`), :func:`~sbr_codegen.runtime.sim.simulate_batch`
+  (many runs' summaries on threads in C);
+- the generated functions: :mod:`~sbr_codegen.runtime.compiled` (single points or batches);
+- faces for other tools: :func:`~sbr_codegen.runtime.scipy_face.ode` (a solve_ivp
+  right-hand side), :func:`~sbr_codegen.runtime.control_face.linearize` and
+  :func:`~sbr_codegen.runtime.control_face.nonlinear_system` (python-control systems).
 
 The modules: ``build`` (compile the library), ``manifest`` (names and orders), ``compiled``,
 ``scenario`` (rules, sections, overlays), ``textfile`` (text input), ``limits`` (work

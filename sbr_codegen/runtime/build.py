@@ -26,9 +26,9 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1]
 CSRC = PACKAGE / "runtime" / "csrc"
-# Built on the machine that runs it, so -march=native is safe. Reciprocal math (x/y as
-# x*(1/y), about 1 ulp) buys 10-20 %; -ffast-math is NOT used: its -ffinite-math-only
-# would let the compiler assume away the NaN checks of the rollout's fall detection.
+#: Built on the machine that runs it, so -march=native is safe. Reciprocal math (x/y as
+#: x*(1/y), about 1 ulp) buys 10-20 %; -ffast-math is NOT used: its -ffinite-math-only
+#: would let the compiler assume away the NaN checks of the rollout's fall detection.
 OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
             "-freciprocal-math")
 

@@ -64,6 +64,6 @@ def _names(package: str) -> str:
         if n in runtime._MODULES:
             rows.append(f"| {{py:mod}}`{n} <sbr_codegen.runtime.{n}>` | (a module) |")
         else:
-            where = f"sbr_codegen.runtime.{runtime._NAMES[n]}"
+            where = getattr(runtime, n).__module__  # where it is defined (and documented)
             rows.append(f"| {{py:obj}}`{n} <{where}.{n}>` | {{py:mod}}`{where}` |")
     return "\n".join(rows) + "\n"

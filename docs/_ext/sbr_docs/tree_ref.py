@@ -47,7 +47,9 @@ def _cell(text: str) -> str:
 
 
 def _myst(text: str) -> str:
-    return re.sub(r":([a-z]+(?::[a-z]+)?):`", r"{\1}`", text)
+    """reST roles as inline code (``:func:`~a.b` `` -> ``a.b``): the table names, the API
+    reference links."""
+    return re.sub(r":[a-z]+(?::[a-z]+)?:`~?([^`]+)`", r"`\1`", text)
 
 
 def modules() -> str:

@@ -2,10 +2,11 @@
 optional overlay of it and a case or scenario file.
 
 Three concerns, one module each: :mod:`.rules` (how a key is validated, the one-line
-:class:`ScenarioError`), :mod:`.sections` (one frozen dataclass per section, whose fields
-carry their rules: the schema is read off them) and :mod:`.overlays` (reading and layering
-the files; the case files are discovered). This module holds the scenario itself and the
-rules between keys (:func:`consistent`: the duration and Ts, the yaw reference and Ts).
+:class:`~sbr_codegen.runtime.scenario.rules.ScenarioError`), :mod:`.sections` (one frozen
+dataclass per section, whose fields carry their rules: the schema is read off them) and
+:mod:`.overlays` (reading and layering the files; the case files are discovered). This
+module holds the scenario itself and the rules between keys (:func:`consistent`: the
+duration and Ts, the yaw reference and Ts).
 
 Keys are unique across sections, so ``Scenario.with_changes(duration=2.0, M_R=250.0)``
 changes any setting by name and re-validates it. The work a scenario asks for is checked
@@ -259,7 +260,8 @@ def load(path: Path | str | Any, defaults: Path | None = None) -> Scenario:
 
 
 def load_case(n: int, defaults: Path | None = None) -> Scenario:
-    """A case shipped with the package (the paper's 1-7, :func:`case_numbers`).
+    """A case shipped with the package (the paper's 1-7,
+    :func:`~sbr_codegen.runtime.scenario.overlays.case_numbers`).
 
     Parameters
     ----------

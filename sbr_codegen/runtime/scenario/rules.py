@@ -18,7 +18,8 @@ import numpy as np
 
 from sbr_codegen.runtime.textfile import show
 
-C_INT_MAX = 2**31 - 1  # the C rollout counts steps and substeps in an int
+#: The largest count of steps or substeps: the C rollout counts them in an int.
+C_INT_MAX = 2**31 - 1
 MAX_TEXT = 1000  # characters of a text setting (a title, the paper's statement)
 TEXT = f"one line of at most {MAX_TEXT} printable characters"
 #: The kinds of value a key may hold.
