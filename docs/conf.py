@@ -16,7 +16,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "_ext"))
 # The tutorials' shell cells call `sbr-codegen`: the one of this interpreter's venv.
 os.environ["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
-os.environ.setdefault("MPLBACKEND", "Agg")
 
 project = "sbr-codegen"
 author = "the sbr-codegen authors"
@@ -57,7 +56,8 @@ numpydoc_class_members_toctree = False
 
 html_theme = "furo"
 html_title = "sbr-codegen"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_favicon = "_static/favicon.svg"
 html_last_updated_fmt = None
 html_show_sourcelink = False
 html_copy_source = False
