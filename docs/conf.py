@@ -58,6 +58,7 @@ html_theme = "furo"
 html_title = "sbr-codegen"
 html_static_path = ["_static"]
 html_favicon = "_static/favicon.svg"
+html_css_files = ["sbr.css"]
 html_last_updated_fmt = None
 html_show_sourcelink = False
 html_copy_source = False

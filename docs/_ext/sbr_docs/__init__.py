@@ -17,7 +17,8 @@ from sbr_docs import api_ref, cli_ref, generated_ref, json_schema, results, scen
 
 GEN = Path(__file__).resolve().parents[2] / "_generated"
 #: Pages that include the results runs' outputs: docname -> the runs they need.
-WAITING = {"results/reproduction": ("reproduce",), "results/audit": ("audit",),
+WAITING = {"index": ("reproduce",), "results/reproduction": ("reproduce",),
+           "results/audit": ("audit",),
            "howto/read-outputs": ("reproduce",)}
 
 _runs: dict[str, results.Run] = {}

@@ -113,7 +113,7 @@ def _shown(v: object) -> str:
     if v is None:
         return ""
     text = json.dumps(v, ensure_ascii=False)
-    text = text if len(text) <= 60 else text[:57] + "..."
+    text = text if len(text) <= 28 else text[:25] + "..."
     return f"`{text}`".replace("|", "\\|")
 
 
@@ -131,14 +131,14 @@ def render(path: Path) -> str:
         Markdown.
     """
     about = descriptions()
-    rows = ["| key | type | example | what it is |", "|---|---|---|---|"]
+    rows = ["| key | type | what it is | example |", "|---|---|---|---|"]
 
     def walk(node: Node, prefix: str) -> None:
         for name, child in node.children.items():
             key = f"{prefix}.{name}" if prefix and name != "[]" else f"{prefix}{name}"
             kinds = " or ".join(sorted(child.kinds))
             what = about.get(name, "")
-            rows.append(f"| `{key}` | {kinds} | {_shown(child.example)} | {what} |")
+            rows.append(f"| `{key}` | {kinds} | {what} | {_shown(child.example)} |")
             walk(child, key)
 
     walk(schema(json.loads(Path(path).read_text(encoding="utf-8"))), "")
