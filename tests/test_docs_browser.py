@@ -44,7 +44,7 @@ def server():
     if not (SITE / "index.html").is_file():
         pytest.fail("no site/index.html: run make docs first")
     class Quiet(http.server.SimpleHTTPRequestHandler):
-        def log_message(self, *args):  # noqa: D102 (no access log in the test's output)
+        def log_message(self, *args):  # no access log in the test output
             pass
 
     handler = functools.partial(Quiet, directory=str(SITE))

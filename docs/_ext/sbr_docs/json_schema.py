@@ -44,7 +44,7 @@ def _placeholder(parent: str, key: str, keys: list[str]) -> str:
         return "<claim>"
     if _NUMBER.match(key) and all(_NUMBER.match(k) for k in keys):
         return "<case>" if parent == "cases" else "<number>"
-    if key in REGISTRY and sum(k in REGISTRY for k in keys) > 1:
+    if key in REGISTRY:
         return "<controller>"
     settings = {s.name for s in OPEN_SETTINGS}
     if key in settings and len(keys) > 2 and all(k in settings for k in keys):

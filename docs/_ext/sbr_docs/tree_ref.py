@@ -34,7 +34,7 @@ def first_sentence(text: str | None) -> str:
     if not text:
         return ""
     para = " ".join(text.strip().split("\n\n")[0].split())
-    m = re.search(r"(?<!\be\.g)(?<!\bi\.e)\.(\s|$)", para)
+    m = re.search(r"(?<!\be\.g)(?<!\bi\.e)(?<!\.)\.(\s|$)", para)
     return para[:m.start() + 1] if m else para
 
 
