@@ -10,12 +10,12 @@ MSTAMP  := $(VENV)/.mutate-stamp
 .PHONY: install test fuzz regenerate reproduce bench lint clean mutate docs docs-browser \
 	docs-calibration chromium
 
-# Create .venv and install the project (editable) with its dev, distributed, control and
-# docs extras; redone when pyproject.toml changes.
+# Create .venv and install the project (editable) with its dev, distributed, control,
+# MuJoCo and docs extras; redone when pyproject.toml changes.
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev,distributed,control,docs]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control,mujoco,docs]'
 	touch $(STAMP)
 
 # Install the project into .venv.
@@ -54,7 +54,7 @@ bench: install
 # prints the score per module. Long: MODULES=metrics,scenario for a subset, MUTATE_ARGS=--all
 # to include the audit, --hand-only / --no-hand for one half.
 $(MSTAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[dev,distributed,control,docs,mutate]'
+	$(BIN)/pip install --quiet -e '.[dev,distributed,control,mujoco,docs,mutate]'
 	touch $(MSTAMP)
 
 mutate: $(MSTAMP)

@@ -29,6 +29,8 @@ RULE_CHECKS = "sbr_codegen/runtime/scenario/rules.py"
 NEWTON = "derivation/newton.py"
 CLOSED = "tests/test_closed_loops.py"
 NONFINITE = "tests/test_nonfinite.py"
+MUJOCO_C = "sbr_codegen/runtime/plants/csrc/mujoco_plant.c"
+MUJOCO = "tests/test_mujoco_plant.py"
 SUMMARIES = "tests/test_sweep_summaries.py"
 RULES = "tests/test_scenario_rules.py"
 TEST_TIMEOUT = 900  # s per mutant (regeneration, rebuild and tests)
@@ -82,13 +84,28 @@ MUTANTS: tuple[HandMutant, ...] = (
     HandMutant("rollout_disturbance_not_per_step", ROLLOUT, "c->dist + (size_t)k * 3", "c->dist",
                (f"{CLOSED}::test_reference_with_noise_saturation_and_disturbance",),
                "every period sees the first disturbance sample"),
-    HandMutant("rollout_substep_is_the_period", ROLLOUT, "double h = c->Ts / c->substeps",
-               "double h = c->Ts", (f"{CLOSED}::test_reference_with_several_substeps",),
+    HandMutant("rollout_substep_is_the_period", ROLLOUT, "double h = Ts / g->substeps",
+               "double h = Ts", (f"{CLOSED}::test_reference_with_several_substeps",),
                "each RK4 substep integrates a whole period"),
     HandMutant("rollout_ekf_predicts_with_true_plant", ROLLOUT,
-               "{xa_u, P_u, u, c->p_ctrl, Q, &h_ekf}", "{xa_u, P_u, u, c->p_true, Q, &h_ekf}",
+               "{xa_u, P_u, u, c->p_ctrl, Q, &h_ekf}",
+               "{xa_u, P_u, u, ((const sbr_generated_plant *)c->plant.ctx)->p, Q, &h_ekf}",
                (f"{CLOSED}::test_reference_with_friction_in_the_plant",),
                "the EKF predicts with the true plant's parameters"),
+    # --- the MuJoCo plant (C) ----------------------------------------------------------
+    HandMutant("mujoco_yaw_sign", MUJOCO_C, "double turn = -atan2(f[1], f[0]) - r->delta;",
+               "double turn = atan2(f[1], f[0]) - r->delta;",
+               (f"{MUJOCO}::test_reset_measures_the_initial_state",
+                f"{MUJOCO}::test_first_period_voltages_equal_the_generated_plants"),
+               "MuJoCo's heading read as delta without the paper's sign (Eq 21)"),
+    HandMutant("mujoco_x_wm_dot_without_pitch", MUJOCO_C,
+               "x[X_XD] = mm->R * (qd + thd);", "x[X_XD] = mm->R * qd;",
+               (f"{MUJOCO}::test_linearisation_matches_the_lagrangian_relative_model",),
+               "x_wm_dot from the hinge speeds alone (relative to the chassis, not Eq 20's)"),
+    HandMutant("mujoco_rolls_on_the_nominal_radius", MUJOCO_C,
+               "double R_eff = mm->R - 0.5 * (mm->R - z)", "double R_eff = mm->R",
+               (f"{MUJOCO}::test_linearisation_matches_the_lagrangian_relative_model",),
+               "the robot placed rolling on R instead of the contact's R - pen/2"),
     # --- the C runtime: the online summary of a sweep -----------------------------------
     HandMutant("summary_settling_off_by_one", ROLLOUT,
                "if (fabs(x[0]) > c->settle_band) s.last_outside_band = k;",
@@ -143,9 +160,14 @@ MUTANTS: tuple[HandMutant, ...] = (
                ("tests/test_generated.py::test_rk4_step_is_classical_rk4_of_dynamics",),
                "wrong RK4 weights in the generated step", regenerate=True),
     # --- module-level definitions: the printed-form assumptions, the scenario rules -----
-    HandMutant("paper_assumes_friction", "derivation/check.py", "PAPER_ASSUMPTIONS = {S.K_f: 0}",
-               "PAPER_ASSUMPTIONS = {}", ("tests/test_derivation.py",),
+    HandMutant("paper_assumes_friction", "derivation/check.py",
+               "PAPER_ASSUMPTIONS = {S.K_f: 0, S.alpha_slope: 0}",
+               "PAPER_ASSUMPTIONS = {S.alpha_slope: 0}", ("tests/test_derivation.py",),
                "the printed forms compared without the paper's K_f = 0"),
+    HandMutant("paper_assumes_flat_floor", "derivation/check.py",
+               "PAPER_ASSUMPTIONS = {S.K_f: 0, S.alpha_slope: 0}",
+               "PAPER_ASSUMPTIONS = {S.K_f: 0}", ("tests/test_derivation.py",),
+               "the printed forms compared without the paper's flat floor"),
     HandMutant("rule_Ts_nonnegative", SECTIONS, '"a sampling time > 0 s", positive)',
                '"a sampling time > 0 s", nonnegative)', (RULES,), "Ts = 0 accepted"),
     HandMutant("rule_substeps", RULE_CHECKS,

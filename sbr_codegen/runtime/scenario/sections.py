@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime.controllers import REGISTRY
-from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
+from sbr_codegen.runtime.manifest import (
+    ESTIMATED_NAMES,
+    INPUT_NAMES,
+    PARAM_NAMES,
+    PARAM_SIGNS,
+    PARAM_UNITS,
+    STATE_NAMES,
+)
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
 from sbr_codegen.runtime.scenario.rules import (
     C_INT_MAX,
@@ -43,6 +50,22 @@ class Case:
 
     number: int | None = key("integer", "an integer >= 1", lambda v: v >= 1, optional=True)
     title: str | None = key("text", TEXT, optional=True)
+
+
+#: The robot's constants: every row of derivation/symbols.py's table but the rider's.
+ROBOT_NAMES = tuple(n for n in PARAM_NAMES if n not in ESTIMATED_NAMES)
+Robot = dataclasses.make_dataclass(
+    "Robot", [(n, float | None, key("number", f"a value {'> 0' if sign == 'positive' else '>= 0'}"
+                                    f" ({unit})", positive if sign == "positive" else nonnegative,
+                                    optional=True))
+              for n, sign, unit in zip(PARAM_NAMES, PARAM_SIGNS, PARAM_UNITS, strict=True)
+              if n in ROBOT_NAMES],
+    frozen=True, namespace={"__module__": __name__, "__doc__": (
+        "[robot]: the robot's constants (every row of derivation/symbols.py's table but the "
+        "rider's M_R and L_r), each optional: unset, the table's nominal value. The "
+        "controllers and the EKF know the robot (only the rider is unknown to them); the keys "
+        "and their units come from generated/manifest.json, so a constant added to the table "
+        "is a key here.")})
 
 
 @dataclass(frozen=True)
@@ -148,18 +171,53 @@ class Limits:
     max_grid_points: int = key("integer", "an integer >= 1", lambda v: v >= 1)
 
 
+def _one_of(*names: Any):
+    return lambda v: v in names
+
+
+@dataclass(frozen=True)
+class Mujoco:
+    """[mujoco]: the MuJoCo twin's modelling choices (runtime/plants/mjcf.py writes them
+    into the MJCF; defaults.toml gives each one's reason). Used when model = "mujoco"."""
+
+    timestep: float = key("number", "a MuJoCo step > 0 s that divides Ts", positive)
+    integrator: str = key("text", "one of Euler, RK4, implicit, implicitfast",
+                          _one_of("Euler", "RK4", "implicit", "implicitfast"))
+    cone: str = key("text", "one of pyramidal, elliptic", _one_of("pyramidal", "elliptic"))
+    impratio: float = key("number", "a ratio >= 1", lambda v: v >= 1)
+    noslip_iterations: int = key("integer", "an integer 0-1000", lambda v: 0 <= v <= 1000)
+    solver: str = key("text", "one of PGS, CG, Newton", _one_of("PGS", "CG", "Newton"))
+    iterations: int = key("integer", "an integer 1-10000", lambda v: 1 <= v <= 10000)
+    tolerance: float = key("number", "a tolerance >= 0", nonnegative)
+    contact: str = key("text", "one of frictionless, frictional, torsional, rolling",
+                       _one_of("frictionless", "frictional", "torsional", "rolling"))
+    friction: tuple[float, ...] = key("vector", "a list of 3 coefficients >= 0 (sliding, "
+                                      "torsional [m], rolling [m])", nonnegative, 3)
+    solref: tuple[float, ...] = key("vector", "a list of 2 numbers > 0 (time constant [s], "
+                                    "damping ratio)", positive, 2)
+    solimp: tuple[float, ...] = key("vector", "a list of 5 numbers > 0 (d0, dwidth, width "
+                                    "[m], midpoint, power)", positive, 5)
+    wheel_geom: str = key("text", "one of sphere, cylinder", _one_of("sphere", "cylinder"))
+    wheel_half_width: float = key("number", "a half width > 0 m", positive)
+    yaw_inertia_factor: float = key("number", "a factor > 0", positive)
+    roll_inertia_factor: float = key("number", "a factor > 0", positive)
+
+
 #: Every section of a scenario file -> its dataclass.
-SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
+SECTIONS: dict[str, type] = {"case": Case, "robot": Robot, "rider": Rider,
+                             "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
-                             "realism": Realism, "lqr": Lqr, "limits": Limits}
+                             "realism": Realism, "lqr": Lqr, "limits": Limits,
+                             "mujoco": Mujoco}
 #: Sections passed through as data (any key, each value by this rule).
 PASSTHROUGH: dict[str, Rule] = {
     "paper": Rule("scalar", "a number, true or false, or " + TEXT)}
 #: The rule of every gain of a [gains.<controller>] table.
 GAIN_RULE = Rule("number", "a number > 0", positive)
-#: Every settable key -> its section (keys are unique across sections).
+#: Every settable key -> its section (keys are unique across these sections; the robot's
+#: constants are set by ``Scenario.with_robot``: the wheel radius R is not the EKF's R).
 KEY_SECTION: dict[str, str] = {f.name: s for s, cls in SECTIONS.items()
-                               for f in dataclasses.fields(cls) if s != "case"}
+                               for f in dataclasses.fields(cls) if s not in ("case", "robot")}
 
 
 def rules(section: str) -> dict[str, Rule]:
