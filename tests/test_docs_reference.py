@@ -47,9 +47,10 @@ def test_the_scenario_page_lists_every_key_with_its_rule_and_default():
     values = tomllib.loads(DEFAULTS)
     for section, keys in scenario_ref.settable_keys().items():
         assert f"## `[{section}]`" in page
+        part = page.split(f"## `[{section}]`", 1)[1].split("\n## ", 1)[0]
         rules = sections.rules(section)
         for key in keys:
-            row = next((line for line in page.splitlines() if line.startswith(f"| `{key}` |")),
+            row = next((line for line in part.splitlines() if line.startswith(f"| `{key}` |")),
                        None)
             assert row is not None, f"{section}.{key} is not on the page"
             assert scenario_ref._cell(rules[key].allowed) in row

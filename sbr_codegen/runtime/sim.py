@@ -144,6 +144,8 @@ class Prepared:
         The C configuration (pointers into ``arrays``).
     arrays : dict of str to numpy.ndarray or None
         The buffers it points to.
+    plant : object
+        The true plant (:mod:`sbr_codegen.runtime.plants`), kept alive with its context.
     x0 : numpy.ndarray, shape (6,)
         The initial state.
     xa0 : numpy.ndarray, shape (8,)
@@ -154,7 +156,7 @@ class Prepared:
 
     cfg: Cfg
     arrays: dict[str, np.ndarray | None]
-    plant: object  # the true plant (runtime/plants/), kept alive with its context
+    plant: object
     x0: np.ndarray
     xa0: np.ndarray
     P0: np.ndarray

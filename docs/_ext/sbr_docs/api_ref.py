@@ -1,31 +1,32 @@
-"""The API reference pages: one page per public module of the runtime (the modules
-``sbr_codegen.runtime`` lists in ``__all__``, and the package itself), each the module's
-docstring and its public members (autodoc + numpydoc), written at every build so a new
-module gets its page without anyone typing it."""
+"""The API reference pages: one page per module of the runtime, and the packages of lazy
+names, each the module's docstring and its public members (autodoc + numpydoc), written at
+every build so a new module gets its page without anyone typing it."""
 
 from __future__ import annotations
 
 import importlib
+import pkgutil
 from pathlib import Path
 
-#: The packages whose public modules are documented, and the extra modules.
+#: The packages of lazy names, documented by a table of links to where each name is defined.
 PUBLIC = ("sbr_codegen", "sbr_codegen.runtime")
-SUBMODULES = ("sbr_codegen.runtime.scenario.rules", "sbr_codegen.runtime.scenario.sections",
-              "sbr_codegen.runtime.scenario.overlays", "sbr_codegen.runtime.plants.generated")
 
 
 def modules() -> list[str]:
-    """Every module of the API reference, in page order.
+    """Every module of the API reference, in page order: the packages of :data:`PUBLIC`,
+    then every documented module of ``sbr_codegen.runtime`` (found by walking the package,
+    so a new module gets its page and its docstring test without anyone listing it).
 
     Returns
     -------
     list of str
-        The packages of :data:`PUBLIC`, the runtime's public modules, then
-        :data:`SUBMODULES`.
+        Module names.
     """
     runtime = importlib.import_module("sbr_codegen.runtime")
-    listed = sorted(f"sbr_codegen.runtime.{m}" for m in runtime._MODULES)
-    return [*PUBLIC, *listed, *SUBMODULES]
+    found = sorted(m.name for m in pkgutil.walk_packages(runtime.__path__, "sbr_codegen.runtime.")
+                   if not m.name.rsplit(".", 1)[-1].startswith("_"))
+    # a package of data files only (scenarios/) has no docstring and nothing to document
+    return [*PUBLIC, *(m for m in found if importlib.import_module(m).__doc__)]
 
 
 def write(folder: Path) -> list[Path]:

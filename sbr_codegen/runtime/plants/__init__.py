@@ -30,7 +30,18 @@ REGISTRY: tuple[str, ...] = (*MODELS, *ENGINES)
 
 
 def engine_missing(name: str) -> str | None:
-    """Why engine plant ``name`` cannot run here (one line naming the extra), or None."""
+    """Why an engine plant cannot run here.
+
+    Parameters
+    ----------
+    name : str
+        A plant of :data:`REGISTRY`.
+
+    Returns
+    -------
+    str or None
+        One line naming the extra to install, or None if it can run (or is generated).
+    """
     if name == "mujoco":
         from sbr_codegen.runtime.plants import mujoco
 
@@ -39,8 +50,19 @@ def engine_missing(name: str) -> str | None:
 
 
 def steps_per_period(sc: Any) -> int:
-    """Plant steps per controller period: the RK4 substeps of a generated model, or
-    Ts / timestep MuJoCo steps (a whole number by the scenario's rules)."""
+    """Plant steps per controller period.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its plant model, substeps, Ts and ``[mujoco]`` timestep).
+
+    Returns
+    -------
+    int
+        The RK4 substeps of a generated model, or Ts / timestep MuJoCo steps (a whole
+        number by the scenario's rules).
+    """
     if sc.simulation.model == "mujoco":
         from sbr_codegen.runtime.plants import mujoco
 
@@ -49,8 +71,21 @@ def steps_per_period(sc: Any) -> int:
 
 
 def make(sc: Any, p: np.ndarray) -> Any:
-    """The plant of one run of scenario ``sc`` with true parameters ``p``: an object whose
-    ``c`` is the ``sbr_plant`` struct and which keeps its buffers alive."""
+    """The plant of one run.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its ``[simulation] model``).
+    p : numpy.ndarray
+        The plant's true parameters.
+
+    Returns
+    -------
+    object
+        An object whose ``c`` is the ``sbr_plant`` struct the rollout calls and which keeps
+        its buffers alive.
+    """
     if sc.simulation.model in ENGINES:
         from sbr_codegen.runtime.plants import mujoco
 

@@ -30,7 +30,17 @@ class GeneratedCtx(ctypes.Structure):
 
 @dataclass
 class GeneratedPlant:
-    """One run's generated plant: the struct the rollout calls and the buffers it reads."""
+    """One run's generated plant: the struct the rollout calls and the buffers it reads.
+
+    Parameters
+    ----------
+    c : PlantC
+        The ``sbr_plant`` struct.
+    ctx : GeneratedCtx
+        Its context (the RK4 step, p, substeps).
+    p : numpy.ndarray
+        The parameters the context points to.
+    """
 
     c: PlantC
     ctx: GeneratedCtx
@@ -38,7 +48,22 @@ class GeneratedPlant:
 
 
 def plant(model: str, p: np.ndarray, substeps: int) -> GeneratedPlant:
-    """Model ``model``'s RK4 step with parameters ``p``, ``substeps`` steps per period."""
+    """A generated model as the plant of one run.
+
+    Parameters
+    ----------
+    model : str
+        A generated model of the manifest.
+    p : numpy.ndarray
+        Its true parameters.
+    substeps : int
+        RK4 steps per controller period.
+
+    Returns
+    -------
+    GeneratedPlant
+        The plant (its buffers kept alive with it).
+    """
     p = np.ascontiguousarray(p, float)
     ctx = GeneratedCtx(rk4=g.model(model).rk4_step.address, p=p.ctypes.data_as(_P),
                        substeps=substeps)

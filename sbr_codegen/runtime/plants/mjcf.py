@@ -59,7 +59,20 @@ class _Read(dict):
 def unexpressed(p: np.ndarray, settings: Any) -> list[str]:
     """The constants of p that the MJCF does not express and that differ from their nominal
     value (a constant added to the table is one until this writer reads it): the MuJoCo
-    model would silently leave them out, so a scenario with them is refused."""
+    model would silently leave them out, so a scenario with them is refused.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        The parameters.
+    settings : Mujoco
+        The scenario's ``[mujoco]`` settings.
+
+    Returns
+    -------
+    list of str
+        Their names (empty: the MJCF expresses every constant that is set).
+    """
     v = _Read(p)
     _text(v, settings)
     return [n for i, n in enumerate(PARAM_NAMES)
@@ -83,7 +96,20 @@ def _gravity(v: _Read) -> str:
 
 def bodies(p: np.ndarray | _Read, settings: Any) -> dict[str, float]:
     """The rigid-body numbers of the model from p: masses, the COG height L, the body's
-    inertias about its COG (roll, pitch, yaw) and the wheels' (diametral, spin)."""
+    inertias about its COG (roll, pitch, yaw) and the wheels' (diametral, spin).
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        The parameters (or the writer's record of them).
+    settings : Mujoco
+        The scenario's ``[mujoco]`` settings.
+
+    Returns
+    -------
+    dict of str to float
+        The numbers by name (SI units).
+    """
     v = p if isinstance(p, _Read) else _Read(p)
     M_V, M_R, h, L_r, c_R = v["M_V"], v["M_R"], v["h"], v["L_r"], v["c_R"]
     M = M_V + M_R
@@ -98,8 +124,20 @@ def bodies(p: np.ndarray | _Read, settings: Any) -> dict[str, float]:
 
 
 def mjcf(p: np.ndarray, settings: Any) -> str:
-    """The MJCF text of the robot with parameters ``p`` and ``[mujoco]`` settings
-    (ValueError naming any constant it cannot express, :func:`unexpressed`)."""
+    """The MJCF text of the robot.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        The parameters.
+    settings : Mujoco
+        The scenario's ``[mujoco]`` settings.
+
+    Returns
+    -------
+    str
+        The MJCF (ValueError naming any constant it cannot express, :func:`unexpressed`).
+    """
     missing = unexpressed(p, settings)
     if missing:
         raise ValueError(f"the MuJoCo model does not express {', '.join(missing)}")

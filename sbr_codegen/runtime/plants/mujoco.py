@@ -43,7 +43,13 @@ class MujocoModelError(ValueError):
 
 
 def wheel_folder() -> Path | None:
-    """The installed ``mujoco`` package's folder (with libmujoco.so.* and include/), or None."""
+    """The installed ``mujoco`` package's folder.
+
+    Returns
+    -------
+    Path or None
+        The folder with libmujoco.so.* and include/, or None if the package is missing.
+    """
     spec = importlib.util.find_spec("mujoco")
     if spec is None or not spec.submodule_search_locations:
         return None
@@ -59,7 +65,13 @@ def _libmujoco(folder: Path) -> Path | None:
 
 
 def missing() -> str | None:
-    """Why the MuJoCo plant cannot run here (one line), or None if it can."""
+    """Why the MuJoCo plant cannot run here.
+
+    Returns
+    -------
+    str or None
+        One line naming the extra to install, or None if it can run.
+    """
     if wheel_folder() is None:
         return f"the MuJoCo plant needs the mujoco extra: {EXTRA}"
     return None
@@ -67,7 +79,13 @@ def missing() -> str | None:
 
 @cache
 def library() -> ctypes.CDLL:
-    """The compiled MuJoCo plant (built on first use, then cached by its hash)."""
+    """The compiled MuJoCo plant (built on first use, then cached by its hash).
+
+    Returns
+    -------
+    ctypes.CDLL
+        The library (:class:`MujocoMissing` without the extra).
+    """
     folder = wheel_folder()
     if folder is None:
         raise MujocoMissing(missing())
@@ -112,7 +130,14 @@ def library() -> ctypes.CDLL:
 
 
 class Model:
-    """One compiled MuJoCo model (freed when the last run using it is gone)."""
+    """One compiled MuJoCo model (freed when the last run using it is gone).
+
+    Parameters
+    ----------
+    xml, nsub : str and int
+        The MJCF text and the MuJoCo steps per controller period
+        (:class:`MujocoModelError` if MuJoCo refuses the model).
+    """
 
     def __init__(self, xml: str, nsub: int):
         lib = library()
@@ -138,7 +163,18 @@ _models: OrderedDict[tuple[str, int], Model] = OrderedDict()
 
 
 def model(xml: str, nsub: int) -> Model:
-    """The compiled model of ``xml`` (cached: the same text compiles once)."""
+    """The compiled model of ``xml`` (cached: the same text compiles once).
+
+    Parameters
+    ----------
+    xml, nsub : str and int
+        The MJCF text and the MuJoCo steps per controller period.
+
+    Returns
+    -------
+    Model
+        The compiled model.
+    """
     key = (xml, nsub)
     if key in _models:
         _models.move_to_end(key)
@@ -151,14 +187,36 @@ def model(xml: str, nsub: int) -> Model:
 
 @dataclass(eq=False)
 class MujocoPlant:
-    """One run's MuJoCo plant: the sbr_plant struct, its own mjData, the model it steps."""
+    """One run's MuJoCo plant: the sbr_plant struct, its own mjData, the model it steps.
+
+    Parameters
+    ----------
+    c : PlantC
+        The ``sbr_plant`` struct the rollout calls.
+    model : Model
+        The compiled model it steps.
+    ctx : int
+        The address of the run's C context (its mjData).
+    """
 
     c: PlantC
     model: Model
     ctx: int
 
     def reset(self, x0: np.ndarray) -> np.ndarray:
-        """Put the robot at ``x0``; the six states as measured there."""
+        """Put the robot at ``x0``.
+
+        Parameters
+        ----------
+        x0 : numpy.ndarray, shape (6,)
+            The paper's six states.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            The six states as measured there (FloatingPointError if MuJoCo cannot start
+            from it).
+        """
         x0, x = np.ascontiguousarray(x0, float), np.empty(6)
         if self.model._lib.sbr_mj_reset(self.ctx, _ptr(x0), _ptr(x)):
             raise FloatingPointError("MuJoCo could not start from this state")
@@ -167,24 +225,62 @@ class MujocoPlant:
     def derivative(self, x: np.ndarray, u) -> np.ndarray:
         """d/dt of the six measured states at ``x`` (placed on the floor, rolling) with
         ``u`` held: MuJoCo's accelerations read as the paper's (this run's data is
-        overwritten)."""
+        overwritten).
+
+        Parameters
+        ----------
+        x, u : numpy.ndarray, shape (6,), and array_like, shape (2,)
+            The state and the voltages [V].
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            dx/dt.
+        """
         x, u, out = np.ascontiguousarray(x, float), np.ascontiguousarray(u, float), np.empty(6)
         self.model._lib.sbr_mj_derivative(self.ctx, _ptr(x), _ptr(u), _ptr(out))
         return out
 
     def energy(self) -> float:
-        """Kinetic + gravitational energy of the state now [J]."""
+        """Kinetic + gravitational energy of the state now.
+
+        Returns
+        -------
+        float
+            The energy [J].
+        """
         return self.model._lib.sbr_mj_energy(self.ctx)
 
     def step(self, u, d=(0.0, 0.0, 0.0), Ts: float = 0.0) -> tuple[np.ndarray, bool]:
-        """One controller period with ``u`` (and ``d``) held: the measured states, and
-        whether MuJoCo's state went bad."""
+        """One controller period with ``u`` (and ``d``) held.
+
+        Parameters
+        ----------
+        u : array_like, shape (2,)
+            The voltages [V].
+        d : array_like, shape (3,), optional
+            The disturbance forces [N].
+        Ts : float, optional
+            The period [s] (0: the model's).
+
+        Returns
+        -------
+        tuple of numpy.ndarray and bool
+            The measured states after it, and whether MuJoCo's state went bad.
+        """
         u, d = np.ascontiguousarray(u, float), np.ascontiguousarray(d, float)
         x = np.empty(6)
         bad = self.model._lib.sbr_mj_step(self.ctx, None, _ptr(u), _ptr(d), Ts, _ptr(x))
         return x, bool(bad)
 
     def measure(self) -> np.ndarray:
+        """The six states of the robot now, as the paper measures them.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            x.
+        """
         x = np.empty(6)
         self.model._lib.sbr_mj_measure(self.ctx, _ptr(x))
         return x
@@ -205,7 +301,18 @@ def _ptr(a: np.ndarray):
 
 
 def new_run(m: Model) -> MujocoPlant:
-    """A fresh run (its own mjData) of compiled model ``m``."""
+    """A fresh run (its own mjData) of a compiled model.
+
+    Parameters
+    ----------
+    m : Model
+        The model.
+
+    Returns
+    -------
+    MujocoPlant
+        The run's plant.
+    """
     lib = m._lib
     ctx = lib.sbr_mj_run_new(m.ptr)
     step = ctypes.cast(lib.sbr_mj_step, ctypes.c_void_p).value
@@ -214,13 +321,36 @@ def new_run(m: Model) -> MujocoPlant:
 
 
 def steps_per_period(sc: Any) -> int:
-    """MuJoCo steps per controller period: Ts / timestep (a whole number by the
-    scenario's rules)."""
+    """MuJoCo steps per controller period.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its Ts and ``[mujoco]`` timestep.
+
+    Returns
+    -------
+    int
+        Ts / timestep (a whole number by the scenario's rules).
+    """
     return max(1, round(sc.simulation.Ts / sc.mujoco.timestep))
 
 
 def plant(sc: Any, p: np.ndarray) -> MujocoPlant:
-    """The MuJoCo plant of one run of ``sc`` with true parameters ``p``."""
+    """The MuJoCo plant of one run.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its ``[mujoco]`` settings and Ts).
+    p : numpy.ndarray
+        The true parameters.
+
+    Returns
+    -------
+    MujocoPlant
+        The run's plant.
+    """
     return new_run(model(mjcf.mjcf(p, sc.mujoco), steps_per_period(sc)))
 
 
@@ -235,7 +365,24 @@ def linearize(sc: Any, p: np.ndarray, x0: np.ndarray | None = None,
               u0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Continuous-time (A, B) of the MuJoCo twin at ``x0``, ``u0`` (default the upright at
     rest): central differences of :meth:`MujocoPlant.derivative`, the accelerations MuJoCo
-    solves at each placed state (contacts included), in the paper's six states."""
+    solves at each placed state (contacts included), in the paper's six states.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its ``[mujoco]`` settings).
+    p : numpy.ndarray
+        The parameters.
+    x0, u0 : numpy.ndarray, optional
+        The state and the voltages (default the upright at rest, zero volts).
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (6, 6)
+        df/dx.
+    B : numpy.ndarray, shape (6, 2)
+        df/du.
+    """
     x0 = np.zeros(6) if x0 is None else np.asarray(x0, float)
     u0 = np.zeros(2) if u0 is None else np.asarray(u0, float)
     run = plant(sc, p)

@@ -75,6 +75,8 @@ class Scenario:
         The scenario's name (its file's stem).
     case : Case
         ``[case]``.
+    robot : Robot
+        ``[robot]``, the robot's constants that differ from the table's.
     rider : Rider
         ``[rider]``, the true rider.
     gains : Mapping of str to numpy.ndarray
@@ -93,6 +95,8 @@ class Scenario:
         ``[lqr]``.
     limits : Limits
         ``[limits]``.
+    mujoco : Mujoco
+        ``[mujoco]``, the MuJoCo twin's modelling choices.
     paper : Mapping, optional
         ``[paper]``, passed through as data.
     file : str, optional
@@ -171,23 +175,56 @@ class Scenario:
         return out
 
     def robot_overrides(self) -> dict[str, float]:
-        """The robot's constants this scenario sets (``[robot]``), by name."""
+        """The robot's constants this scenario sets.
+
+        Returns
+        -------
+        dict of str to float
+            ``[robot]``'s set keys, by name.
+        """
         return {k: v for k, v in dataclasses.asdict(self.robot).items() if v is not None}
 
     def robot_params(self) -> np.ndarray:
-        """The parameter vector as the controllers and the EKF know it: the robot
-        (``[robot]`` over the table's nominal values) with the nominal rider."""
+        """The parameter vector as the controllers and the EKF know it.
+
+        Returns
+        -------
+        numpy.ndarray
+            The robot (``[robot]`` over the table's nominal values) with the nominal rider.
+        """
         return params(**self.robot_overrides())
 
     def plant_params(self, M_R: float | None = None, L_r: float | None = None) -> np.ndarray:
-        """The plant's parameter vector: the robot with the true rider (or the rider
-        ``M_R``, ``L_r`` given, as a sweep's grid point)."""
+        """The plant's parameter vector: the robot with the true rider.
+
+        Parameters
+        ----------
+        M_R, L_r : float, optional
+            Another rider (a sweep's grid point) instead of ``[rider]``'s.
+
+        Returns
+        -------
+        numpy.ndarray
+            p in PARAM_NAMES order.
+        """
         return params(**self.robot_overrides(), M_R=self.rider.M_R if M_R is None else M_R,
                       L_r=self.rider.L_r if L_r is None else L_r)
 
     def with_robot(self, origin: str | None = None, /, **constants: float) -> Scenario:
-        """A copy with robot constants set by name (e.g. K_m=0.12), each validated by its
-        [robot] rule; ``origin`` names where they come from in a refusal."""
+        """A copy with robot constants set by name, each validated by its ``[robot]`` rule.
+
+        Parameters
+        ----------
+        origin : str, optional
+            Where they come from, for a refusal.
+        **constants : float
+            Values by name (e.g. ``K_m=0.12``).
+
+        Returns
+        -------
+        Scenario
+            The copy.
+        """
         where = self.source if origin is None else f"{self.source} with {origin}"
         values = {k: checked(where, "robot", k, v) for k, v in constants.items()}
         return dataclasses.replace(self, robot=dataclasses.replace(self.robot, **values))
