@@ -18,7 +18,7 @@ Bodies (MuJoCo frame: x forward, y left, z up; the body frame's origin is the ax
   with L_r -> 0 but M_R > 0 would break it on its own.
 - ``wheel_left`` / ``wheel_right``: uniform discs (M_W, R) on hinges about +y at y = +-D/2:
   spin inertia M_W R^2 / 2 (Eq 23), diametral M_W R^2 / 4 (a thin disc). Their geoms are
-  the only ones that touch the floor (the fall criterion, |theta_p| >= pi/2, is the
+  the only ones that touch the floor (the fall criterion, abs(theta_p) >= pi/2, is the
   generated plants'; a chassis-floor contact would stop a fall earlier).
 - Motors (Eqs 28-31, 43-47, L_i = 0): ``<general>`` actuators on the hinges, torque
   (K_m / r) v - (K_m K_e / r + K_f) omega with omega the hinge speed (the wheel relative
