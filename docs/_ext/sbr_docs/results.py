@@ -114,14 +114,14 @@ def refresh_calibration() -> None:
     """Run `sbr-codegen calibrate` into ``docs/data/calibration/`` and write its provenance
     (``make docs-calibration``)."""
     date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    load = os.getloadavg()[0]
+    load, code = os.getloadavg()[0], commit()  # before the run rewrites the tracked outputs
     t0, usage = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run([sys.executable, "-m", "sbr_codegen", "calibrate", "--out",
                     str(CALIBRATION)], cwd=ROOT, check=True)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime + after.ru_stime - usage.ru_utime - usage.ru_stime
     info = {"command": "sbr-codegen calibrate --out docs/data/calibration", "date": date,
-            "commit": commit(), "machine": machine(), "load_average_at_start": round(load, 2),
+            "commit": code, "machine": machine(), "load_average_at_start": round(load, 2),
             "wall_seconds": round(time.perf_counter() - t0, 1), "cpu_seconds": round(cpu, 1)}
     (CALIBRATION / "provenance.json").write_text(json.dumps(info, indent=1) + "\n",
                                                  encoding="utf-8")
