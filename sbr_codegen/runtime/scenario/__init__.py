@@ -2,10 +2,11 @@
 optional overlay of it and a case or scenario file.
 
 Three concerns, one module each: :mod:`.rules` (how a key is validated, the one-line
-:class:`ScenarioError`), :mod:`.sections` (one frozen dataclass per section, whose fields
-carry their rules: the schema is read off them) and :mod:`.overlays` (reading and layering
-the files; the case files are discovered). This module holds the scenario itself and the
-rules between keys (:func:`consistent`: the duration and Ts, the yaw reference and Ts).
+:class:`~sbr_codegen.runtime.scenario.rules.ScenarioError`), :mod:`.sections` (one frozen
+dataclass per section, whose fields carry their rules: the schema is read off them) and
+:mod:`.overlays` (reading and layering the files; the case files are discovered). This
+module holds the scenario itself and the rules between keys (:func:`consistent`: the
+duration and Ts, the yaw reference and Ts).
 
 Keys are unique across sections, so ``Scenario.with_changes(duration=2.0, M_R=250.0)``
 changes any setting by name and re-validates it. The work a scenario asks for is checked
@@ -64,13 +65,49 @@ __all__ = ["KEY_SECTION", "SECTIONS", "Rule", "Scenario", "ScenarioError", "case
 class Scenario:
     """A validated scenario: one attribute per section (``sc.simulation.Ts``), the set gains
     per controller, and ``paper``, the case file's ``[paper]`` table passed through as data
-    (what the article reports for this case; read by :mod:`sbr_codegen.studies.claims`)."""
+    (what the article reports for this case; read by :mod:`sbr_codegen.studies.claims`).
+    Made by :func:`load` and :func:`load_case`; the sections' keys are those of the
+    scenario reference.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (its file's stem).
+    case : Case
+        ``[case]``.
+    robot : Robot
+        ``[robot]``, the robot's constants that differ from the table's.
+    rider : Rider
+        ``[rider]``, the true rider.
+    gains : Mapping of str to numpy.ndarray
+        Controller -> its set gains (SMC: K_theta, a_theta, K_delta, a_delta).
+    simulation : Simulation
+        ``[simulation]``.
+    initial : Initial
+        ``[initial]``.
+    reference : Reference
+        ``[reference]``.
+    ekf : Ekf
+        ``[ekf]``.
+    realism : Realism
+        ``[realism]``.
+    lqr : Lqr
+        ``[lqr]``.
+    limits : Limits
+        ``[limits]``.
+    mujoco : Mujoco
+        ``[mujoco]``, the MuJoCo twin's modelling choices.
+    paper : Mapping, optional
+        ``[paper]``, passed through as data.
+    file : str, optional
+        The file name it was read from, for refusals.
+    """
 
     name: str
     case: Case
     robot: Robot
     rider: Rider
-    gains: Mapping[str, np.ndarray]  # controller -> its set gains (SMC: K_theta, a_theta, ...)
+    gains: Mapping[str, np.ndarray]
     simulation: Simulation
     initial: Initial
     reference: Reference
@@ -80,7 +117,7 @@ class Scenario:
     limits: Limits
     mujoco: Mujoco
     paper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    file: str = ""  # the file name it was read from, for refusals
+    file: str = ""
 
     @property
     def source(self) -> str:
@@ -95,19 +132,35 @@ class Scenario:
 
     @property
     def title(self) -> str:
+        """The case's title, else the scenario's name."""
         return self.case.title or self.name
 
     @property
     def x0(self) -> np.ndarray:
+        """The initial state, shape (6,), in STATE_NAMES order."""
         return np.array([getattr(self.initial, k) for k in STATE_NAMES], dtype=float)
 
     @property
     def n_steps(self) -> int:
+        """The controller periods of a run, round(duration / Ts)."""
         return int(round(self.simulation.duration / self.simulation.Ts))
 
     def with_changes(self, origin: str | None = None, /, **changes: Any) -> Scenario:
-        """A copy with settings replaced by key (e.g. duration, M_R, R), re-validated;
-        ``origin`` names where the changes come from in a refusal (e.g. "--duration 5")."""
+        """A copy with settings replaced by key, re-validated.
+
+        Parameters
+        ----------
+        origin : str, optional
+            Where the changes come from, for a refusal (e.g. "--duration 5").
+        **changes : object
+            New values by key (unique across sections: ``duration=2.0``, ``M_R=250.0``,
+            ``R=...``).
+
+        Returns
+        -------
+        Scenario
+            The copy (ScenarioError, one line, for an unknown key or a value not allowed).
+        """
         where = self.source if origin is None else f"{self.source} with {origin}"
         by_section: dict[str, dict[str, Any]] = {}
         for key, value in changes.items():
@@ -122,29 +175,75 @@ class Scenario:
         return out
 
     def robot_overrides(self) -> dict[str, float]:
-        """The robot's constants this scenario sets (``[robot]``), by name."""
+        """The robot's constants this scenario sets.
+
+        Returns
+        -------
+        dict of str to float
+            ``[robot]``'s set keys, by name.
+        """
         return {k: v for k, v in dataclasses.asdict(self.robot).items() if v is not None}
 
     def robot_params(self) -> np.ndarray:
-        """The parameter vector as the controllers and the EKF know it: the robot
-        (``[robot]`` over the table's nominal values) with the nominal rider."""
+        """The parameter vector as the controllers and the EKF know it.
+
+        Returns
+        -------
+        numpy.ndarray
+            The robot (``[robot]`` over the table's nominal values) with the nominal rider.
+        """
         return params(**self.robot_overrides())
 
     def plant_params(self, M_R: float | None = None, L_r: float | None = None) -> np.ndarray:
-        """The plant's parameter vector: the robot with the true rider (or the rider
-        ``M_R``, ``L_r`` given, as a sweep's grid point)."""
+        """The plant's parameter vector: the robot with the true rider.
+
+        Parameters
+        ----------
+        M_R, L_r : float, optional
+            Another rider (a sweep's grid point) instead of ``[rider]``'s.
+
+        Returns
+        -------
+        numpy.ndarray
+            p in PARAM_NAMES order.
+        """
         return params(**self.robot_overrides(), M_R=self.rider.M_R if M_R is None else M_R,
                       L_r=self.rider.L_r if L_r is None else L_r)
 
     def with_robot(self, origin: str | None = None, /, **constants: float) -> Scenario:
-        """A copy with robot constants set by name (e.g. K_m=0.12), each validated by its
-        [robot] rule; ``origin`` names where they come from in a refusal."""
+        """A copy with robot constants set by name, each validated by its ``[robot]`` rule.
+
+        Parameters
+        ----------
+        origin : str, optional
+            Where they come from, for a refusal.
+        **constants : float
+            Values by name (e.g. ``K_m=0.12``).
+
+        Returns
+        -------
+        Scenario
+            The copy.
+        """
         where = self.source if origin is None else f"{self.source} with {origin}"
         values = {k: checked(where, "robot", k, v) for k, v in constants.items()}
         return dataclasses.replace(self, robot=dataclasses.replace(self.robot, **values))
 
     def with_gains(self, controller: str, gains: np.ndarray) -> Scenario:
-        """A copy with one controller's set gains replaced (each > 0)."""
+        """A copy with one controller's set gains replaced.
+
+        Parameters
+        ----------
+        controller : str
+            A controller whose gains are set.
+        gains : numpy.ndarray
+            Its gains in the law's order, each > 0.
+
+        Returns
+        -------
+        Scenario
+            The copy (ScenarioError, one line, for gains not allowed).
+        """
         g = np.asarray(gains, dtype=float)
         n = len(REGISTRY[controller].gain_names)
         if g.shape != (n,) or not (np.isfinite(g).all() and (g > 0).all()):
@@ -155,7 +254,15 @@ class Scenario:
 
 def consistent(fname: str, sc: Scenario) -> None:
     """Rules between keys: at least one sampling period, a yaw reference Ts can sample
-    (below the Nyquist frequency 1/(2 Ts)) whose derivatives are finite numbers."""
+    (below the Nyquist frequency 1/(2 Ts)) whose derivatives are finite numbers.
+
+    Parameters
+    ----------
+    fname : str
+        The file, for refusals.
+    sc : Scenario
+        The scenario (ScenarioError, one line, if a rule fails).
+    """
     sim, ref = sc.simulation, sc.reference
     if sim.duration < sim.Ts:  # so n_steps = round(duration / Ts) >= 1
         raise ScenarioError(f"{fname}: simulation.duration = {sim.duration:g} s is not allowed "
@@ -240,7 +347,8 @@ def load(path: Path | str | Any, defaults: Path | None = None) -> Scenario:
 
 
 def load_case(n: int, defaults: Path | None = None) -> Scenario:
-    """A case shipped with the package (the paper's 1-7, :func:`case_numbers`).
+    """A case shipped with the package (the paper's 1-7,
+    :func:`~sbr_codegen.runtime.scenario.overlays.case_numbers`).
 
     Parameters
     ----------
