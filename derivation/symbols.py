@@ -67,6 +67,10 @@ TABLE: tuple[Constant, ...] = (
     _c("c_R", 0.55, "1", "0.55", "rider COG height as a fraction of L_r (Eq 27)"),
     _c0("M_R", 80.0, "kg", "M_R", "rider mass (nominal; estimated by the EKF)"),
     _c0("L_r", 1.8, "m", "L_r", "rider height (nominal; estimated by the EKF)"),
+    # Not in the table of the paper, whose Section 2 places the IMU "in the center of robot's
+    # chassis": half the chassis height h above the axle (0.515 m), along the chassis axis.
+    # Only a sensor set that reads an accelerometer uses it (derivation/sensors/).
+    _c("h_imu", 0.515, "m", "-", "height of the IMU above the axle, along the chassis axis"),
 )
 
 # Structural constant: the armature inductance. The derivation takes L_i = 0 (Eq 43,

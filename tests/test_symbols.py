@@ -13,7 +13,7 @@ PAPER = {"R": (0.2, "m"), "D": (0.48, "m"), "g": (9.8, "m/s^2"), "M_W": (3.0, "k
          "r": (1.0, "ohm"), "c_R": (0.55, "1"), "M_R": (80.0, "kg"), "L_r": (1.8, "m")}
 #: constants beyond the paper's nomenclature: name -> (nominal, unit); the nominal value is
 #: the paper's situation (alpha_slope: its flat floor), the paper symbol "-".
-BEYOND = {"alpha_slope": (0.0, "rad")}
+BEYOND = {"alpha_slope": (0.0, "rad"), "h_imu": (0.515, "m")}
 #: constants that may be zero: no rider, no friction; and of either sign: a slope
 MAY_BE_ZERO = {"K_f", "M_R", "L_r"}
 EITHER_SIGN = {"alpha_slope"}
@@ -24,6 +24,12 @@ def test_table_is_the_papers_nomenclature():
     assert all(c.meaning and c.paper for c in S.TABLE)
     assert [c.name for c in S.TABLE if c.paper == "-"] == list(BEYOND)
     assert S.NOMINAL == {n: v for n, (v, _) in (PAPER | BEYOND).items()}
+
+
+def test_the_imu_sits_at_the_centre_of_the_chassis():
+    """Section 2: "An inertial measurement unit (IMU) is embedded in the center of robot's
+    chassis": half the chassis height above the axle."""
+    assert S.NOMINAL["h_imu"] == S.NOMINAL["h"] / 2
 
 
 @pytest.mark.parametrize("c", S.TABLE, ids=lambda c: c.name)
@@ -45,7 +51,7 @@ def test_lookups():
     with pytest.raises(KeyError) as err:
         S.constant("J_w")
     assert err.value.args[0] == ("unknown constant 'J_w'; known: R, D, g, alpha_slope, M_W, "
-                                 "M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r")
+                                 "M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r, h_imu")
     assert S.names(S.STATE) == ("theta_p", "theta_p_dot", "x_wm", "x_wm_dot", "delta",
                                 "delta_dot")
     assert S.nominal_subs() == {S.constant(n).symbol: v for n, (v, _) in

@@ -25,6 +25,7 @@ import sympy as sp
 
 from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
+from sbr_codegen.codegen import sensor_functions as SF
 from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import MODELS, ModelSource, geometry, wheel_voltages
 from sbr_codegen.derivation import controllers, sensors
@@ -46,7 +47,8 @@ def source_path(rel: str) -> Path:
 def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
     for rel in model.sources + ("sbr_codegen/codegen/functions.py",
-                                "sbr_codegen/codegen/measurement_update.py"):
+                                "sbr_codegen/codegen/measurement_update.py",
+                                "sbr_codegen/codegen/sensor_functions.py"):
         h.update(rel.encode() + b"\0" + source_path(rel).read_bytes())
     return h.hexdigest()
 
@@ -70,6 +72,9 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
                   for name, law in controllers.laws().items()]
         funcs.extend(F.ekf_functions(model.prefix, plant))
         funcs.append(F.geometry_function(model.prefix, geometry()))
+        for name, sset in sensors.sets().items():
+            if not sset.is_full_state:
+                funcs += SF.sensor_functions(model.prefix, plant, name, sset)
     return funcs
 
 
@@ -83,12 +88,21 @@ def controller_entry(prefix: str, name: str, law: controllers.ControlLaw) -> dic
 
 def sensor_entry(prefix: str, name: str, sensor_set: sensors.SensorSet) -> dict:
     """What the runtime needs to know of one sensor set (read by runtime/sensors.py): its
-    channels in order, their units and the generated EKF update that reads them."""
-    if sensor_set.selected_states != tuple(range(len(S.STATE))):
-        raise ValueError(f"sensor set {name}: the generated EKF update measures every state "
-                         "in STATE order (y = x); this set's channels are not that")
+    channels in order, their units, kinds, meanings and MuJoCo elements, its bias states
+    and the generated functions that read it (the full-state ``ekf_update`` for y = x)."""
+    if sensor_set.is_full_state:
+        functions = {"update": f"{prefix}_ekf_update"}
+    else:
+        functions = {k.replace(f"_{name}", "", 1): f"{prefix}_{k}"
+                     for k in SF.signatures(name, sensor_set)}
     return {"channels": [c.name for c in sensor_set.channels],
-            "units": [c.unit for c in sensor_set.channels], "update": f"{prefix}_ekf_update",
+            "units": [c.unit for c in sensor_set.channels],
+            "kinds": [c.kind for c in sensor_set.channels],
+            "meanings": [c.meaning for c in sensor_set.channels],
+            "elements": [list(c.element) if c.element else None for c in sensor_set.channels],
+            "biases": [{"name": b.symbol.name, "channel": b.channel, "meaning": b.meaning}
+                       for b in sensor_set.biases],
+            "full_state": sensor_set.is_full_state, "functions": functions,
             "source": f"derivation/sensors/{name}.py"}
 
 
@@ -111,7 +125,8 @@ def manifest(models: list[ModelSource]) -> dict:
         "units": [c.unit for c in S.TABLE],
         "param_signs": ["positive" if c.symbol.is_positive else "nonnegative" for c in S.TABLE],
         "signatures": {k: {"args": [list(a) for a in v[0]], "outs": [list(o) for o in v[1]]}
-                       for k, v in F.signatures(laws).items()},
+                       for k, v in {**F.signatures(laws),
+                                    **SF.set_signatures(sensors.sets())}.items()},
         "controllers": {n: controller_entry(paper.prefix, n, law) for n, law in laws.items()},
         "sensors": {n: sensor_entry(paper.prefix, n, s) for n, s in sensors.sets().items()},
         "models": {},
@@ -146,7 +161,8 @@ def emit_model(model: ModelSource, out: Path) -> list[str]:
         comment = "/*\n" + "".join(f" * {line}\n" for line in head) + " */\n"
         for ext in ("c", "h"):
             body = (Path(tmp) / f"{model.prefix}.{ext}").read_text()
-            extra = describe(model.prefix, funcs, body, laws) if ext == "h" else ""
+            extra = describe(model.prefix, funcs, body, laws,
+                             sensors.sets() if model.controller else {}) if ext == "h" else ""
             atomic.write_text(out / f"{model.prefix}.{ext}", comment + extra + body)
     return [f.name() for f in funcs]
 

@@ -14,8 +14,10 @@ import re
 import casadi as ca
 
 from sbr_codegen.codegen.functions import signatures
+from sbr_codegen.codegen.sensor_functions import set_signatures
 from sbr_codegen.derivation import symbols as S
 from sbr_codegen.derivation.controllers import ControlLaw
+from sbr_codegen.derivation.sensors import SensorSet
 
 #: Vectors whose entries have names, by the argument names that carry them.
 _ENTRIES: dict[str, tuple[str, ...]] = {
@@ -36,9 +38,24 @@ def _shape(rows: int, cols: int) -> str:
     return f"[{rows}]" if cols == 1 else f"[{rows}x{cols}, column-major]"
 
 
-def _function_doc(full_name: str, short: str, laws: dict[str, ControlLaw]) -> list[str]:
-    args, outs = signatures(laws)[short]
-    own = {"gains": S.names(laws[short].gains)} if short in laws else {}
+def _sensor_entries(short: str, sets: dict[str, SensorSet]) -> dict[str, tuple[str, ...]]:
+    """The named entries of a sensor set's function (its channels, its longer xa)."""
+    for name, sset in sets.items():
+        if short.endswith((f"_{name}", f"_{name}_bias")):
+            z = tuple(c.name for c in sset.channels)
+            xa = S.names(S.STATE + S.ESTIMATED) + (
+                S.names(sset.bias_symbols) if short.endswith("_bias") or
+                short.startswith("measure_") else ())
+            return {"z": z, "r_meas": z, "valid": z, "innovation": z, "xa": xa,
+                    "xa_pred": xa, "x_dot": S.names(S.STATE_DOT)}
+    return {}
+
+
+def _function_doc(full_name: str, short: str, laws: dict[str, ControlLaw],
+                  sets: dict[str, SensorSet]) -> list[str]:
+    args, outs = {**signatures(laws), **set_signatures(sets)}[short]
+    own = {"gains": S.names(laws[short].gains)} if short in laws else \
+        _sensor_entries(short, sets)
     lines = [f" * int {full_name}(const casadi_real **arg, casadi_real **res, "
              "casadi_int *iw, casadi_real *w, int mem)"]
     for label, items in (("arg", args), ("res", outs)):
@@ -49,11 +66,29 @@ def _function_doc(full_name: str, short: str, laws: dict[str, ControlLaw]) -> li
     return lines
 
 
+def _sensor_defines(up: str, sets: dict[str, SensorSet]) -> list[str]:
+    """Each sensor set's channel count and channel indices, its bias states' indices in
+    its longer xa, and the largest of each (the rollout's buffers)."""
+    lines = ["/* Sensor sets (derivation/sensors/): channels z, bias states appended to xa. */"]
+    for name, sset in sets.items():
+        lines.append(f"#define {up}_NZ_{name.upper()} {len(sset.channels)}")
+        lines += [f"#define {up}_Z_{name.upper()}_{c.name} {i}"
+                  for i, c in enumerate(sset.channels)]
+        lines.append(f"#define {up}_NB_{name.upper()} {len(sset.biases)}")
+        lines += [f"#define {up}_XA_{name.upper()}_{b.symbol.name} {len(S.STATE) + len(S.ESTIMATED) + k}"
+                  for k, b in enumerate(sset.biases)]
+    lines.append(f"#define {up}_MAX_NZ {max(len(s.channels) for s in sets.values())}")
+    lines.append(f"#define {up}_MAX_NXA "
+                 f"{len(S.STATE) + len(S.ESTIMATED) + max(len(s.biases) for s in sets.values())}")
+    return lines
+
+
 def describe(prefix: str, funcs: list[ca.Function], casadi_header: str,
-             laws: dict[str, ControlLaw]) -> str:
+             laws: dict[str, ControlLaw], sets: dict[str, SensorSet] | None = None) -> str:
     """The C text inserted after the DO NOT EDIT comment of ``<prefix>.h``
     (``casadi_header`` is the header CasADi wrote, checked for work-memory needs;
-    ``laws`` the control laws among ``funcs``)."""
+    ``laws`` the control laws among ``funcs``, ``sets`` the sensor sets)."""
+    sets = sets or {}
     busy = re.findall(r"#define (\w+)_SZ_I?W ([1-9]\d*)", casadi_header)
     if busy:  # rollout.c and the compiled face pass no work memory
         raise ValueError(f"generated functions need work memory: {busy}")
@@ -75,10 +110,12 @@ def describe(prefix: str, funcs: list[ca.Function], casadi_header: str,
                   f"#define {up}_NDIAG 2"]
         lines += [f"#define {up}_{n.upper()}_NGAINS {len(law.gains)}" for n, law in laws.items()]
         lines.append(f"#define {up}_MAX_NGAINS {max(len(law.gains) for law in laws.values())}")
+    if sets:
+        lines += _sensor_defines(up, sets)
     lines += ["#endif", "", "/* Functions (all take arguments in the order x, u, p, d, then "
               "extras; iw and w may be NULL:", " * every function needs no work memory)."]
     for f in funcs:
         lines.append(" *")
-        lines += _function_doc(f.name(), f.name().removeprefix(prefix + "_"), laws)
+        lines += _function_doc(f.name(), f.name().removeprefix(prefix + "_"), laws, sets)
     lines.append(" */")
     return "\n".join(lines) + "\n"

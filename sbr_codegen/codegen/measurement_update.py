@@ -114,8 +114,8 @@ def joseph_update(xa: ca.SX, P: ca.SX, z: ca.SX, meas: Measurement,
     return xa + K @ innovation, P_new, innovation
 
 
-def sequential_update(xa: ca.SX, P: ca.SX, z: ca.SX, meas: Measurement,
-                      r: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+def sequential_update(xa: ca.SX, P: ca.SX, z: ca.SX, meas: Measurement, r: ca.SX,
+                      valid: ca.SX | None = None) -> tuple[ca.SX, ca.SX, ca.SX]:
     """The update for R = diag(r), channel by channel (see the module docstring).
 
     Parameters
@@ -124,11 +124,14 @@ def sequential_update(xa: ca.SX, P: ca.SX, z: ca.SX, meas: Measurement,
     z : the measurement (m x 1).
     meas : h and H at the prediction.
     r : the variances of the m channels (m x 1, > 0).
+    valid : optional m x 1 of 0 or 1: a channel whose entry is 0 is skipped (a dropped
+        sample: its gain is zero, so the estimate and the covariance pass through it
+        unchanged, exactly; its innovation is reported as 0). Its z must still be finite.
 
     Returns
     -------
     (xa_new, P_new, innovation), equal in exact arithmetic to :func:`joseph_update` with
-    R = diag(r); innovation = z - h.
+    R = diag(r) (over the valid channels); innovation = z - h.
     """
     n = P.shape[0]
     innovation = z - meas.h
@@ -138,19 +141,26 @@ def sequential_update(xa: ca.SX, P: ca.SX, z: ca.SX, meas: Measurement,
         row = [meas.H[i, b] for b in range(n)]  # structural zeros and ones simplify away
         c = [sum(Pc[a][b] * row[b] for b in range(n)) for a in range(n)]  # P H_i^T
         s = sum(row[a] * c[a] for a in range(n)) + r[i]
-        k = [c[a] / s for a in range(n)]
+        on = None if valid is None else valid[i]
+        k = [c[a] / s if on is None else on * (c[a] / s) for a in range(n)]
         nu = innovation[i] - sum(row[b] * dx[b] for b in range(n))
-        Pc = _channel_covariance(Pc, c, k, r[i], meas.selected_entry(i), row)
+        Pc = _channel_covariance(Pc, c, k, r[i], meas.selected_entry(i), row, on)
         dx = [dx[a] + k[a] * nu for a in range(n)]
     P_new = ca.vertcat(*[ca.horzcat(*Pc[a]) for a in range(n)])
+    if valid is not None:
+        innovation = ca.vertcat(*[valid[i] * innovation[i] for i in range(z.shape[0])])
     return xa + ca.vertcat(*dx), P_new, innovation
 
 
 def _channel_covariance(P: list[list[ca.SX]], c: list[ca.SX], k: list[ca.SX], r: ca.SX,
-                        j: int | None, row: list[ca.SX]) -> list[list[ca.SX]]:
+                        j: int | None, row: list[ca.SX],
+                        on: ca.SX | None = None) -> list[list[ca.SX]]:
     """One channel's Joseph update of P (nested lists, symmetric), from its upper
     triangle: closed form for a selection of entry ``j``, the product form otherwise
-    (module docstring)."""
+    (module docstring). ``on`` (0 or 1) masks the channel: ``k`` is then already zero, which
+    leaves every entry of the product form and the entries P_ab - k_a c_b of the closed
+    form at P_ab exactly; the closed form's row j (r k, true for the optimal k only) is
+    selected between r k and P."""
     n = len(c)
     upper: dict[tuple[int, int], ca.SX] = {}
     if j is None:
@@ -162,5 +172,9 @@ def _channel_covariance(P: list[list[ca.SX]], c: list[ca.SX], k: list[ca.SX], r:
     else:
         for a in range(n):
             for b in range(a, n):
-                upper[a, b] = r * k[b if a == j else a] if j in (a, b) else P[a][b] - k[a] * c[b]
+                if j not in (a, b):
+                    upper[a, b] = P[a][b] - k[a] * c[b]
+                    continue
+                measured = r * k[b if a == j else a]
+                upper[a, b] = measured if on is None else ca.if_else(on, measured, P[a][b])
     return [[upper[min(a, b), max(a, b)] for b in range(n)] for a in range(n)]

@@ -121,10 +121,17 @@ def render(folder: Path | None = None) -> str:
         out.append("")
     sensors = manifest.get("sensors", {})
     if sensors:
-        out += ["## Sensor sets", "", "| set | channels | units | EKF update |",
-                "|---|---|---|---|"]
+        out += ["## Sensor sets", "", "| set | channel | unit | kind | MuJoCo element | "
+                "axis and sign |", "|---|---|---|---|---|---|"]
         for name, s in sensors.items():
-            out.append(f"| `{name}` | {', '.join(s['channels'])} | {', '.join(s['units'])} | "
-                       f"`{s['update']}` |")
+            for c, u, k, el, meaning in zip(s["channels"], s["units"], s["kinds"],
+                                            s["elements"], s["meanings"], strict=True):
+                element = f"`{el[0]}` {el[1]}" if el else "(the six states)"
+                out.append(f"| `{name}` | `{c}` | {u} | {k} | {element} | {meaning or c} |")
+        out += ["", "| set | bias states | generated functions |", "|---|---|---|"]
+        for name, s in sensors.items():
+            biases = ", ".join(f"`{b['name']}` (on `{b['channel']}`)" for b in s["biases"])
+            funcs = ", ".join(f"`{f}`" for f in s["functions"].values())
+            out.append(f"| `{name}` | {biases or 'none'} | {funcs} |")
         out.append("")
     return "\n".join(out)
