@@ -27,7 +27,13 @@ from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen import sensor_functions as SF
 from sbr_codegen.codegen.header import describe
-from sbr_codegen.codegen.models import MODELS, ModelSource, geometry, wheel_voltages
+from sbr_codegen.codegen.models import (
+    MODELS,
+    ModelSource,
+    geometry,
+    wheel_speeds,
+    wheel_voltages,
+)
 from sbr_codegen.derivation import controllers, sensors
 from sbr_codegen.derivation import symbols as S
 
@@ -72,6 +78,7 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
                   for name, law in controllers.laws().items()]
         funcs.extend(F.ekf_functions(model.prefix, plant))
         funcs.append(F.geometry_function(model.prefix, geometry()))
+        funcs.append(F.wheel_speeds_function(model.prefix, wheel_speeds()))
         for name, sset in sensors.sets().items():
             if not sset.is_full_state:
                 funcs += SF.sensor_functions(model.prefix, plant, name, sset)

@@ -14,6 +14,7 @@ Functions (the shapes are in :data:`SIGNATURES`):
 - ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, exact Jacobian
 - ekf_update(xa_pred, P_pred, y, R_meas) -> (xa, P, innovation)  Joseph form, y = x
 - geometry(p) -> (M, L, J_r, J)                          Eqs 24, 26, 27 (rider effect, Fig 28)
+- wheel_speeds(x, p) -> (omega_l, omega_r)               Eqs 14-15, 21: wheel-chassis speeds
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, i
                     (("xa_pred", NXA, 1), ("P_pred", NXA, NXA))),
     "geometry": ((("p", NP, 1),),
                  (("M", 1, 1), ("L", 1, 1), ("J_r", 1, 1), ("J", 1, 1))),
+    "wheel_speeds": ((("x", NX, 1), ("p", NP, 1)), (("omega_l", 1, 1), ("omega_r", 1, 1))),
     "ekf_update": ((("xa_pred", NXA, 1), ("P_pred", NXA, NXA), ("y", NX, 1),
                     ("R_meas", NX, NX)),
                    (("xa", NXA, 1), ("P", NXA, NXA), ("innovation", NX, 1))),
@@ -260,3 +262,12 @@ def geometry_function(prefix: str, quantities: dict[str, sp.Expr]) -> ca.Functio
     tr = Translator(bind(S.PARAMS, p))
     names = [o for o, _, _ in SIGNATURES["geometry"][1]]
     return _function(prefix, "geometry", [p], [tr(quantities[n]) for n in names])
+
+
+def wheel_speeds_function(prefix: str, speeds: dict[str, sp.Expr]) -> ca.Function:
+    """Each wheel's speed relative to the chassis (what its motor turns), from x and p:
+    ``speeds`` are omega_l, omega_r in the state and the constants (Eqs 14-15, 21)."""
+    x, p = _args(SIGNATURES["wheel_speeds"])
+    tr = Translator({**bind(S.STATE, x), **bind(S.PARAMS, p)})
+    return _function(prefix, "wheel_speeds", [x, p], [tr(speeds[n]) for n in
+                                                      ("omega_l", "omega_r")])

@@ -111,6 +111,16 @@ MODELS: dict[str, ModelSource] = {
 }
 
 
+def wheel_speeds() -> dict[str, sp.Expr]:
+    """Each wheel's speed relative to the chassis, x_W_dot / R - theta_p_dot (Eqs 14-15
+    with x_WL, x_WR of Eq 21 differentiated), in the state and the constants."""
+    from sbr_codegen.derivation import newton as n
+    from sbr_codegen.derivation import symbols as S
+
+    return {k: n.to_state(w.diff(S.t)) / S.R - S.theta_p_dot
+            for k, w in (("omega_l", n.WHEEL_L), ("omega_r", n.WHEEL_R))}
+
+
 def geometry() -> dict[str, sp.Expr]:
     """The paper's derived rider quantities in table constants (Eqs 24, 26, 27)."""
     from sbr_codegen.derivation import newton as n

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from sbr_codegen.runtime import plants
 from sbr_codegen.runtime.scenario import Limits, Scenario, ScenarioError
+from sbr_codegen.runtime.sensors import sensor_set
 
 #: One controller period without the plant (SMC, EKF, driver) and one plant RK4 step on
 #: one core, from `sbr-codegen bench` (2.04 µs per period with 4 substeps of 169 ns):
@@ -96,13 +97,19 @@ def signal_bytes(sc: Scenario) -> float:
     -------
     float
         Bytes: the reference (6 doubles a period), the noise (6) and the disturbances (3)
-        when they are on.
+        when they are on, a sensor set's offsets (a double per channel).
     """
     r = sc.realism
     noise = any(r.noise_std)
     dist = any((r.disturbance_f_dp, r.disturbance_f_dl, r.disturbance_f_dr)) and \
         r.disturbance_duration > 0
-    return periods(sc) * 8.0 * (6 + 6 * noise + 3 * dist)
+    return periods(sc) * 8.0 * (6 + 6 * noise + 3 * dist + _channels(sc))
+
+
+def _channels(sc: Scenario) -> int:
+    """A sensor set's channels (0 for the full state, whose reading is the state)."""
+    s = sensor_set(sc.sensors.sensor_set)
+    return 0 if s.full_state else len(s.channels)
 
 
 def runs(sc: Scenario, n_runs: int, kept: int = 0, what: str | None = None) -> Work:
@@ -130,8 +137,9 @@ def runs(sc: Scenario, n_runs: int, kept: int = 0, what: str | None = None) -> W
     what = what or (f"{n_runs} run{'s' * (n_runs != 1)} of simulation.duration = "
                     f"{sim.duration:g} s at Ts = {sim.Ts:g} s ({_count(n)} periods, "
                     f"{plant} + {sim.ekf_substeps} substeps)")
+    kept_per_step = KEPT_BYTES_PER_STEP + 3 * 8.0 * 2 * _channels(sc)  # + z and xhat
     return Work(what, n, n * rk4, n * n_runs, n * rk4 * n_runs,
-                signal_bytes(sc) + kept * n * KEPT_BYTES_PER_STEP)
+                signal_bytes(sc) + kept * n * kept_per_step)
 
 
 def grid(sc: Scenario, n_points: int, what: str) -> Work:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import limits, lqr, plants
+from sbr_codegen.runtime import limits, lqr, plants, sensing
 from sbr_codegen.runtime.controllers import controller as controller_named
 from sbr_codegen.runtime.plants.generated import PlantC
 from sbr_codegen.runtime.scenario import Scenario
@@ -41,7 +41,9 @@ class Cfg(ctypes.Structure):
                 ("settle_band", ctypes.c_double), ("skip", ctypes.c_double),
                 ("p_ctrl", _P), ("gains", _P), ("Q", _P), ("R", _P),
                 ("ref", _P), ("dist", _P), ("noise", _P),
-                ("schedule", ctypes.POINTER(lqr.Schedule))]
+                ("schedule", ctypes.POINTER(lqr.Schedule)),
+                ("sensing", ctypes.POINTER(sensing.SensingC)),
+                ("actuators", ctypes.POINTER(sensing.ActuatorsC))]
 
 
 class Summary(ctypes.Structure):
@@ -49,7 +51,7 @@ class Summary(ctypes.Structure):
 
     _fields_ = [(name, ctypes.c_double) for name in (
         "steps_done", "fell", "last_outside_band", "max_abs_v_theta",
-        "max_abs_theta_after_skip", "M_R_hat", "L_r_hat", "x_wm_end")]
+        "max_abs_theta_after_skip", "M_R_hat", "L_r_hat", "x_wm_end", "skipped")]
 
 
 def _lib() -> ctypes.CDLL:
@@ -81,6 +83,17 @@ class Run:
         The reference of every period.
     fell_at : float or None
         When the run fell [s] (None: it completed the duration).
+    sensors : str, optional
+        The sensor set the EKF read (``full_state``: y = x, the controller on y; any other:
+        the controller on the EKF's estimate).
+    xhat : numpy.ndarray, shape (n, nxa), optional
+        A sensor set's run: the EKF's posterior of every period, the estimate the
+        controller acted on (x, M_R, L_r, and the bias states when estimated).
+    z : numpy.ndarray, shape (n, m), optional
+        A sensor set's run: the reading that reached the EKF each period in the raw unit of
+        each channel (an encoder in whole counts), 0 where none did (``z_valid``).
+    z_valid : numpy.ndarray of bool, shape (n, m), optional
+        Where a reading arrived (False: lost, or not yet arrived under a delay: skipped).
     """
 
     controller: str
@@ -91,6 +104,15 @@ class Run:
     estimate: np.ndarray
     ref: np.ndarray
     fell_at: float | None
+    sensors: str = "full_state"
+    xhat: np.ndarray | None = None
+    z: np.ndarray | None = None
+    z_valid: np.ndarray | None = None
+
+    @property
+    def skipped(self) -> int:
+        """The readings the EKF skipped (lost or not yet arrived), over every channel."""
+        return 0 if self.z_valid is None else int((~self.z_valid).sum())
 
     def __repr__(self) -> str:
         end = "upright" if self.fell_at is None else f"fell at {self.fell_at:.3f} s"
@@ -148,10 +170,15 @@ class Prepared:
         The true plant (:mod:`sbr_codegen.runtime.plants`), kept alive with its context.
     x0 : numpy.ndarray, shape (6,)
         The initial state.
-    xa0 : numpy.ndarray, shape (8,)
-        The EKF's initial augmented state.
-    P0 : numpy.ndarray, shape (8, 8)
+    xa0 : numpy.ndarray, shape (nxa,)
+        The EKF's initial augmented state (8 entries, more with bias states).
+    P0 : numpy.ndarray, shape (nxa, nxa)
         The EKF's initial covariance (column-major).
+    sensing : object, optional
+        A sensor set's :class:`~sbr_codegen.runtime.sensing.Sensing` (None: the full
+        state), kept alive with its buffers.
+    actuators : object, optional
+        The motors' struct and its buffer (None: ideal motors).
     """
 
     cfg: Cfg
@@ -160,6 +187,8 @@ class Prepared:
     x0: np.ndarray
     xa0: np.ndarray
     P0: np.ndarray
+    sensing: object = None
+    actuators: object = None
 
 
 def _ptr(a: np.ndarray | None):
@@ -198,12 +227,16 @@ def run_signals(sc: Scenario) -> dict[str, np.ndarray | None]:
     Returns
     -------
     dict of str to numpy.ndarray or None
-        ``"ref"``, ``"dist"`` and ``"noise"`` (:mod:`sbr_codegen.runtime.signals`).
+        ``"ref"``, ``"dist"`` and ``"noise"`` (:mod:`sbr_codegen.runtime.signals`), and a
+        sensor set's readings' ``"offsets"`` (:func:`sbr_codegen.runtime.sensing.offsets`).
     """
     limits.check(limits.runs(sc, 1), sc.limits, sc.source, HINT)
-    n = sc.n_steps
-    return {"ref": np.ascontiguousarray(reference_signal(sc, n)),
-            "dist": disturbance_signal(sc, n), "noise": noise_signal(sc, n)}
+    n, chosen = sc.n_steps, sensing.chosen(sc)
+    out = {"ref": np.ascontiguousarray(reference_signal(sc, n)),
+           "dist": disturbance_signal(sc, n), "noise": noise_signal(sc, n)}
+    if chosen is not None:
+        out["offsets"] = sensing.offsets(sc, chosen, n)
+    return out
 
 
 def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
@@ -239,21 +272,32 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     ctrl = controller_named(controller)
     law = getattr(g.model("paper"), ctrl.law)
     table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
-    plant = plants.make(sc, sc.plant_params() if p_plant is None else p_plant)
+    p_true = sc.plant_params() if p_plant is None else p_plant
+    plant = plants.make(sc, p_true)
+    signals = run_signals(sc) if signals is None else signals
+    x0 = np.ascontiguousarray(sc.x0 if x0 is None else x0, float)
+    p_ctrl = np.ascontiguousarray(sc.robot_params(), float)
+    xa0, P0 = sensing.ekf_start(sc, initial_estimate(x0), sc.ekf.P0)
+    sensed = sensing.prepare(sc, p_true, xa0, p_ctrl, signals.get("offsets"))
+    motors = sensing.actuators(sc, p_true)
     arrays = dict(
-        p_ctrl=np.ascontiguousarray(sc.robot_params(), float),
+        p_ctrl=p_ctrl,
         gains=np.ascontiguousarray(gains_of(sc, controller) if gains is None else gains, float),
-        Q=np.asfortranarray(sc.ekf.Q), R=np.asfortranarray(sc.ekf.R),
-        **(run_signals(sc) if signals is None else signals))
+        Q=np.asfortranarray(sensing.process_noise(sc)), R=np.asfortranarray(sc.ekf.R),
+        **{k: v for k, v in signals.items() if k != "offsets"})
     cfg = Cfg(plant=plant.c, control=law.address,
               n_steps=n, ekf_substeps=sim.ekf_substeps,
               estimate=int(ctrl.estimated),
               saturate=int(sc.realism.saturation), Ts=sim.Ts, v_max=sc.realism.v_max,
               settle_band=sim.settle_band, skip=sim.skip,
               schedule=None if table is None else ctypes.pointer(table.c),
+              sensing=None if sensed is None else ctypes.pointer(sensed.c),
+              actuators=None if motors is None else ctypes.pointer(motors[0]),
               **{k: _ptr(v) for k, v in arrays.items()})
-    x0 = np.ascontiguousarray(sc.x0 if x0 is None else x0, float)
-    return Prepared(cfg, arrays, plant, x0, initial_estimate(x0), np.asfortranarray(sc.ekf.P0))
+    if sensed is not None and hasattr(plant, "attach"):  # an engine reads its own sensors
+        plant.attach(sensed.sensors)
+        cfg.plant = plant.c
+    return Prepared(cfg, arrays, plant, x0, xa0, np.asfortranarray(P0), sensed, motors)
 
 
 def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
@@ -278,12 +322,20 @@ def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -
     n = sc.n_steps
     x, u = np.empty((n + 1, 6)), np.empty((n, 2))
     est, S = np.empty((n + 1, 2)), np.empty((n, 2))
+    sensed = pr.sensing
+    xhat = None if sensed is None else np.empty((n, len(pr.xa0)))
+    z = None if sensed is None else np.empty((n, pr.sensing.c.m))
     done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
-                              _ptr(x), _ptr(u), _ptr(est), _ptr(S), None)
+                              _ptr(x), _ptr(u), _ptr(est), _ptr(S), _ptr(xhat), _ptr(z), None)
     t = np.arange(done + 1) * sc.simulation.Ts
     ref = pr.arrays["ref"][:done].copy()
-    return Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref,
-               fell_time(sc, done))
+    run = Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref,
+              fell_time(sc, done), sc.sensors.sensor_set)
+    if sensed is not None:  # the period that fell wrote its reading and no posterior
+        run.xhat = xhat[:done]
+        run.z_valid = np.isfinite(z[:done])
+        run.z = np.where(run.z_valid, z[:done], 0.0) + 0.0  # + 0.0: no -0 counts
+    return run
 
 
 def fell_time(sc: Scenario, done: int | float) -> float | None:
@@ -324,12 +376,12 @@ def summarize(sc: Scenario, controller: str) -> dict[str, float]:
     -------
     dict of str to float
         steps_done, fell, last_outside_band, max_abs_v_theta, max_abs_theta_after_skip,
-        M_R_hat, L_r_hat, x_wm_end.
+        M_R_hat, L_r_hat, x_wm_end, skipped (the readings a sensor set's EKF skipped).
     """
     pr = prepare(sc, controller)
     s = Summary()
     _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
-                       None, None, None, None, ctypes.byref(s))
+                       None, None, None, None, None, None, ctypes.byref(s))
     return _as_dict(s)
 
 
@@ -348,11 +400,13 @@ def simulate_batch(preps: list[Prepared], n_threads: int = 2) -> list[dict[str, 
     list of dict
         One summary per run, as :func:`summarize` returns it.
     """
-    n = len(preps)
+    n, big = len(preps), sensing.MAX_NXA
     cfgs = (Cfg * n)(*[p.cfg for p in preps])
     x0 = np.ascontiguousarray(np.stack([p.x0 for p in preps]))
-    xa0 = np.ascontiguousarray(np.stack([p.xa0 for p in preps]))
-    P0 = np.ascontiguousarray(np.stack([p.P0.ravel(order="F") for p in preps]))
+    xa0, P0 = np.zeros((n, big)), np.zeros((n, big * big))  # rollout.c's strides
+    for i, p in enumerate(preps):
+        xa0[i, :len(p.xa0)] = p.xa0
+        P0[i, :p.P0.size] = p.P0.ravel(order="F")
     sums = (Summary * n)()
     n_threads = max(1, min(int(n_threads), 64))  # the C driver runs at most 64 threads
     if _lib().sbr_rollout_batch(n, cfgs, _ptr(x0), _ptr(xa0), _ptr(P0), sums, n_threads):

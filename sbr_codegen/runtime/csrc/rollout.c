@@ -1,18 +1,31 @@
 /* Closed-loop rollouts over the generated functions (hand-written runtime, not generated).
  *
  * One controller period Ts (sbr_closed_loop_step), in this order:
- *   y_k      = x_k + noise_k                      (measurement: the six states)
+ *   y_k      the measurement. The paper's full state (no sensing): y_k = x_k + noise_k,
+ *            the six states. A sensor set (cfg->sensing, runtime/sensing.py): the plant's
+ *            reading of its channels at x_k with u_{k-1} held (a physics engine's own
+ *            sensors, or <prefix>_sense_<set> at the plant model's own x_dot), an
+ *            incremental encoder's value at the start subtracted, plus noise and bias
+ *            (a NaN: a lost reading), an encoder rounded to whole counts, then delayed by
+ *            `delay` periods (nothing arrives in the first ones)
  *   EKF      update with y_k (the prediction came from the previous period), channel by
- *            channel when R is diagonal
+ *            channel when R is diagonal; a sensor set's update skips every channel whose
+ *            reading is missing or non-finite (counted), linearising h at u_{k-1}
  *   p_hat    = p_ctrl, with (M_R, L_r) <- the EKF estimate for an E-controller (ESMC, ELQR)
  *   gains    = fixed, or interpolated at p_hat's (M_R, L_r) in a gain table (ELQR)
- *   u_k      = control(y_k, ref_k, p_hat, gains)  (a generated law of derivation/controllers/:
- *              SMC Eqs 61-70, LQR, ...), optional wheel-voltage clip
- *   x_{k+1}  = plant.step(x_k, u_k, d_k, Ts)      (zero-order hold on u_k; the plant of
+ *   u_k      = control(s_k, ref_k, p_hat, gains)  (a generated law of derivation/controllers/:
+ *              SMC Eqs 61-70, LQR, ...), s_k = y_k (full state) or the EKF's estimate of
+ *              the six states (a sensor set); optional wheel-voltage clip
+ *   u_plant  = u_k, or through the motors' non-idealities (cfg->actuators): each wheel's
+ *              driver dead zone and, as the voltage that gives the same torque (Eqs 43-47:
+ *              torque = K_m (v - ...) / r), a dry friction opposing the wheel's speed
+ *              relative to the chassis at the period's start
+ *   x_{k+1}  = plant.step(x_k, u_plant, d_k, Ts)  (zero-order hold; the plant of
  *              runtime/plants/: a generated model, substeps x rk4_step(.., p_true, ..,
  *              Ts/substeps), or a physics engine; reset from x_0 before the first period)
  *   EKF      predict with u_k over Ts: ekf_substeps x ekf_predict(.., Ts/ekf_substeps),
- *            Q added once, at the last one (so P_pred = F P F^T + Q, F the whole map's)
+ *            Q added once, at the last one (so P_pred = F P F^T + Q, F the whole map's); a
+ *            sensor set with bias states predicts its longer xa with its own function
  * A run falls when |theta_p| >= pi/2 or any value is non-finite: the state is frozen,
  * the step index is returned, and nothing non-finite is written to the outputs.
  * Batches of independent runs are spread over POSIX threads; the generated functions
@@ -37,7 +50,9 @@ enum {
   IDX_LR = SBR_PAPER_P_L_r,
   XA_MR = SBR_PAPER_XA_M_R,
   XA_LR = SBR_PAPER_XA_L_r,
-  MAX_GAINS = SBR_PAPER_MAX_NGAINS
+  MAX_GAINS = SBR_PAPER_MAX_NGAINS,
+  MAX_NZ = SBR_PAPER_MAX_NZ,
+  MAX_NXA = SBR_PAPER_MAX_NXA
 };
 static const double HALF_PI = 1.57079632679489661923;
 
@@ -60,10 +75,14 @@ typedef struct {
 typedef int (*sbr_plant_step_fn)(void *ctx, const double *x, const double *u, const double *d,
                                  double Ts, double *x_next);
 typedef int (*sbr_plant_reset_fn)(void *ctx, const double *x0, double *x);
+/* sense(ctx, z): an engine's own reading of a sensor set's channels at its state now, with
+ * the last voltages held (NULL: the rollout computes a generated plant's reading). */
+typedef int (*sbr_plant_sense_fn)(void *ctx, double *z);
 typedef struct {
   sbr_plant_step_fn step;
   sbr_plant_reset_fn reset;
   void *ctx;
+  sbr_plant_sense_fn sense;
 } sbr_plant;
 
 /* The generated models as a plant: substeps x <model>_rk4_step over Ts, p the true
@@ -89,6 +108,30 @@ int sbr_generated_plant_step(void *ctx, const double *x, const double *u, const 
   return 0;
 }
 
+/* A sensor set other than the full state (runtime/sensing.py fills it). */
+typedef struct {
+  int m, nxa, delay;      /* channels, the EKF's state size (NXA + bias states), samples */
+  sbr_fn sense;           /* <prefix>_sense_<set>(x, u, p, x_dot) -> z: a generated plant */
+  sbr_fn dynamics;        /* the plant model's dynamics(x, u, p, d) -> x_dot (for sense) */
+  sbr_fn update;          /* <prefix>_ekf_update_<set>[_bias](xa, P, z, r, valid, u, p) */
+  sbr_fn predict;         /* <prefix>_ekf_predict_<set>_bias, or NULL: ekf_predict */
+  const double *p_plant;  /* the plant's true parameters (NP) */
+  const double *r;        /* m: the EKF's measurement variances */
+  const double *offsets;  /* (n_steps + 1) x m: noise + bias of each reading; NaN: lost */
+  const double *quantum;  /* m: an incremental encoder's count [rad], else 0 */
+  const double *zero;     /* m: an encoder's angle at the start, as the EKF's h has it */
+  double *ring;           /* (delay + 1) x m: this run's readings in flight */
+} sbr_sensing;
+
+/* The motors' non-idealities (runtime/sensing.py fills it); NULL: the paper's ideal ones. */
+typedef struct {
+  double deadband;       /* V: each wheel's driver gives 0 below it, v - sign(v) deadband above */
+  double friction_volts; /* V: r T_c / K_m of the plant's motor, the dry friction as a voltage */
+  double friction_speed; /* rad/s: the friction's sign, smoothed linearly below this speed */
+  sbr_fn wheel_speeds;   /* <prefix>_wheel_speeds(x, p) -> (omega_l, omega_r) */
+  const double *p_plant; /* the plant's true parameters (NP) */
+} sbr_actuators;
+
 typedef struct {
   sbr_plant plant;           /* the true plant */
   sbr_fn control;            /* <prefix>_<law>(y, ref, p_hat, gains) -> (v_theta, v_delta,
@@ -100,12 +143,22 @@ typedef struct {
   const double *dist;        /* n_steps x 3, or NULL */
   const double *noise;       /* (n_steps + 1) x 6, or NULL */
   const sbr_schedule *schedule; /* NULL: the fixed gains */
+  const sbr_sensing *sensing;   /* NULL: the full state, y = x + noise */
+  const sbr_actuators *actuators; /* NULL: ideal motors */
 } sbr_cfg;
 
 typedef struct {             /* online summary (what a sweep keeps of a run) */
   double steps_done, fell, last_outside_band, max_abs_v_theta, max_abs_theta_after_skip,
-      M_R_hat, L_r_hat, x_wm_end;
+      M_R_hat, L_r_hat, x_wm_end, skipped;
 } sbr_summary;
+
+/* What a run carries between periods besides x, xa and P. */
+typedef struct {
+  double u_prev[2], d_prev[3]; /* held during the last period (a reading's input) */
+  double boot[MAX_NZ];         /* an incremental encoder's reading at the start */
+  double skipped[MAX_NZ];      /* readings skipped by the EKF, per channel */
+  double *z_out, *xhat_out;    /* this period's delivered reading and posterior, or NULL */
+} sbr_loop;
 
 static int finite_all(const double *v, int n) { /* branch-free: the compiler vectorises it */
   int ok = 1;
@@ -142,13 +195,103 @@ static int diagonal_R(const double *R, double *r) {
   return !off;
 }
 
+/* The plant's reading of the sensor set at x with the last input held, the encoders
+ * relative to the start (k = 0 records their start). */
+static void plant_reading(const sbr_cfg *c, int k, const double *x, sbr_loop *L, double *raw) {
+  const sbr_sensing *s = c->sensing;
+  if (c->plant.sense) {
+    if (c->plant.sense(c->plant.ctx, raw))
+      for (int i = 0; i < s->m; ++i) raw[i] = NAN;
+  } else {
+    double x_dot[NX];
+    const double *arg_f[4] = {x, L->u_prev, s->p_plant, L->d_prev};
+    double *res_f[1] = {x_dot};
+    s->dynamics(arg_f, res_f, 0, 0, 0);
+    const double *arg[4] = {x, L->u_prev, s->p_plant, x_dot};
+    double *res[1] = {raw};
+    s->sense(arg, res, 0, 0, 0);
+  }
+  for (int i = 0; i < s->m; ++i) {
+    if (s->quantum[i] == 0.0) continue;
+    if (k == 0) L->boot[i] = raw[i];
+    raw[i] -= L->boot[i];
+  }
+}
+
+/* Period k's measurement of a sensor set: the reading taken now (noise, bias, counts) goes
+ * into flight, the one taken `delay` periods ago arrives as z (in the units of h) with its
+ * validity; returns the number of channels it lacks. */
+static int sensed(const sbr_cfg *c, int k, const double *x, sbr_loop *L, double *z,
+                  double *valid) {
+  const sbr_sensing *s = c->sensing;
+  const int m = s->m, slots = s->delay + 1;
+  double *now = s->ring + (size_t)(k % slots) * m;
+  plant_reading(c, k, x, L, now);
+  for (int i = 0; i < m; ++i) {
+    now[i] += s->offsets[(size_t)k * m + i];
+    if (s->quantum[i] > 0.0) now[i] = nearbyint(now[i] / s->quantum[i]); /* whole counts */
+  }
+  const double *got = k >= s->delay ? s->ring + (size_t)((k - s->delay) % slots) * m : NULL;
+  int missing = 0;
+  for (int i = 0; i < m; ++i) {
+    double v = got ? got[i] : NAN;
+    if (L->z_out) L->z_out[i] = v; /* the raw reading, counts for an encoder */
+    if (s->quantum[i] > 0.0) v = v * s->quantum[i] + s->zero[i];
+    valid[i] = fabs(v) <= DBL_MAX; /* false for NaN and +-Inf */
+    z[i] = valid[i] ? v : 0.0;
+    missing += valid[i] == 0.0;
+    L->skipped[i] += valid[i] == 0.0;
+  }
+  return missing;
+}
+
+/* The voltages the plant receives for the commanded u (cfg->actuators; x the plant's state
+ * at the period's start). */
+static void actuate(const sbr_cfg *c, const double *x, const double *u, double *u_plant) {
+  const sbr_actuators *a = c->actuators;
+  double w[2] = {0.0, 0.0}, v[2] = {0.5 * (u[0] + u[1]), 0.5 * (u[0] - u[1])}; /* Eqs 50-51 */
+  if (a->friction_volts > 0.0) {
+    const double *arg[2] = {x, a->p_plant};
+    double *res[2] = {&w[0], &w[1]};
+    a->wheel_speeds(arg, res, 0, 0, 0);
+  }
+  for (int i = 0; i < 2; ++i) {
+    double mag = fmax(fabs(v[i]) - a->deadband, 0.0);
+    double sign = fmin(fmax(w[i] / a->friction_speed, -1.0), 1.0);
+    v[i] = copysign(mag, v[i]) - a->friction_volts * sign;
+  }
+  u_plant[0] = v[0] + v[1];
+  u_plant[1] = v[0] - v[1];
+}
+
+/* The EKF's prediction over Ts: ekf_substeps steps of its predict function (Q once, at
+ * the end), from (xa_u, P_u) into (xa_p, P_p); n entries of xa. */
+static void predict(const sbr_cfg *c, sbr_fn fn, int n, double *xa_u, double *P_u,
+                    const double *u, double *xa_p, double *P_p) {
+  double h_ekf = c->Ts / c->ekf_substeps;
+  for (int s = 0; s < c->ekf_substeps; ++s) {
+    static const double no_Q[MAX_NXA * MAX_NXA] = {0};
+    const double *Q = s + 1 < c->ekf_substeps ? no_Q : c->Q; /* Q once per Ts, at the end */
+    const double *arg[6] = {xa_u, P_u, u, c->p_ctrl, Q, &h_ekf};
+    double *res[2] = {xa_p, P_p};
+    fn(arg, res, 0, 0, 0);
+    if (s + 1 < c->ekf_substeps) { /* the next substep starts where this one ended */
+      memcpy(xa_u, xa_p, n * sizeof(double));
+      memcpy(P_u, P_p, (size_t)n * n * sizeof(double));
+    }
+  }
+}
+
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
 int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
-                         double *u, double *S) {
-  double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[6], scheduled[MAX_GAINS];
-  for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
-  {
+                         double *u, double *S, sbr_loop *L) {
+  double y[MAX_NZ], xa_u[MAX_NXA], P_u[MAX_NXA * MAX_NXA], innov[MAX_NZ], p_hat[NP], v[6];
+  double scheduled[MAX_GAINS];
+  const sbr_sensing *sn = c->sensing;
+  const int n = sn ? sn->nxa : NXA;
+  if (!sn) { /* the paper's full state */
     double r[NX]; /* a diagonal R: its variances, for the sequential update */
+    for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
     const int diagonal = diagonal_R(c->R, r);
     const double *arg[4] = {xa, P, y, diagonal ? r : c->R};
     double *res[3] = {xa_u, P_u, innov};
@@ -156,6 +299,13 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
       sbr_paper_ekf_update_diagonal(arg, res, 0, 0, 0);
     else
       sbr_paper_ekf_update(arg, res, 0, 0, 0);
+  } else {
+    double valid[MAX_NZ];
+    sensed(c, k, x, L, y, valid);
+    const double *arg[7] = {xa, P, y, sn->r, valid, L->u_prev, c->p_ctrl};
+    double *res[3] = {xa_u, P_u, innov};
+    sn->update(arg, res, 0, 0, 0);
+    if (L->xhat_out) memcpy(L->xhat_out, xa_u, n * sizeof(double));
   }
   memcpy(p_hat, c->p_ctrl, sizeof p_hat);
   if (c->estimate) { /* ekf_update keeps the estimates physical (M_R, L_r >= 0) */
@@ -168,7 +318,7 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
     gains = scheduled;
   }
   {
-    const double *arg[4] = {y, c->ref + (size_t)k * NREF, p_hat, gains};
+    const double *arg[4] = {sn ? xa_u : y, c->ref + (size_t)k * NREF, p_hat, gains};
     double *res[6] = {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5]};
     c->control(arg, res, 0, 0, 0);
   }
@@ -183,26 +333,20 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   S[1] = v[3];
   const double zero_d[3] = {0.0, 0.0, 0.0};
   const double *d = c->dist ? c->dist + (size_t)k * 3 : zero_d;
-  double xn[NX];
-  if (c->plant.step(c->plant.ctx, x, u, d, c->Ts, xn)) xn[0] = NAN; /* a failed step falls */
-  double xa_p[NXA], P_p[NXA * NXA], h_ekf = c->Ts / c->ekf_substeps;
-  for (int s = 0; s < c->ekf_substeps; ++s) {
-    static const double no_Q[NXA * NXA] = {0};
-    const double *Q = s + 1 < c->ekf_substeps ? no_Q : c->Q; /* Q once per Ts, at the end */
-    const double *arg[6] = {xa_u, P_u, u, c->p_ctrl, Q, &h_ekf};
-    double *res[2] = {xa_p, P_p};
-    sbr_paper_ekf_predict(arg, res, 0, 0, 0);
-    if (s + 1 < c->ekf_substeps) { /* the next substep starts where this one ended */
-      memcpy(xa_u, xa_p, sizeof xa_p);
-      memcpy(P_u, P_p, sizeof P_p);
-    }
-  }
+  double xn[NX], u_plant[2] = {u[0], u[1]};
+  if (c->actuators) actuate(c, x, u, u_plant);
+  if (c->plant.step(c->plant.ctx, x, u_plant, d, c->Ts, xn)) xn[0] = NAN; /* a failed step falls */
+  double xa_p[MAX_NXA], P_p[MAX_NXA * MAX_NXA];
+  predict(c, sn && sn->predict ? sn->predict : sbr_paper_ekf_predict, n, xa_u, P_u, u, xa_p,
+          P_p);
   if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||
-      !finite_all(xa_p, NXA) || !finite_all(P_p, NXA * NXA))
+      !finite_all(xa_p, n) || !finite_all(P_p, n * n))
     return 1; /* fell: x, xa, P stay frozen at the last upright values */
   memcpy(x, xn, sizeof xn);
-  memcpy(xa, xa_p, sizeof xa_p);
-  memcpy(P, P_p, sizeof P_p);
+  memcpy(xa, xa_p, n * sizeof(double));
+  memcpy(P, P_p, (size_t)n * n * sizeof(double));
+  memcpy(L->u_prev, u, sizeof L->u_prev);
+  memcpy(L->d_prev, d, sizeof L->d_prev);
   return 0;
 }
 
@@ -212,15 +356,20 @@ static double pitch_error(const sbr_cfg *c, int k, const double *x) {
   return fabs(x[0] - c->ref[(size_t)row * NREF]);
 }
 
-/* A whole run. Any output pointer may be NULL. Returns the number of completed steps. */
+/* A whole run. Any output pointer may be NULL. xa0 and P0 have the EKF's size (NXA, or a
+ * sensor set's nxa); xhat_out (n_steps x nxa: the posterior each period) and z_out
+ * (n_steps x m: the reading that arrived, NaN where none did) are a sensor set's.
+ * Returns the number of completed steps. */
 int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const double *P0,
-                double *x_out, double *u_out, double *est_out, double *s_out,
-                sbr_summary *sum) {
-  double x[NX], xa[NXA], P[NXA * NXA], u[2], S[2];
+                double *x_out, double *u_out, double *est_out, double *s_out, double *xhat_out,
+                double *z_out, sbr_summary *sum) {
+  const int n = c->sensing ? c->sensing->nxa : NXA, m = c->sensing ? c->sensing->m : 0;
+  double x[NX], xa[MAX_NXA], P[MAX_NXA * MAX_NXA], u[2], S[2];
+  sbr_loop L = {{0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0}, {0.0}, NULL, NULL};
   memcpy(x, x0, sizeof x);
-  memcpy(xa, xa0, sizeof xa);
+  memcpy(xa, xa0, n * sizeof(double));
   int failed = c->plant.reset ? c->plant.reset(c->plant.ctx, x0, x) : 0; /* falls at once */
-  memcpy(P, P0, sizeof P);
+  memcpy(P, P0, (size_t)n * n * sizeof(double));
   sbr_summary s = {0};
   s.last_outside_band = -1;
   int k;
@@ -230,7 +379,9 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
     double e = pitch_error(c, k, x);
     if (e > c->settle_band) s.last_outside_band = k;
     if (k * c->Ts >= c->skip && e > s.max_abs_theta_after_skip) s.max_abs_theta_after_skip = e;
-    if (failed || sbr_closed_loop_step(c, k, x, xa, P, u, S)) {
+    L.z_out = z_out ? z_out + (size_t)k * m : NULL;
+    L.xhat_out = xhat_out ? xhat_out + (size_t)k * n : NULL;
+    if (failed || sbr_closed_loop_step(c, k, x, xa, P, u, S, &L)) {
       s.fell = 1.0;
       break;
     }
@@ -245,6 +396,7 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
   s.M_R_hat = xa[XA_MR];
   s.L_r_hat = xa[XA_LR];
   s.x_wm_end = x[2];
+  for (int i = 0; i < m; ++i) s.skipped += L.skipped[i];
   if (sum) *sum = s;
   return k;
 }
@@ -259,12 +411,14 @@ typedef struct {
 static void *batch_worker(void *arg) {
   batch_job *j = arg;
   for (int i = j->start; i < j->n; i += j->stride)
-    sbr_rollout(&j->cfgs[i], j->x0 + (size_t)i * NX, j->xa0 + (size_t)i * NXA,
-                j->P0 + (size_t)i * NXA * NXA, NULL, NULL, NULL, NULL, &j->sums[i]);
+    sbr_rollout(&j->cfgs[i], j->x0 + (size_t)i * NX, j->xa0 + (size_t)i * MAX_NXA,
+                j->P0 + (size_t)i * MAX_NXA * MAX_NXA, NULL, NULL, NULL, NULL, NULL, NULL,
+                &j->sums[i]);
   return NULL;
 }
 
-/* n independent runs (summaries only) on n_threads threads. Returns 0 on success. */
+/* n independent runs (summaries only) on n_threads threads; run i's xa0 and P0 start at
+ * i * MAX_NXA and i * MAX_NXA^2 (each of its own size). Returns 0 on success. */
 int sbr_rollout_batch(int n, const sbr_cfg *cfgs, const double *x0, const double *xa0,
                       const double *P0, sbr_summary *sums, int n_threads) {
   if (n_threads < 1) n_threads = 1;

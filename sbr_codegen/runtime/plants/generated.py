@@ -17,9 +17,11 @@ _P = ctypes.POINTER(ctypes.c_double)
 
 
 class PlantC(ctypes.Structure):
-    """Mirror of ``sbr_plant`` in rollout.c: step, reset (NULL: stateless), context."""
+    """Mirror of ``sbr_plant`` in rollout.c: step, reset (NULL: stateless), context, and an
+    engine's own sensor reading (NULL: the rollout computes a generated plant's)."""
 
-    _fields_ = [("step", ctypes.c_void_p), ("reset", ctypes.c_void_p), ("ctx", ctypes.c_void_p)]
+    _fields_ = [("step", ctypes.c_void_p), ("reset", ctypes.c_void_p), ("ctx", ctypes.c_void_p),
+                ("sense", ctypes.c_void_p)]
 
 
 class GeneratedCtx(ctypes.Structure):

@@ -23,7 +23,13 @@ Bodies (MuJoCo frame: x forward, y left, z up; the body frame's origin is the ax
 - Motors (Eqs 28-31, 43-47, L_i = 0): ``<general>`` actuators on the hinges, torque
   (K_m / r) v - (K_m K_e / r + K_f) omega with omega the hinge speed (the wheel relative
   to the chassis, what a chassis-mounted motor turns), v the wheel's voltage; the bias is
-  declared ``biastype="affine"`` (MuJoCo's default "none" would drop it silently).
+  declared ``biastype="affine"`` (MuJoCo's default "none" would drop it silently). A
+  motor's dry friction (``[actuators] coulomb_torque``) is the hinge's ``frictionloss``,
+  MuJoCo's own dry-friction constraint (it sticks below the torque).
+- Sensors: a site ``imu`` on the body axis at h_imu above the axle (the IMU, axes the
+  body's: x forward, y left, z up the chassis) and, when a run reads a sensor set, MuJoCo's
+  own elements named after their type: ``gyro`` and ``accelerometer`` at the site,
+  ``jointpos_hinge_left`` / ``_right`` (each wheel's angle relative to the chassis).
 """
 
 from __future__ import annotations
@@ -123,7 +129,30 @@ def bodies(p: np.ndarray | _Read, settings: Any) -> dict[str, float]:
             "I_wheel_diam": M_W * R**2 / 4}
 
 
-def mjcf(p: np.ndarray, settings: Any) -> str:
+#: The sensor elements a run that reads a sensor set gets (type, attribute, object).
+SENSORS = (("gyro", "site", "imu"), ("accelerometer", "site", "imu"),
+           ("jointpos", "joint", "hinge_left"), ("jointpos", "joint", "hinge_right"))
+
+
+def sensor_name(kind: str, obj: str) -> str:
+    """The name of a sensor element in the MJCF: its type, and its joint for a joint's.
+
+    Parameters
+    ----------
+    kind : str
+        The element's type (``gyro``, ``accelerometer``, ``jointpos``).
+    obj : str
+        Its site or joint.
+
+    Returns
+    -------
+    str
+        ``gyro``, ``accelerometer``, ``jointpos_hinge_left``, ...
+    """
+    return f"{kind}_{obj}" if kind == "jointpos" else kind
+
+
+def mjcf(p: np.ndarray, settings: Any, sensors: bool = False, friction: float = 0.0) -> str:
     """The MJCF text of the robot.
 
     Parameters
@@ -132,6 +161,10 @@ def mjcf(p: np.ndarray, settings: Any) -> str:
         The parameters.
     settings : Mujoco
         The scenario's ``[mujoco]`` settings.
+    sensors : bool, optional
+        Whether to write the sensor elements (:data:`SENSORS`).
+    friction : float, optional
+        Each motor's dry friction torque [N m] (the hinges' ``frictionloss``).
 
     Returns
     -------
@@ -141,10 +174,10 @@ def mjcf(p: np.ndarray, settings: Any) -> str:
     missing = unexpressed(p, settings)
     if missing:
         raise ValueError(f"the MuJoCo model does not express {', '.join(missing)}")
-    return _text(_Read(p), settings)
+    return _text(_Read(p), settings, sensors, friction)
 
 
-def _text(v: _Read, settings: Any) -> str:
+def _text(v: _Read, settings: Any, sensors: bool = False, friction: float = 0.0) -> str:
     b = bodies(v, settings)
     s = settings
     R, D = v["R"], v["D"]
@@ -170,6 +203,7 @@ def _text(v: _Read, settings: Any) -> str:
         f'diaginertia="{_vec(b["I_roll"], b["I_pitch"], b["I_yaw"])}"/>',
         f'      <geom name="chassis" type="capsule" fromto="0 0 0 0 0 {_f(v["h"])}" '
         'size="0.03" contype="0" conaffinity="0"/>',
+        f'      <site name="imu" pos="0 0 {_f(v["h_imu"])}"/>',
     ]
     if v["M_R"] > 0 and v["L_r"] > 0:
         lines.append(f'      <geom name="rider" type="capsule" fromto="0 0 0 0 0 '
@@ -177,7 +211,8 @@ def _text(v: _Read, settings: Any) -> str:
     for side, y in (("left", D / 2), ("right", -D / 2)):
         lines += [
             f'      <body name="wheel_{side}" pos="0 {_f(y)} 0">',
-            f'        <joint name="hinge_{side}" type="hinge" axis="0 1 0"/>',
+            f'        <joint name="hinge_{side}" type="hinge" axis="0 1 0"'
+            + (f' frictionloss="{_f(friction)}"' if friction > 0 else "") + "/>",
             f'        <inertial pos="0 0 0" mass="{_f(b["M_W"])}" '
             f'diaginertia="{_vec(b["I_wheel_diam"], b["I_wheel_spin"], b["I_wheel_diam"])}"/>',
             f'        <geom name="wheel_{side}" type="{s.wheel_geom}" size="{wheel_size}" '
@@ -189,5 +224,9 @@ def _text(v: _Read, settings: Any) -> str:
     for side in ("left", "right"):
         lines.append(f'    <general name="motor_{side}" joint="hinge_{side}" '
                      f'gainprm="{_f(gain)}" biastype="affine" biasprm="0 0 {_f(-damping)}"/>')
-    lines += ["  </actuator>", "</mujoco>", ""]
+    lines.append("  </actuator>")
+    if sensors:
+        lines += ["  <sensor>", *(f'    <{kind} name="{sensor_name(kind, obj)}" {attr}="{obj}"/>'
+                                  for kind, attr, obj in SENSORS), "  </sensor>"]
+    lines += ["</mujoco>", ""]
     return "\n".join(lines)

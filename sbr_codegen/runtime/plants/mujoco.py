@@ -123,7 +123,11 @@ def library() -> ctypes.CDLL:
                           ("sbr_mj_energy", ctypes.c_double, [vp]),
                           ("sbr_mj_step", ctypes.c_int, [vp, P, P, P, ctypes.c_double, P]),
                           ("sbr_mj_measure", None, [vp, P]), ("sbr_mj_data", vp, [vp]),
-                          ("sbr_mj_mjmodel", vp, [vp])):
+                          ("sbr_mj_mjmodel", vp, [vp]),
+                          ("sbr_mj_sensor_adr", ctypes.c_int, [vp, ctypes.c_char_p]),
+                          ("sbr_mj_attach", None, [vp, ctypes.POINTER(ctypes.c_int),
+                                                   ctypes.c_int]),
+                          ("sbr_mj_sense", ctypes.c_int, [vp, P])):
         f = getattr(lib, fn)
         f.restype, f.argtypes = res, args
     return lib
@@ -197,11 +201,14 @@ class MujocoPlant:
         The compiled model it steps.
     ctx : int
         The address of the run's C context (its mjData).
+    n_channels : int, optional
+        The channels of the attached sensor set (0: none, :meth:`attach`).
     """
 
     c: PlantC
     model: Model
     ctx: int
+    n_channels: int = 0
 
     def reset(self, x0: np.ndarray) -> np.ndarray:
         """Put the robot at ``x0``.
@@ -285,6 +292,41 @@ class MujocoPlant:
         self.model._lib.sbr_mj_measure(self.ctx, _ptr(x))
         return x
 
+    def attach(self, sensors: Any) -> None:
+        """Read a sensor set off MuJoCo's own elements (the model must have them:
+        :func:`plant` writes them for a set other than the full state): each channel's
+        ``element`` (type, axis or joint) names its entry of ``sensordata``; the rollout
+        then calls this run's sense hook.
+
+        Parameters
+        ----------
+        sensors : SensorSet
+            The set (:mod:`sbr_codegen.runtime.sensors`).
+        """
+        lib, adr = self.model._lib, []
+        for name, element in zip(sensors.channels, sensors.elements, strict=True):
+            kind, what = element
+            base = lib.sbr_mj_sensor_adr(self.model.ptr, mjcf.sensor_name(kind, what).encode())
+            if base < 0:
+                raise ValueError(f"channel {name}: the MuJoCo model has no {kind} element")
+            adr.append(base + ("xyz".index(what) if kind != "jointpos" else 0))
+        lib.sbr_mj_attach(self.ctx, (ctypes.c_int * len(adr))(*adr), len(adr))
+        self.n_channels = len(adr)
+        self.c.sense = ctypes.cast(lib.sbr_mj_sense, ctypes.c_void_p).value
+
+    def sense(self) -> np.ndarray:
+        """The attached sensor set's channels now (:meth:`attach`), as the rollout reads them.
+
+        Returns
+        -------
+        numpy.ndarray
+            One reading per channel (FloatingPointError if MuJoCo's state went bad).
+        """
+        z = np.empty(self.n_channels)
+        if self.model._lib.sbr_mj_sense(self.ctx, _ptr(z)):
+            raise FloatingPointError("MuJoCo's state went bad")
+        return z
+
     @property
     def data_address(self) -> int:
         """The address of this run's mjData (for the ``mujoco`` bindings in studies)."""
@@ -351,7 +393,11 @@ def plant(sc: Any, p: np.ndarray) -> MujocoPlant:
     MujocoPlant
         The run's plant.
     """
-    return new_run(model(mjcf.mjcf(p, sc.mujoco), steps_per_period(sc)))
+    from sbr_codegen.runtime.sensors import sensor_set
+
+    reads = not sensor_set(sc.sensors.sensor_set).full_state
+    return new_run(model(mjcf.mjcf(p, sc.mujoco, sensors=reads,
+                                   friction=sc.actuators.coulomb_torque), steps_per_period(sc)))
 
 
 #: Central-difference steps of :func:`linearize`: states (rad, rad/s, m, m/s, rad, rad/s)

@@ -36,9 +36,11 @@ from sbr_codegen.runtime.scenario.overlays import (
     read_defaults,
 )
 from sbr_codegen.runtime.scenario.rules import Rule, ScenarioError
+from sbr_codegen.runtime.sensors import sensor_set
 from sbr_codegen.runtime.scenario.sections import (
     KEY_SECTION,
     SECTIONS,
+    Actuators,
     Case,
     Ekf,
     Initial,
@@ -49,6 +51,7 @@ from sbr_codegen.runtime.scenario.sections import (
     Reference,
     Rider,
     Robot,
+    Sensors,
     Simulation,
     check_setting,
     checked,
@@ -91,6 +94,10 @@ class Scenario:
         ``[ekf]``.
     realism : Realism
         ``[realism]``.
+    sensors : Sensors
+        ``[sensors]``, what the EKF reads and how the sensors depart from ideal ones.
+    actuators : Actuators
+        ``[actuators]``, the motor drivers' dead zone and the motors' dry friction.
     lqr : Lqr
         ``[lqr]``.
     limits : Limits
@@ -113,6 +120,8 @@ class Scenario:
     reference: Reference
     ekf: Ekf
     realism: Realism
+    sensors: Sensors
+    actuators: Actuators
     lqr: Lqr
     limits: Limits
     mujoco: Mujoco
@@ -274,12 +283,37 @@ def consistent(fname: str, sc: Scenario) -> None:
             f"with Ts = {sim.Ts:g} s; expected at most the Nyquist frequency {0.5 / sim.Ts:g} Hz")
     if sim.model in ENGINES:
         _engine_consistent(fname, sc)
+    _sensors_consistent(fname, sc)
     w = 2 * math.pi * ref.delta_frequency
     if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
         raise ScenarioError(
             f"{fname}: reference.delta_amplitude = {ref.delta_amplitude:g} rad is not allowed "
             f"at {ref.delta_frequency:g} Hz; expected a yaw reference whose acceleration "
             "A (2 pi f)^2 is a finite number")
+
+
+def _sensors_consistent(fname: str, sc: Scenario) -> None:
+    """A delay or a dropped reading needs a set of real sensors (the full-state set is
+    the paper's exact y = x); a kind dropped must be one the set reads; on MuJoCo every
+    channel needs the sensor element that reads it there."""
+    se = sc.sensors
+    chosen = sensor_set(se.sensor_set)
+    if chosen.full_state:
+        for k, v in (("delay", se.delay), ("drop_kind", se.drop_kind),
+                     ("drop_rate", se.drop_rate)):
+            if v not in (0, "none"):
+                raise ScenarioError(f"{fname}: sensors.{k} = {show(v)} is not allowed with "
+                                    f"sensor_set = {se.sensor_set}; expected a set of real "
+                                    "sensors (e.g. imu_encoders): the full state is read "
+                                    "exactly, its noise is [realism] noise_std")
+    elif se.drop_kind != "none" and se.drop_kind not in chosen.kinds:
+        raise ScenarioError(f"{fname}: sensors.drop_kind = {se.drop_kind} is not allowed with "
+                            f"sensor_set = {se.sensor_set}; expected one of its kinds: "
+                            f"{', '.join(sorted(set(chosen.kinds)))}")
+    if sc.simulation.model == "mujoco" and not chosen.full_state and None in chosen.elements:
+        raise ScenarioError(f"{fname}: sensors.sensor_set = {se.sensor_set} is not allowed "
+                            "with model = mujoco; expected a set whose every channel names "
+                            "its MuJoCo sensor element")
 
 
 def _engine_consistent(fname: str, sc: Scenario) -> None:

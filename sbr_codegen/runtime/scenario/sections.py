@@ -27,6 +27,7 @@ from sbr_codegen.runtime.manifest import (
     STATE_NAMES,
 )
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
+from sbr_codegen.runtime.sensors import REGISTRY as SENSOR_SETS
 from sbr_codegen.runtime.scenario.rules import (
     C_INT_MAX,
     TEXT,
@@ -145,6 +146,54 @@ class Realism:
     disturbance_duration: float = key("number", "a duration >= 0 s", nonnegative)
 
 
+#: The kinds of channel a scenario may drop (the full-state set reads no sensor kind).
+DROP_KINDS = ("none", "gyro", "accelerometer", "encoder")
+MAX_DELAY = 1000  # samples of measurement delay (the rollout keeps that many readings)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """[sensors]: the sensor set the EKF reads and, for a set of real sensors (gyros,
+    accelerometer, encoders; not ``full_state``, whose noise is ``[realism] noise_std``),
+    how each kind of channel departs from its ideal reading: white noise per sample from a
+    noise density (std = density x sqrt(1 / (2 Ts)), the Nyquist band of the controller's
+    sampling), each gyro's bias (a constant drawn per run, plus a random walk), encoder
+    quantization to whole counts, a delay in samples, and dropped readings (an outage of
+    one kind of channel, and readings lost at random). The EKF's R per channel is that
+    noise's variance (an encoder's q^2 / 12), at least ``R_min``; with ``bias_states`` it
+    also estimates the gyro biases (P0 their constant's variance, Q their walk's per
+    period). All noise is seeded by ``[realism] seed``."""
+
+    sensor_set: str = key("text", f"one of {', '.join(SENSOR_SETS)}", SENSOR_SETS.__contains__)
+    bias_states: bool = key("flag", "true or false")
+    gyro_noise_density: float = key("number", "a density >= 0 (rad/s/sqrt(Hz))", nonnegative)
+    gyro_bias_std: float = key("number", "a standard deviation >= 0 (rad/s)", nonnegative)
+    gyro_bias_walk: float = key("number", "a random walk >= 0 (rad/s/sqrt(s))", nonnegative)
+    accel_noise_density: float = key("number", "a density >= 0 (m/s^2/sqrt(Hz))",
+                                     nonnegative)
+    counts_per_rev: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
+    delay: int = key("integer", f"a whole number of samples 0-{MAX_DELAY}",
+                     lambda v: 0 <= v <= MAX_DELAY)
+    drop_kind: str = key("text", f"one of {', '.join(DROP_KINDS)}", DROP_KINDS.__contains__)
+    drop_start: float = key("number", "a time >= 0 s", nonnegative)
+    drop_duration: float = key("number", "a duration >= 0 s", nonnegative)
+    drop_rate: float = key("number", "a probability 0-1", lambda v: 0 <= v <= 1)
+    R_min: float = key("number", "a variance > 0", positive)
+
+
+@dataclass(frozen=True)
+class Actuators:
+    """[actuators]: each wheel's motor driver and motor beyond the paper's ideal ones: a
+    dead zone of the driver (|v| <= deadband gives 0 V, beyond it v - sign(v) deadband),
+    and a Coulomb (dry) friction torque between wheel and chassis, opposing their relative
+    speed, smoothed over ``coulomb_speed`` (the plant's own friction on MuJoCo, a hinge
+    ``frictionloss``); the voltage saturation is ``[realism]``'s."""
+
+    deadband: float = key("number", "a voltage >= 0 V", nonnegative)
+    coulomb_torque: float = key("number", "a torque >= 0 N m", nonnegative)
+    coulomb_speed: float = key("number", "a speed > 0 rad/s", positive)
+
+
 Lqr = dataclasses.make_dataclass(
     "Lqr", [*((f"max_{n}", float, key("number", "a maximum deviation from 1e-150 to 1e150",
                                        lambda v: 1e-150 <= v <= 1e150))
@@ -209,7 +258,8 @@ class Mujoco:
 SECTIONS: dict[str, type] = {"case": Case, "robot": Robot, "rider": Rider,
                              "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
-                             "realism": Realism, "lqr": Lqr, "limits": Limits,
+                             "realism": Realism, "sensors": Sensors,
+                             "actuators": Actuators, "lqr": Lqr, "limits": Limits,
                              "mujoco": Mujoco}
 #: Sections passed through as data (any key, each value by this rule).
 PASSTHROUGH: dict[str, Rule] = {

@@ -21,6 +21,11 @@
  * (Eqs 50-51) on the two motors; disturbances f_dp at the body's COG, f_dl, f_dr at the
  * wheel centres, horizontal along the heading. A step whose state goes bad (MuJoCo then
  * resets its data and warns) returns 1, which the rollout counts as a fall.
+ *
+ * Sensor sets (the rollout's sense hook): a run attached to a set reads each channel off
+ * MuJoCo's own sensor elements (gyro and accelerometer at the IMU site, the hinges'
+ * jointpos), at the state now with the last voltages and forces held (mj_forward: after
+ * mj_step, sensordata still describes the state before the step).
  */
 #include <math.h>
 #include <stdlib.h>
@@ -59,6 +64,8 @@ typedef struct {
   mjData *d;
   double offset; /* x_wm's encoder zero */
   double delta;  /* the last measured yaw (unwrapping) */
+  int nz;        /* a sensor set's channels (0: none attached) */
+  int adr[SBR_PAPER_MAX_NZ]; /* each channel's entry of sensordata */
 } sbr_mj_run;
 
 static void quiet(const char *msg) { (void)msg; } /* warnings are counted in mjData */
@@ -147,7 +154,7 @@ static void place(sbr_mj_run *r, const double *x0, double z) {
 /* The axle height at which the robot, upright and at rest, neither sinks nor rises
  * (soft contact: the floor gives way by the penetration that carries the weight). */
 static double rest_height(sbr_mj_model *mm) {
-  sbr_mj_run r = {mm, mj_makeData(mm->m), 0, 0};
+  sbr_mj_run r = {mm, mj_makeData(mm->m), 0, 0, 0, {0}};
   const double zero[NX] = {0};
   double z0 = mm->R, z1 = mm->R - 1e-5, a0, a1;
   place(&r, zero, z0);
@@ -298,3 +305,26 @@ void sbr_mj_measure(void *ctx, double *x) { measure(ctx, x); }
 mjData *sbr_mj_data(void *ctx) { return ((sbr_mj_run *)ctx)->d; }
 
 const mjModel *sbr_mj_mjmodel(const sbr_mj_model *mm) { return mm->m; }
+
+/* The entry of sensordata where the sensor element `name` starts (-1: no such element). */
+int sbr_mj_sensor_adr(const sbr_mj_model *mm, const char *name) {
+  int id = mj_name2id(mm->m, mjOBJ_SENSOR, name);
+  return id < 0 ? -1 : mm->m->sensor_adr[id];
+}
+
+/* Attach a sensor set: channel i is sensordata[adr[i]] (n <= SBR_PAPER_MAX_NZ). */
+void sbr_mj_attach(void *ctx, const int *adr, int n) {
+  sbr_mj_run *r = ctx;
+  r->nz = n;
+  for (int i = 0; i < n; ++i) r->adr[i] = adr[i];
+}
+
+/* The sbr_plant sense hook: the attached channels at the state now, with the voltages
+ * and forces of the last step held. Returns 1 if MuJoCo's state went bad. */
+int sbr_mj_sense(void *ctx, double *z) {
+  sbr_mj_run *r = ctx;
+  int before = bad_count(r->d);
+  mj_forward(r->mm->m, r->d);
+  for (int i = 0; i < r->nz; ++i) z[i] = r->d->sensordata[r->adr[i]];
+  return bad_count(r->d) != before;
+}
