@@ -26,9 +26,12 @@ RULES = [(section, key, rule) for section in scenario.SECTIONS
 _BOUND = re.compile(r"(>=|>)\s*(-?\d+(?:\.\d+)?)")
 _RANGE = re.compile(r"(?:from )?(-?[\d.e+-]+?)(?: to |-)(-?[\d.e+-]+)$")
 _AT_MOST = re.compile(r"at most (\d+)")
-#: rules across keys, tested in test_hardening: a duration is at least one sampling period,
-#: so the shortest duration a duration rule accepts is probed with a shorter period.
-CROSS = {("simulation", "duration"): "Ts = 1e-12\n"}
+#: rules across keys, tested in test_hardening and test_sensing: a duration is at least one
+#: sampling period, so the shortest duration a duration rule accepts is probed with a
+#: shorter period; a delay or lost readings need a set of real sensors.
+REAL_SENSORS = 'sensor_set = "imu_encoders"\n'
+CROSS = {("simulation", "duration"): "Ts = 1e-12\n", ("sensors", "delay"): REAL_SENSORS,
+         ("sensors", "drop_kind"): REAL_SENSORS, ("sensors", "drop_rate"): REAL_SENSORS}
 
 
 def toml(value) -> str:

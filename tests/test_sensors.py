@@ -112,7 +112,7 @@ def test_generated_sense_is_the_sympy_h(pts):
     max(1, |h|): a few roundings of terms of size ~g)."""
     h = sp.lambdify(S.STATE + S.PARAMS + sensors.ACCELERATIONS,
                     [e.subs({IE.b_gyro_pitch: 0, IE.b_gyro_yaw: 0}) for e in CH.values()])
-    sense = getattr(MODEL, "sense_imu_encoders")
+    sense = MODEL.sense_imu_encoders
     for i in range(N):
         x, u, p, xd = pts["x"][i], pts["u"][i], pts["p"][i], pts["x_dot"][i]
         want = np.array(h(*x, *p, xd[1], xd[3], xd[5]))
@@ -124,7 +124,7 @@ def test_generated_measure_is_h_at_the_models_accelerations(pts):
     the biases of xa, against SymPy (1e-11 of max(1, |h|): Eqs 52-53 are large sums)."""
     exprs = [e.xreplace(ACC).subs(dict.fromkeys(S.DISTURBANCE, 0)) for e in CH.values()]
     h = sp.lambdify(S.STATE + S.INPUT + S.PARAMS + SET.bias_symbols, exprs)
-    measure = getattr(MODEL, "measure_imu_encoders")
+    measure = MODEL.measure_imu_encoders
     for i in range(N):
         x, u, p, b = pts["x"][i], pts["u"][i], pts["p"][i], pts["b"][i]
         theta = p[list(g.ESTIMATED_INDEX)]
@@ -138,8 +138,8 @@ def test_the_updates_jacobian_is_h_differentiated(pts):
     """ekf_update_imu_encoders_bias against the dense Joseph form in NumPy with H by central
     differences of the generated measure (step 1e-6 of each entry's scale: truncation
     ~1e-12 of H, rounding ~1e-10; the posteriors then agree to 1e-7 of their scales)."""
-    update = getattr(MODEL, "ekf_update_imu_encoders_bias")
-    measure = getattr(MODEL, "measure_imu_encoders")
+    update = MODEL.ekf_update_imu_encoders_bias
+    measure = MODEL.measure_imu_encoders
     rng = np.random.default_rng(3)
     for i in range(40):
         x, u, p, b = pts["x"][i], pts["u"][i] / 4, pts["p"][i], pts["b"][i]
@@ -169,8 +169,8 @@ def test_an_invalid_channel_is_skipped_exactly(pts):
     """valid = 0 on a channel: the update is the update without that channel (the set of
     the other five, to rounding), whatever its reading; all invalid: the prediction
     passes through bit for bit."""
-    update = getattr(MODEL, "ekf_update_imu_encoders")
-    measure = getattr(MODEL, "measure_imu_encoders")
+    update = MODEL.ekf_update_imu_encoders
+    measure = MODEL.measure_imu_encoders
     x, u, p = pts["x"][0] / 4, pts["u"][0] / 4, pts["p"][0]
     xa = np.r_[x, 90.0, 1.5]
     P = np.diag(np.r_[np.full(6, 1e-4), 100.0, 0.1])

@@ -142,6 +142,13 @@ def out_folder(path: Path, option: str = "--out") -> Path:
     return path
 
 
+def add_sensors_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """--sensors NAME: the sensor set the EKF reads ([sensors] sensor_set)."""
+    from sbr_codegen.runtime.sensors import REGISTRY
+
+    p.add_argument("--sensors", choices=list(REGISTRY), help=what)
+
+
 def add_series_arguments(p: argparse.ArgumentParser) -> None:
     """--csv and --compress: how the time series are written (timeseries.npz always)."""
     p.add_argument("--csv", action="store_true",

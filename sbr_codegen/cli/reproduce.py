@@ -16,6 +16,7 @@ from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
     MAX_THREADS,
     UsageError,
+    add_sensors_argument,
     add_series_arguments,
     case_list,
     controller_list,
@@ -29,6 +30,7 @@ from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
 from sbr_codegen.runtime.scenario import Scenario, load_case
 from sbr_codegen.runtime.sim import Run
+from sbr_codegen.studies import sensors
 from sbr_codegen.studies.claims import PAIR
 from sbr_codegen.studies.reproduce import reproduction, table7
 from sbr_codegen.studies.reproduce.cases import CaseResult
@@ -53,6 +55,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--defaults", type=Path, metavar="FILE",
                    help="also run every case over this overlay of defaults.toml (e.g. a "
                         "calibration's calibrated.toml): a 'calibrated' column in the report")
+    add_sensors_argument(p, "also run ESMC and SMC of every case with this sensor set "
+                         "(imu_encoders: gyros, accelerometer, encoders; the controllers on "
+                         "the EKF's estimate): which verdicts survive, in the report")
     add_series_arguments(p)
 
 
@@ -99,10 +104,12 @@ def run(args: argparse.Namespace) -> int:
     calibrated = {n: load_case(n, args.defaults).with_changes(
         origin, controllers=list(PAIR), **changes)
         for n in args.cases} if args.defaults else {}
+    sensed = sensors.with_sensors(scenarios, args.sensors) if args.sensors else {}
     work = reproduction.reproduce_work(scenarios, args.duration, args.jobs)
     parts = [work, table7.work(scenarios)]
-    if calibrated:
-        parts.append(reproduction.reproduce_work(calibrated, args.duration, args.jobs))
+    for extra in (calibrated, sensed):
+        if extra:
+            parts.append(reproduction.reproduce_work(extra, args.duration, args.jobs))
     limits.check(limits.combine(f"{work.what} and Table 7", *parts),
                  next(iter(scenarios.values())).limits, f"reproduce with {origin or 'defaults'}",
                  "use a shorter --duration or fewer --cases")
@@ -127,6 +134,9 @@ def run(args: argparse.Namespace) -> int:
             rep.table7 = table7.measure(scenarios, rep.cases)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
+        if sensed:  # ESMC and SMC with the sensor set: which verdicts survive
+            with times("simulate"):
+                rep.sensors = sensors.rerun(scenarios, args.sensors)
         with times("figures"):
             files.save_figure(plots.rider_figure(rep.fig28), out / "fig28.png")
         with times("files"):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
+    add_sensors_argument,
     add_series_arguments,
     case_number,
     controller_list,
@@ -38,9 +39,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="controllers to run, e.g. ESMC,SMC,LQR,ELQR (default: the scenario's)")
     p.add_argument("--defaults", type=Path, metavar="FILE",
                    help="an overlay of defaults.toml, e.g. a calibration's calibrated.toml")
+    add_sensors_argument(p, "the sensor set the EKF reads (default the scenario's: "
+                         "full_state; imu_encoders: gyros, accelerometer and encoders, the "
+                         "controllers then on the EKF's estimate)")
     add_series_arguments(p)
     p.add_argument("--summary-only", action="store_true",
                    help="keep no time series (long runs): summary.json only, no figures")
+
+
+#: The option of a setting whose name differs from its key.
+OPTION = {"sensor_set": "sensors"}
 
 
 def _fmt(v, spec: str) -> str:
@@ -55,8 +63,9 @@ def run(args: argparse.Namespace) -> int:
     sc = load_case(args.case, args.defaults) if args.case is not None else \
         load(args.scenario, args.defaults)
     changes = {k: v for k, v in (("duration", args.duration), ("model", args.model),
-                                 ("controllers", args.controllers)) if v is not None}
-    origin = " ".join(f"--{k} {_shown(v)}" for k, v in changes.items()) or None
+                                 ("controllers", args.controllers),
+                                 ("sensor_set", args.sensors)) if v is not None}
+    origin = " ".join(f"--{OPTION.get(k, k)} {_shown(v)}" for k, v in changes.items()) or None
     sc = sc.with_changes(origin, **changes)
     n_runs = len(sc.simulation.controllers)
     limits.check(limits.runs(sc, n_runs, kept=0 if args.summary_only else n_runs), sc.limits,
@@ -79,8 +88,9 @@ def run(args: argparse.Namespace) -> int:
     for c in sc.simulation.controllers:
         m = summary[c]
         state = f"fell at t = {m['fell_at']:.6g} s" if m["fell"] else "upright"
+        skipped = f"; {m['skipped']} readings skipped" if m.get("skipped") else ""
         print(f"{c:<4}: {state}; max|theta_P| after {sc.simulation.skip:g} s = "
               f"{_fmt(m['max_abs_theta_after_skip'], '.3g')}; initial v_theta = "
-              f"{_fmt(m['v_theta_initial'], '.3f')} V")
+              f"{_fmt(m['v_theta_initial'], '.3f')} V{skipped}")
     print(f"wrote {final}")
     return 0

@@ -14,6 +14,7 @@ from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
     MAX_THREADS,
     UsageError,
+    add_sensors_argument,
     case_number,
     controller_list,
     grid,
@@ -57,6 +58,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("results/sweep"), help="output folder")
     p.add_argument("--defaults", type=Path, metavar="FILE",
                    help="an overlay of defaults.toml, e.g. a calibration's calibrated.toml")
+    add_sensors_argument(p, "the sensor set the EKF reads (default the scenario's: "
+                         "full_state; imu_encoders: the robot's gyros, accelerometer and "
+                         "encoders)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,10 +68,12 @@ def run(args: argparse.Namespace) -> int:
         load_case(args.case, args.defaults)
     origin = f"--duration {args.duration:g}" + (
         f" --controllers {','.join(args.controllers)}" if args.controllers else "") + (
-        f" --model {args.model}" if args.model else "")
+        f" --model {args.model}" if args.model else "") + (
+        f" --sensors {args.sensors}" if args.sensors else "")
     sc = base.with_changes(origin, duration=args.duration, **(
         {"controllers": args.controllers} if args.controllers else {}), **(
-        {"model": args.model} if args.model else {}))
+        {"model": args.model} if args.model else {}), **(
+        {"sensor_set": args.sensors} if args.sensors else {}))
     what = f"--mr {args.mr.count} x --lr {args.lr.count} points"
     limits.check(sweep.work(sc, args.mr.count, args.lr.count, what), sc.limits,
                  f"{sc.source} with {origin}",

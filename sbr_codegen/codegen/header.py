@@ -70,16 +70,16 @@ def _sensor_defines(up: str, sets: dict[str, SensorSet]) -> list[str]:
     """Each sensor set's channel count and channel indices, its bias states' indices in
     its longer xa, and the largest of each (the rollout's buffers)."""
     lines = ["/* Sensor sets (derivation/sensors/): channels z, bias states appended to xa. */"]
+    nxa = len(S.STATE) + len(S.ESTIMATED)
     for name, sset in sets.items():
         lines.append(f"#define {up}_NZ_{name.upper()} {len(sset.channels)}")
         lines += [f"#define {up}_Z_{name.upper()}_{c.name} {i}"
                   for i, c in enumerate(sset.channels)]
         lines.append(f"#define {up}_NB_{name.upper()} {len(sset.biases)}")
-        lines += [f"#define {up}_XA_{name.upper()}_{b.symbol.name} {len(S.STATE) + len(S.ESTIMATED) + k}"
+        lines += [f"#define {up}_XA_{name.upper()}_{b.symbol.name} {nxa + k}"
                   for k, b in enumerate(sset.biases)]
     lines.append(f"#define {up}_MAX_NZ {max(len(s.channels) for s in sets.values())}")
-    lines.append(f"#define {up}_MAX_NXA "
-                 f"{len(S.STATE) + len(S.ESTIMATED) + max(len(s.biases) for s in sets.values())}")
+    lines.append(f"#define {up}_MAX_NXA {nxa + max(len(s.biases) for s in sets.values())}")
     return lines
 
 

@@ -3,7 +3,7 @@ summary.json (:class:`sbr_codegen.studies.reproduce.reproduction.Reproduction`).
 
 from __future__ import annotations
 
-from sbr_codegen.report import table7_md
+from sbr_codegen.report import sensors_md, table7_md
 from sbr_codegen.runtime import metrics
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies.claims import FACTOR, PAIR, Paper
@@ -76,6 +76,7 @@ def render(scenarios: dict[int, Scenario], rep: Reproduction) -> str:
         for key in [k for k in esmc if k != "null_reasons"]:  # None shows as "—"
             L.append(f"| {key} | {_fmt(esmc[key])} | {_fmt(smc[key])} |")
     L += _ekf_section(results, rep.ekf_R_alternative)
+    L += sensors_md.section(rep.sensors, results)
     L += _sensitivity_section(rep.sensitivity)
     L += _table7(scenarios, results)
     L += table7_md.section(rep.table7)

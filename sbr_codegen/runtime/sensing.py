@@ -295,8 +295,8 @@ class Sensing:
     sensors: SensorSet
 
 
-def _address(name: str) -> int:
-    return getattr(g.model("paper"), name.split("_", 2)[2]).address
+def _address(s: SensorSet, key: str) -> int:
+    return getattr(g.model("paper"), s.short(key)).address
 
 
 def prepare(sc: Scenario, p_plant: np.ndarray, xa0: np.ndarray, p_ctrl: np.ndarray,
@@ -324,7 +324,7 @@ def prepare(sc: Scenario, p_plant: np.ndarray, xa0: np.ndarray, p_ctrl: np.ndarr
     s = chosen(sc)
     if s is None:
         return None
-    n, m, fns = sc.n_steps, len(s.channels), s.functions
+    n, m = sc.n_steps, len(s.channels)
     q = np.array([quantum(sc) if k == "encoder" else 0.0 for k in s.kinds])
     full_xa = np.r_[xa0[:NXA], np.zeros(len(s.biases))]  # h reads the biases: zero here
     h0 = getattr(g.model("paper"), s.short("measure"))(full_xa, np.zeros(2), p_ctrl)
@@ -338,9 +338,9 @@ def prepare(sc: Scenario, p_plant: np.ndarray, xa0: np.ndarray, p_ctrl: np.ndarr
     model = g.model(sc.simulation.model) if sc.simulation.model in g.MANIFEST["models"] \
         else g.model("paper")
     c = SensingC(m=m, nxa=ekf_size(sc), delay=sc.sensors.delay,
-                 sense=_address(fns["sense"]), dynamics=model.dynamics.address,
-                 update=_address(fns["ekf_update_bias" if bias else "ekf_update"]),
-                 predict=_address(fns["ekf_predict_bias"]) if bias else None,
+                 sense=_address(s, "sense"), dynamics=model.dynamics.address,
+                 update=_address(s, "ekf_update_bias" if bias else "ekf_update"),
+                 predict=_address(s, "ekf_predict_bias") if bias else None,
                  **{k: v.ctypes.data_as(_P) for k, v in arrays.items()})
     return Sensing(c, arrays, s)
 

@@ -65,8 +65,19 @@ class SensorSet:
                      for k, u in zip(self.kinds, self.units, strict=True))
 
     def short(self, key: str) -> str:
-        """A generated function's name without the model prefix (``ekf_update_<set>``)."""
-        return self.functions[key].split("_", 2)[2]
+        """A generated function's name without the model prefix.
+
+        Parameters
+        ----------
+        key : str
+            A key of :attr:`functions` (``measure``, ``ekf_update``, ...).
+
+        Returns
+        -------
+        str
+            E.g. ``ekf_update_imu_encoders`` (an attribute of ``compiled.model("paper")``).
+        """
+        return self.functions[key].removeprefix(MANIFEST["models"]["paper"]["prefix"] + "_")
 
 
 def _entry(name: str, e: dict) -> SensorSet:

@@ -36,7 +36,6 @@ from sbr_codegen.runtime.scenario.overlays import (
     read_defaults,
 )
 from sbr_codegen.runtime.scenario.rules import Rule, ScenarioError
-from sbr_codegen.runtime.sensors import sensor_set
 from sbr_codegen.runtime.scenario.sections import (
     KEY_SECTION,
     SECTIONS,
@@ -57,6 +56,7 @@ from sbr_codegen.runtime.scenario.sections import (
     checked,
     rules,
 )
+from sbr_codegen.runtime.sensors import sensor_set
 from sbr_codegen.runtime.textfile import name, show
 
 __all__ = ["KEY_SECTION", "SECTIONS", "Rule", "Scenario", "ScenarioError", "case_numbers",

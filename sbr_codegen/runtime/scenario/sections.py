@@ -27,7 +27,6 @@ from sbr_codegen.runtime.manifest import (
     STATE_NAMES,
 )
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
-from sbr_codegen.runtime.sensors import REGISTRY as SENSOR_SETS
 from sbr_codegen.runtime.scenario.rules import (
     C_INT_MAX,
     TEXT,
@@ -40,6 +39,7 @@ from sbr_codegen.runtime.scenario.rules import (
     positive,
     validate,
 )
+from sbr_codegen.runtime.sensors import REGISTRY as SENSOR_SETS
 from sbr_codegen.runtime.textfile import name
 
 N_XA = len(STATE_NAMES) + 2  # the EKF's state: x + (M_R, L_r)

@@ -86,6 +86,8 @@ def controller_metrics(r: sim.Run, sc: Scenario) -> dict:
     m["x_wm_end"] = float(r.x[-1, 2])  # the last state (after the last control)
     m["null_reasons"].pop("x_wm_end", None)
     m["steps"] = n
+    if r.z_valid is not None:  # a sensor set's run: the readings its EKF skipped
+        m["skipped"] = r.skipped
     return m
 
 
@@ -185,6 +187,10 @@ def settings_of(sc: Scenario) -> dict:
         k: list(v) if isinstance(v, tuple) else v
         for k, v in dataclasses.asdict(sc.mujoco).items()}}
     robot = {"robot": sc.robot_overrides()} if sc.robot_overrides() else {}
+    if sc.sensors.sensor_set != "full_state":  # the robot's sensors (the default: y = x)
+        robot["sensors"] = dataclasses.asdict(sc.sensors)
+    if any(dataclasses.astuple(sc.actuators)[:2]):  # a dead zone or dry friction
+        robot["actuators"] = dataclasses.asdict(sc.actuators)
     return {**robot, "simulation": dataclasses.asdict(sc.simulation),
             "initial_state": sc.x0.tolist(),
             "reference": dataclasses.asdict(sc.reference),

@@ -29,6 +29,7 @@ from sbr_codegen.studies.reproduce.cases import (
     run_scenario,
     settings_of,
 )
+from sbr_codegen.studies.sensors import to_json as sensors_json
 from sbr_codegen.timing import PartTimes
 
 
@@ -45,6 +46,7 @@ class Reproduction:
     ekf_R_alternative: dict
     table7: dict | None = None
     calibrated: dict | None = None
+    sensors: dict | None = None  # reproduce --sensors: studies.sensors.rerun's result
     extra: dict = field(default_factory=dict)  # e.g. elapsed and profile seconds
 
     def to_json(self) -> dict:
@@ -58,6 +60,8 @@ class Reproduction:
         if self.calibrated is not None:
             out["calibrated"] = {**self.calibrated, "cases": {
                 str(n): r.to_json() for n, r in self.calibrated["cases"].items()}}
+        if self.sensors is not None:
+            out["sensors"] = sensors_json(self.sensors, self.cases)
         return {**out, **self.extra}
 
 
