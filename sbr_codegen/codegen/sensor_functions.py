@@ -50,7 +50,10 @@ def signatures(name: str, sset: SensorSet) -> dict[str, tuple]:
     out = {f"sense_{name}": ((("x", F.NX, 1), ("u", F.NU, 1), ("p", F.NP, 1),
                               ("x_dot", F.NX, 1)), (("z", m, 1),)),
            f"measure_{name}": ((("xa", F.NXA + nb, 1), ("u", F.NU, 1), ("p", F.NP, 1)),
-                               (("z", m, 1),))}
+                               (("z", m, 1),)),
+           f"innovation_covariance_{name}": (
+               (("xa", F.NXA + nb, 1), ("P", F.NXA + nb, F.NXA + nb), ("r_meas", m, 1),
+                ("u", F.NU, 1), ("p", F.NP, 1)), (("S", m, m),))}
     for suffix, n in (("", F.NXA), *((("_bias", F.NXA + nb),) if nb else ())):
         out[f"ekf_update_{name}{suffix}"] = (
             (("xa_pred", n, 1), ("P_pred", n, n), ("z", m, 1), ("r_meas", m, 1),
@@ -136,6 +139,10 @@ def sensor_functions(prefix: str, plant: F.Plant, name: str,
         elif short.startswith("measure_"):
             xa, u, p = args
             outs = [measurement(plant, sset, xa, u, p)]
+        elif short.startswith("innovation_covariance_"):
+            xa, P, r, u, p = args
+            H = ca.jacobian(measurement(plant, sset, xa, u, p), xa)
+            outs = [symmetric_from_upper(H @ P @ H.T + ca.diag(r))]
         elif short.startswith("ekf_update_"):
             xp, Pp, z, r, valid, u, p = args
             meas = Measurement.of(xp, measurement(plant, sset, xp, u, p))

@@ -29,6 +29,13 @@ SECONDS_PER_STEP, SECONDS_PER_SUBSTEP = 1.4e-6, 0.17e-6
 #: estimates, the reference, t), their copies in the metrics and in the writers (NPZ, CSV,
 #: figures). tracemalloc measures 400 B on `simulate` (60 s against 20 s); 1.5 x margin.
 KEPT_BYTES_PER_STEP = 600.0
+#: Memory per cell of a log being read (runtime/logfile.py): its text (up to 24 bytes a
+#: number), the cells as NumPy text (96 bytes at 24 characters) and as numbers.
+LOG_BYTES_PER_CELL = 150.0
+#: Memory per row of an EKF pass over a log (runtime/replay.py): the posterior and its
+#: variances (2 x 10 doubles), the innovations, their covariance and mask (6 + 36 + 6), the
+#: whitened residuals of a fit and the figures' copies: 68 doubles, 2 x margin.
+LOG_PASS_BYTES_PER_ROW = 1100.0
 #: Memory per grid point of a sweep: 12 maps, their CSV and JSON text and the plan.
 GRID_POINT_BYTES = 2000.0
 
@@ -165,6 +172,32 @@ def grid(sc: Scenario, n_points: int, what: str) -> Work:
                 f"{_count(w.steps_per_run)} periods each)",
                 w.steps_per_run, w.substeps_per_run, w.steps, w.substeps,
                 w.peak_bytes + n_points * GRID_POINT_BYTES, n_points)
+
+
+def log_pass(sc: Scenario, rows: int, columns: int, passes: int = 1) -> Work:
+    """EKF passes over a log of ``rows`` samples (``replay``; a fit runs many).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The robot's scenario (its ekf_substeps).
+    rows : int
+        The log's sample rows.
+    columns : int
+        Its columns.
+    passes : int, optional
+        Passes over it, one after another.
+
+    Returns
+    -------
+    Work
+        Their work (a row is a period of ekf_substeps RK4 steps) and peak memory.
+    """
+    rk4 = sc.simulation.ekf_substeps
+    what = (f"{passes} EKF pass{'es' * (passes != 1)} over a log of {_count(rows)} rows "
+            f"({rk4} substeps a row)")
+    return Work(what, rows, rows * rk4, rows * passes, rows * rk4 * passes,
+                rows * (columns * LOG_BYTES_PER_CELL + LOG_PASS_BYTES_PER_ROW))
 
 
 def combine(what: str, *parts: Work) -> Work:

@@ -295,6 +295,33 @@ class Sensing:
     sensors: SensorSet
 
 
+def encoder_start(sc: Scenario, s: SensorSet, xa0: np.ndarray,
+                  p_ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each channel's count and, for an encoder, its angle at the start as the EKF's h has
+    it (h at the initial estimate, biases zero): the EKF reads counts q + zero.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[sensors] counts_per_rev``.
+    s : SensorSet
+        The set.
+    xa0 : numpy.ndarray
+        The EKF's initial estimate.
+    p_ctrl : numpy.ndarray
+        The parameters the EKF knows.
+
+    Returns
+    -------
+    tuple of numpy.ndarray, shape (m,)
+        (quantum [rad] or 0, zero [rad] or 0), per channel.
+    """
+    q = np.array([quantum(sc) if k == "encoder" else 0.0 for k in s.kinds])
+    full_xa = np.r_[xa0[:NXA], np.zeros(len(s.biases))]  # h reads the biases: zero here
+    h0 = getattr(g.model("paper"), s.short("measure"))(full_xa, np.zeros(2), p_ctrl)
+    return q, np.where(q > 0, h0, 0.0)
+
+
 def _address(s: SensorSet, key: str) -> int:
     return getattr(g.model("paper"), s.short(key)).address
 
@@ -325,14 +352,12 @@ def prepare(sc: Scenario, p_plant: np.ndarray, xa0: np.ndarray, p_ctrl: np.ndarr
     if s is None:
         return None
     n, m = sc.n_steps, len(s.channels)
-    q = np.array([quantum(sc) if k == "encoder" else 0.0 for k in s.kinds])
-    full_xa = np.r_[xa0[:NXA], np.zeros(len(s.biases))]  # h reads the biases: zero here
-    h0 = getattr(g.model("paper"), s.short("measure"))(full_xa, np.zeros(2), p_ctrl)
+    q, zero = encoder_start(sc, s, xa0, p_ctrl)
     arrays = {"p_plant": np.ascontiguousarray(p_plant, float),
               "r": np.ascontiguousarray(variances(sc, s)),
               "offsets": np.ascontiguousarray(offsets(sc, s, n) if shared_offsets is None
                                               else shared_offsets),
-              "quantum": q, "zero": np.where(q > 0, h0, 0.0),
+              "quantum": q, "zero": zero,
               "ring": np.zeros((sc.sensors.delay + 1) * m)}
     bias = with_biases(sc)
     model = g.model(sc.simulation.model) if sc.simulation.model in g.MANIFEST["models"] \

@@ -264,22 +264,16 @@ static void actuate(const sbr_cfg *c, const double *x, const double *u, double *
   u_plant[1] = v[0] - v[1];
 }
 
+/* replay.c: the EKF's prediction over dt (ekf_substeps steps, Q once at the end). */
+void sbr_ekf_predict_span(sbr_fn fn, int n, int substeps, double dt, const double *p,
+                          const double *Q, double *xa_u, double *P_u, const double *u,
+                          double *xa_p, double *P_p);
+
 /* The EKF's prediction over Ts: ekf_substeps steps of its predict function (Q once, at
  * the end), from (xa_u, P_u) into (xa_p, P_p); n entries of xa. */
 static void predict(const sbr_cfg *c, sbr_fn fn, int n, double *xa_u, double *P_u,
                     const double *u, double *xa_p, double *P_p) {
-  double h_ekf = c->Ts / c->ekf_substeps;
-  for (int s = 0; s < c->ekf_substeps; ++s) {
-    static const double no_Q[MAX_NXA * MAX_NXA] = {0};
-    const double *Q = s + 1 < c->ekf_substeps ? no_Q : c->Q; /* Q once per Ts, at the end */
-    const double *arg[6] = {xa_u, P_u, u, c->p_ctrl, Q, &h_ekf};
-    double *res[2] = {xa_p, P_p};
-    fn(arg, res, 0, 0, 0);
-    if (s + 1 < c->ekf_substeps) { /* the next substep starts where this one ended */
-      memcpy(xa_u, xa_p, n * sizeof(double));
-      memcpy(P_u, P_p, (size_t)n * n * sizeof(double));
-    }
-  }
+  sbr_ekf_predict_span(fn, n, c->ekf_substeps, c->Ts, c->p_ctrl, c->Q, xa_u, P_u, u, xa_p, P_p);
 }
 
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
