@@ -59,6 +59,8 @@ class Pass:
         The innovation's covariance at the prediction.
     used : numpy.ndarray of bool, shape (rows, m)
         Where a reading updated the estimate.
+    z : numpy.ndarray, shape (rows, m)
+        The readings in the units of h (an encoder's counts as its angle), NaN where lost.
     rows : int
         The rows done (fewer than the log's: the estimate became non-finite there).
     """
@@ -69,6 +71,7 @@ class Pass:
     innovation: np.ndarray
     S: np.ndarray
     used: np.ndarray
+    z: np.ndarray
     rows: int
 
     def whitened(self) -> np.ndarray:
@@ -153,4 +156,4 @@ def ekf_pass(log: Log, sc: Scenario, p: np.ndarray | None = None,
     names = (*STATE_NAMES, *ESTIMATED_NAMES,
              *(b["name"] for b in MANIFEST["sensors"][log.sensors]["biases"][:nxa - sensing.NXA]))
     return Pass(names, xa[:rows], var[:rows], innovation[:rows],
-                S[:rows].transpose(0, 2, 1), used[:rows] > 0, rows)
+                S[:rows].transpose(0, 2, 1), used[:rows] > 0, z[:rows], rows)
