@@ -35,6 +35,7 @@ COMMANDS: dict[str, str] = {
     "export": "the ESMC controller step as a C99 package for a microcontroller",
     "calibrate": "fit the settings the paper leaves open to the numbers it reports",
     "crosscheck": "the MuJoCo twin beside the generated models: do the conclusions hold?",
+    "replay": "the rider (and the robot's constants) from a recorded log",
 }
 
 

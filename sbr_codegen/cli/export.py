@@ -1,6 +1,7 @@
-"""`sbr-codegen export --out DIR [--precision double|float] [--model paper] [--measure]`:
-the ESMC controller step as a self-contained C99 package (see
-:mod:`sbr_codegen.codegen.export`), with case 1's settings as its defaults."""
+"""`sbr-codegen export --out DIR [--precision double|float] [--model paper] [--measure]
+[--defaults FILE]`: the ESMC controller step as a self-contained C99 package (see
+:mod:`sbr_codegen.codegen.export`), with case 1's settings as its defaults (over an
+overlay of defaults.toml, e.g. replay's identified.toml)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the real type sbr_real (default double)")
     p.add_argument("--model", choices=export.CONTROLLER_MODELS, default="paper",
                    help="the model the controller is designed on (default paper)")
+    p.add_argument("--defaults", type=Path, metavar="FILE",
+                   help="an overlay of defaults.toml, e.g. replay's identified.toml")
     p.add_argument("--measure", action="store_true",
                    help="compile, run and time the export here and write the numbers into "
                         "its README (the README then depends on this machine)")
@@ -32,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         export.check_out(args.out)
     except export.ExportError as exc:
         raise UsageError(f"sbr-codegen export: error: {exc}") from None
-    settings = controller_settings(load_case(1))
+    settings = controller_settings(load_case(1, args.defaults))
     files = export.render(settings, args.precision, args.model)
     if args.measure:
         with tempfile.TemporaryDirectory() as tmp:

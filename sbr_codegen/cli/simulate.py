@@ -1,7 +1,9 @@
 """`sbr-codegen simulate --case N | --scenario FILE.toml [--out DIR] [--controllers LIST]
-[--csv] [--compress] [--summary-only]`: the scenario's controllers (ESMC and SMC by default)
-side by side on one scenario; writes the time series, summary.json and the figures
-(``--summary-only``: summary.json alone, from runs that keep no time series)."""
+[--csv] [--compress] [--summary-only] [--log-out FILE.csv]`: the scenario's controllers
+(ESMC and SMC by default) side by side on one scenario; writes the time series,
+summary.json and the figures
+(``--summary-only``: summary.json alone, from runs that keep no time series;
+``--log-out``: the first controller's robot's log, :mod:`sbr_codegen.runtime.logfile`)."""
 
 from __future__ import annotations
 
@@ -10,16 +12,18 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
+    UsageError,
     add_sensors_argument,
     add_series_arguments,
     case_number,
     controller_list,
     out_folder,
     setting,
+    writable_file,
 )
 from sbr_codegen.cli.paths import scenario_file
 from sbr_codegen.report import files, plots
-from sbr_codegen.runtime import limits
+from sbr_codegen.runtime import limits, logfile
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
 from sbr_codegen.runtime.scenario import load, load_case
 from sbr_codegen.studies.reproduce import cases
@@ -43,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                          "full_state; imu_encoders: gyros, accelerometer and encoders, the "
                          "controllers then on the EKF's estimate)")
     add_series_arguments(p)
+    p.add_argument("--log-out", type=Path, metavar="FILE.csv",
+                   help="also write what the robot of the first controller would have "
+                        "recorded (replay's log format: its inputs and sensor readings)")
     p.add_argument("--summary-only", action="store_true",
                    help="keep no time series (long runs): summary.json only, no figures")
 
@@ -72,11 +79,17 @@ def run(args: argparse.Namespace) -> int:
                  sc.source if origin is None else f"{sc.source} with {origin}",
                  "use a shorter duration", None if args.summary_only else "--summary-only")
     final = out_folder(args.out or Path("results") / (f"case{args.case}" if args.case else sc.name))
+    if args.log_out is not None and args.summary_only:
+        raise UsageError("--log-out needs the time series; drop --summary-only")
+    log_out = None if args.log_out is None else writable_file(args.log_out, "--log-out")
     with atomic.staged_folder(final) as out:
         if args.summary_only:
             result = cases.run_summary(sc)
         else:
             runs, result = cases.run_scenario(sc)
+            if log_out is not None:  # the first controller's robot
+                first = runs[sc.simulation.controllers[0]]
+                log_text = logfile.rows_text(*logfile.recorded(first, sc), sc.sensors.sensor_set)
             files.write_timeseries(runs, out, with_csv=args.csv, compress=args.compress)
             files.save_figure(plots.case_figure(runs, sc.title), out / "states.png")
             if "ESMC" in runs:
@@ -85,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
         summary = {"settings": cases.settings_of(sc), "scenario": sc.name,
                    "summary_only": args.summary_only, **result.to_json()}
         files.write_json(out / "summary.json", summary)
+        if log_out is not None:  # last, so a refused or failed run writes no log
+            atomic.write_text(log_out, log_text)
     for c in sc.simulation.controllers:
         m = summary[c]
         state = f"fell at t = {m['fell_at']:.6g} s" if m["fell"] else "upright"

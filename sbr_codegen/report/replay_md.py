@@ -16,6 +16,7 @@ from sbr_codegen.runtime.manifest import ESTIMATED_NAMES
 from sbr_codegen.studies.identify import IDENTIFIED, UNDETERMINED, Information
 from sbr_codegen.studies.replay import ALPHA, LAGS, Replay, log_channels
 
+
 def _num(v: float) -> float | None:
     """A finite number, or None (strict JSON)."""
     return float(v) if math.isfinite(v) else None
@@ -101,7 +102,8 @@ def markdown(r: Replay) -> str:
     lines += [f"| {c.name} | {c.used} | {c.mean_square:.4g} | {c.ljung_box:.4g} | "
               f"{c.p_value:.3g} | {'yes' if c.white else 'no'} |" for c in r.whiteness]
     info = r.information
-    title = "The batch fit" if r.fit else "What the log determines of the rider (at the EKF's estimate)"
+    title = "The batch fit" if r.fit else \
+        "What the log determines of the rider (at the EKF's estimate)"
     lines += ["", f"## {title}", "",
               f"Identified: standard error at most {IDENTIFIED:g} of the value; "
               f"undeterminable: a direction whose standard error exceeds {UNDETERMINED:g} "
