@@ -150,7 +150,7 @@ def identified_toml(r: Replay) -> str:
         if n in ESTIMATED_NAMES or not r.fit:
             continue
         flag = "" if info.identified(n) else "  # not identified by this log"
-        out.append(f"{n} = {info.values[i]!r}  # standard error {_g(info.se[i])}{flag}")
+        out.append(f"{n} = {float(info.values[i])!r}  # standard error {_g(info.se[i])}{flag}")
     rider = {n: info.values[info.names.index(n)] for n in ESTIMATED_NAMES if n in info.names}
     if rider:
         out.append("# The rider (a scenario's [rider], not an overlay's): " + ", ".join(

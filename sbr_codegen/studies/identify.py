@@ -191,7 +191,7 @@ def _information(names: tuple[str, ...], values: np.ndarray, base: np.ndarray,
     n_res = max(int(np.count_nonzero(e)), len(names) + 1)  # skipped readings are 0
     scale = float(np.sqrt(np.sum(e ** 2) / (n_res - len(names))))
     lam, V = np.linalg.eigh(J.T @ J)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # a log that never moves: 0 / 0
         se_dir = scale / np.sqrt(np.maximum(lam, 0.0))  # inf along a direction never seen
     flat = tuple(Direction({n: float(v) for n, v in zip(names, V[:, k], strict=True)},
                            float(se_dir[k]))
