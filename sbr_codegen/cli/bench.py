@@ -20,7 +20,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from sbr_codegen.bench import suite  # the NumPy baseline loads SymPy: not at startup
 
+    from sbr_codegen.studies import replay_speed
+
     res = suite.run_bench(args.quick, reproduce_wall=_reproduce_wall)
+    res["replay"] = replay_speed.measure(args.quick)
     if args.json:
         print(json.dumps(res, indent=1, allow_nan=False))
         return 0
@@ -56,6 +59,11 @@ def run(args: argparse.Namespace) -> int:
             f"{k} {v:.0f}" for k, v in row["batch_ns_per_point"].items()))
     _print_convergence(res["convergence"])
     _print_mujoco(res["mujoco"])
+    rp = res["replay"]
+    print(f"replay of {rp['rows']:,} rows [CPU s]: read {rp['read_seconds']:.2f}, EKF pass "
+          f"{rp['replay_ekf_seconds']:.2f} (target {replay_speed.TARGETS['replay_ekf_seconds']:g}),"
+          f" fit of {', '.join(replay_speed.FIT)} {rp['replay_fit4_seconds']:.1f} in "
+          f"{rp['fit_passes']} passes (target {replay_speed.TARGETS['replay_fit4_seconds']:g})")
     print("measured / target: " + ", ".join(f"{k} {v:.2f}" for k, v in
                                              res["ratio_to_target"].items() if v is not None))
     return 0
