@@ -19,7 +19,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from sbr_codegen.bench import suite  # the NumPy baseline loads SymPy: not at startup
-
     from sbr_codegen.studies import replay_speed
 
     res = suite.run_bench(args.quick, reproduce_wall=_reproduce_wall)
