@@ -38,8 +38,10 @@ class PartTimes:
             self.seconds[part] = self.seconds.get(part, 0.0) + s
 
 
-def best_of(fn: Callable[[], object], reps: int) -> float:
-    """Best wall time of ``reps`` calls of ``fn``.
+def best_of(fn: Callable[[], object], reps: int,
+            clock: Callable[[], float] = time.perf_counter) -> float:
+    """Best wall time (or, with ``clock=time.process_time``, CPU time) of ``reps`` calls
+    of ``fn``.
 
     Parameters
     ----------
@@ -47,18 +49,20 @@ def best_of(fn: Callable[[], object], reps: int) -> float:
         What to time (called with no argument).
     reps : int
         How many times to call it.
+    clock : callable, optional
+        The clock (default the wall clock, ``time.perf_counter``).
 
     Returns
     -------
     float
-        The shortest of the ``reps`` wall times [s] (other load on the machine only ever
+        The shortest of the ``reps`` times [s] (other load on the machine only ever
         lengthens a call, so the minimum is the least disturbed).
     """
     best = float("inf")
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 

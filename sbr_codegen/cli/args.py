@@ -142,30 +142,6 @@ def out_folder(path: Path, option: str = "--out") -> Path:
     return path
 
 
-def writable_file(path: Path, option: str) -> Path:
-    """A file that can be written: not a folder, in a folder that exists and is writable.
-
-    Parameters
-    ----------
-    path : Path
-        The file.
-    option : str
-        The option that names it, for the refusal.
-
-    Returns
-    -------
-    Path
-        The same path (UsageError otherwise).
-    """
-    shown = show(str(path))
-    if path.is_dir():
-        raise UsageError(f"{option} {shown} is a folder")
-    out_folder(path.parent if str(path.parent) else Path("."), option)
-    if not path.parent.is_dir():
-        raise UsageError(f"{option} {shown}: {show(str(path.parent))} is not a folder")
-    return path
-
-
 def add_sensors_argument(p: argparse.ArgumentParser, what: str) -> None:
     """--sensors NAME: the sensor set the EKF reads ([sensors] sensor_set)."""
     from sbr_codegen.runtime.sensors import REGISTRY

@@ -19,9 +19,8 @@ from sbr_codegen.cli.args import (
     controller_list,
     out_folder,
     setting,
-    writable_file,
 )
-from sbr_codegen.cli.paths import scenario_file
+from sbr_codegen.cli.paths import scenario_file, writable_file
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime import limits, logfile
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS

@@ -17,6 +17,11 @@ from sbr_codegen.studies.identify import IDENTIFIED, UNDETERMINED, Information
 from sbr_codegen.studies.replay import ALPHA, LAGS, Replay, log_channels
 
 
+def _drawable(a: np.ndarray) -> np.ndarray:
+    """Values matplotlib can place (+-1e300; a log may carry larger ones)."""
+    return np.clip(a, -1e300, 1e300)
+
+
 def _num(v: float) -> float | None:
     """A finite number, or None (strict JSON)."""
     return float(v) if math.isfinite(v) else None
@@ -28,17 +33,17 @@ def _g(v: float) -> str:
 
 def _information_json(info: Information) -> dict:
     return {"names": list(info.names),
-            "values": [float(v) for v in info.values],
+            "values": [_num(v) for v in info.values],
             "standard_errors": [_num(s) for s in info.se],
             "identified": {n: info.identified(n) for n in info.names},
             "correlation": info.correlation.tolist(),
             "undeterminable": [{"components": d.components, "standard_error": _num(d.se)}
                                for d in info.undeterminable],
-            "residual_scale": info.scale, "residuals": info.residuals}
+            "residual_scale": _num(info.scale), "residuals": info.residuals}
 
 
 def _final(r: Replay) -> dict[str, tuple[float, float]]:
-    k = len(r.ekf.names) and r.ekf.rows - 1
+    k = r.ekf.rows - 1
     return {n: (float(r.ekf.xa[k, r.ekf.names.index(n)]),
                 float(2 * math.sqrt(r.ekf.var[k, r.ekf.names.index(n)])))
             for n in ESTIMATED_NAMES}
@@ -61,11 +66,12 @@ def to_json(r: Replay) -> dict:
     out = {"log": {"source": log.source, "sensors": log.sensors, "rows": len(log.t),
                    "duration": float(log.t[-1] - log.t[0]),
                    "lost_readings": int((~log.valid).sum()), "rows_replayed": r.ekf.rows},
-           "ekf": {n: {"estimate": v, "two_sigma": b} for n, (v, b) in _final(r).items()},
-           "motion_rms": r.motion,
-           "whiteness": [{"channel": c.name, "used": c.used, "mean_square": c.mean_square,
-                          "ljung_box": c.ljung_box, "p_value": c.p_value, "white": c.white}
-                         for c in r.whiteness],
+           "ekf": {n: {"estimate": _num(v), "two_sigma": _num(b)}
+                   for n, (v, b) in _final(r).items()},
+           "motion_rms": {k: _num(v) for k, v in r.motion.items()},
+           "whiteness": [{"channel": c.name, "used": c.used, "mean_square": _num(c.mean_square),
+                          "ljung_box": _num(c.ljung_box), "p_value": _num(c.p_value),
+                          "white": c.white} for c in r.whiteness],
            "information": _information_json(r.information), "advice": list(r.advice),
            "fit": None}
     if r.fit:
@@ -176,7 +182,7 @@ def estimates_figure(r: Replay) -> Figure:
     t = r.log.t[:r.ekf.rows]
     for ax, n in zip(axes, ESTIMATED_NAMES, strict=True):
         i = r.ekf.names.index(n)
-        v, b = r.ekf.xa[:, i], 2 * np.sqrt(r.ekf.var[:, i])
+        v, b = _drawable(r.ekf.xa[:, i]), _drawable(2 * np.sqrt(r.ekf.var[:, i]))
         ax.fill_between(t, v - b, v + b, color="tab:blue", alpha=0.25, lw=0, label="2 sigma")
         ax.plot(t, v, color="tab:blue", lw=1, label=f"{n} estimate")
         ax.set_ylabel(n)
@@ -204,9 +210,8 @@ def channels_figure(r: Replay) -> Figure:
     axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
     t, pred = r.log.t[:r.ekf.rows], r.predicted
     for j, (ax, n) in enumerate(zip(axes, names, strict=True)):
-        measured = r.ekf.z[:, j]
-        ax.plot(t, measured, color="0.6", lw=0.8, label="measured")
-        ax.plot(t, pred[:, j], color="tab:red", lw=0.8, label="predicted")
+        ax.plot(t, _drawable(r.ekf.z[:, j]), color="0.6", lw=0.8, label="measured")
+        ax.plot(t, _drawable(pred[:, j]), color="tab:red", lw=0.8, label="predicted")
         ax.set_ylabel(n, fontsize=8)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")

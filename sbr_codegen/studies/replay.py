@@ -21,7 +21,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime.logfile import Log
+from sbr_codegen.runtime.logfile import Log, LogError
 from sbr_codegen.runtime.manifest import ESTIMATED_NAMES, STATE_NAMES
 from sbr_codegen.runtime.replay import Pass, ekf_pass
 from sbr_codegen.runtime.scenario import Scenario
@@ -219,6 +219,10 @@ def replay(log: Log, sc: Scenario, fit: Sequence[str] | None = None,
         Estimates, whiteness, identifiability, advice, the fit.
     """
     ps = ekf_pass(log, sc)
+    if ps.rows < 2:
+        raise LogError(f"{log.source}: the EKF's estimate is not finite at row "
+                       f"{ps.rows + 2}: the readings are far outside what the model can "
+                       "follow (check the units of the channels)")
     if tick:
         tick()
     rms = {n: float(np.sqrt(np.mean(ps.xa[:, STATE_NAMES.index(n)] ** 2)))

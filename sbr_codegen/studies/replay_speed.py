@@ -12,6 +12,7 @@ from sbr_codegen.runtime import logfile, sim
 from sbr_codegen.runtime.replay import ekf_pass
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies import identify
+from sbr_codegen.timing import best_of
 
 #: The targets [s]: the EKF pass and the fit of four constants over 60,000 rows.
 TARGETS = {"replay_ekf_seconds": 2.0, "replay_fit4_seconds": 30.0}
@@ -19,12 +20,7 @@ FIT = ("M_R", "L_r", "K_m", "J_v")
 
 
 def _cpu(fn, reps: int) -> float:
-    best = float("inf")
-    for _ in range(reps):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
+    return best_of(fn, reps, time.process_time)
 
 
 def measure(quick: bool = False) -> dict:

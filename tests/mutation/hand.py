@@ -89,8 +89,8 @@ MUTANTS: tuple[HandMutant, ...] = (
                "double h = Ts", (f"{CLOSED}::test_reference_with_several_substeps",),
                "each RK4 substep integrates a whole period"),
     HandMutant("rollout_ekf_predicts_with_true_plant", ROLLOUT,
-               "{xa_u, P_u, u, c->p_ctrl, Q, &h_ekf}",
-               "{xa_u, P_u, u, ((const sbr_generated_plant *)c->plant.ctx)->p, Q, &h_ekf}",
+               "c->Ts, c->p_ctrl, c->Q",
+               "c->Ts, ((const sbr_generated_plant *)c->plant.ctx)->p, c->Q",
                (f"{CLOSED}::test_reference_with_friction_in_the_plant",),
                "the EKF predicts with the true plant's parameters"),
     # --- the MuJoCo plant (C) ----------------------------------------------------------

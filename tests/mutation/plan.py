@@ -91,6 +91,10 @@ MODULES: dict[str, tuple[str, ...]] = {
                                                 "tests/test_calibrate.py"),
     "sbr_codegen/studies/crosscheck.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
+    "sbr_codegen/runtime/logfile.py": ("tests/test_replay.py",),
+    "sbr_codegen/runtime/replay.py": ("tests/test_replay.py",),
+    "sbr_codegen/studies/identify.py": ("tests/test_replay.py",),
+    "sbr_codegen/studies/replay.py": ("tests/test_replay.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
     "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
 }
@@ -100,7 +104,7 @@ MODULES: dict[str, tuple[str, ...]] = {
 #: --modules NAME includes them.
 SLOW = ("audit", "variants", "calibrate", "catalog", "reproduction", "classify", "evaluate",
         "flat", "open_settings", "table7", "export", "cprint", "crosscheck",
-        "crosscheck_firmware")
+        "crosscheck_firmware", "identify", "replay")
 
 #: Modules of the core that are not mutated, and why.
 LEFT_OUT: dict[str, str] = {
@@ -108,6 +112,8 @@ LEFT_OUT: dict[str, str] = {
         "measures time; the project never asserts a timing, so no test can tell a changed "
         "repetition count or timer from the real one",
     "sbr_codegen/bench/controllers.py": "measures time, as bench.py",
+    "sbr_codegen/studies/replay_speed.py": "measures time (replay's entries of bench), as "
+        "bench.py",
     "sbr_codegen/bench/firmware.py":
         "measures time and code size of the exported package, as bench.py",
     "sbr_codegen/codegen/emit.py":
