@@ -12,9 +12,10 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from sbr_codegen.runtime.manifest import ESTIMATED_NAMES
+from sbr_codegen.runtime.manifest import ESTIMATED_NAMES, MANIFEST, PARAM_NAMES
+from sbr_codegen.runtime.sensors import sensor_set
 from sbr_codegen.studies.identify import IDENTIFIED, UNDETERMINED, Information
-from sbr_codegen.studies.replay import ALPHA, LAGS, Replay, log_channels
+from sbr_codegen.studies.replay import ALPHA, LAGS, Replay
 
 
 def _drawable(a: np.ndarray) -> np.ndarray:
@@ -185,7 +186,7 @@ def estimates_figure(r: Replay) -> Figure:
         v, b = _drawable(r.ekf.xa[:, i]), _drawable(2 * np.sqrt(r.ekf.var[:, i]))
         ax.fill_between(t, v - b, v + b, color="tab:blue", alpha=0.25, lw=0, label="2 sigma")
         ax.plot(t, v, color="tab:blue", lw=1, label=f"{n} estimate")
-        ax.set_ylabel(n)
+        ax.set_ylabel(f"{n} [{MANIFEST['units'][PARAM_NAMES.index(n)]}]")
         ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(f"EKF over {r.log.source}")
@@ -205,14 +206,15 @@ def channels_figure(r: Replay) -> Figure:
     Figure
         One panel per channel.
     """
-    names = log_channels(r.log)
+    s = sensor_set(r.log.sensors)
+    names = s.channels
     fig = Figure(figsize=(8, 1.8 * len(names) + 1))
     axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
     t, pred = r.log.t[:r.ekf.rows], r.predicted
     for j, (ax, n) in enumerate(zip(axes, names, strict=True)):
         ax.plot(t, _drawable(r.ekf.z[:, j]), color="0.6", lw=0.8, label="measured")
         ax.plot(t, _drawable(pred[:, j]), color="tab:red", lw=0.8, label="predicted")
-        ax.set_ylabel(n, fontsize=8)
+        ax.set_ylabel(f"{n} [{s.units[j]}]", fontsize=8)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     return fig

@@ -230,21 +230,6 @@ def replay(log: Log, sc: Scenario, fit: Sequence[str] | None = None,
     found = identify.fit(log, sc, fit, tick) if fit else None
     info = found.information if found else identify.information(
         log, sc, ESTIMATED_NAMES, np.maximum(ps.xa[-1, len(STATE_NAMES):][:2], 0.0), tick)
-    return Replay(log, ps, whiteness(log_channels(log), ps.whitened(), ps.used), rms, info,
-                  advice(sc, info, rms), found)
+    white = whiteness(sensor_set(log.sensors).channels, ps.whitened(), ps.used)
+    return Replay(log, ps, white, rms, info, advice(sc, info, rms), found)
 
-
-def log_channels(log: Log) -> tuple[str, ...]:
-    """The channels of the log's sensor set, in order.
-
-    Parameters
-    ----------
-    log : Log
-        The log.
-
-    Returns
-    -------
-    tuple of str
-        Their names.
-    """
-    return sensor_set(log.sensors).channels
