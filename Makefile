@@ -8,7 +8,7 @@ STAMP   := $(VENV)/.installed-stamp
 MSTAMP  := $(VENV)/.mutate-stamp
 
 .PHONY: install test fuzz regenerate reproduce bench lint clean mutate docs docs-browser \
-	docs-calibration chromium
+	docs-calibration chromium docs-crosscheck
 
 # Create .venv and install the project (editable) with its dev, distributed, control,
 # MuJoCo and docs extras; redone when pyproject.toml changes.
@@ -75,7 +75,11 @@ docs: install
 
 # The calibration page's committed outputs (docs/data/calibration/), run again (~2 min).
 docs-calibration: install
-	PYTHONPATH=docs/_ext $(BIN)/python -m sbr_docs.results
+	PYTHONPATH=docs/_ext $(BIN)/python -m sbr_docs.results calibration
+
+# The MuJoCo page's committed crosscheck (docs/data/crosscheck/), run again (~1-4 min).
+docs-crosscheck: install
+	PYTHONPATH=docs/_ext $(BIN)/python -m sbr_docs.results crosscheck
 
 # Debian's Chromium for the browser test, installed when missing (as root: apt-get).
 chromium:

@@ -38,7 +38,8 @@ def _generate(app) -> None:
     _write("modules.md", tree_ref.modules())
     _write("tests.md", tree_ref.tests())
     _write("make_targets.md", tree_ref.make_targets())
-    _write("calibration_provenance.md", results.calibration_provenance() + "\n")
+    for name in results.COMMITTED:
+        _write(f"{name}_provenance.md", results.provenance(name) + "\n")
     _write("calibration_schema.md",
            json_schema.render(results.CALIBRATION / "calibration.json"))
     _runs.update(results.start(GEN / "results"))

@@ -3,9 +3,10 @@
 background while the tutorials execute, and what each page must say about where its
 numbers come from (command, commit, date, machine, time taken).
 
-The calibration is not run here (about 100 s of CPU, more than the build's budget): its
-page reads the committed outputs of ``docs/data/calibration/`` and their provenance,
-refreshed by ``make docs-calibration`` (:func:`refresh_calibration`).
+The calibration (about 100 s of CPU) and the MuJoCo crosscheck (about 80 s) are not run
+here, more than the build's budget: their pages read the committed outputs of
+``docs/data/<name>/`` and their provenance, refreshed by ``make docs-calibration`` and
+``make docs-crosscheck`` (:func:`refresh`).
 """
 
 from __future__ import annotations
@@ -27,7 +28,11 @@ ROOT = Path(__file__).resolve().parents[3]
 #: The runs of a build: name -> the command's arguments after ``sbr-codegen`` (``{out}``:
 #: the run's output folder).
 RUNS = {"reproduce": ("reproduce", "--out", "{out}"), "audit": ("audit", "--out", "{out}")}
-CALIBRATION = ROOT / "docs" / "data" / "calibration"
+#: The runs whose outputs are committed: name -> the command after ``sbr-codegen``.
+COMMITTED = {"calibration": ("calibrate", "--out", "docs/data/calibration"),
+             "crosscheck": ("crosscheck", "--out", "docs/data/crosscheck")}
+DATA = ROOT / "docs" / "data"
+CALIBRATION = DATA / "calibration"
 
 
 def commit() -> str:
@@ -110,39 +115,51 @@ def start(folder: Path) -> dict[str, Run]:
     return runs
 
 
-def refresh_calibration() -> None:
-    """Run `sbr-codegen calibrate` into ``docs/data/calibration/`` and write its provenance
-    (``make docs-calibration``)."""
+def refresh(name: str) -> None:
+    """Run the committed run ``name`` (:data:`COMMITTED`) into ``docs/data/<name>/`` and
+    write its provenance (``make docs-calibration``, ``make docs-crosscheck``).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`COMMITTED`.
+    """
+    args = COMMITTED[name]
     date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     load, code = os.getloadavg()[0], commit()  # before the run rewrites the tracked outputs
     t0, usage = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run([sys.executable, "-m", "sbr_codegen", "calibrate", "--out",
-                    str(CALIBRATION)], cwd=ROOT, check=True)
+    subprocess.run([sys.executable, "-m", "sbr_codegen", *args], cwd=ROOT, check=True,
+                   env={**os.environ, "MPLBACKEND": "Agg"})
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime + after.ru_stime - usage.ru_utime - usage.ru_stime
-    info = {"command": "sbr-codegen calibrate --out docs/data/calibration", "date": date,
-            "commit": code, "machine": machine(), "load_average_at_start": round(load, 2),
+    info = {"command": "sbr-codegen " + " ".join(args), "date": date, "commit": code,
+            "machine": machine(), "load_average_at_start": round(load, 2),
             "wall_seconds": round(time.perf_counter() - t0, 1), "cpu_seconds": round(cpu, 1)}
-    (CALIBRATION / "provenance.json").write_text(json.dumps(info, indent=1) + "\n",
+    (DATA / name / "provenance.json").write_text(json.dumps(info, indent=1) + "\n",
                                                  encoding="utf-8")
 
 
-def calibration_provenance() -> str:
-    """Where the calibration page's numbers come from (Markdown, one paragraph).
+def provenance(name: str) -> str:
+    """Where a committed run's page gets its numbers (Markdown, one paragraph).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`COMMITTED`.
 
     Returns
     -------
     str
         The committed run's command, date, commit, machine and times.
     """
-    p = json.loads((CALIBRATION / "provenance.json").read_text(encoding="utf-8"))
+    p = json.loads((DATA / name / "provenance.json").read_text(encoding="utf-8"))
     return (f"The numbers of this page are the committed outputs of one run, not of this "
-            f"build (the calibration takes about {p['cpu_seconds']:.0f} s of CPU, more than "
-            f"the site's build may spend): `{p['command']}`, run on {p['date']} at commit "
+            f"build (it takes about {p['cpu_seconds']:.0f} s of CPU, more than the site's "
+            f"build may spend): `{p['command']}`, run on {p['date']} at commit "
             f"{p['commit']}, on {p['machine']} (load average {p['load_average_at_start']} at "
             f"its start); {p['wall_seconds']:.0f} s of wall time, {p['cpu_seconds']:.0f} s of "
-            "CPU. `make docs-calibration` runs it again and rewrites them.")
+            f"CPU. `make docs-{name}` runs it again and rewrites them.")
 
 
 if __name__ == "__main__":
-    refresh_calibration()
+    refresh(sys.argv[1] if len(sys.argv) > 1 else "calibration")
