@@ -70,9 +70,9 @@ def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, time
 
 
 def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
-    """The Fig 29 sweep's maps and heatmaps (on the thread that ran the sweep)."""
+    """The Fig 29 boundary's maps and figure (on the thread that located it)."""
     with times("figures"):
-        files.save_figure(plots.sweep_figure(grid["M_R"], grid["L_r"], grid["maps"]),
+        files.save_figure(plots.boundary_figure(grid["M_R"], grid["L_r"], grid["maps"]),
                           out / "sweep.png")
     with times("files"):
         files.write_sweep(out, grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])

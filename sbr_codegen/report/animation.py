@@ -11,10 +11,12 @@ without pyplot (no backend chosen): ``animate`` returns a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
@@ -25,6 +27,7 @@ from sbr_codegen.runtime.sim import Run, p_true
 
 COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
 CASE_GIF_SECONDS, CASE_GIF_FPS = 8.0, 8.0  # `reproduce`'s case1.gif: about 65 small frames
+SIZE = (3.0, 4.4)  # inches per column of the animation
 TH, XW, XWD, DE = (STATE_NAMES.index(n) for n in ("theta_p", "x_wm", "x_wm_dot", "delta"))
 
 
@@ -44,7 +47,7 @@ def planar_path(run: Run) -> np.ndarray:
 
 
 def animate(runs: Run | dict[str, Run], p: np.ndarray | None = None, fps: float = 10.0,
-            t_max: float | None = None, size: tuple[float, float] = (3.0, 4.4)
+            t_max: float | None = None, size: tuple[float, float] = SIZE
             ) -> FuncAnimation:
     """Side and top view of each run (one column per run) at ``fps`` frames per second.
 
@@ -52,6 +55,14 @@ def animate(runs: Run | dict[str, Run], p: np.ndarray | None = None, fps: float 
     inches per column. Every column has the same scale; the side view follows the wheel.
     A run that fell stays at its last (fallen) state.
     """
+    fig, update, n_frames = _scene(runs, p, fps, t_max, size)
+    return FuncAnimation(fig, update, frames=n_frames, interval=1000 / fps, blit=False)
+
+
+def _scene(runs: Run | dict[str, Run], p: np.ndarray | None, fps: float, t_max: float | None,
+           size: tuple[float, float]) -> tuple[Figure, Callable[[int], list], int]:
+    """The figure of :func:`animate`, the function that moves it to frame i, and the
+    number of frames."""
     runs = {runs.controller: runs} if isinstance(runs, Run) else dict(runs)
     p = NOMINAL if p is None else np.asarray(p, dtype=float)
     geometry = {n: float(p[PARAM_NAMES.index(n)]) for n in ("R", "h", "D", "L_r", "c_R")}
@@ -71,7 +82,7 @@ def animate(runs: Run | dict[str, Run], p: np.ndarray | None = None, fps: float 
         clock.set_text(f"t = {times[i]:.2f} s")
         return [a for u in updates for a in u(times[i])] + [clock]
 
-    return FuncAnimation(fig, update, frames=len(times), interval=1000 / fps, blit=False)
+    return fig, update, len(times)
 
 
 def _column(side, top, name: str, run: Run, path: np.ndarray, shown: np.ndarray,
@@ -84,9 +95,9 @@ def _column(side, top, name: str, run: Run, path: np.ndarray, shown: np.ndarray,
     side.set_ylim(-0.1, R + reach + 0.1)
     side.set_aspect("equal")
     marks = np.arange(np.floor(x_wm.min() - reach), x_wm.max() + reach + 0.25, 0.25)
-    side.plot(np.repeat(marks, 3), np.tile([0.0, -0.06, np.nan], len(marks)), color="0.6",
-              lw=0.8)  # ground marks every 0.25 m: the view follows the wheel
-    side.axhline(0.0, color="0.4", lw=1)
+    ground = [*side.plot(np.repeat(marks, 3), np.tile([0.0, -0.06, np.nan], len(marks)),
+                         color="0.6", lw=0.8),  # marks every 0.25 m: the view follows the wheel
+              side.axhline(0.0, color="0.4", lw=1)]
     side.set_title(name + (f" (fell at {run.fell_at:.2f} s)" if run.fell_at else ""),
                    fontsize=9)
     side.set_xlabel("side view", fontsize=8)
@@ -126,19 +137,83 @@ def _column(side, top, name: str, run: Run, path: np.ndarray, shown: np.ndarray,
         tyres = [[e - heading * R, e + heading * R, [np.nan, np.nan]] for e in ends]
         wheels.set_data(*np.vstack([pt for tyre in tyres for pt in tyre]).T)
         trail.set_data(*path[:k + 1].T)
-        return [wheel, spoke, chassis, rider, cog, trail, axle, wheels]
+        return [*ground, wheel, spoke, chassis, rider, cog, trail, axle, wheels]
 
     return move
 
 
 def save_gif(anim: FuncAnimation, path: Path, fps: float = 10.0, dpi: int = 60) -> None:
-    """The animation as an (atomically written) GIF, via Pillow."""
+    """The animation as an (atomically written) GIF, via matplotlib's Pillow writer."""
     atomic.write_with(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps), dpi=dpi))
 
 
+def write_gif(fig: Figure, update: Callable[[int], list], n_frames: int, path: Path,
+              fps: float, dpi: int = 60) -> None:
+    """Frames 0 .. n_frames - 1 of ``update`` on ``fig`` as an (atomically written) GIF:
+    what :func:`save_gif` writes, about twice as fast.
+
+    Parameters
+    ----------
+    fig : Figure
+        The animated figure (laid out once).
+    update : callable
+        ``update(i)`` moves the figure's artists to frame ``i`` and returns every artist
+        that may change (FuncAnimation's convention for blitting).
+    n_frames : int
+        How many frames.
+    path : Path
+        The GIF to write.
+    fps : float
+        Frames per second (each frame lasts int(1000 / fps) ms, as matplotlib's writer).
+    dpi : int
+        Pixels per inch of the frames.
+
+    The figure is drawn once without the moving artists (axes, titles, labels: text is
+    most of a frame's cost); each frame restores that background and draws the moving
+    artists over it in the order a full draw would (by z-order, then the axes' frames
+    again), on one Agg canvas (no savefig per frame), and is mapped, without
+    dithering, onto one palette that Pillow's fast octree computes from the first, middle
+    and last frames together (instead of a palette computed for every frame). The frames'
+    colours are a few dozen (white, greys, two line colours and their antialiased edges),
+    so the shared palette loses nothing a viewer sees (``tests/test_figures.py`` compares
+    both GIFs pixel by pixel).
+    """
+    from PIL import Image
+
+    fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
+    spines = [sp for ax in fig.axes for sp in ax.spines.values()]  # drawn over the moving
+    moving = update(0)
+    for artist in (*moving, *spines):
+        artist.set_animated(True)
+    canvas.draw()  # the background: everything that does not move
+    background, frames = canvas.copy_from_bbox(fig.bbox), []
+    for i in range(n_frames):
+        moving = update(i)
+        canvas.restore_region(background)
+        for ax in fig.axes:
+            for artist in sorted((a for a in moving if a.axes is ax), key=lambda a: a.zorder):
+                ax.draw_artist(artist)
+            for spine in ax.spines.values():  # as a full draw: the frames on top
+                ax.draw_artist(spine)
+        for artist in (a for a in moving if a.axes is None):  # figure text (the clock)
+            fig.draw_artist(artist)
+        frames.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    for artist in (*moving, *spines):
+        artist.set_animated(False)
+    sample = np.concatenate([frames[k] for k in sorted({0, n_frames // 2, n_frames - 1})])
+    palette = Image.fromarray(sample).quantize(256, method=Image.Quantize.FASTOCTREE)
+    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
+              for f in frames]
+    atomic.write_with(path, lambda tmp: images[0].save(
+        tmp, format="GIF", save_all=True, append_images=images[1:],
+        duration=int(1000 / fps), loop=0))
+
+
 def save_case_gif(runs: dict[str, Run], sc: Scenario, path: Path) -> None:
-    """A case's runs side by side, cheap to render (8 frames/s, small): until one second
-    after the first fall, at most :data:`CASE_GIF_SECONDS`."""
+    """A case's runs side by side, cheap to render (:data:`CASE_GIF_FPS`, small): until one
+    second after the first fall, at most :data:`CASE_GIF_SECONDS`."""
     falls = [r.fell_at for r in runs.values() if r.fell_at is not None]
     t_max = min([CASE_GIF_SECONDS, *(f + 1.0 for f in falls)])
-    save_gif(animate(runs, p=p_true(sc), fps=CASE_GIF_FPS, t_max=t_max), path, CASE_GIF_FPS)
+    fig, update, n_frames = _scene(runs, p_true(sc), CASE_GIF_FPS, t_max, SIZE)
+    write_gif(fig, update, n_frames, path, CASE_GIF_FPS)

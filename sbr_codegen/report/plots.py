@@ -116,6 +116,32 @@ def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> 
     return fig
 
 
+def boundary_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> Figure:
+    """Fig 29 from a bisection (:func:`sbr_codegen.studies.reproduce.boundary.locate`): per
+    controller (SMC, ESMC, ...) the map of where it fell, each run marked (dot: upright,
+    cross: fell); the unmarked cells are bracketed by the runs on their L_r line."""
+    ctrls = sorted((k.removesuffix("_fell") for k in res if k.endswith("_fell")),
+                   key=lambda c: (c != "SMC", c != "ESMC"))
+    fig = Figure(figsize=(5 * len(ctrls), 4.4))
+    axes = fig.subplots(1, len(ctrls), sharex=True, sharey=True, squeeze=False)[0]
+    lr_edges, mr_edges = _drawable(_edges(lr)), _drawable(_edges(mr))  # may be non-uniform
+    L, M = np.meshgrid(lr, mr)
+    for ax, ctrl in zip(axes, ctrls, strict=True):
+        fell, ran = res[f"{ctrl}_fell"].astype(bool), res[f"{ctrl}_ran"].astype(bool)
+        im = ax.pcolormesh(lr_edges, mr_edges, fell.astype(float), cmap="viridis", vmin=0.0,
+                           vmax=1.0)
+        fig.colorbar(im, ax=ax, label="fell (1) / upright (0)")
+        for mask, marker, label in ((ran & ~fell, "o", "run: upright"),
+                                    (ran & fell, "x", "run: fell")):
+            ax.plot(L[mask], M[mask], marker, color="w", mec="k", ms=5, ls="none", label=label)
+        ax.set_title(f"{ctrl}: fell ({int(ran.sum())} runs of {fell.size} points)")
+        ax.set_xlabel("L_r [m]")
+        ax.set_ylabel("M_R [kg]")
+    axes[0].legend(loc="lower left", fontsize=7)
+    fig.subplots_adjust(left=0.075, right=0.945, bottom=0.12, top=0.92, wspace=0.15)
+    return fig
+
+
 def _edges(centres: np.ndarray) -> np.ndarray:
     """Cell edges around grid centres (midpoints; half a step beyond the ends)."""
     c = np.asarray(centres, float)

@@ -125,8 +125,13 @@ def _sensitivity_section(s: dict) -> list[str]:
          f"({100 * m0 / cases.NOMINAL_M_R:.0f} % of nominal) with L_r = {l0:g} m, while ESMC "
          f"stays stable up to {100 * m_max / cases.NOMINAL_M_R:.0f} % of the nominal M_R "
          f"({m_max:g} kg).", "",
-         f"Ours (sweep over M_R {s['M_R'][0]:g}-{s['M_R'][-1]:g} kg, L_r {s['L_r'][0]:g}-"
-         f"{s['L_r'][-1]:g} m, {s['duration']:g} s per run; maps in `sweep/sweep.png`):", "",
+         f"Ours (grid M_R {s['M_R'][0]:g}-{s['M_R'][-1]:g} kg × L_r {s['L_r'][0]:g}-"
+         f"{s['L_r'][-1]:g} m, {s['duration']:g} s per run; map in `sweep/sweep.png`). The "
+         "boundary is located by bisection along M_R on each L_r line (both ends, then "
+         f"halving): {s['runs']['SMC']} SMC and {s['runs']['ESMC']} ESMC runs instead of "
+         f"{len(s['M_R']) * len(s['L_r'])} each, assuming the outcome changes at most once "
+         "along a line (checked against the full grid by tests/test_boundary.py); every "
+         "point's maps: `sbr-codegen sweep`.", "",
          f"- SMC falls at {m0:g} kg, {l0:g} m: **{yes[s[f'SMC_fell_at_{m0:g}kg_{l0:g}m']]}**",
          f"- ESMC upright at every grid point up to {m_max:g} kg: "
          f"**{yes[s[f'ESMC_upright_everywhere_up_to_{m_max:g}kg']]}** (anywhere on the grid "

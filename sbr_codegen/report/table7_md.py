@@ -37,7 +37,10 @@ def section(t: dict | None) -> list[str]:
          "LQR and ELQR designed from the [lqr] weights of defaults.toml). *Payload held*: "
          f"the fraction of a {len(g['M_R'])} × {len(g['L_r'])} grid over M_R "
          f"{g['M_R'][0]:g}-{g['M_R'][-1]:g} kg × L_r {g['L_r'][0]:g}-{g['L_r'][-1]:g} m "
-         f"where the controller stays up for {g['duration']:g} s. *Saturated*: each wheel "
+         f"where the controller stays up for {g['duration']:g} s (located by bisection "
+         f"along M_R on each L_r line, as for Fig 29: {g['runs']} runs instead of "
+         f"{len(table7.MODES) * len(t['rows']) * len(g['M_R']) * len(g['L_r'])}). "
+         "*Saturated*: each wheel "
          f"voltage clipped at ±{t['v_max_saturated']:g} V. Max deflection is max |θ_P| "
          "after the first second; chattering is the total variation of v_θ per second.", "",
          "| controller | voltages | state | payload held | "

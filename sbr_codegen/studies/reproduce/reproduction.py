@@ -21,7 +21,7 @@ from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import Scenario, load_case
 from sbr_codegen.studies.claims import FIG29, PAIR, paper_of
-from sbr_codegen.studies.reproduce import sweep
+from sbr_codegen.studies.reproduce import boundary, sweep
 from sbr_codegen.studies.reproduce.cases import (
     R_ALTERNATIVE,
     CaseResult,
@@ -84,13 +84,15 @@ def _sensitivity_grid(duration: float | None) -> tuple[Scenario, np.ndarray, np.
 
 
 def sensitivity(duration: float | None) -> tuple[dict, dict]:
-    """Fig 29's claims from a sweep at case 1's low gains (K_theta = 2): the summary and
-    the sweep itself (grid and maps)."""
+    """Fig 29's claims at case 1's low gains (K_theta = 2), the boundary located by
+    bisection along M_R on each L_r line of the grid
+    (:func:`~sbr_codegen.studies.reproduce.boundary.locate`): the summary and the maps
+    (grid, maps, runs made)."""
     sc, mr, lr = _sensitivity_grid(duration)
     p, k = paper_of(sc), {c: float(sc.gains[c][0]) for c in PAIR}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
-    res = sweep.sweep(sc, mr, lr, k)
+    res = boundary.locate(sc, mr, lr, k)
     i, j = int(np.flatnonzero(mr == m0)[0]), int(np.flatnonzero(lr == l0)[0])
     esmc_ok = ~res["ESMC_fell"][mr <= m_max]
     summary = {"duration": sc.simulation.duration, "M_R": mr.tolist(), "L_r": lr.tolist(),
@@ -99,7 +101,9 @@ def sensitivity(duration: float | None) -> tuple[dict, dict]:
                f"ESMC_upright_everywhere_up_to_{m_max:g}kg": bool(esmc_ok.all()),
                "ESMC_fell_anywhere": bool(res["ESMC_fell"].any()),
                "SMC_boundary": sweep.stability_boundary(mr, lr, res["SMC_fell"]),
-               "ESMC_boundary": sweep.stability_boundary(mr, lr, res["ESMC_fell"])}
+               "ESMC_boundary": sweep.stability_boundary(mr, lr, res["ESMC_fell"]),
+               "method": "bisection along M_R on each L_r line",
+               "runs": {c: int(res[f"{c}_ran"].sum()) for c in PAIR}}
     grid = {"M_R": mr, "L_r": lr, "maps": res,
             "meta": {"k_theta": k["SMC"], "duration": sc.simulation.duration, "base": sc.name}}
     return summary, grid

@@ -21,32 +21,63 @@ from sbr_codegen.runtime.scenario import Scenario
 BATCH = 256  # runs per compiled batch call (and per Dask task)
 
 
+#: The summaries of a run that a sweep keeps (each a map over the grid, ``<controller>_<key>``).
+KEYS = ("fell", "fell_at", "settling_time", "max_abs_v_theta", "M_R_hat", "L_r_hat")
+
+
+def run_runs(sc: Scenario, runs: list[tuple[str, float, float]], k_theta: dict[str, float],
+             threads: int, signals: dict | None = None) -> dict[str, np.ndarray]:
+    """Summaries of (controller, M_R, L_r) runs in one compiled batch.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The base scenario (its rider replaced by each run's).
+    runs : list of (str, float, float)
+        Controller name, M_R [kg] and L_r [m] of each run.
+    k_theta : dict
+        K_theta replacing the scenario's for the controllers it names.
+    threads : int
+        C threads of the batch.
+    signals : dict, optional
+        The input signals (:func:`~sbr_codegen.runtime.sim.run_signals`), shared.
+
+    Returns
+    -------
+    dict
+        Per key of :data:`KEYS` an array over ``runs``: fell, fell_at (NaN if upright),
+        settling time (NaN if fallen or never settled), max |v_theta|, final estimates.
+    """
+    Ts = sc.simulation.Ts
+    shared = sim.run_signals(sc) if signals is None else signals
+    gains = {}
+    for ctrl in {c for c, _, _ in runs}:
+        gains[ctrl] = sim.gains_of(sc, ctrl).copy()
+        if ctrl in k_theta:
+            gains[ctrl][controller(ctrl).gain_names.index("K_theta")] = k_theta[ctrl]
+    preps = [sim.prepare(sc, c, p_plant=g.params(M_R=m, L_r=lr), gains=gains[c],
+                         signals=shared) for c, m, lr in runs]
+    sums = sim.simulate_batch(preps, threads)
+    done = np.array([s["steps_done"] for s in sums])
+    fell = np.array([s["fell"] for s in sums]) > 0
+    last = np.array([s["last_outside_band"] for s in sums])
+    return {"fell": fell, "fell_at": np.where(fell, (done + 1) * Ts, np.nan),
+            "settling_time": np.where(fell | (last >= done), np.nan, (last + 1) * Ts),
+            "max_abs_v_theta": np.array([s["max_abs_v_theta"] for s in sums]),
+            "M_R_hat": np.array([s["M_R_hat"] for s in sums]),
+            "L_r_hat": np.array([s["L_r_hat"] for s in sums])}
+
+
 def run_points(sc: Scenario, points: np.ndarray, k_theta: dict[str, float],
                threads: int) -> dict[str, np.ndarray]:
-    """Summaries for (M_R, L_r) rows of ``points``: per controller of the scenario fell,
-    fell_at, settling time, max |v_theta|, final estimates; ``k_theta`` replaces the
-    K_theta gain of the controllers it names. Deterministic, independent of batching."""
-    Ts = sc.simulation.Ts
+    """Summaries for (M_R, L_r) rows of ``points``: per controller of the scenario the
+    maps of :data:`KEYS` (``<controller>_<key>``); ``k_theta`` replaces the K_theta gain of
+    the controllers it names. Deterministic, independent of batching."""
     shared = sim.run_signals(sc)
     out: dict[str, np.ndarray] = {}
     for ctrl in sc.simulation.controllers:
-        gains = sim.gains_of(sc, ctrl).copy()
-        if ctrl in k_theta:
-            gains[controller(ctrl).gain_names.index("K_theta")] = k_theta[ctrl]
-        preps = [sim.prepare(sc, ctrl, p_plant=g.params(M_R=m, L_r=lr), gains=gains,
-                              signals=shared)
-                 for m, lr in points]
-        sums = sim.simulate_batch(preps, threads)
-        done = np.array([s["steps_done"] for s in sums])
-        fell = np.array([s["fell"] for s in sums]) > 0
-        last = np.array([s["last_outside_band"] for s in sums])
-        settle = np.where(fell | (last >= done), np.nan, (last + 1) * Ts)
-        out[f"{ctrl}_fell"] = fell
-        out[f"{ctrl}_fell_at"] = np.where(fell, (done + 1) * Ts, np.nan)
-        out[f"{ctrl}_settling_time"] = settle
-        out[f"{ctrl}_max_abs_v_theta"] = np.array([s["max_abs_v_theta"] for s in sums])
-        out[f"{ctrl}_M_R_hat"] = np.array([s["M_R_hat"] for s in sums])
-        out[f"{ctrl}_L_r_hat"] = np.array([s["L_r_hat"] for s in sums])
+        res = run_runs(sc, [(ctrl, m, lr) for m, lr in points], k_theta, threads, shared)
+        out.update({f"{ctrl}_{k}": v for k, v in res.items()})
     return out
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.studies.claims import paper_of
-from sbr_codegen.studies.reproduce import cases, sweep
+from sbr_codegen.studies.reproduce import boundary, cases
 from sbr_codegen.studies.reproduce.cases import CaseResult
 
 CASE = 4  # the case file with the paper's Table 7 numbers ([paper] table7_*)
@@ -58,11 +58,15 @@ def _row(m: dict) -> dict:
     return {"fell": m["fell"], "fell_at": m["fell_at"], **{k: m[k] for k, _ in METRICS}}
 
 
-def payload_held(sc: Scenario, threads: int) -> dict[str, float]:
-    """Per controller, the fraction of the payload grid where it stays up."""
+def payload_held(sc: Scenario, threads: int) -> tuple[dict[str, float], int]:
+    """Per controller, the fraction of the payload grid where it stays up (the boundary
+    located by bisection along M_R, :func:`~sbr_codegen.studies.reproduce.boundary.locate`),
+    and the number of runs that took."""
     short = sc.with_changes(duration=min(PAYLOAD_DURATION, sc.simulation.duration))
-    res = sweep.sweep(short, PAYLOAD_M_R, PAYLOAD_L_R, {}, threads=threads)
-    return {c: float(1.0 - res[f"{c}_fell"].mean()) for c in sc.simulation.controllers}
+    res = boundary.locate(short, PAYLOAD_M_R, PAYLOAD_L_R, {}, threads=threads)
+    ctrls = sc.simulation.controllers
+    return ({c: float(1.0 - res[f"{c}_fell"].mean()) for c in ctrls},
+            sum(int(res[f"{c}_ran"].sum()) for c in ctrls))
 
 
 def _better(a: float | bool | None, b: float | bool | None, higher: bool) -> bool:
@@ -110,8 +114,9 @@ def measure(scenarios: dict[int, Scenario], results: dict[int, CaseResult],
     sc = scenarios[CASE]
     threads = threads or os.cpu_count() or 1
     saturated = sc.with_changes(saturation=True, v_max=SATURATED_V_MAX)
-    held = {"unsaturated": payload_held(sc, threads),
-            "saturated": payload_held(saturated, threads)}
+    located = {"unsaturated": payload_held(sc, threads),
+               "saturated": payload_held(saturated, threads)}
+    held = {mode: fractions for mode, (fractions, _) in located.items()}
     rows = {}
     for c in sc.simulation.controllers:
         sat = cases.controller_metrics(sim.simulate(saturated, c), saturated)
@@ -122,7 +127,8 @@ def measure(scenarios: dict[int, Scenario], results: dict[int, CaseResult],
             "K_theta": {c: float(g[0]) for c, g in sc.gains.items()},
             "v_max_saturated": SATURATED_V_MAX,
             "payload_grid": {"M_R": PAYLOAD_M_R.tolist(), "L_r": PAYLOAD_L_R.tolist(),
-                             "duration": min(PAYLOAD_DURATION, sc.simulation.duration)},
+                             "duration": min(PAYLOAD_DURATION, sc.simulation.duration),
+                             "runs": sum(n for _, n in located.values())},
             "rows": rows, "esmc_standing": esmc_standing(rows) if "ESMC" in rows else [],
             "paper_proposed": {**{name: p for name, p, _ in cases.table7_row(sc, results[CASE])},
                                "undershoot [rad]": paper_of(sc).table7_undershoot},
