@@ -7,7 +7,9 @@ The one writer of every file the project produces (generated code, results, repo
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator
@@ -40,14 +42,49 @@ def existing_ancestor(path: Path) -> Path:
     return Path(os.path.abspath(os.sep))
 
 
+#: After the prefix: the PID, a dot and mkdtemp's 8 random characters.
+_STAGING = re.compile(r"(?P<pid>[0-9]+)\.[a-z0-9_]{8}")
+
+
+def _staging_prefix(out: Path) -> str:
+    """The name of every staging folder of ``out`` starts with this, then the PID of the
+    process that writes into it and a dot."""
+    return f".{out.name or 'out'}."
+
+
+def remove_stale_staging(out: Path) -> list[Path]:
+    """Remove the staging folders of ``out`` whose process is gone (a run killed with
+    SIGKILL, or the machine lost power, leaves its folder behind); the folders of a run
+    still going are kept. Returns the folders removed."""
+    prefix, removed = _staging_prefix(out), []
+    for entry in existing_ancestor(out).glob(glob.escape(prefix) + "*"):
+        name = _STAGING.fullmatch(entry.name[len(prefix):])
+        if not (name and entry.is_dir() and not entry.is_symlink()):
+            continue
+        try:
+            os.kill(int(name["pid"]), 0)
+            continue  # alive (or another user's): not stale
+        except ProcessLookupError:
+            pass
+        except OSError:
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
+        removed.append(entry)
+    return removed
+
+
 @contextlib.contextmanager
 def staged_folder(out: Path) -> Iterator[Path]:
     """A hidden temporary folder beside ``out`` to write a command's outputs into: it
     becomes ``out`` (or is merged into an existing ``out``, file by file) when the block
     ends normally and is removed if it raises, so a failed or refused command leaves
-    nothing behind (no folder, no partial file)."""
+    nothing behind (no folder, no partial file). Its name carries this process's PID, so
+    the next run into ``out`` removes it if this one was killed without a chance to
+    (:func:`remove_stale_staging`)."""
     out = Path(out)
-    tmp = Path(tempfile.mkdtemp(dir=existing_ancestor(out), prefix=f".{out.name or 'out'}."))
+    remove_stale_staging(out)
+    tmp = Path(tempfile.mkdtemp(dir=existing_ancestor(out),
+                                prefix=f"{_staging_prefix(out)}{os.getpid()}."))
     os.chmod(tmp, 0o755)
     try:
         yield tmp

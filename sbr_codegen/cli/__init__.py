@@ -6,17 +6,22 @@ calls a study, hands the result to the report writers. Bad usage anywhere raises
 :class:`~sbr_codegen.cli.args.UsageError` (or a scenario's ``ScenarioError``), turned into
 the one-line refusal here, once. Every other failure is one line too: a system error
 (a disk full, a file that vanished) exits 1 naming it; an internal error (a bug) exits 1
-with the traceback saved to a log file (``--debug`` shows it instead).
+with the traceback saved to a log file (``--debug`` shows it instead). Ctrl-C (exit 130)
+and SIGTERM (exit 143) unwind the command: nothing is left behind.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
 import tempfile
+import threading
 import traceback
+from collections.abc import Iterator
 
 from sbr_codegen.cli.args import UsageError
 from sbr_codegen.runtime.scenario import ScenarioError
@@ -42,16 +47,22 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: error: {message}")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand; given ``argv``, only the subcommand it names (its
+    first word that is not an option) gets its module imported and its arguments, so a
+    command does not pay for the others' imports (SymPy for export, ...)."""
+    words = [a for a in argv or () if not a.startswith("-")]
+    chosen = words[0] if argv is not None and words and words[0] in COMMANDS else None
     parser = _Parser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback of an internal error instead of logging it")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, help_ in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
-        module = importlib.import_module(f"sbr_codegen.cli.{name}")
-        module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        if chosen in (None, name):
+            module = importlib.import_module(f"sbr_codegen.cli.{name}")
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run)
     return parser
 
 
@@ -70,10 +81,39 @@ def _log(exc: BaseException) -> str:
     return path
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived (a job scheduler, ``timeout``, ``kill``): unwinds like Ctrl-C, so
+    every staged output folder is removed and every worker process stopped."""
+
+
+def _terminated(signum: int, frame) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_unwinds() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` in the main thread while the block runs (the
+    previous handler is restored after; off the main thread nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
+    with _sigterm_unwinds():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     debug = False
     try:
-        args = build_parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else argv
+        args = build_parser(argv).parse_args(argv)
         debug = args.debug
         return args._run(args)
     except (UsageError, ScenarioError) as exc:
@@ -88,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         _say(f"{PROG}: interrupted; nothing written")
         return 130
+    except Terminated:
+        _say(f"{PROG}: terminated (SIGTERM); nothing written")
+        return 128 + signal.SIGTERM
     except MemoryError:
         _say(f"{PROG}: error: out of memory; nothing written (lower [limits] max_memory_gb "
              "of the scenario, or ask for less)")

@@ -118,8 +118,6 @@ def run(args: argparse.Namespace) -> int:
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
                                      on_sweep=functools.partial(write_sweep, out=out / "sweep"),
                                      workers=args.jobs, times=times)
-        with times("sweep"):  # Table 7's payload sweeps and saturated runs
-            rep.table7 = table7.measure(scenarios, rep.cases)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
         with times("figures"):

@@ -20,25 +20,65 @@ COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
 DRAWABLE = 1e300
 
 
+#: Lines of more points are drawn from their extrema per bin (:func:`decimate`): 2,000
+#: bins a line, over twice the pixel columns of the widest panel at the dpi figures are
+#: saved with (757 px: 8 in x 0.86 x 110 dpi), so every pixel column holds whole bins.
+DISPLAY_BINS = 2000
+
+
 def _drawable(a) -> np.ndarray:
     return np.clip(np.asarray(a, dtype=float), -DRAWABLE, DRAWABLE)
 
 
-def case_figure(runs: dict[str, Run], title: str) -> Figure:
-    """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta, ESMC vs SMC (Figs 18-27)."""
+def decimate(x: np.ndarray, y: np.ndarray, bins: int | None = DISPLAY_BINS
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a line worth drawing: per bin of consecutive samples its first, last,
+    smallest and largest (in their order), so every extremum and every vertical extent of
+    the line within a bin is kept.
+
+    Parameters
+    ----------
+    x, y : ndarray
+        The line (same length; x increasing).
+    bins : int or None
+        Bins of equal sample counts; None (or a line of at most 4 points a bin): every
+        point.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The kept points, in order (at most 4 a bin).
+    """
+    x, y = np.asarray(x), np.asarray(y)
+    n = len(y)
+    if bins is None or n <= 4 * bins:
+        return x, y
+    k = -(-n // bins)  # samples a bin (the last bin may be shorter)
+    padded = np.concatenate([y, np.full(bins * k - n, y[-1])]).reshape(bins, k)
+    start = np.arange(bins) * k
+    keep = np.concatenate([start, start + k - 1, start + padded.argmin(axis=1),
+                           start + padded.argmax(axis=1)])  # (argmin/argmax: a NaN first)
+    keep = np.unique(np.minimum(keep, n - 1))
+    return x[keep], y[keep]
+
+
+def case_figure(runs: dict[str, Run], title: str, bins: int | None = DISPLAY_BINS) -> Figure:
+    """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta, ESMC vs SMC (Figs 18-27);
+    each line drawn from its extrema per bin (:func:`decimate`; ``bins=None``: every
+    sample)."""
     fig = Figure(figsize=(8, 11))
     axes = fig.subplots(5, 1, sharex=True)
     panels = [("theta_P [rad]", 0), ("delta [rad]", 4), ("x_wm [m]", 2), ("x_wm_dot [m/s]", 3)]
     for name, run in runs.items():
         label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
         for ax, (_, col) in zip(axes, panels, strict=False):
-            ax.plot(_drawable(run.t), _drawable(run.x[:, col]), color=COLORS.get(name), lw=1,
-                    label=label)
-        axes[4].plot(_drawable(run.t[:-1]), _drawable(run.u[:, 0]), color=COLORS.get(name),
-                     lw=1, label=label)
+            ax.plot(*decimate(_drawable(run.t), _drawable(run.x[:, col]), bins),
+                    color=COLORS.get(name), lw=1, label=label)
+        axes[4].plot(*decimate(_drawable(run.t[:-1]), _drawable(run.u[:, 0]), bins),
+                     color=COLORS.get(name), lw=1, label=label)
     first = next(iter(runs.values()))
-    axes[1].plot(_drawable(first.t[:-1]), _drawable(first.ref[:, 3]), "k--", lw=0.8,
-                 label="delta_d")
+    axes[1].plot(*decimate(_drawable(first.t[:-1]), _drawable(first.ref[:, 3]), bins), "k--",
+                 lw=0.8, label="delta_d")
     for ax, (ylabel, _) in zip(axes, [*panels, ("v_theta [V]", None)], strict=True):
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
@@ -50,13 +90,15 @@ def case_figure(runs: dict[str, Run], title: str) -> Figure:
     return fig
 
 
-def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 5.0) -> Figure:
-    """EKF estimates of M_R and L_r against the truth (Figs 16-17)."""
+def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 5.0,
+               bins: int | None = DISPLAY_BINS) -> Figure:
+    """EKF estimates of M_R and L_r against the truth (Figs 16-17), each drawn from its
+    extrema per bin (:func:`decimate`; ``bins=None``: every sample)."""
     fig = Figure(figsize=(7, 6))
     axes = fig.subplots(2, 1, sharex=True)
     keep = run.t <= t_max
     for ax, k, label, unit in ((axes[0], 0, "M_R", "kg"), (axes[1], 1, "L_r", "m")):
-        ax.plot(_drawable(run.t[keep]), _drawable(run.estimate[keep, k]),
+        ax.plot(*decimate(_drawable(run.t[keep]), _drawable(run.estimate[keep, k]), bins),
                 label=f"EKF estimate of {label}")
         ax.axhline(float(_drawable(truth[k])), color="k", ls="--", lw=0.8, label="true value")
         ax.set_ylabel(f"{label} [{unit}]")

@@ -11,17 +11,20 @@ import contextlib
 import dataclasses
 import functools
 import multiprocessing
-from collections.abc import Callable
+import signal
+import threading
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from sbr_codegen.runtime import compiled as g
-from sbr_codegen.runtime import limits, sim
+from sbr_codegen.runtime import limits, lqr, sim
+from sbr_codegen.runtime.controllers import controller
 from sbr_codegen.runtime.scenario import Scenario, load_case
 from sbr_codegen.studies.claims import FIG29, PAIR, paper_of
-from sbr_codegen.studies.reproduce import boundary, sweep
+from sbr_codegen.studies.reproduce import boundary, sweep, table7
 from sbr_codegen.studies.reproduce.cases import (
     R_ALTERNATIVE,
     CaseResult,
@@ -83,16 +86,17 @@ def _sensitivity_grid(duration: float | None) -> tuple[Scenario, np.ndarray, np.
     return (sc, *FIG29.axes(paper_of(sc)))
 
 
-def sensitivity(duration: float | None) -> tuple[dict, dict]:
+def sensitivity(duration: float | None, progress: Callable | None = None
+                ) -> tuple[dict, dict]:
     """Fig 29's claims at case 1's low gains (K_theta = 2), the boundary located by
     bisection along M_R on each L_r line of the grid
     (:func:`~sbr_codegen.studies.reproduce.boundary.locate`): the summary and the maps
-    (grid, maps, runs made)."""
+    (grid, maps, runs made); ``progress`` as :func:`boundary.locate`'s."""
     sc, mr, lr = _sensitivity_grid(duration)
     p, k = paper_of(sc), {c: float(sc.gains[c][0]) for c in PAIR}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
-    res = boundary.locate(sc, mr, lr, k)
+    res = boundary.locate(sc, mr, lr, k, progress=progress)
     i, j = int(np.flatnonzero(mr == m0)[0]), int(np.flatnonzero(lr == l0)[0])
     esmc_ok = ~res["ESMC_fell"][mr <= m_max]
     summary = {"duration": sc.simulation.duration, "M_R": mr.tolist(), "L_r": lr.tolist(),
@@ -147,13 +151,28 @@ def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
     return res, alt, times.seconds
 
 
-def _sensitivity_task(duration: float | None, times: PartTimes,
-                      on_sweep: Callable[[dict, PartTimes], None] | None) -> dict:
+def _sweep_task(scenarios: dict[int, Scenario], duration: float | None, times: PartTimes,
+                on_sweep: Callable[[dict, PartTimes], None] | None, check: Callable
+                ) -> tuple[dict, table7.Runs | None]:
+    """Fig 29's boundary, ``on_sweep`` on it, then Table 7's own runs (on a thread;
+    ``check()`` between batches raises when the command stops early)."""
     with times("sweep"):
-        sens, grid = sensitivity(duration)
+        sens, grid = sensitivity(duration, progress=check)
+    check()
     if on_sweep is not None:
         on_sweep(grid, times)
-    return sens
+    with times("sweep"):
+        return sens, table7.run(scenarios, progress=check)
+
+
+def _design(scenarios: dict[int, Scenario]) -> None:
+    """Solve every designed gain (LQR's, ELQR's table) once, here: forked workers inherit
+    the per-process caches instead of each solving them again."""
+    for sc in scenarios.values():
+        for c in sc.simulation.controllers:
+            sim.gains_of(sc, c)
+            if controller(c).designed and controller(c).estimated:
+                lqr.schedule(sc)
 
 
 def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None,
@@ -177,21 +196,62 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
                  next(iter(scenarios.values())).limits, "reproduce", "use shorter durations")
     times = times or PartTimes()
     task = functools.partial(_case_task, on_case=on_case)
+    _design(scenarios)
+    stop = threading.Event()  # set when the command stops early: the thread gives up
     with contextlib.ExitStack() as stack:
         if workers > 1:  # the processes fork at the first submit, before the thread starts
-            pool = stack.enter_context(ProcessPoolExecutor(
-                min(workers, len(scenarios)), mp_context=multiprocessing.get_context("fork")))
-            done = pool.map(task, scenarios.items())
+            pool, done, procs = _map_on_processes(stack, task, list(scenarios.items()), workers)
         else:
-            done = map(task, scenarios.items())
+            pool, done, procs = None, map(task, scenarios.items()), set()
         thread = stack.enter_context(ThreadPoolExecutor(1))
-        sweep_future = thread.submit(_sensitivity_task, sensitivity_duration, times, on_sweep)
+        sweep_future = thread.submit(_sweep_task, scenarios, sensitivity_duration, times,
+                                     on_sweep, functools.partial(_check, stop))
+        stack.push(functools.partial(_stop_early, stop, pool, procs))  # the first on exit
         results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
         for n, (res, alt, seconds) in zip(scenarios, done, strict=True):
             results[n], r_alt["cases"][str(n)] = res, alt
             times.add(seconds)
             if on_done is not None:
                 on_done(n, res, sum(seconds.values()))
-        sens = sweep_future.result()
+        sens, table7_runs = sweep_future.result()
     first = next(iter(scenarios.values()))
-    return Reproduction(settings_of(first), results, rider_geometry(), sens, r_alt)
+    return Reproduction(settings_of(first), results, rider_geometry(), sens, r_alt,
+                        table7.measure(scenarios, results, runs=table7_runs))
+
+
+class Stopped(Exception):
+    """The command stops early (a signal, Ctrl-C, an error elsewhere): the sweep thread
+    gives up at its next check."""
+
+
+def _check(stop: threading.Event, *_progress) -> None:
+    """Raise :class:`Stopped` once ``stop`` is set (called between batches)."""
+    if stop.is_set():
+        raise Stopped
+
+
+def _map_on_processes(stack: contextlib.ExitStack, task: Callable, items: list, workers: int
+                      ) -> tuple[ProcessPoolExecutor, Iterator, set]:
+    """``map(task, items)`` on forked worker processes that take SIGTERM's default action
+    (a stopped worker ends at once), with the set of those processes."""
+    before = set(multiprocessing.active_children())
+    pool = stack.enter_context(ProcessPoolExecutor(
+        min(workers, len(items)), mp_context=multiprocessing.get_context("fork"),
+        initializer=signal.signal, initargs=(signal.SIGTERM, signal.SIG_DFL)))
+    done = pool.map(task, items)  # forks every worker now
+    return pool, done, set(multiprocessing.active_children()) - before
+
+
+def _stop_early(stop: threading.Event, pool: ProcessPoolExecutor | None, procs: set,
+                exc_type, *_) -> bool:
+    """On the way out of a block that raised: tell the thread to give up and stop the
+    worker processes now (instead of letting them finish their cases)."""
+    if exc_type is not None:
+        stop.set()
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+            for worker in procs:
+                worker.terminate()
+            for worker in procs:
+                worker.join()
+    return False

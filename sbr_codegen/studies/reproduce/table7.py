@@ -12,6 +12,8 @@ core.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
@@ -58,12 +60,14 @@ def _row(m: dict) -> dict:
     return {"fell": m["fell"], "fell_at": m["fell_at"], **{k: m[k] for k, _ in METRICS}}
 
 
-def payload_held(sc: Scenario, threads: int) -> tuple[dict[str, float], int]:
+def payload_held(sc: Scenario, threads: int, progress: Callable | None = None
+                 ) -> tuple[dict[str, float], int]:
     """Per controller, the fraction of the payload grid where it stays up (the boundary
     located by bisection along M_R, :func:`~sbr_codegen.studies.reproduce.boundary.locate`),
-    and the number of runs that took."""
+    and the number of runs that took (``progress`` as :func:`boundary.locate`'s)."""
     short = sc.with_changes(duration=min(PAYLOAD_DURATION, sc.simulation.duration))
-    res = boundary.locate(short, PAYLOAD_M_R, PAYLOAD_L_R, {}, threads=threads)
+    res = boundary.locate(short, PAYLOAD_M_R, PAYLOAD_L_R, {}, threads=threads,
+                          progress=progress)
     ctrls = sc.simulation.controllers
     return ({c: float(1.0 - res[f"{c}_fell"].mean()) for c in ctrls},
             sum(int(res[f"{c}_ran"].sum()) for c in ctrls))
@@ -105,30 +109,58 @@ def work(scenarios: dict[int, Scenario]) -> limits.Work:
                           payload, payload)
 
 
-def measure(scenarios: dict[int, Scenario], results: dict[int, CaseResult],
-            threads: int | None = None) -> dict | None:
-    """Table 7 from the case runs already in ``results`` (unsaturated) plus the saturated
-    runs and the payload sweeps; None when the carrying case did not run."""
+@dataclass
+class Runs:
+    """What Table 7 runs beyond the case itself: per mode (:data:`MODES`) and controller
+    the fraction of the payload grid held, the number of payload runs that took, and each
+    controller's metrics on the case with saturated voltages."""
+
+    held: dict[str, dict[str, float]]
+    payload_runs: int
+    saturated: dict[str, dict]
+
+
+def run(scenarios: dict[int, Scenario], threads: int | None = None,
+        progress: Callable | None = None) -> Runs | None:
+    """The payload ranges and the saturated runs (they need no case result, so they can
+    run beside the cases); None when the carrying case is not in ``scenarios``.
+    ``progress()`` is called between batches and runs (it may raise to stop)."""
     if CASE not in scenarios:
         return None
     sc = scenarios[CASE]
     threads = threads or os.cpu_count() or 1
     saturated = sc.with_changes(saturation=True, v_max=SATURATED_V_MAX)
-    located = {"unsaturated": payload_held(sc, threads),
-               "saturated": payload_held(saturated, threads)}
-    held = {mode: fractions for mode, (fractions, _) in located.items()}
-    rows = {}
+    located = {"unsaturated": payload_held(sc, threads, progress),
+               "saturated": payload_held(saturated, threads, progress)}
+    metrics = {}
     for c in sc.simulation.controllers:
-        sat = cases.controller_metrics(sim.simulate(saturated, c), saturated)
-        rows[c] = {"unsaturated": {**_row(results[CASE].metrics[c]),
-                                   "payload_held": held["unsaturated"][c]},
-                   "saturated": {**_row(sat), "payload_held": held["saturated"][c]}}
+        metrics[c] = cases.controller_metrics(sim.simulate(saturated, c), saturated)
+        if progress:
+            progress()
+    return Runs({mode: fractions for mode, (fractions, _) in located.items()},
+                sum(n for _, n in located.values()), metrics)
+
+
+def measure(scenarios: dict[int, Scenario], results: dict[int, CaseResult],
+            threads: int | None = None, runs: Runs | None = None) -> dict | None:
+    """Table 7 from the case runs already in ``results`` (unsaturated) plus the saturated
+    runs and the payload sweeps (``runs``, or :func:`run` now); None when the carrying
+    case did not run."""
+    if CASE not in scenarios:
+        return None
+    sc = scenarios[CASE]
+    runs = runs or run(scenarios, threads)
+    rows = {c: {"unsaturated": {**_row(results[CASE].metrics[c]),
+                                "payload_held": runs.held["unsaturated"][c]},
+                "saturated": {**_row(runs.saturated[c]),
+                              "payload_held": runs.held["saturated"][c]}}
+            for c in sc.simulation.controllers}
     return {"case": CASE, "rider": {"M_R": sc.rider.M_R, "L_r": sc.rider.L_r},
             "K_theta": {c: float(g[0]) for c, g in sc.gains.items()},
             "v_max_saturated": SATURATED_V_MAX,
             "payload_grid": {"M_R": PAYLOAD_M_R.tolist(), "L_r": PAYLOAD_L_R.tolist(),
                              "duration": min(PAYLOAD_DURATION, sc.simulation.duration),
-                             "runs": sum(n for _, n in located.values())},
+                             "runs": runs.payload_runs},
             "rows": rows, "esmc_standing": esmc_standing(rows) if "ESMC" in rows else [],
             "paper_proposed": {**{name: p for name, p, _ in cases.table7_row(sc, results[CASE])},
                                "undershoot [rad]": paper_of(sc).table7_undershoot},
