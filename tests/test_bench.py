@@ -30,8 +30,9 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert set(res["ratio_to_target"]) == set(bench.TARGETS)
     for key in ("speedup_vs_baseline", "reproduce_seconds", "peak_memory_mb",
                 "python_us_per_call", "sweep_10000x10s_seconds_projected", "substeps",
-                "convergence", "reproduce_wall_seconds"):
+                "convergence", "reproduce_wall_seconds", "reproduce_cpu_seconds", "load_average"):
         assert key in res
+    assert res["reproduce_cpu_seconds"] > 0
     face = res["python_face"]
     for tool in ("compiled", "lambdify", "casadi_function"):
         for key in ("single_call_us", "batch_ns_per_point"):

@@ -8,6 +8,7 @@ generated functions (:mod:`sbr_codegen.baselines.per_step`).
 
 from __future__ import annotations
 
+import os
 import resource
 import subprocess
 import sys
@@ -37,9 +38,9 @@ def _subprocess_seconds(code: str) -> float:
     return time.perf_counter() - t0
 
 
-#: Wall seconds of a whole command in a fresh process and its seconds per part, given
-#: ``quick`` (the command line provides it: the bench does not run the command line).
-CommandTimer = Callable[[bool], tuple[float, dict[str, float]]]
+#: Wall and CPU seconds of a whole command in a fresh process and its seconds per part,
+#: given ``quick`` (the command line provides it: the bench does not run the command line).
+CommandTimer = Callable[[bool], tuple[float, float, dict[str, float]]]
 
 
 def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -> dict:
@@ -79,9 +80,11 @@ def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -
         cases = [c.with_changes(duration=5.0) for c in cases]
     res["reproduce_seconds"] = best_of(
         lambda: [sim.simulate(c, ctrl) for c in cases for ctrl in c.simulation.controllers], reps)
-    walls = [reproduce_wall(quick) for _ in range(reps)] if reproduce_wall else [(None, None)]
-    res["reproduce_wall_seconds"], res["reproduce_profile_seconds"] = min(
-        walls, key=lambda w: w[0] or 0.0)
+    res["load_average"] = os.getloadavg()[0]  # the machine is shared: what else ran
+    walls = [reproduce_wall(quick) for _ in range(reps)] if reproduce_wall else \
+        [(None, None, None)]
+    res["reproduce_wall_seconds"], res["reproduce_cpu_seconds"], \
+        res["reproduce_profile_seconds"] = min(walls, key=lambda w: w[0] or 0.0)
     sweep_sc = sc.with_changes(duration=2.0 if quick else 10.0)
     shared = sim.run_signals(sweep_sc)
     rng = np.random.default_rng(0)

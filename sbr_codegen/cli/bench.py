@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -32,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
           f"(speed-up {res['speedup_vs_baseline']:.0f}x vs baseline, "
           f"{res['speedup_vs_per_step_calls']:.0f}x vs per-step calls)")
     print(f"seven-case reproduction (14 runs): {res['reproduce_seconds']:.2f} s simulating; "
-          f"the whole `reproduce` command {res['reproduce_wall_seconds']:.2f} s (seconds per "
+          f"the whole `reproduce` command {res['reproduce_wall_seconds']:.2f} s wall, "
+          f"{res['reproduce_cpu_seconds']:.2f} s CPU (load {res['load_average']:.2f}; seconds per "
           "part, summed over its processes: " + ", ".join(
               f"{k} {v:.2f}" for k, v in res["reproduce_profile_seconds"].items()) + ")")
     r = res["sweep_runs_per_second"]
@@ -60,18 +62,22 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _reproduce_wall(quick: bool) -> tuple[float, dict[str, float]]:
-    """Wall seconds of the whole `sbr-codegen reproduce` in a fresh process (files and
-    figures included; ``quick``: 1 s cases), and its seconds per part (summary.json's
-    ``profile_seconds``: summed over its processes, so they overlap)."""
+def _reproduce_wall(quick: bool) -> tuple[float, float, dict[str, float]]:
+    """Wall and CPU seconds (user + system, its worker processes included) of the whole
+    `sbr-codegen reproduce` in a fresh process (files and figures included; ``quick``: 1 s
+    cases), and its seconds per part (summary.json's ``profile_seconds``: summed over its
+    processes, so they overlap)."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "sbr_codegen", "reproduce", "--out", tmp,
                *(["--duration", "1"] if quick else [])]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True)
         wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
         profile = json.loads((Path(tmp) / "summary.json").read_text())["profile_seconds"]
-    return wall, profile
+    return wall, cpu, profile
 
 
 def _print_convergence(conv: dict) -> None:

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from sbr_codegen import atomic
+from sbr_codegen.cli import progress
 from sbr_codegen.cli.args import (
     MAX_THREADS,
     UsageError,
@@ -110,10 +111,11 @@ def run(args: argparse.Namespace) -> int:
         fell = ", ".join(f"{c} fell at {res.metrics[c]['fell_at']:.3f} s"
                          for c in sc.simulation.controllers if res.fell(c)) or "all upright"
         i = list(scenarios).index(n) + 1
-        print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in its process, "
-              f"{time.perf_counter() - t0:.1f} s so far)", file=sys.stderr, flush=True)
+        progress.say(cases_bar, f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in "
+                     f"its process, {time.perf_counter() - t0:.1f} s so far)")
+        cases_bar.update()
 
-    with atomic.staged_folder(final) as out:
+    with atomic.staged_folder(final) as out, progress.bar(len(scenarios), "case") as cases_bar:
         on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
                                      on_sweep=functools.partial(write_sweep, out=out / "sweep"),

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 from pathlib import Path
 
 from sbr_codegen import atomic
+from sbr_codegen.cli import progress
 from sbr_codegen.cli.args import (
     MAX_THREADS,
     UsageError,
@@ -73,25 +73,20 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError("--scheduler/--workers need Dask: pip install .[distributed]") \
                 from None
     t0 = time.perf_counter()
-
-    def progress(done: int, total: int) -> None:
-        print(f"\r{done}/{total} grid points per controller ({time.perf_counter() - t0:.1f} s)",
-              end="", file=sys.stderr, flush=True)
-
     mr, lr = args.mr.values(), args.lr.values()
     try:
-        with sweep.dask_client(args.scheduler, args.workers) as client:
+        with sweep.dask_client(args.scheduler, args.workers) as client, \
+                progress.bar(mr.size * lr.size, "point") as points_bar:
             k_theta = {c: args.k_theta for c in sc.simulation.controllers
                        if "K_theta" in controller(c).gain_names}
             res = sweep.sweep(sc, mr, lr, k_theta, threads=args.threads, client=client,
-                              progress=progress)
+                              progress=lambda done, _: points_bar.update(done - points_bar.n))
     except (OSError, TimeoutError) as exc:  # no scheduler at that address
         if args.scheduler is None:
             raise
         raise UsageError(f"--scheduler {show(args.scheduler)}: cannot connect ({exc})") \
             from None
     elapsed = time.perf_counter() - t0
-    print(file=sys.stderr)
     meta = {"k_theta": args.k_theta, "duration": args.duration, "base": sc.name,
             "elapsed_seconds": elapsed}
     with atomic.staged_folder(final) as out:

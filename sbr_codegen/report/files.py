@@ -35,9 +35,14 @@ def write_json(path: Path, obj) -> None:
     atomic.write_text(path, to_json(obj))
 
 
+#: PNG at zlib level 1: the same pixels, about 40 % less encoding time than matplotlib's
+#: default (level 6; 30 against 48 ms for a case figure), files about 18 % larger.
+PNG = {"compress_level": 1}
+
+
 def save_figure(fig: Figure, path: Path) -> None:
     """A figure as PNG."""
-    atomic.write_with(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    atomic.write_with(path, lambda p: fig.savefig(p, dpi=110, format="png", pil_kwargs=PNG))
 
 
 def write_timeseries(runs: dict[str, Run], out: Path, *, with_csv: bool = False,
