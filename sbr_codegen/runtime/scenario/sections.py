@@ -146,9 +146,42 @@ class Limits:
     max_grid_points: int = key("integer", "an integer >= 1", lambda v: v >= 1)
 
 
+def _one_of(*names: Any):
+    return lambda v: v in names
+
+
+@dataclass(frozen=True)
+class Mujoco:
+    """[mujoco]: the MuJoCo twin's modelling choices (runtime/plants/mjcf.py writes them
+    into the MJCF; defaults.toml gives each one's reason). Used when model = "mujoco"."""
+
+    timestep: float = key("number", "a MuJoCo step > 0 s that divides Ts", positive)
+    integrator: str = key("text", "one of Euler, RK4, implicit, implicitfast",
+                          _one_of("Euler", "RK4", "implicit", "implicitfast"))
+    cone: str = key("text", "one of pyramidal, elliptic", _one_of("pyramidal", "elliptic"))
+    impratio: float = key("number", "a ratio >= 1", lambda v: v >= 1)
+    noslip_iterations: int = key("integer", "an integer 0-1000", lambda v: 0 <= v <= 1000)
+    solver: str = key("text", "one of PGS, CG, Newton", _one_of("PGS", "CG", "Newton"))
+    iterations: int = key("integer", "an integer 1-10000", lambda v: 1 <= v <= 10000)
+    tolerance: float = key("number", "a tolerance >= 0", nonnegative)
+    contact: str = key("text", "one of frictionless, frictional, torsional, rolling",
+                       _one_of("frictionless", "frictional", "torsional", "rolling"))
+    friction: tuple[float, ...] = key("vector", "a list of 3 coefficients >= 0 (sliding, "
+                                      "torsional [m], rolling [m])", nonnegative, 3)
+    solref: tuple[float, ...] = key("vector", "a list of 2 numbers > 0 (time constant [s], "
+                                    "damping ratio)", positive, 2)
+    solimp: tuple[float, ...] = key("vector", "a list of 5 numbers > 0 (d0, dwidth, width "
+                                    "[m], midpoint, power)", positive, 5)
+    wheel_geom: str = key("text", "one of sphere, cylinder", _one_of("sphere", "cylinder"))
+    wheel_half_width: float = key("number", "a half width > 0 m", positive)
+    yaw_inertia_factor: float = key("number", "a factor > 0", positive)
+    roll_inertia_factor: float = key("number", "a factor > 0", positive)
+
+
 SECTIONS: dict[str, type] = {"case": Case, "rider": Rider, "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
-                             "realism": Realism, "lqr": Lqr, "limits": Limits}
+                             "realism": Realism, "lqr": Lqr, "limits": Limits,
+                             "mujoco": Mujoco}
 #: Sections passed through as data (any key, each value by this rule).
 PASSTHROUGH: dict[str, Rule] = {
     "paper": Rule("scalar", "a number, true or false, or " + TEXT)}

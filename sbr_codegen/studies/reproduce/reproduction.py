@@ -80,19 +80,21 @@ def rider_geometry() -> dict:
             "L_vs_M_R": by_mr[:, 0], "J_r_vs_M_R": by_mr[:, 1]}
 
 
-def _sensitivity_grid(duration: float | None) -> tuple[Scenario, np.ndarray, np.ndarray]:
-    """The scenario and the (M_R, L_r) axes of the Fig 29 sweep (with the paper's point)."""
-    sc = load_case(FIG29.case).with_changes(duration=duration or FIG29.duration)
+def _sensitivity_grid(duration: float | None, model: str = "paper"
+                      ) -> tuple[Scenario, np.ndarray, np.ndarray]:
+    """The scenario and the (M_R, L_r) axes of the Fig 29 sweep (with the paper's point),
+    on the plant ``model``."""
+    sc = load_case(FIG29.case).with_changes(duration=duration or FIG29.duration, model=model)
     return (sc, *FIG29.axes(paper_of(sc)))
 
 
-def sensitivity(duration: float | None, progress: Callable | None = None
-                ) -> tuple[dict, dict]:
-    """Fig 29's claims at case 1's low gains (K_theta = 2), the boundary located by
-    bisection along M_R on each L_r line of the grid
+def sensitivity(duration: float | None, model: str = "paper",
+                progress: Callable | None = None) -> tuple[dict, dict]:
+    """Fig 29's claims at case 1's low gains (K_theta = 2) on the plant ``model``, the
+    boundary located by bisection along M_R on each L_r line of the grid
     (:func:`~sbr_codegen.studies.reproduce.boundary.locate`): the summary and the maps
     (grid, maps, runs made); ``progress`` as :func:`boundary.locate`'s."""
-    sc, mr, lr = _sensitivity_grid(duration)
+    sc, mr, lr = _sensitivity_grid(duration, model)
     p, k = paper_of(sc), {c: float(sc.gains[c][0]) for c in PAIR}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
@@ -128,8 +130,8 @@ def reproduce_work(scenarios: dict[int, Scenario], sensitivity_duration: float |
     """What :func:`reproduce` will run, estimated before it runs: per case its controllers
     keeping their series and its ESMC again (R alternative), ``workers`` cases at a time,
     beside the Fig 29 sweep."""
-    sens, mr, lr = _sensitivity_grid(sensitivity_duration)
     first = next(iter(scenarios.values())).simulation
+    sens, mr, lr = _sensitivity_grid(sensitivity_duration, first.model)
     per_case = [limits.runs(sc, len(sc.simulation.controllers) + 1,
                             kept=len(sc.simulation.controllers)) for sc in scenarios.values()]
     sweep_work = limits.grid(sens, mr.size * lr.size, "the Fig 29 sweep")
@@ -151,13 +153,13 @@ def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
     return res, alt, times.seconds
 
 
-def _sweep_task(scenarios: dict[int, Scenario], duration: float | None, times: PartTimes,
-                on_sweep: Callable[[dict, PartTimes], None] | None, check: Callable
-                ) -> tuple[dict, table7.Runs | None]:
+def _sweep_task(scenarios: dict[int, Scenario], duration: float | None, model: str,
+                times: PartTimes, on_sweep: Callable[[dict, PartTimes], None] | None,
+                check: Callable) -> tuple[dict, table7.Runs | None]:
     """Fig 29's boundary, ``on_sweep`` on it, then Table 7's own runs (on a thread;
     ``check()`` between batches raises when the command stops early)."""
     with times("sweep"):
-        sens, grid = sensitivity(duration, progress=check)
+        sens, grid = sensitivity(duration, model, progress=check)
     check()
     if on_sweep is not None:
         on_sweep(grid, times)
@@ -204,7 +206,8 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
         else:
             pool, done, procs = None, map(task, scenarios.items()), set()
         thread = stack.enter_context(ThreadPoolExecutor(1))
-        sweep_future = thread.submit(_sweep_task, scenarios, sensitivity_duration, times,
+        sweep_future = thread.submit(_sweep_task, scenarios, sensitivity_duration,
+                                     next(iter(scenarios.values())).simulation.model, times,
                                      on_sweep, functools.partial(_check, stop))
         stack.push(functools.partial(_stop_early, stop, pool, procs))  # the first on exit
         results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
