@@ -26,7 +26,12 @@ from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.sim import Run, p_true
 
 COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
-CASE_GIF_SECONDS, CASE_GIF_FPS = 8.0, 8.0  # `reproduce`'s case1.gif: about 65 small frames
+#: `reproduce`'s case1.gif, the report's one setting of the animation: at most 8 s at 8
+#: frames per second, i.e. at most 65 frames (64 for case 1: up to a second after SMC falls
+#: at 6.92 s). 8 fps is the slowest rate at which the fall still reads as motion (it
+#: takes about half a second); the frame count is what the GIF costs (about 12 ms a frame
+#: drawn by write_gif, a quarter of `reproduce`'s figure time before write_gif).
+CASE_GIF_SECONDS, CASE_GIF_FPS = 8.0, 8.0
 SIZE = (3.0, 4.4)  # inches per column of the animation
 TH, XW, XWD, DE = (STATE_NAMES.index(n) for n in ("theta_p", "x_wm", "x_wm_dot", "delta"))
 

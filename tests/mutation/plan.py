@@ -56,6 +56,9 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
     "sbr_codegen/studies/reproduce/sweep.py": (
         "tests/test_rollout.py", "tests/test_sweep_summaries.py", "tests/test_sweep_grid.py"),
+    "sbr_codegen/studies/reproduce/boundary.py": (
+        "tests/test_boundary.py::test_bisection_finds_every_map_with_one_change_per_line",
+        "tests/test_boundary.py::test_max_runs_is_fewer_than_the_grid_beyond_four_points"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
