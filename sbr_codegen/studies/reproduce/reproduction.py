@@ -183,18 +183,22 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
               on_sweep: Callable[[dict, PartTimes], None] | None = None, workers: int = 1,
               times: PartTimes | None = None) -> Reproduction:
     """Every case's runs, metrics and verdicts, the R alternative and the EKF verdicts
-    (Figs 16-17); Fig 28 and the Fig 29 sweep's summary.
+    (Figs 16-17); Fig 28, the Fig 29 boundary's summary and Table 7 measured.
 
     The cases run on ``workers`` processes (forked, so they share what is imported);
     ``on_case(n, sc, runs, res, times)`` runs there on each case's runs (e.g. to write
     them; it must pickle: a module-level function or a ``functools.partial`` of one), and
     ``on_done(n, res, seconds)`` here, in case order, as each case is done (``seconds``:
-    what the case took in its process). Meanwhile the sweep runs on a thread of this
-    process (its C threads release the GIL), then ``on_sweep(grid, times)`` on the same
-    thread with its grid and maps. ``times`` gets the seconds of every part, summed over
-    the processes and threads.
+    what the case took in its process). Meanwhile the Fig 29 boundary is located on a
+    thread of this process (its C threads release the GIL), then ``on_sweep(grid, times)``
+    runs on the same thread with its grid and maps, then Table 7's payload and saturated
+    runs (:func:`table7.run`). ``times`` gets the seconds of every part, summed over the
+    processes and threads. If anything raises here (Ctrl-C, SIGTERM through the command
+    line, an error), the worker processes are stopped at once and the thread at its next
+    batch before the exception goes on.
     """
-    limits.check(reproduce_work(scenarios, sensitivity_duration, workers),
+    work = reproduce_work(scenarios, sensitivity_duration, workers)
+    limits.check(limits.combine(f"{work.what} and Table 7", work, table7.work(scenarios)),
                  next(iter(scenarios.values())).limits, "reproduce", "use shorter durations")
     times = times or PartTimes()
     task = functools.partial(_case_task, on_case=on_case)
