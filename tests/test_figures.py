@@ -112,3 +112,14 @@ def test_case_gif_blitted_looks_as_matplotlib_writes_it(tmp_path):
             b = np.asarray(new.convert("RGB")).astype(int)
             d = np.abs(a - b).max(axis=2)
             assert d.max() <= GIF_MAX_CHANNEL and (d > GIF_VISIBLE).mean() <= GIF_MAX_SHARE, i
+
+
+def test_case_figure_redrawn_for_another_case_equals_a_new_one(case2):
+    """The figure a worker reuses (plots.CaseFigure) draws the second case exactly as a
+    new figure does: no line, legend, limit or colour of the first case is left."""
+    sc = load_case(1).with_changes(duration=7.5)
+    other = {c: sim.simulate(sc, c) for c in ("SMC", "ESMC")}  # other order, other span
+    reused = plots.CaseFigure()
+    reused.draw(other, "Case 1")
+    again = _pixels(reused.draw(case2, "Case 2"))
+    assert np.array_equal(again, _pixels(plots.case_figure(case2, "Case 2")))

@@ -57,12 +57,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_series_arguments(p)
 
 
+#: The case figure of this process, redrawn for each case it writes (a forked worker makes
+#: its own on its first case).
+_case_figure = functools.cache(plots.CaseFigure)
+
+
 def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, times: PartTimes, *,
                out: Path, csv: bool, compress: bool) -> None:
     """A case's figures and time series, of ESMC and SMC (in the process that ran it)."""
     runs = {c: runs[c] for c in PAIR}  # the paper's Figs 18-27 and time series
     with times("figures"):
-        files.save_figure(plots.case_figure(runs, f"Case {n}: {sc.title}"),
+        files.save_figure(_case_figure().draw(runs, f"Case {n}: {sc.title}"),
                           out / f"case{n}_states.png")
         if res.paper.ekf_convergence_time is not None:
             files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),

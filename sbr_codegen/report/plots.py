@@ -62,32 +62,58 @@ def decimate(x: np.ndarray, y: np.ndarray, bins: int | None = DISPLAY_BINS
     return x[keep], y[keep]
 
 
+class CaseFigure:
+    """The case figure (Figs 18-27), its axes built once and redrawn for each case: a
+    process that draws several cases reuses the axes, their ticks and text layouts (about
+    40 % of a figure's cost); the drawing equals a new figure's pixel for pixel
+    (``tests/test_figures.py``)."""
+
+    PANELS = (("theta_P [rad]", 0), ("delta [rad]", 4), ("x_wm [m]", 2),
+              ("x_wm_dot [m/s]", 3), ("v_theta [V]", None))
+
+    def __init__(self) -> None:
+        self.fig = Figure(figsize=(8, 11))
+        self.axes = self.fig.subplots(5, 1, sharex=True)
+        for ax, (ylabel, _) in zip(self.axes, self.PANELS, strict=True):
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+        self.axes[-1].set_xlabel("t [s]")
+        self.fig.subplots_adjust(left=0.12, right=0.98, bottom=0.055, top=0.955, hspace=0.14)
+
+    def draw(self, runs: dict[str, Run], title: str, bins: int | None = DISPLAY_BINS
+             ) -> Figure:
+        """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta of ``runs`` (ESMC vs SMC),
+        replacing the previous case's lines; each line drawn from its extrema per bin
+        (:func:`decimate`; ``bins=None``: every sample)."""
+        axes = self.axes
+        for ax in axes:
+            for artist in [*ax.lines, *([ax.get_legend()] if ax.get_legend() else [])]:
+                artist.remove()
+            ax.set_prop_cycle(None)  # the colours of a new figure
+        for name, run in runs.items():
+            label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
+            for ax, (_, col) in zip(axes[:4], self.PANELS[:4], strict=True):
+                ax.plot(*decimate(_drawable(run.t), _drawable(run.x[:, col]), bins),
+                        color=COLORS.get(name), lw=1, label=label)
+            axes[4].plot(*decimate(_drawable(run.t[:-1]), _drawable(run.u[:, 0]), bins),
+                         color=COLORS.get(name), lw=1, label=label)
+        first = next(iter(runs.values()))
+        axes[1].plot(*decimate(_drawable(first.t[:-1]), _drawable(first.ref[:, 3]), bins),
+                     "k--", lw=0.8, label="delta_d")
+        for ax in axes:  # the limits of these lines only
+            ax.relim()
+            ax.autoscale_view()
+        axes[0].legend(loc="upper right", fontsize=8)
+        axes[1].legend(loc="upper right", fontsize=8)
+        self.fig.suptitle(title, parse_math=False)  # a scenario's title is text, not TeX
+        return self.fig
+
+
 def case_figure(runs: dict[str, Run], title: str, bins: int | None = DISPLAY_BINS) -> Figure:
-    """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta, ESMC vs SMC (Figs 18-27);
-    each line drawn from its extrema per bin (:func:`decimate`; ``bins=None``: every
-    sample)."""
-    fig = Figure(figsize=(8, 11))
-    axes = fig.subplots(5, 1, sharex=True)
-    panels = [("theta_P [rad]", 0), ("delta [rad]", 4), ("x_wm [m]", 2), ("x_wm_dot [m/s]", 3)]
-    for name, run in runs.items():
-        label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
-        for ax, (_, col) in zip(axes, panels, strict=False):
-            ax.plot(*decimate(_drawable(run.t), _drawable(run.x[:, col]), bins),
-                    color=COLORS.get(name), lw=1, label=label)
-        axes[4].plot(*decimate(_drawable(run.t[:-1]), _drawable(run.u[:, 0]), bins),
-                     color=COLORS.get(name), lw=1, label=label)
-    first = next(iter(runs.values()))
-    axes[1].plot(*decimate(_drawable(first.t[:-1]), _drawable(first.ref[:, 3]), bins), "k--",
-                 lw=0.8, label="delta_d")
-    for ax, (ylabel, _) in zip(axes, [*panels, ("v_theta [V]", None)], strict=True):
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[1].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title, parse_math=False)  # a scenario's title is text, not TeX
-    fig.subplots_adjust(left=0.12, right=0.98, bottom=0.055, top=0.955, hspace=0.14)
-    return fig
+    """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta, ESMC vs SMC (Figs 18-27), on
+    a new :class:`CaseFigure`; each line drawn from its extrema per bin (:func:`decimate`;
+    ``bins=None``: every sample)."""
+    return CaseFigure().draw(runs, title, bins)
 
 
 def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 5.0,
