@@ -2,6 +2,7 @@
 map it assumes, and agreement with the full grid on the grids `reproduce` locates it on."""
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -23,7 +24,7 @@ def test_bisection_finds_every_map_with_one_change_per_line(n, monkeypatch):
     """A fake batch (the outcome read off a known map) for every combination of lines:
     the located map is the map, each run is one of the map's points, at most max_runs."""
     mr, lr = np.linspace(0.0, 250.0, n), np.array([0.0, 1.5, 3.0])
-    sc = load_case(1).with_changes(duration=0.01, controllers=["SMC"])
+    sc = load_case(1).with_changes(duration=0.01, controllers=["SMC", "ESMC"])
     lines, rng = _one_change_lines(n), np.random.default_rng(n)  # seeded
     combos = [*itertools.product(range(len(lines)), repeat=len(lr))] if n <= 3 else \
         rng.integers(len(lines), size=(150, len(lr)))  # every map, or 150 at random
@@ -31,30 +32,43 @@ def test_bisection_finds_every_map_with_one_change_per_line(n, monkeypatch):
         truth = np.column_stack([lines[i] for i in combo])
         calls = []
 
-        def fake(sc, runs, k_theta, threads, signals=None, truth=truth, calls=calls):
+        def fake(scenario, runs, k_theta, threads, signals=None, truth=truth, calls=calls):
+            assert scenario is sc and k_theta == {"SMC": 3.0} and threads == 5
+            assert signals is not None
+            shared.append(signals)
             calls.extend(runs)
             fell = np.array([truth[np.flatnonzero(mr == m)[0], np.flatnonzero(lr == l)[0]]
-                             for _, m, l in runs])
+                             ^ (c == "ESMC") for c, m, l in runs])  # ESMC: the opposite
             return {k: fell if k == "fell" else np.where(fell, 1.0, 2.0) for k in sweep.KEYS}
 
         monkeypatch.setattr(boundary, "run_runs", fake)
-        res = boundary.locate(sc, mr, lr, {})
-        assert np.array_equal(res["SMC_fell"], truth)
-        assert len(calls) == len(set(calls)) == res["SMC_ran"].sum()  # no point run twice
-        assert len(calls) <= boundary.max_runs(n, len(lr))
-        ran = res["SMC_ran"]
-        assert np.array_equal(res["SMC_fell_at"][ran], np.where(truth[ran], 1.0, 2.0))
-        assert np.isnan(res["SMC_fell_at"][~ran]).all()  # known only where a run was made
+        seen, shared = [], []
+        res = boundary.locate(sc, mr, lr, {"SMC": 3.0}, threads=5,
+                              progress=lambda *a, seen=seen: seen.append(a))
+        assert np.array_equal(res["SMC_fell"], truth) and np.array_equal(res["ESMC_fell"], ~truth)
+        assert [d for d, _ in seen] == sorted({d for d, _ in seen}) and seen[-1][0] == len(calls)
+        assert {m for _, m in seen} == {2 * boundary.max_runs(n, len(lr))}  # two controllers
+        assert len(seen) <= 1 + math.ceil(math.log2(max(n - 1, 1)))  # rounds: ends, halvings
+        assert all(s is shared[0] for s in shared)  # one copy of the input signals
+        assert res["SMC_fell"].dtype == bool and res["SMC_ran"].dtype == bool
+        assert len(calls) == len(set(calls)) == res["SMC_ran"].sum() + res["ESMC_ran"].sum()
+        for c, fell in (("SMC", truth), ("ESMC", ~truth)):  # no point run twice, at most
+            ran = res[f"{c}_ran"]
+            assert ran.sum() <= boundary.max_runs(n, len(lr))
+            assert np.array_equal(res[f"{c}_fell_at"][ran], np.where(fell[ran], 1.0, 2.0))
+            assert np.isnan(res[f"{c}_fell_at"][~ran]).all()  # known only where run
 
 
 def test_max_runs_is_fewer_than_the_grid_beyond_four_points():
     assert boundary.max_runs(12, 8) == 8 * 6  # both ends + ceil(log2(11)) = 4 steps
+    assert boundary.max_runs(9, 1) == 5 and boundary.max_runs(10, 1) == 6  # log2(8), log2(9)
+    assert [boundary.max_runs(n, 1) for n in range(1, 6)] == [1, 2, 3, 4, 4]
     assert boundary.max_runs(2, 5) == 10 and boundary.max_runs(1, 3) == 3
 
 
 def _agrees_with_the_full_grid(sc, mr, lr, k_theta) -> dict:
     full = sweep.sweep(sc, mr, lr, k_theta)
-    located = boundary.locate(sc, mr, lr, k_theta)
+    located = boundary.locate(sc, mr, lr, k_theta, threads=2)
     for c in sc.simulation.controllers:
         assert np.array_equal(located[f"{c}_fell"], full[f"{c}_fell"]), c
         ran = located[f"{c}_ran"]

@@ -16,6 +16,8 @@ sweep` runs) on the Fig 29 grid and on Table 7's payload grids.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sbr_codegen.runtime import sim
@@ -26,12 +28,11 @@ from sbr_codegen.studies.reproduce.sweep import KEYS, run_runs
 def max_runs(n_mr: int, n_lr: int) -> int:
     """Runs per controller at most: per L_r line both ends, then at most ceil(log2(n - 1))
     bisection steps (never more than the line's own points)."""
-    per_line = n_mr if n_mr <= 2 else min(n_mr, 2 + int(np.ceil(np.log2(n_mr - 1))))
-    return n_lr * per_line
+    return n_lr * min(n_mr, 2 + math.ceil(math.log2(max(n_mr - 1, 1))))
 
 
 def locate(sc: Scenario, mr: np.ndarray, lr: np.ndarray, k_theta: dict[str, float], *,
-           threads: int = 2, progress=None) -> dict[str, np.ndarray]:
+           threads: int, progress=None) -> dict[str, np.ndarray]:
     """The maps of a sweep over ``mr`` x ``lr`` from the runs a bisection along M_R needs.
 
     Parameters

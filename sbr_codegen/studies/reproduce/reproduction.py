@@ -98,7 +98,7 @@ def sensitivity(duration: float | None, model: str = "paper",
     p, k = paper_of(sc), {c: float(sc.gains[c][0]) for c in PAIR}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
-    res = boundary.locate(sc, mr, lr, k, progress=progress)
+    res = boundary.locate(sc, mr, lr, k, threads=2, progress=progress)  # as sweep's default
     i, j = int(np.flatnonzero(mr == m0)[0]), int(np.flatnonzero(lr == l0)[0])
     esmc_ok = ~res["ESMC_fell"][mr <= m_max]
     summary = {"duration": sc.simulation.duration, "M_R": mr.tolist(), "L_r": lr.tolist(),
