@@ -30,9 +30,10 @@ def test_bisection_finds_every_map_with_one_change_per_line(n, monkeypatch):
         rng.integers(len(lines), size=(150, len(lr)))  # every map, or 150 at random
     for combo in combos:
         truth = np.column_stack([lines[i] for i in combo])
-        calls = []
+        calls, seen, shared = [], [], []
 
-        def fake(scenario, runs, k_theta, threads, signals=None, truth=truth, calls=calls):
+        def fake(scenario, runs, k_theta, threads, signals=None, truth=truth, calls=calls,
+                 shared=shared):
             assert scenario is sc and k_theta == {"SMC": 3.0} and threads == 5
             assert signals is not None
             shared.append(signals)
@@ -42,7 +43,6 @@ def test_bisection_finds_every_map_with_one_change_per_line(n, monkeypatch):
             return {k: fell if k == "fell" else np.where(fell, 1.0, 2.0) for k in sweep.KEYS}
 
         monkeypatch.setattr(boundary, "run_runs", fake)
-        seen, shared = [], []
         res = boundary.locate(sc, mr, lr, {"SMC": 3.0}, threads=5,
                               progress=lambda *a, seen=seen: seen.append(a))
         assert np.array_equal(res["SMC_fell"], truth) and np.array_equal(res["ESMC_fell"], ~truth)
