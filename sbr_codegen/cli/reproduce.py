@@ -80,12 +80,14 @@ def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, time
 
 
 def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
-    """The Fig 29 boundary's maps and figure (on the thread that located it)."""
+    """The Fig 29 boundary's maps and figure, and Fig 28 (on the thread that located the
+    boundary, while the cases run)."""
     with times("figures"):
         files.save_figure(plots.boundary_figure(grid["M_R"], grid["L_r"], grid["maps"]),
-                          out / "sweep.png")
+                          out / "sweep" / "sweep.png")
+        files.save_figure(plots.rider_figure(reproduction.rider_geometry()), out / "fig28.png")
     with times("files"):
-        files.write_sweep(out, grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])
+        files.write_sweep(out / "sweep", grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -128,12 +130,10 @@ def run(args: argparse.Namespace) -> int:
     with atomic.staged_folder(final) as out, progress.bar(len(scenarios), "case") as cases_bar:
         on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                                     on_sweep=functools.partial(write_sweep, out=out / "sweep"),
+                                     on_sweep=functools.partial(write_sweep, out=out),
                                      workers=args.jobs, times=times)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
-        with times("figures"):
-            files.save_figure(plots.rider_figure(rep.fig28), out / "fig28.png")
         with times("files"):
             rep.extra = {"elapsed_seconds": time.perf_counter() - t0,
                          "profile_seconds": dict(times.seconds)}  # summed over the processes
