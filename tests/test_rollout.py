@@ -64,7 +64,12 @@ def test_dask_local_cluster_equals_local_path():
         calls = []
         remote = sweep.sweep(sc, mr, lr, k, client=client,
                              progress=lambda done, total: calls.append((done, total)))
+        batches = []  # 17 x 16 = 272 points: two tasks of at most 256, each when it is back
+        sweep.sweep(sc.with_changes(duration=0.01), np.linspace(0.0, 250.0, 17),
+                    np.linspace(0.5, 3.0, 16), k, client=client,
+                    progress=lambda done, total: batches.append((done, total)))
     assert calls == [(4, 4)]  # one batch of the 2 x 2 grid, reported when it is back
+    assert batches == [(256, 272), (272, 272)]
     assert local.keys() == remote.keys()
     for key in local:
         np.testing.assert_array_equal(local[key], remote[key])

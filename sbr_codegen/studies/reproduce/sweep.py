@@ -26,7 +26,7 @@ KEYS = ("fell", "fell_at", "settling_time", "max_abs_v_theta", "M_R_hat", "L_r_h
 
 
 def run_runs(sc: Scenario, runs: list[tuple[str, float, float]], k_theta: dict[str, float],
-             threads: int, signals: dict | None = None) -> dict[str, np.ndarray]:
+             threads: int, signals: dict) -> dict[str, np.ndarray]:
     """Summaries of (controller, M_R, L_r) runs in one compiled batch.
 
     Parameters
@@ -39,8 +39,9 @@ def run_runs(sc: Scenario, runs: list[tuple[str, float, float]], k_theta: dict[s
         K_theta replacing the scenario's for the controllers it names.
     threads : int
         C threads of the batch.
-    signals : dict, optional
-        The input signals (:func:`~sbr_codegen.runtime.sim.run_signals`), shared.
+    signals : dict
+        The input signals of ``sc`` (:func:`~sbr_codegen.runtime.sim.run_signals`), one
+        copy shared by every run.
 
     Returns
     -------
@@ -49,14 +50,13 @@ def run_runs(sc: Scenario, runs: list[tuple[str, float, float]], k_theta: dict[s
         settling time (NaN if fallen or never settled), max |v_theta|, final estimates.
     """
     Ts = sc.simulation.Ts
-    shared = sim.run_signals(sc) if signals is None else signals
     gains = {}
     for ctrl in {c for c, _, _ in runs}:
         gains[ctrl] = sim.gains_of(sc, ctrl).copy()
         if ctrl in k_theta:
             gains[ctrl][controller(ctrl).gain_names.index("K_theta")] = k_theta[ctrl]
     preps = [sim.prepare(sc, c, p_plant=g.params(M_R=m, L_r=lr), gains=gains[c],
-                         signals=shared) for c, m, lr in runs]
+                         signals=signals) for c, m, lr in runs]
     sums = sim.simulate_batch(preps, threads)
     done = np.array([s["steps_done"] for s in sums])
     fell = np.array([s["fell"] for s in sums]) > 0
