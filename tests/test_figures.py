@@ -99,7 +99,7 @@ def test_case_gif_blitted_looks_as_matplotlib_writes_it(tmp_path):
     sc = load_case(1).with_changes(duration=8.0)
     runs = {c: sim.simulate(sc, c) for c in ("ESMC", "SMC")}
     fps, t_max = animation.CASE_GIF_FPS, runs["SMC"].fell_at + 1.0
-    animation.save_gif(animation.animate(runs, p=sim.p_true(sc), fps=fps, t_max=t_max),
+    animation.save_gif(animation.animate(runs, p=sc.plant_params(), fps=fps, t_max=t_max),
                        tmp_path / "reference.gif", fps)
     animation.save_case_gif(runs, sc, tmp_path / "fast.gif")
     with Image.open(tmp_path / "reference.gif") as ref, Image.open(tmp_path / "fast.gif") as new:

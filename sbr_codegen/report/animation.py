@@ -23,7 +23,7 @@ from matplotlib.patches import Circle
 from sbr_codegen import atomic
 from sbr_codegen.runtime.manifest import NOMINAL, PARAM_NAMES, STATE_NAMES
 from sbr_codegen.runtime.scenario import Scenario
-from sbr_codegen.runtime.sim import Run, p_true
+from sbr_codegen.runtime.sim import Run
 
 COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
 #: `reproduce`'s case1.gif, the report's one setting of the animation: at most 8 s at 8
@@ -220,5 +220,5 @@ def save_case_gif(runs: dict[str, Run], sc: Scenario, path: Path) -> None:
     second after the first fall, at most :data:`CASE_GIF_SECONDS`."""
     falls = [r.fell_at for r in runs.values() if r.fell_at is not None]
     t_max = min([CASE_GIF_SECONDS, *(f + 1.0 for f in falls)])
-    fig, update, n_frames = _scene(runs, p_true(sc), CASE_GIF_FPS, t_max, SIZE)
+    fig, update, n_frames = _scene(runs, sc.plant_params(), CASE_GIF_FPS, t_max, SIZE)
     write_gif(fig, update, n_frames, path, CASE_GIF_FPS)

@@ -13,7 +13,6 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.controllers import controller
 from sbr_codegen.runtime.scenario import Scenario
@@ -55,7 +54,7 @@ def run_runs(sc: Scenario, runs: list[tuple[str, float, float]], k_theta: dict[s
         gains[ctrl] = sim.gains_of(sc, ctrl).copy()
         if ctrl in k_theta:
             gains[ctrl][controller(ctrl).gain_names.index("K_theta")] = k_theta[ctrl]
-    preps = [sim.prepare(sc, c, p_plant=g.params(M_R=m, L_r=lr), gains=gains[c],
+    preps = [sim.prepare(sc, c, p_plant=sc.plant_params(M_R=m, L_r=lr), gains=gains[c],
                          signals=signals) for c, m, lr in runs]
     sums = sim.simulate_batch(preps, threads)
     done = np.array([s["steps_done"] for s in sums])
