@@ -27,9 +27,10 @@ def _toy_x_dot() -> list[sp.Expr]:
     return [thd,
             S.g * sp.sin(th) / (S.h + S.L_r) - S.K_m * S.v_theta / (S.M_R + S.M_V) + S.f_dp / S.M_V,
             xwd,
-            -S.K_e * xwd + S.R * S.v_theta + S.M_R * th / 100,
+            -S.K_e * xwd + S.R * S.v_theta + S.M_R * th / 100 + sp.tan(th) / 10,
             ded,
-            S.v_delta / (S.J_v + S.M_R * S.L_r**2) - S.K_f * ded + S.f_dl - 2 * S.f_dr]
+            S.v_delta / (S.J_v + S.M_R * S.L_r**2) - S.K_f * ded + S.f_dl - 2 * S.f_dr
+            + S.g * sp.tan(de) / 10]
 
 
 def toy_f(x, u, p, d) -> np.ndarray:
@@ -41,9 +42,10 @@ def toy_f(x, u, p, d) -> np.ndarray:
         P["g"] * np.sin(th) / (P["h"] + P["L_r"]) - P["K_m"] * u[0] / (P["M_R"] + P["M_V"])
         + d[0] / P["M_V"],
         xwd,
-        -P["K_e"] * xwd + P["R"] * u[0] + P["M_R"] * th / 100,
+        -P["K_e"] * xwd + P["R"] * u[0] + P["M_R"] * th / 100 + np.tan(th) / 10,
         ded,
-        u[1] / (P["J_v"] + P["M_R"] * P["L_r"] ** 2) - P["K_f"] * ded + d[1] - 2 * d[2]])
+        u[1] / (P["J_v"] + P["M_R"] * P["L_r"] ** 2) - P["K_f"] * ded + d[1] - 2 * d[2]
+        + P["g"] * np.tan(x[4]) / 10])
 
 
 def toy_rk4(x, u, p, d, dt) -> np.ndarray:
@@ -111,7 +113,7 @@ def test_a_control_law_has_the_one_documented_signature(fns):
     calls by position."""
     f = fns["smc"]
     assert f.name_in() == ["x", "ref", "p_hat", "gains"]
-    assert [f.size1_in(k) for k in range(4)] == [6, 6, 14, 4]
+    assert [f.size1_in(k) for k in range(4)] == [6, 6, len(S.PARAMS), 4]
     assert f.name_out() == ["v_theta", "v_delta", "S_theta", "S_delta", "v_l", "v_r"]
 
 
@@ -192,6 +194,17 @@ def test_ekf_prediction(fns, seed):
     np.testing.assert_allclose(P_pred, Fd @ P @ Fd.T + Q, rtol=1e-6, atol=1e-8)
 
 
+def test_the_prediction_differentiates_tan_from_its_value(fns):
+    """d tan(x_j)/dx_j = 1 + tan(x_j)^2 from the value each RK4 stage already has: the
+    prediction's only cos calls are the derivative of the toy's sin(theta_p), one per
+    stage (CasADi's AD of tan would add cos(delta) at every stage: 4 more here; the
+    cos(theta_p) of tan(theta_p)'s it would share with sin's derivative)."""
+    cg = ca.CodeGenerator("toy.c")
+    cg.add(fns["ekf_predict"])
+    text = cg.dump()
+    assert text.count("=cos(") == 4 and text.count("=tan(") == 8
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_ekf_update_joseph_form_with_projection(fns, seed):
     rng = np.random.default_rng(seed)
@@ -209,18 +222,26 @@ def test_ekf_update_joseph_form_with_projection(fns, seed):
     np.testing.assert_allclose(P_new, I_KH @ P @ I_KH.T + K @ R @ K.T, rtol=1e-10, atol=1e-12)
 
 
-def test_spd_solve_and_symmetric_from_upper():
-    rng = np.random.default_rng(9)
-    A = rng.normal(size=(5, 5))
-    S_num, B_num = A @ A.T + np.eye(5), rng.normal(size=(5, 3))
-    Ssym, Bsym = ca.SX.sym("S", 5, 5), ca.SX.sym("B", 5, 3)
-    solve = ca.Function("s", [Ssym, Bsym], [F.spd_solve(Ssym, Bsym)])
-    np.testing.assert_allclose(np.array(solve(S_num, B_num)), np.linalg.solve(S_num, B_num),
-                               rtol=1e-12)
-    M = ca.SX.sym("M", 4, 4)
-    sym = ca.Function("u", [M], [F.symmetric_from_upper(M)])
-    X = rng.normal(size=(4, 4))  # not symmetric: the upper triangle wins
-    np.testing.assert_array_equal(np.array(sym(X)), np.triu(X) + np.triu(X, 1).T)
+@pytest.mark.parametrize("seed", range(3))
+def test_ekf_update_diagonal_is_the_joseph_form_with_projection(fns, seed):
+    """The channel-by-channel update takes R's diagonal (r_meas): the Joseph posterior of
+    R = diag(r_meas), the rider projected onto >= 0 (innovations large enough to cross 0)."""
+    rng = np.random.default_rng(10 + seed)
+    A = rng.normal(size=(NXA, NXA))
+    P, r = A @ A.T + 0.1 * np.eye(NXA), rng.uniform(0.1, 2.0, NX)
+    xa, y = np.r_[rng.normal(size=NX), 0.3, 0.2], rng.normal(size=NX) * 3
+    xa_new, P_new, innov = _np(*fns["ekf_update_diagonal"](xa, P, y, r))
+    H = np.hstack([np.eye(NX), np.zeros((NX, 2))])
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + np.diag(r))
+    I_KH = np.eye(NXA) - K @ H
+    corrected = xa + K @ (y - xa[:NX])
+    np.testing.assert_allclose(innov.ravel(), y - xa[:NX], rtol=1e-15)
+    np.testing.assert_allclose(xa_new.ravel(), np.r_[corrected[:NX], np.maximum(corrected[NX:], 0)],
+                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(P_new, I_KH @ P @ I_KH.T + K @ np.diag(r) @ K.T, rtol=1e-10,
+                               atol=1e-12)
+    assert (corrected[NX:] < 0).any() or seed > 0  # seed 0 exercises the projection
+
 
 
 def test_with_estimates_replaces_exactly_the_rider():

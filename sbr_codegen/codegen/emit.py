@@ -45,7 +45,8 @@ def source_path(rel: str) -> Path:
 
 def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
-    for rel in model.sources + ("sbr_codegen/codegen/functions.py",):
+    for rel in model.sources + ("sbr_codegen/codegen/functions.py",
+                                "sbr_codegen/codegen/measurement_update.py"):
         h.update(rel.encode() + b"\0" + source_path(rel).read_bytes())
     return h.hexdigest()
 

@@ -24,6 +24,7 @@ from tests.mutation.workspace import copy_tree, replace_once
 
 ROLLOUT = "sbr_codegen/runtime/csrc/rollout.c"
 FUNCTIONS = "sbr_codegen/codegen/functions.py"
+UPDATE = "sbr_codegen/codegen/measurement_update.py"
 SECTIONS = "sbr_codegen/runtime/scenario/sections.py"
 RULE_CHECKS = "sbr_codegen/runtime/scenario/rules.py"
 NEWTON = "derivation/newton.py"
@@ -108,12 +109,16 @@ MUTANTS: tuple[HandMutant, ...] = (
                "the robot placed rolling on R instead of the contact's R - pen/2"),
     # --- the C runtime: the online summary of a sweep -----------------------------------
     HandMutant("summary_settling_off_by_one", ROLLOUT,
-               "if (fabs(x[0]) > c->settle_band) s.last_outside_band = k;",
-               "if (fabs(x[0]) > c->settle_band) s.last_outside_band = k + 1;", (SUMMARIES,),
+               "if (e > c->settle_band) s.last_outside_band = k;",
+               "if (e > c->settle_band) s.last_outside_band = k + 1;", (SUMMARIES,),
                "the sweep's settling time one step late"),
     HandMutant("summary_no_final_band_check", ROLLOUT,
-               "  if (!s.fell && fabs(x[0]) > c->settle_band) s.last_outside_band = k;\n", "",
+               "  if (!s.fell && pitch_error(c, k, x) > c->settle_band) s.last_outside_band = k;\n",
+               "",
                (SUMMARIES,), "a run that ends outside the band counts as settled"),
+    HandMutant("summary_pitch_without_reference", ROLLOUT,
+               "return fabs(x[0] - c->ref[(size_t)row * NREF]);", "return fabs(x[0]);",
+               ("tests/test_slope.py",), "the sweep's pitch metrics blind to the pitch reference"),
     HandMutant("summary_v_theta_from_wrong_input", ROLLOUT,
                "if (fabs(u[0]) > s.max_abs_v_theta) s.max_abs_v_theta = fabs(u[0]);",
                "if (fabs(u[1]) > s.max_abs_v_theta) s.max_abs_v_theta = fabs(u[1]);", (SUMMARIES,),
@@ -143,14 +148,23 @@ MUTANTS: tuple[HandMutant, ...] = (
     HandMutant("reaching_law_sign", "derivation/smc.py", "-S.K_theta * sp.tanh(S_theta)",
                "S.K_theta * sp.tanh(S_theta)", ("tests/test_derivation.py",),
                "the sign of the pitch reaching law (Eq 63)", regenerate=True),
-    HandMutant("joseph_to_simple_update", FUNCTIONS,
-               "P_new = symmetric_from_upper(I_KH @ Pp @ I_KH.T + K @ Rm @ K.T)",
-               "P_new = symmetric_from_upper(I_KH @ Pp)", ("tests/test_ekf.py",),
-               "the Joseph update replaced by the simple (I - KH) P form", regenerate=True),
+    HandMutant("joseph_to_simple_update", UPDATE,
+               "P_new = symmetric_from_upper(I_KH @ P @ I_KH.T + K @ R @ K.T)",
+               "P_new = symmetric_from_upper(I_KH @ P)", ("tests/test_ekf.py",),
+               "the batch Joseph update replaced by the simple (I - KH) P form", regenerate=True),
+    HandMutant("sequential_update_without_the_closed_form_row", UPDATE,
+               "r * k[b if a == j else a] if j in (a, b) else P[a][b] - k[a] * c[b]",
+               "P[a][b] - k[a] * c[b]",
+               ("tests/test_ekf.py",),
+               "the measured entry's row of the channel-by-channel update by the simple form "
+               "(P_ab - k_a c_b) instead of the Joseph form's r k", regenerate=True),
     HandMutant("no_estimate_projection", FUNCTIONS,
-               "projected = ca.vertcat(corrected[:NX], ca.fmax(corrected[NX:], 0))",
-               "projected = corrected", ("tests/test_ekf.py",),
+               "return ca.vertcat(xa[:NX], ca.fmax(xa[NX:], 0))", "return xa",
+               ("tests/test_ekf.py",),
                "the EKF's (M_R, L_r) no longer projected onto >= 0", regenerate=True),
+    HandMutant("rollout_diagonal_R_ignores_correlations", ROLLOUT, "  return !off;",
+               "  return 1;", (f"{CLOSED}::test_reference_with_a_full_measurement_covariance",),
+               "a full R taken as its diagonal (the channel-by-channel update)"),
     HandMutant("predict_without_process_noise", FUNCTIONS,
                "ca.horzcat(M[:, NX:].T, P[NX:, NX:])) + Q", "ca.horzcat(M[:, NX:].T, P[NX:, NX:]))",
                (f"{CLOSED}::test_reference_reproduces_the_compiled_run",),

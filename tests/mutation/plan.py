@@ -61,6 +61,8 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_boundary.py::test_max_runs_is_fewer_than_the_grid_beyond_four_points"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
+    "sbr_codegen/codegen/measurement_update.py": ("tests/test_measurement_update.py",
+                                                  "tests/test_codegen_functions.py"),
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
                                             "tests/test_codegen_functions.py"),
     # derivation: SymPy only, exact checks against the paper and symbolic identities
@@ -73,6 +75,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                               "tests/test_friction.py"),
     "derivation/lagrange.py": ("tests/test_lagrange.py", "tests/test_friction.py"),
     "derivation/observability.py": ("tests/test_observability.py",),
+    "derivation/slope.py": ("tests/test_slope.py",),
     # slow: every mutant reruns the whole audit, a calibration or an export build
     "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
     "derivation/variants.py": ("tests/test_audit.py",),

@@ -2,7 +2,8 @@
  *
  * One controller period Ts (sbr_closed_loop_step), in this order:
  *   y_k      = x_k + noise_k                      (measurement: the six states)
- *   EKF      update with y_k (the prediction came from the previous period)
+ *   EKF      update with y_k (the prediction came from the previous period), channel by
+ *            channel when R is diagonal
  *   p_hat    = p_ctrl, with (M_R, L_r) <- the EKF estimate for an E-controller (ESMC, ELQR)
  *   gains    = fixed, or interpolated at p_hat's (M_R, L_r) in a gain table (ELQR)
  *   u_k      = control(y_k, ref_k, p_hat, gains)  (a generated law of derivation/controllers/:
@@ -29,6 +30,7 @@ typedef int (*sbr_fn)(const double **arg, double **res, casadi_int *iw, double *
 
 enum {
   NX = SBR_PAPER_NX,
+  NREF = SBR_PAPER_NREF,
   NXA = SBR_PAPER_NXA,
   NP = SBR_PAPER_NP,
   IDX_MR = SBR_PAPER_P_M_R,
@@ -130,15 +132,30 @@ void sbr_scheduled_gains(const sbr_schedule *s, double M_R, double L_r, double *
     gains[k] = (1 - a) * ((1 - b) * g00[k] + b * g01[k]) + a * ((1 - b) * g10[k] + b * g11[k]);
 }
 
+/* 1 if the measurement covariance R (NX x NX) is diagonal, with its diagonal in r; else 0.
+ * The EKF update then runs channel by channel (ekf_update_diagonal: the same posterior as
+ * the batch ekf_update, exact for any R, at a fraction of its operations). */
+static int diagonal_R(const double *R, double *r) {
+  int off = 0; /* branch-free: the compiler unrolls and vectorises it */
+  for (int k = 0; k < NX * NX; ++k) off |= (k % (NX + 1) != 0) & (R[k] != 0.0);
+  for (int i = 0; i < NX; ++i) r[i] = R[i * (NX + 1)];
+  return !off;
+}
+
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
 int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
                          double *u, double *S) {
   double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[6], scheduled[MAX_GAINS];
   for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
   {
-    const double *arg[4] = {xa, P, y, c->R};
+    double r[NX]; /* a diagonal R: its variances, for the sequential update */
+    const int diagonal = diagonal_R(c->R, r);
+    const double *arg[4] = {xa, P, y, diagonal ? r : c->R};
     double *res[3] = {xa_u, P_u, innov};
-    sbr_paper_ekf_update(arg, res, 0, 0, 0);
+    if (diagonal)
+      sbr_paper_ekf_update_diagonal(arg, res, 0, 0, 0);
+    else
+      sbr_paper_ekf_update(arg, res, 0, 0, 0);
   }
   memcpy(p_hat, c->p_ctrl, sizeof p_hat);
   if (c->estimate) { /* ekf_update keeps the estimates physical (M_R, L_r >= 0) */
@@ -151,7 +168,7 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
     gains = scheduled;
   }
   {
-    const double *arg[4] = {y, c->ref + (size_t)k * 6, p_hat, gains};
+    const double *arg[4] = {y, c->ref + (size_t)k * NREF, p_hat, gains};
     double *res[6] = {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5]};
     c->control(arg, res, 0, 0, 0);
   }
@@ -189,6 +206,12 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   return 0;
 }
 
+/* |theta_p - theta_Pd| at period k (the reference's last period for the final state). */
+static double pitch_error(const sbr_cfg *c, int k, const double *x) {
+  int row = k < c->n_steps ? k : c->n_steps - 1;
+  return fabs(x[0] - c->ref[(size_t)row * NREF]);
+}
+
 /* A whole run. Any output pointer may be NULL. Returns the number of completed steps. */
 int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const double *P0,
                 double *x_out, double *u_out, double *est_out, double *s_out,
@@ -204,9 +227,9 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
   if (x_out) memcpy(x_out, x, sizeof x);
   if (est_out) memcpy(est_out, xa + XA_MR, 2 * sizeof(double));
   for (k = 0; k < c->n_steps; ++k) {
-    if (fabs(x[0]) > c->settle_band) s.last_outside_band = k;
-    if (k * c->Ts >= c->skip && fabs(x[0]) > s.max_abs_theta_after_skip)
-      s.max_abs_theta_after_skip = fabs(x[0]);
+    double e = pitch_error(c, k, x);
+    if (e > c->settle_band) s.last_outside_band = k;
+    if (k * c->Ts >= c->skip && e > s.max_abs_theta_after_skip) s.max_abs_theta_after_skip = e;
     if (failed || sbr_closed_loop_step(c, k, x, xa, P, u, S)) {
       s.fell = 1.0;
       break;
@@ -217,7 +240,7 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
     if (est_out) memcpy(est_out + (size_t)(k + 1) * 2, xa + XA_MR, 2 * sizeof(double));
     if (s_out) memcpy(s_out + (size_t)k * 2, S, sizeof S);
   }
-  if (!s.fell && fabs(x[0]) > c->settle_band) s.last_outside_band = k;
+  if (!s.fell && pitch_error(c, k, x) > c->settle_band) s.last_outside_band = k;
   s.steps_done = k;
   s.M_R_hat = xa[XA_MR];
   s.L_r_hat = xa[XA_LR];
