@@ -130,8 +130,8 @@ def _sensitivity_section(s: dict) -> list[str]:
          "boundary is located by bisection along M_R on each L_r line (both ends, then "
          f"halving): {s['runs']['SMC']} SMC and {s['runs']['ESMC']} ESMC runs instead of "
          f"{len(s['M_R']) * len(s['L_r'])} each, assuming the outcome changes at most once "
-         "along a line (checked against the full grid by tests/test_boundary.py); every "
-         "point's maps: `sbr-codegen sweep`.", "",
+         "along a line (checked against the full grid at the default settings by "
+         "tests/test_boundary.py); every point's maps: `sbr-codegen sweep`.", "",
          f"- SMC falls at {m0:g} kg, {l0:g} m: **{yes[s[f'SMC_fell_at_{m0:g}kg_{l0:g}m']]}**",
          f"- ESMC upright at every grid point up to {m_max:g} kg: "
          f"**{yes[s[f'ESMC_upright_everywhere_up_to_{m_max:g}kg']]}** (anywhere on the grid "
