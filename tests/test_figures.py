@@ -123,3 +123,22 @@ def test_case_figure_redrawn_for_another_case_equals_a_new_one(case2):
     reused.draw(other, "Case 1")
     again = _pixels(reused.draw(case2, "Case 2"))
     assert np.array_equal(again, _pixels(plots.case_figure(case2, "Case 2")))
+
+
+def test_case_gif_from_the_first_seconds_again_equals_the_gif_of_the_whole_runs(tmp_path):
+    """`reproduce` draws case1.gif in its own process from case 1's first seconds run again
+    (cli.reproduce.write_animation): the same file as from the case's whole runs."""
+    from sbr_codegen.cli.reproduce import write_animation
+    from sbr_codegen.studies.reproduce.cases import run_scenario
+    from sbr_codegen.timing import PartTimes
+
+    sc = load_case(1).with_changes(controllers=["ESMC", "SMC"])  # 60 s: SMC falls at 6.9 s
+    runs, res = run_scenario(sc)
+    animation.save_case_gif(runs, sc, tmp_path / "whole.gif")
+    write_animation(sc, res, PartTimes(), out=tmp_path)
+    assert (tmp_path / "case1.gif").read_bytes() == (tmp_path / "whole.gif").read_bytes()
+    late = dataclasses.replace(runs["ESMC"], fell_at=30.0)  # a fall after the GIF's span
+    res.metrics["ESMC"]["fell_at"] = 30.0                   # still names it in the title
+    animation.save_case_gif({"ESMC": late, "SMC": runs["SMC"]}, sc, tmp_path / "whole.gif")
+    write_animation(sc, res, PartTimes(), out=tmp_path)
+    assert (tmp_path / "case1.gif").read_bytes() == (tmp_path / "whole.gif").read_bytes()

@@ -6,6 +6,7 @@ LQR, ELQR, ...), Table 7 measured, report.md, summary.json, the time series and 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import os
 import sys
@@ -25,7 +26,7 @@ from sbr_codegen.cli.args import (
     setting,
 )
 from sbr_codegen.report import animation, files, plots, reproduce_md
-from sbr_codegen.runtime import limits
+from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
 from sbr_codegen.runtime.scenario import Scenario, load_case
@@ -73,10 +74,21 @@ def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, time
             files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
                                                f"EKF, case {n} ({sc.title})"),
                               out / f"ekf_case{n}.png")
-        if n == 1:  # the README's animation: SMC falling beside ESMC holding
-            animation.save_case_gif(runs, sc, out / "case1.gif")
     with times("files"):
         files.write_timeseries(runs, out / f"case{n}", with_csv=csv, compress=compress)
+
+
+def write_animation(sc: Scenario, res: CaseResult, times: PartTimes, *, out: Path) -> None:
+    """case1.gif, the README's animation (SMC falling beside ESMC holding), drawn in this
+    process while the workers run the other cases: from the first
+    :data:`~sbr_codegen.report.animation.CASE_GIF_SECONDS` of case 1's ESMC and SMC runs,
+    simulated again here (tens of ms; the same samples as the case's runs, which are
+    deterministic) with the case's fall times: the frames the whole runs give."""
+    with times("figures"):
+        short = sc.with_changes(duration=min(animation.CASE_GIF_SECONDS, sc.simulation.duration))
+        runs = {c: dataclasses.replace(sim.simulate(short, c), fell_at=res.metrics[c]["fell_at"])
+                for c in PAIR}
+        animation.save_case_gif(runs, sc, out / "case1.gif")
 
 
 def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
@@ -126,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
         progress.say(cases_bar, f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in "
                      f"its process, {time.perf_counter() - t0:.1f} s so far)")
         cases_bar.update()
+        if n == 1:  # here, while the workers go on with the other cases
+            write_animation(sc, res, times, out=out)
 
     with atomic.staged_folder(final) as out, progress.bar(len(scenarios), "case") as cases_bar:
         on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
