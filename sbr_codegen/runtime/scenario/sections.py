@@ -52,10 +52,7 @@ class Case:
     title: str | None = key("text", TEXT, optional=True)
 
 
-#: [robot]: the robot's constants (every row of derivation/symbols.py's table but the rider's
-#: M_R and L_r), each optional: unset, the table's nominal value. The controllers and the
-#: EKF know the robot (only the rider is unknown to them); the keys and their units come
-#: from generated/manifest.json, so a constant added to the table is a key here.
+#: The robot's constants: every row of derivation/symbols.py's table but the rider's.
 ROBOT_NAMES = tuple(n for n in PARAM_NAMES if n not in ESTIMATED_NAMES)
 Robot = dataclasses.make_dataclass(
     "Robot", [(n, float | None, key("number", f"a value {'> 0' if sign == 'positive' else '>= 0'}"
@@ -63,7 +60,12 @@ Robot = dataclasses.make_dataclass(
                                     optional=True))
               for n, sign, unit in zip(PARAM_NAMES, PARAM_SIGNS, PARAM_UNITS, strict=True)
               if n in ROBOT_NAMES],
-    frozen=True, namespace={"__module__": __name__})
+    frozen=True, namespace={"__module__": __name__, "__doc__": (
+        "[robot]: the robot's constants (every row of derivation/symbols.py's table but the "
+        "rider's M_R and L_r), each optional: unset, the table's nominal value. The "
+        "controllers and the EKF know the robot (only the rider is unknown to them); the keys "
+        "and their units come from generated/manifest.json, so a constant added to the table "
+        "is a key here.")})
 
 
 @dataclass(frozen=True)
@@ -91,10 +93,11 @@ class Simulation:
         REGISTRY.__contains__)
 
 
-#: [initial]: the initial state, one key per state in STATE_NAMES order (theta_p, ...).
 Initial = dataclasses.make_dataclass(
     "Initial", [(n, float, key("number", "a number", anything)) for n in STATE_NAMES],
-    frozen=True, namespace={"__module__": __name__})
+    frozen=True, namespace={"__module__": __name__, "__doc__": (
+        "[initial]: the initial state, one key per state in STATE_NAMES order (theta_p, "
+        "...).")})
 
 
 @dataclass(frozen=True)
@@ -142,9 +145,6 @@ class Realism:
     disturbance_duration: float = key("number", "a duration >= 0 s", nonnegative)
 
 
-#: [lqr]: Bryson's rule, Q = diag(1 / max_state^2), R = diag(1 / max_input^2), one
-#: ``max_<name>`` per state and input; and the grid of ELQR's gain table (runtime/lqr.py).
-#: A weight 1/max^2 must be a finite non-zero number; a table node is one LQR design.
 Lqr = dataclasses.make_dataclass(
     "Lqr", [*((f"max_{n}", float, key("number", "a maximum deviation from 1e-150 to 1e150",
                                        lambda v: 1e-150 <= v <= 1e150))
@@ -153,7 +153,11 @@ Lqr = dataclasses.make_dataclass(
             ("schedule_L_r_max", float, key("number", "a height > 0 m", positive)),
             ("schedule_n_M_R", int, key("integer", "an integer 2-500", lambda v: 2 <= v <= 500)),
             ("schedule_n_L_r", int, key("integer", "an integer 2-500", lambda v: 2 <= v <= 500))],
-    frozen=True, namespace={"__module__": __name__})
+    frozen=True, namespace={"__module__": __name__, "__doc__": (
+        "[lqr]: Bryson's rule, Q = diag(1 / max_state^2), R = diag(1 / max_input^2), one "
+        "``max_<name>`` per state and input; and the grid of ELQR's gain table "
+        "(runtime/lqr.py). A weight 1/max^2 must be a finite non-zero number; a table node "
+        "is one LQR design.")})
 
 
 @dataclass(frozen=True)
@@ -201,6 +205,7 @@ class Mujoco:
     roll_inertia_factor: float = key("number", "a factor > 0", positive)
 
 
+#: Every section of a scenario file -> its dataclass.
 SECTIONS: dict[str, type] = {"case": Case, "robot": Robot, "rider": Rider,
                              "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
@@ -243,7 +248,25 @@ def rules(section: str) -> dict[str, Rule]:
 
 
 def checked(fname: str, section: str, key_name: str, value: Any) -> Any:
-    """The validated (and converted) value of ``section.key_name`` in file ``fname``."""
+    """The validated (and converted) value of one key.
+
+    Parameters
+    ----------
+    fname : str
+        The file it comes from, for refusals ("" for none).
+    section : str
+        Its section (or ``gains.<controller>``, or a passed-through section).
+    key_name : str
+        The key.
+    value : object
+        The value as read.
+
+    Returns
+    -------
+    object
+        The value converted by the key's rule (ScenarioError, one line, if it is not
+        allowed or the key is unknown).
+    """
     if section in PASSTHROUGH:
         return validate(fname, f"{section}.{name(key_name)}", PASSTHROUGH[section], value)
     rule = rules(section).get(key_name)
@@ -256,5 +279,20 @@ def checked(fname: str, section: str, key_name: str, value: Any) -> Any:
 
 def check_setting(section: str, key_name: str, value: Any) -> Any:
     """``value`` validated by the rule of ``section.key_name`` (the command line's arguments
-    go through here: one rule per setting, whether it comes from a file or an option)."""
+    go through here: one rule per setting, whether it comes from a file or an option).
+
+    Parameters
+    ----------
+    section : str
+        The key's section.
+    key_name : str
+        The key.
+    value : object
+        The value.
+
+    Returns
+    -------
+    object
+        The converted value (ScenarioError, one line, if it is not allowed).
+    """
     return checked("", section, key_name, value)
