@@ -20,43 +20,111 @@ COLORS = {"ESMC": "tab:blue", "SMC": "tab:red"}
 DRAWABLE = 1e300
 
 
+#: Lines of more points are drawn from their extrema per bin (:func:`decimate`): 2,000
+#: bins a line, over twice the pixel columns of the widest panel at the dpi figures are
+#: saved with (757 px: 8 in x 0.86 x 110 dpi), so every pixel column holds whole bins.
+DISPLAY_BINS = 2000
+
+
 def _drawable(a) -> np.ndarray:
     return np.clip(np.asarray(a, dtype=float), -DRAWABLE, DRAWABLE)
 
 
-def case_figure(runs: dict[str, Run], title: str) -> Figure:
-    """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta, ESMC vs SMC (Figs 18-27)."""
-    fig = Figure(figsize=(8, 11))
-    axes = fig.subplots(5, 1, sharex=True)
-    panels = [("theta_P [rad]", 0), ("delta [rad]", 4), ("x_wm [m]", 2), ("x_wm_dot [m/s]", 3)]
-    for name, run in runs.items():
-        label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
-        for ax, (_, col) in zip(axes, panels, strict=False):
-            ax.plot(_drawable(run.t), _drawable(run.x[:, col]), color=COLORS.get(name), lw=1,
-                    label=label)
-        axes[4].plot(_drawable(run.t[:-1]), _drawable(run.u[:, 0]), color=COLORS.get(name),
-                     lw=1, label=label)
-    first = next(iter(runs.values()))
-    axes[1].plot(_drawable(first.t[:-1]), _drawable(first.ref[:, 3]), "k--", lw=0.8,
-                 label="delta_d")
-    for ax, (ylabel, _) in zip(axes, [*panels, ("v_theta [V]", None)], strict=True):
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[1].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title, parse_math=False)  # a scenario's title is text, not TeX
-    fig.subplots_adjust(left=0.12, right=0.98, bottom=0.055, top=0.955, hspace=0.14)
-    return fig
+def decimate(x: np.ndarray, y: np.ndarray, bins: int | None = DISPLAY_BINS
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a line worth drawing: per bin of consecutive samples its first, last,
+    smallest and largest (in their order), so every extremum and every vertical extent of
+    the line within a bin is kept.
+
+    Parameters
+    ----------
+    x, y : ndarray
+        The line (same length; x increasing).
+    bins : int or None
+        Bins of equal sample counts; None (or a line of at most 4 points a bin): every
+        point.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The kept points, in order (at most 4 a bin).
+    """
+    x, y = np.asarray(x), np.asarray(y)
+    n = len(y)
+    if bins is None or n <= 4 * bins:
+        return x, y
+    k = -(-n // bins)  # samples a bin (the last bin may be shorter)
+    padded = np.concatenate([y, np.full(bins * k - n, y[-1])]).reshape(bins, k)
+    start = np.arange(bins) * k
+    keep = np.concatenate([start, start + k - 1, start + padded.argmin(axis=1),
+                           start + padded.argmax(axis=1)])  # (argmin/argmax: a NaN first)
+    keep = np.unique(np.minimum(keep, n - 1))
+    return x[keep], y[keep]
 
 
-def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 5.0) -> Figure:
-    """EKF estimates of M_R and L_r against the truth (Figs 16-17)."""
+class CaseFigure:
+    """The case figure (Figs 18-27), its axes built once and redrawn for each case: a
+    process that draws several cases reuses the axes, their ticks and text layouts (about
+    40 % of a figure's cost); the drawing equals a new figure's pixel for pixel
+    (``tests/test_figures.py``)."""
+
+    PANELS = (("theta_P [rad]", 0), ("delta [rad]", 4), ("x_wm [m]", 2),
+              ("x_wm_dot [m/s]", 3), ("v_theta [V]", None))
+
+    def __init__(self) -> None:
+        self.fig = Figure(figsize=(8, 11))
+        self.axes = self.fig.subplots(5, 1, sharex=True)
+        for ax, (ylabel, _) in zip(self.axes, self.PANELS, strict=True):
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+        self.axes[-1].set_xlabel("t [s]")
+        self.fig.subplots_adjust(left=0.12, right=0.98, bottom=0.055, top=0.955, hspace=0.14)
+
+    def draw(self, runs: dict[str, Run], title: str, bins: int | None = DISPLAY_BINS
+             ) -> Figure:
+        """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta of ``runs`` (ESMC vs SMC),
+        replacing the previous case's lines; each line drawn from its extrema per bin
+        (:func:`decimate`; ``bins=None``: every sample)."""
+        axes = self.axes
+        for ax in axes:
+            for artist in [*ax.lines, *([ax.get_legend()] if ax.get_legend() else [])]:
+                artist.remove()
+            ax.set_prop_cycle(None)  # the colours of a new figure
+        for name, run in runs.items():
+            label = name + (f" (fell at {run.fell_at:.3f} s)" if run.fell_at else "")
+            for ax, (_, col) in zip(axes[:4], self.PANELS[:4], strict=True):
+                ax.plot(*decimate(_drawable(run.t), _drawable(run.x[:, col]), bins),
+                        color=COLORS.get(name), lw=1, label=label)
+            axes[4].plot(*decimate(_drawable(run.t[:-1]), _drawable(run.u[:, 0]), bins),
+                         color=COLORS.get(name), lw=1, label=label)
+        first = next(iter(runs.values()))
+        axes[1].plot(*decimate(_drawable(first.t[:-1]), _drawable(first.ref[:, 3]), bins),
+                     "k--", lw=0.8, label="delta_d")
+        for ax in axes:  # the limits of these lines only
+            ax.relim()
+            ax.autoscale_view()
+        axes[0].legend(loc="upper right", fontsize=8)
+        axes[1].legend(loc="upper right", fontsize=8)
+        self.fig.suptitle(title, parse_math=False)  # a scenario's title is text, not TeX
+        return self.fig
+
+
+def case_figure(runs: dict[str, Run], title: str, bins: int | None = DISPLAY_BINS) -> Figure:
+    """theta_P, delta vs delta_d, x_wm, x_wm_dot and v_theta, ESMC vs SMC (Figs 18-27), on
+    a new :class:`CaseFigure`; each line drawn from its extrema per bin (:func:`decimate`;
+    ``bins=None``: every sample)."""
+    return CaseFigure().draw(runs, title, bins)
+
+
+def ekf_figure(run: Run, truth: tuple[float, float], title: str, t_max: float = 5.0,
+               bins: int | None = DISPLAY_BINS) -> Figure:
+    """EKF estimates of M_R and L_r against the truth (Figs 16-17), each drawn from its
+    extrema per bin (:func:`decimate`; ``bins=None``: every sample)."""
     fig = Figure(figsize=(7, 6))
     axes = fig.subplots(2, 1, sharex=True)
     keep = run.t <= t_max
     for ax, k, label, unit in ((axes[0], 0, "M_R", "kg"), (axes[1], 1, "L_r", "m")):
-        ax.plot(_drawable(run.t[keep]), _drawable(run.estimate[keep, k]),
+        ax.plot(*decimate(_drawable(run.t[keep]), _drawable(run.estimate[keep, k]), bins),
                 label=f"EKF estimate of {label}")
         ax.axhline(float(_drawable(truth[k])), color="k", ls="--", lw=0.8, label="true value")
         ax.set_ylabel(f"{label} [{unit}]")
@@ -121,6 +189,32 @@ def sweep_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> 
             ax.set_ylabel("M_R [kg]")
     fig.subplots_adjust(left=0.075, right=0.945, bottom=0.055, top=0.965, wspace=0.15,
                         hspace=0.21)
+    return fig
+
+
+def boundary_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) -> Figure:
+    """Fig 29 from a bisection (:func:`sbr_codegen.studies.reproduce.boundary.locate`): per
+    controller (SMC, ESMC, ...) the map of where it fell, each run marked (dot: upright,
+    cross: fell); the unmarked cells are bracketed by the runs on their L_r line."""
+    ctrls = sorted((k.removesuffix("_fell") for k in res if k.endswith("_fell")),
+                   key=lambda c: (c != "SMC", c != "ESMC"))
+    fig = Figure(figsize=(5 * len(ctrls), 4.4))
+    axes = fig.subplots(1, len(ctrls), sharex=True, sharey=True, squeeze=False)[0]
+    lr_edges, mr_edges = _drawable(_edges(lr)), _drawable(_edges(mr))  # may be non-uniform
+    L, M = np.meshgrid(lr, mr)
+    for ax, ctrl in zip(axes, ctrls, strict=True):
+        fell, ran = res[f"{ctrl}_fell"].astype(bool), res[f"{ctrl}_ran"].astype(bool)
+        im = ax.pcolormesh(lr_edges, mr_edges, fell.astype(float), cmap="viridis", vmin=0.0,
+                           vmax=1.0)
+        fig.colorbar(im, ax=ax, label="fell (1) / upright (0)")
+        for mask, marker, label in ((ran & ~fell, "o", "run: upright"),
+                                    (ran & fell, "x", "run: fell")):
+            ax.plot(L[mask], M[mask], marker, color="w", mec="k", ms=5, ls="none", label=label)
+        ax.set_title(f"{ctrl}: fell ({int(ran.sum())} runs of {fell.size} points)")
+        ax.set_xlabel("L_r [m]")
+        ax.set_ylabel("M_R [kg]")
+    axes[0].legend(loc="lower left", fontsize=7)
+    fig.subplots_adjust(left=0.075, right=0.945, bottom=0.12, top=0.92, wspace=0.15)
     return fig
 
 
