@@ -77,7 +77,9 @@ def fns() -> dict[str, ca.Function]:
              F.controller_function("toy", "smc", toy_law(), TOY_WHEELS),
              *F.ekf_functions("toy", plant),
              F.geometry_function("toy", {"M": S.M_R + S.M_V, "L": S.h * S.L_r,
-                                         "J_r": S.M_R * S.L_r**2, "J": S.J_v - S.M_R})]
+                                         "J_r": S.M_R * S.L_r**2, "J": S.J_v - S.M_R}),
+             F.wheel_speeds_function("toy", {"omega_l": S.x_wm_dot / S.R - S.theta_p_dot,
+                                             "omega_r": S.delta_dot * S.D - S.theta_p_dot})]
     return {f.name().removeprefix("toy_"): f for f in funcs}
 
 
@@ -167,6 +169,13 @@ def test_geometry_outputs_in_order(fns):
     P = dict(zip(S.names(S.PARAMS), p, strict=True))
     assert (M, L, J_r, J) == pytest.approx((P["M_R"] + P["M_V"], P["h"] * P["L_r"],
                                             P["M_R"] * P["L_r"] ** 2, P["J_v"] - P["M_R"]))
+
+
+def test_wheel_speeds_outputs_in_order(fns):
+    x, _, p, _, _ = _point(5)
+    P = dict(zip(S.names(S.PARAMS), p, strict=True))
+    got = [float(o) for o in fns["wheel_speeds"](x, p)]
+    assert got == pytest.approx([x[3] / P["R"] - x[1], x[5] * P["D"] - x[1]], rel=1e-14)
 
 
 def _augmented(xa, u, p, dt):

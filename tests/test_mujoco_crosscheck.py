@@ -7,6 +7,7 @@ import pytest
 
 from sbr_codegen.cli import main
 from sbr_codegen.runtime.plants import mujoco as mj
+from sbr_codegen.runtime.plants import mujoco_library
 
 needs_mujoco = pytest.mark.skipif(mj.missing() is not None, reason=str(mj.missing()))
 
@@ -72,7 +73,7 @@ def test_simulate_with_model_mujoco_runs_every_controller(tmp_path, capsys):
 
 def test_without_the_extra_every_mujoco_command_exits_2_naming_it(tmp_path, capsys,
                                                                  monkeypatch):
-    monkeypatch.setattr(mj, "wheel_folder", lambda: None)
+    monkeypatch.setattr(mujoco_library, "wheel_folder", lambda: None)
     commands = [["simulate", "--case", "1", "--model", "mujoco", "--out", str(tmp_path / "a")],
                 ["sweep", "--model", "mujoco", "--mr", "0:1:2", "--lr", "0:1:2",
                  "--out", str(tmp_path / "b")],

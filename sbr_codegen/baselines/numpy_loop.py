@@ -129,7 +129,7 @@ class NumpyClosedLoop:
     # -- the loop ------------------------------------------------------------------------
 
     def run(self, sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
-        """One closed-loop run, the same :class:`~sbr_codegen.runtime.sim.Run` as the
+        """One closed-loop run, the same :class:`~sbr_codegen.runtime.run.Run` as the
         compiled path (arrays cut at a fall; the plant's parameters ``p_plant``, by default
         the nominal ones with the scenario's rider)."""
         if controller not in SMC_CONTROLLERS:

@@ -20,7 +20,7 @@ HALF_PI = np.pi / 2
 
 def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
         n_steps: int | None = None) -> sim.Run:
-    """One closed-loop run, the same :class:`~sbr_codegen.runtime.sim.Run` as the
+    """One closed-loop run, the same :class:`~sbr_codegen.runtime.run.Run` as the
     compiled path (cut at a fall; the plant's parameters ``p_plant``, by default
     ``sc.plant_params()``)."""
     n = sc.n_steps if n_steps is None else n_steps

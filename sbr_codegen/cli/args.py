@@ -42,7 +42,7 @@ def _number(text: str, kind: type) -> Any:
 def setting(section: str, key: str) -> Callable[[str], Any]:
     """An option that sets ``section.key`` (e.g. simulation.duration), checked by its rule
     (a list of names is given comma-separated: ESMC,SMC,LQR)."""
-    kind = {"number": float, "integer": int,
+    kind = {"number": float, "integer": int, "text": str,
             "names": lambda t: [n.strip() for n in t.split(",")]}[scenario.rules(section)[key].kind]
 
     def parse(text: str) -> Any:
@@ -140,18 +140,3 @@ def out_folder(path: Path, option: str = "--out") -> Path:
         raise UsageError(f"{option} {shown}: not a usable folder "
                          f"({getattr(exc, 'strerror', None) or exc})") from None
     return path
-
-
-def add_sensors_argument(p: argparse.ArgumentParser, what: str) -> None:
-    """--sensors NAME: the sensor set the EKF reads ([sensors] sensor_set)."""
-    from sbr_codegen.runtime.sensors import REGISTRY
-
-    p.add_argument("--sensors", choices=list(REGISTRY), help=what)
-
-
-def add_series_arguments(p: argparse.ArgumentParser) -> None:
-    """--csv and --compress: how the time series are written (timeseries.npz always)."""
-    p.add_argument("--csv", action="store_true",
-                   help="also write timeseries.csv (text: about 1 s per case)")
-    p.add_argument("--compress", action="store_true",
-                   help="zlib-compress timeseries.npz (a third of the size, seconds slower)")

@@ -13,23 +13,23 @@ import time
 from pathlib import Path
 
 from sbr_codegen import atomic
+from sbr_codegen.cli import progress
 from sbr_codegen.cli.args import (
     MAX_THREADS,
     UsageError,
-    add_sensors_argument,
-    add_series_arguments,
     case_list,
     controller_list,
     integer_in,
     out_folder,
     setting,
 )
-from sbr_codegen.report import animation, files, plots, reproduce_md
+from sbr_codegen.cli.options import add_sensors_argument, add_series_arguments
+from sbr_codegen.report import files, reproduce_md
+from sbr_codegen.report.reproduce_files import write_animation, write_case, write_sweep
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
-from sbr_codegen.runtime.scenario import Scenario, load_case
-from sbr_codegen.runtime.sim import Run
+from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies import sensors
 from sbr_codegen.studies.claims import PAIR
 from sbr_codegen.studies.reproduce import reproduction, table7
@@ -59,32 +59,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                          "(imu_encoders: gyros, accelerometer, encoders; the controllers on "
                          "the EKF's estimate): which verdicts survive, in the report")
     add_series_arguments(p)
-
-
-def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, times: PartTimes, *,
-               out: Path, csv: bool, compress: bool) -> None:
-    """A case's figures and time series, of ESMC and SMC (in the process that ran it)."""
-    runs = {c: runs[c] for c in PAIR}  # the paper's Figs 18-27 and time series
-    with times("figures"):
-        files.save_figure(plots.case_figure(runs, f"Case {n}: {sc.title}"),
-                          out / f"case{n}_states.png")
-        if res.paper.ekf_convergence_time is not None:
-            files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
-                                               f"EKF, case {n} ({sc.title})"),
-                              out / f"ekf_case{n}.png")
-        if n == 1:  # the README's animation: SMC falling beside ESMC holding
-            animation.save_case_gif(runs, sc, out / "case1.gif")
-    with times("files"):
-        files.write_timeseries(runs, out / f"case{n}", with_csv=csv, compress=compress)
-
-
-def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
-    """The Fig 29 sweep's maps and heatmaps (on the thread that ran the sweep)."""
-    with times("figures"):
-        files.save_figure(plots.sweep_figure(grid["M_R"], grid["L_r"], grid["maps"]),
-                          out / "sweep.png")
-    with times("files"):
-        files.write_sweep(out, grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -122,23 +96,22 @@ def run(args: argparse.Namespace) -> int:
         fell = ", ".join(f"{c} fell at {res.metrics[c]['fell_at']:.3f} s"
                          for c in sc.simulation.controllers if res.fell(c)) or "all upright"
         i = list(scenarios).index(n) + 1
-        print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in its process, "
-              f"{time.perf_counter() - t0:.1f} s so far)", file=sys.stderr, flush=True)
+        progress.say(cases_bar, f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in "
+                     f"its process, {time.perf_counter() - t0:.1f} s so far)")
+        cases_bar.update()
+        if n == 1:  # here, while the workers go on with the other cases
+            write_animation(sc, res, times, out=out)
 
-    with atomic.staged_folder(final) as out:
+    with atomic.staged_folder(final) as out, progress.bar(len(scenarios), "case") as cases_bar:
         on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                                     on_sweep=functools.partial(write_sweep, out=out / "sweep"),
+                                     on_sweep=functools.partial(write_sweep, out=out),
                                      workers=args.jobs, times=times)
-        with times("sweep"):  # Table 7's payload sweeps and saturated runs
-            rep.table7 = table7.measure(scenarios, rep.cases)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
         if sensed:  # ESMC and SMC with the sensor set: which verdicts survive
             with times("simulate"):
-                rep.sensors = sensors.rerun(scenarios, args.sensors)
-        with times("figures"):
-            files.save_figure(plots.rider_figure(rep.fig28), out / "fig28.png")
+                rep.sensors = sensors.rerun(sensed)
         with times("files"):
             rep.extra = {"elapsed_seconds": time.perf_counter() - t0,
                          "profile_seconds": dict(times.seconds)}  # summed over the processes

@@ -10,13 +10,12 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.cli.args import (
-    add_sensors_argument,
-    add_series_arguments,
     case_number,
     controller_list,
     out_folder,
     setting,
 )
+from sbr_codegen.cli.options import add_sensors_argument, add_series_arguments
 from sbr_codegen.cli.paths import scenario_file
 from sbr_codegen.report import files, plots
 from sbr_codegen.runtime import limits

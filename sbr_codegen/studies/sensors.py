@@ -42,15 +42,13 @@ def with_sensors(scenarios: dict[int, Scenario], name: str) -> dict[int, Scenari
             for n, sc in scenarios.items()}
 
 
-def rerun(scenarios: dict[int, Scenario], name: str) -> dict:
-    """The cases again with the sensor set ``name``.
+def rerun(sensed: dict[int, Scenario]) -> dict:
+    """The cases again with their sensor set (:func:`with_sensors`'s scenarios).
 
     Parameters
     ----------
-    scenarios : dict of int to Scenario
-        The cases.
-    name : str
-        A sensor set.
+    sensed : dict of int to Scenario
+        The cases reading one sensor set.
 
     Returns
     -------
@@ -58,11 +56,10 @@ def rerun(scenarios: dict[int, Scenario], name: str) -> dict:
         ``sensor_set``, ``settings`` (the ``[sensors]`` and ``[actuators]`` of the first
         case) and ``cases`` (case -> :class:`CaseResult`).
     """
-    sensed = with_sensors(scenarios, name)
     first = next(iter(sensed.values()))
     settings = {"sensors": dataclasses.asdict(first.sensors),
                 "actuators": dataclasses.asdict(first.actuators)}
-    return {"sensor_set": name, "settings": settings,
+    return {"sensor_set": first.sensors.sensor_set, "settings": settings,
             "cases": {n: run_scenario(sc)[1] for n, sc in sensed.items()}}
 
 

@@ -28,7 +28,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_scenarios.py", "tests/test_scenario_rules.py", "tests/test_scenario_errors.py",
         "tests/test_scenario_consistency.py", "tests/test_scenario_sources.py",
         "tests/test_scenario_refusals.py", "tests/test_scenario_matrices.py")
-       for m in ("__init__", "rules", "sections", "overlays")},
+       for m in ("__init__", "rules", "sections", "overlays", "consistency")},
     "sbr_codegen/runtime/sim.py": (*(f"tests/test_sim.py::{t}" for t in (
         "test_unstable_configuration_falls_cleanly",
         "test_open_loop_unstable_plant_falls_with_zero_gains_on_the_pitch",
@@ -58,10 +58,14 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
     "sbr_codegen/studies/reproduce/sweep.py": (
         "tests/test_rollout.py", "tests/test_sweep_summaries.py", "tests/test_sweep_grid.py"),
+    "sbr_codegen/studies/reproduce/boundary.py": (
+        "tests/test_boundary.py::test_bisection_finds_every_map_with_one_change_per_line",
+        "tests/test_boundary.py::test_max_runs_is_fewer_than_the_grid_beyond_four_points"),
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
     "sbr_codegen/codegen/measurement_update.py": ("tests/test_measurement_update.py",
                                                   "tests/test_codegen_functions.py"),
+    "sbr_codegen/codegen/sensor_functions.py": ("tests/test_sensor_functions.py",),
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
                                             "tests/test_codegen_functions.py"),
     # derivation: SymPy only, exact checks against the paper and symbolic identities
@@ -89,6 +93,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
     "sbr_codegen/studies/reproduce/table7.py": ("tests/test_verdicts.py",
                                                 "tests/test_calibrate.py"),
+    "sbr_codegen/studies/sensors.py": ("tests/test_sensors_study.py",),
     "sbr_codegen/studies/crosscheck.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
