@@ -82,6 +82,37 @@ def observability_rank(f: Sequence[sp.Expr], point: dict[sp.Symbol, float], orde
     return int(np.sum(sv > tol * sv[0])), sv
 
 
+def observable_coordinates(O: np.ndarray, tol: float = 1e-9,
+                           null_tol: float = 1e-6) -> tuple[int, np.ndarray]:
+    """Which coordinates of xa are locally observable, one by one.
+
+    A coordinate xa_i can be recovered from the outputs near the point when the unit
+    vector e_i lies in the row space of O, i.e. has no component in its null space (the
+    directions the outputs and their Lie derivatives cannot see): with N an orthonormal
+    basis of null(O), xa_i is observable iff |N^T e_i| is below ``null_tol`` (an
+    unobservable coordinate that is a direction of its own gives 1; one seen only through
+    a combination with others, e.g. M_R L_r, a fraction of 1).
+
+    Parameters
+    ----------
+    O : numpy.ndarray
+        The observability matrix (:func:`observability_matrix`).
+    tol : float, optional
+        The relative rank tolerance, as :func:`observability_rank`.
+    null_tol : float, optional
+        Below this a coordinate's null-space component counts as zero.
+
+    Returns
+    -------
+    tuple of (int, numpy.ndarray of bool)
+        The rank and, per coordinate, whether it is observable.
+    """
+    _, sv, Vt = np.linalg.svd(O)
+    rank = int(np.sum(sv > tol * sv[0]))
+    null = Vt[rank:]  # rows: an orthonormal basis of null(O)
+    return rank, np.linalg.norm(null, axis=0) < null_tol
+
+
 def standard_points() -> dict[str, dict[sp.Symbol, float]]:
     """Sample points (state, inputs, every table constant from ``symbols.NOMINAL``).
 

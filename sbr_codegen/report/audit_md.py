@@ -72,7 +72,26 @@ def render(r: dict, extra: dict) -> str:
     for m, v in r["identifiability"].items():
         L += ["", f"What it means for the EKF ({m} model):", ""]
         L += [f"- {line}" for line in v["explanation"].splitlines()]
-    return "\n".join(L) + "\n"
+    return "\n".join(L + _render_sensors(r["sensors"])) + "\n"
+
+
+def _render_sensors(sets: dict) -> list[str]:
+    L = ["", "## 7. Identifiability per sensor set", "",
+         "The same rank, of the EKF's xa with each sensor set's bias states, from the set's "
+         "h (`derivation/sensors/`, emitted as `measure_<set>`: an accelerometer's reading "
+         "carries Eqs 52-53 at the input) on the paper's model; a coordinate is observable "
+         "when it has no component in the null space of the observability matrix.", "",
+         "| sensor set | point | rank | M_R | L_r | bias states | unobservable |",
+         "|---|---|---|---|---|---|---|"]
+    for name, v in sets.items():
+        for point in ("rest", "moving"):
+            p = v[point]
+            biases = ", ".join(f"{b} {'yes' if ok else 'no'}" for b, ok in p["biases"].items())
+            L.append(f"| {name} | {point} | {p['rank']} of {p['of']} | "
+                     f"{'yes' if p['rider']['M_R'] else 'no'} | "
+                     f"{'yes' if p['rider']['L_r'] else 'no'} | {biases or '—'} | "
+                     f"{', '.join(p['unobservable']) or 'none'} |")
+    return L
 
 
 def _render_linearization(lin: dict, riders: dict) -> list[str]:
@@ -248,4 +267,9 @@ def summary(r: dict, riders: dict) -> str:
         L.append(f"  {m:<10} " + ", ".join(f"{k} {v[k]}" for k in
                                            ("generic", "rest", "no_rider", "yaw_only")))
     L += ["  " + line for line in r["identifiability"]["paper"]["explanation"].splitlines()]
+    L.append("identifiability per sensor set (unobservable at rest; in motion):")
+    for name, v in r["sensors"].items():
+        L.append(f"  {name:<13} " + "; ".join(
+            f"{', '.join(v[p]['unobservable']) or 'none'} (rank {v[p]['rank']} of {v[p]['of']})"
+            for p in ("rest", "moving")))
     return "\n".join(L)

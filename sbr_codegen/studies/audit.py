@@ -1,6 +1,6 @@
 """The computations of `sbr-codegen audit`: the paper's model (Eqs 3-58,
 :mod:`sbr_codegen.derivation.newton`) against the independent Lagrangian model
-(:mod:`sbr_codegen.derivation.lagrange`), evaluated through the generated C functions, in six
+(:mod:`sbr_codegen.derivation.lagrange`), evaluated through the generated C functions, in seven
 sections (:data:`SECTIONS`, :func:`compute`); data only, nothing written.
 
 Every number comes from the generated ``dynamics`` / ``dynamics_jacobians``, except
@@ -29,11 +29,12 @@ from sbr_codegen.derivation import variants as V
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.studies import identifiability as Id
 from sbr_codegen.studies.claims import PAIR, paper_of
 from sbr_codegen.studies.reproduce.cases import LOWER_CASE, UPPER_CASE
 
 SECTIONS = ("linearization", "poles", "large_angle", "passivity", "closed_loop",
-            "identifiability")
+            "identifiability", "sensors")
 MODELS = ("paper", "lagrangian")
 ALL_MODELS = ("paper", "lagrangian", "lagrangian_relative")
 I_MR, I_LR, I_JV, I_MV = (g.PARAM_NAMES.index(n) for n in ("M_R", "L_r", "J_v", "M_V"))
@@ -387,8 +388,8 @@ def large_angle_curves(n: int = 49) -> dict:
 
 
 def compute(duration: float) -> tuple[dict, dict]:
-    """(the six JSON sections, extra data for the figures and the text)."""
+    """(the seven JSON sections, extra data for the figures and the text)."""
     result = {"linearization": linearization(), "poles": poles(), "large_angle": large_angle(),
               "passivity": passivity(), "closed_loop": closed_loop(duration),
-              "identifiability": identifiability()}
+              "identifiability": identifiability(), "sensors": Id.sensor_sets()}
     return result, {"sweep": pole_sweep(), "curves": large_angle_curves(), "riders": riders()}
