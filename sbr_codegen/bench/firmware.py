@@ -29,6 +29,7 @@ from sbr_codegen.timing import machine
 
 if TYPE_CHECKING:
     from sbr_codegen.codegen.export import ControllerSettings
+    from sbr_codegen.codegen.export_sensors import SensorSettings
 
 HARNESS = Path(__file__).resolve().parent / "c" / "esmc_loop.c"
 SOURCES = ("sbr_esmc.c", "sbr_esmc_math.c")
@@ -51,17 +52,42 @@ def controller_settings(sc: Scenario, controller: str = "ESMC") -> ControllerSet
     (the controller never sees the scenario's true rider)."""
     from sbr_codegen.codegen.export import ControllerSettings  # SymPy/CasADi only here
 
-    def flat(m: np.ndarray) -> tuple[float, ...]:
-        return tuple(float(v) for v in np.asarray(m, float).ravel(order="F"))
-
-    package_root = Path(__file__).resolve().parents[2]
-    defaults = Path(str(defaults_path())).relative_to(package_root).as_posix()
     return ControllerSettings(
-        p=tuple(float(v) for v in sc.robot_params()), gains=flat(sc.gains[controller]),
-        P0=flat(sc.ekf.P0), Q=flat(sc.ekf.Q), R=flat(sc.ekf.R), Ts=sc.simulation.Ts,
+        p=tuple(float(v) for v in sc.robot_params()), gains=_flat(sc.gains[controller]),
+        P0=_flat(sc.ekf.P0), Q=_flat(sc.ekf.Q), R=_flat(sc.ekf.R), Ts=sc.simulation.Ts,
         saturate=sc.realism.saturation, v_max=sc.realism.v_max,
         origin=f"the nominal rider of derivation/symbols.py; P0, Q, R, Ts, saturation and "
-               f"gains.{controller} of {defaults} + {sc.name}.toml")
+               f"gains.{controller} of {_defaults()} + {sc.name}.toml")
+
+
+def sensor_settings(sc: Scenario) -> SensorSettings:
+    """The exported sensors step's defaults from a scenario reading a set of real sensors:
+    the EKF's start (the scenario's x0, the bias states at 0), its P0 and Q with the bias
+    states', each channel's variance and an encoder's count (runtime/sensing.py, the
+    simulations' own values)."""
+    from sbr_codegen.codegen.export_sensors import SensorSettings
+    from sbr_codegen.runtime import sensing, sim
+
+    s = sensing.chosen(sc)
+    xa0, P0 = sensing.ekf_start(sc, sim.initial_estimate(sc.x0), sc.ekf.P0)
+    q = sensing.quantum(sc)
+    return SensorSettings(
+        name=sc.sensors.sensor_set, biases=sensing.with_biases(sc),
+        x0=tuple(float(v) for v in sc.x0), P0=_flat(P0), Q=_flat(sensing.process_noise(sc)),
+        r=tuple(float(v) for v in sensing.variances(sc, s)),
+        quantum=tuple(q if k == "encoder" else 0.0 for k in s.kinds),
+        origin=f"[sensors], [initial] and [ekf] of {_defaults()} + {sc.name}.toml")
+
+
+def _flat(m: np.ndarray) -> tuple[float, ...]:
+    """A matrix column-major as a tuple of floats."""
+    return tuple(float(v) for v in np.asarray(m, float).ravel(order="F"))
+
+
+def _defaults() -> str:
+    """defaults.toml's path in the package."""
+    package_root = Path(__file__).resolve().parents[2]
+    return Path(str(defaults_path())).relative_to(package_root).as_posix()
 
 
 def _run(cmd: list[str], **kw) -> subprocess.CompletedProcess:

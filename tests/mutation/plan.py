@@ -98,6 +98,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/crosscheck.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
+    "sbr_codegen/codegen/export_sensors.py": ("tests/test_export_sensors.py",),
     "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
 }
 
@@ -105,7 +106,7 @@ MODULES: dict[str, tuple[str, ...]] = {
 #: calibration or compiles and runs the exported package: seconds per mutant); --all or
 #: --modules NAME includes them.
 SLOW = ("audit", "variants", "calibrate", "catalog", "reproduction", "classify", "evaluate",
-        "flat", "open_settings", "table7", "export", "cprint", "crosscheck",
+        "flat", "open_settings", "table7", "export", "export_sensors", "cprint", "crosscheck",
         "crosscheck_firmware")
 
 #: Modules of the core that are not mutated, and why.
