@@ -24,7 +24,8 @@ def _matrix(rng, k: int, n: int) -> np.ndarray:
 
 def sample(arg: str, n: int, seed: int, rows: int = 1) -> np.ndarray:
     """n physically sensible values of one generated function's argument (``rows`` long,
-    where the length depends on the function: a control law's gains)."""
+    where the length depends on the function: a control law's gains, a sensor set's
+    channels, an EKF state with bias states)."""
     rng = np.random.default_rng(seed)
     pts = physical_points(n, seed)
     if arg in ("x", "y"):
@@ -33,14 +34,21 @@ def sample(arg: str, n: int, seed: int, rows: int = 1) -> np.ndarray:
         return pts["p"]
     if arg in ("u", "d"):
         return pts[arg]
-    if arg in ("xa", "xa_pred"):
-        return np.c_[pts["x"], pts["p"][:, list(g.ESTIMATED_INDEX)]]
+    if arg in ("xa", "xa_pred"):  # (x, M_R, L_r) and any bias states (rad/s)
+        xa = np.c_[pts["x"], pts["p"][:, list(g.ESTIMATED_INDEX)]]
+        return np.c_[xa, rng.uniform(-0.05, 0.05, (n, rows - xa.shape[1]))]
     if arg in ("P", "P_pred", "Q"):
-        return _matrix(rng, 8, n)
+        return _matrix(rng, rows, n)
     if arg == "R_meas":
         return _matrix(rng, 6, n)
     if arg == "r_meas":  # the variances of a diagonal R
-        return rng.uniform(0.1, 2.0, (n, 6))
+        return rng.uniform(0.1, 2.0, (n, rows))
+    if arg == "z":  # a sensor set's readings
+        return rng.uniform(-5.0, 5.0, (n, rows))
+    if arg == "valid":  # each channel read (1) or dropped (0)
+        return (rng.uniform(size=(n, rows)) < 0.7).astype(float)
+    if arg == "x_dot":
+        return rng.uniform(-5.0, 5.0, (n, rows))
     if arg == "dt":
         return rng.uniform(1e-4, 1e-2, n)
     if arg == "ref":

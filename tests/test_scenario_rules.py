@@ -68,7 +68,8 @@ def _numbers(allowed: str, integer: bool) -> tuple[list, list]:
         lo, hi = (int(v) if integer else float(v) for v in r.groups())
         if integer:
             return [lo, hi, (lo + hi) // 2], [lo - 1, hi + 1]
-        return [lo, hi, math.sqrt(lo * hi)], [lo / 10, hi * 10, 0.0, -1.0]
+        outside = [v for v in (lo / 10, hi * 10, 0.0, -1.0, lo - 1.0) if not lo <= v <= hi]
+        return [lo, hi, (lo + hi) / 2 if lo <= 0 else math.sqrt(lo * hi)], outside
     m = _BOUND.search(allowed)
     top = _AT_MOST.search(allowed)
     if top is not None:  # "an integer >= 1 (at most 2147483647)"

@@ -9,7 +9,7 @@ What a user needs, importable from here (and from ``sbr_codegen``)::
   :func:`~sbr_codegen.runtime.scenario.load_case` (a validated
   :class:`~sbr_codegen.runtime.scenario.Scenario`);
 - closed loops: :func:`~sbr_codegen.runtime.sim.simulate` (one run, a
-  :class:`~sbr_codegen.runtime.sim.Run`), :func:`~sbr_codegen.runtime.sim.simulate_batch`
+  :class:`~sbr_codegen.runtime.run.Run`), :func:`~sbr_codegen.runtime.sim.simulate_batch`
   (many runs' summaries on threads in C);
 - the generated functions: :mod:`~sbr_codegen.runtime.compiled` (single points or batches);
 - faces for other tools: :func:`~sbr_codegen.runtime.scipy_face.ode` (a solve_ivp
@@ -19,8 +19,9 @@ What a user needs, importable from here (and from ``sbr_codegen``)::
 The modules: ``build`` (compile the library), ``manifest`` (names and orders), ``compiled``,
 ``scenario`` (rules, sections, overlays), ``textfile`` (text input), ``limits`` (work
 estimates), ``controllers`` (the controller registry), ``plants`` (what the loop drives),
-``sensors`` (what the EKF measures), ``lqr`` (LQR design, ELQR gain table), ``signals``,
-``sim``, ``metrics`` (of one run), ``comparison`` (ESMC against SMC), ``scipy_face`` and
+``sensors`` (what the EKF measures), ``sensing`` (a sensor set's readings in the loop),
+``lqr`` (LQR design, ELQR gain table), ``signals``, ``sim``, ``run`` (one run's result),
+``metrics`` (of one run), ``comparison`` (ESMC against SMC), ``scipy_face`` and
 ``control_face``. Everything loads lazily, so importing the package builds and loads nothing.
 """
 
@@ -29,10 +30,10 @@ from __future__ import annotations
 import importlib
 
 _MODULES = ("build", "comparison", "compiled", "control_face", "controllers", "limits", "lqr",
-            "manifest", "metrics", "plants", "scenario", "scipy_face", "sensors", "signals",
-            "sim", "textfile")
+            "manifest", "metrics", "plants", "run", "scenario", "scipy_face", "sensing",
+            "sensors", "signals", "sim", "textfile")
 _NAMES = {"Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario",
-          "load_case": "scenario", "Run": "sim", "simulate": "sim", "simulate_batch": "sim",
+          "load_case": "scenario", "Run": "run", "simulate": "sim", "simulate_batch": "sim",
           "ode": "scipy_face", "linearize": "control_face", "nonlinear_system": "control_face"}
 __all__ = sorted((*_MODULES, *_NAMES))
 
