@@ -66,8 +66,9 @@ def _point(seed: int):
 
 def test_the_functions_and_their_signatures(fns):
     sigs = SF.signatures("toy", TOY)
-    assert set(fns) == set(sigs) == {"sense_toy", "measure_toy", "ekf_update_toy",
-                                     "ekf_update_toy_bias", "ekf_predict_toy_bias"}
+    assert set(fns) == set(sigs) == {"sense_toy", "measure_toy", "innovation_covariance_toy",
+                                     "ekf_update_toy", "ekf_update_toy_bias",
+                                     "ekf_predict_toy_bias"}
     for name, f in fns.items():
         args, outs = sigs[name]
         assert f.name_in() == [a for a, _, _ in args]
@@ -91,15 +92,21 @@ def test_measure_is_h_at_the_models_accelerations(fns, seed):
     assert got == pytest.approx(toy_measure(xa, u, p), rel=1e-13, abs=1e-13)
 
 
-def _dense_update(xp, Pp, z, r, valid, u, p):
-    """The batch Joseph update over the valid channels, H by central differences."""
-    n, h0 = len(xp), toy_measure(xp, u, p)
+def _jacobian(xp, u, p):
+    """dh/dxa by central differences."""
+    n = len(xp)
     H = np.empty((M, n))
     for j in range(n):
         step = 1e-6 * max(1.0, abs(xp[j]))
         e = np.zeros(n)
         e[j] = step
         H[:, j] = (toy_measure(xp + e, u, p) - toy_measure(xp - e, u, p)) / (2 * step)
+    return H
+
+
+def _dense_update(xp, Pp, z, r, valid, u, p):
+    """The batch Joseph update over the valid channels, H by central differences."""
+    n, h0, H = len(xp), toy_measure(xp, u, p), _jacobian(xp, u, p)
     on = np.flatnonzero(valid)
     Hv, R = H[on], np.diag(r[on])
     K = Pp @ Hv.T @ np.linalg.inv(Hv @ Pp @ Hv.T + R)
@@ -124,6 +131,16 @@ def test_the_masked_update_is_the_dense_joseph_form_over_the_valid_channels(
     assert x_new.ravel() == pytest.approx(want_x, rel=1e-7, abs=1e-7)
     assert P_new == pytest.approx(want_P, rel=1e-7, abs=1e-7)
     assert nu.ravel() == pytest.approx(valid * (z - toy_measure(xp, u, p)), abs=1e-12)
+
+
+def test_the_innovation_covariance_is_h_p_ht_plus_r(fns):
+    xa, P, u, p, rng = _point(5)  # xa with the bias state, as the function reads it
+    r = rng.uniform(0.01, 0.1, M)
+    H = _jacobian(xa, u, p)
+    S = np.array(fns["innovation_covariance_toy"](xa, P, r, u, p))
+    # 1e-7: H by central differences, as above
+    assert S == pytest.approx(H @ P @ H.T + np.diag(r), rel=1e-7, abs=1e-7)
+    assert np.array_equal(S, S.T)
 
 
 def test_no_valid_channel_leaves_the_prediction_exactly(fns):

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from sbr_codegen import atomic
 from sbr_codegen.cli import progress
-from sbr_codegen.cli.args import add_sensors_argument, case_number, out_folder
+from sbr_codegen.cli.args import case_number, out_folder
+from sbr_codegen.cli.options import add_sensors_argument
 from sbr_codegen.cli.paths import scenario_file
 from sbr_codegen.report import files
 from sbr_codegen.report import replay_md as md
