@@ -77,10 +77,13 @@ def test_a_verdict_row_is_refused_and_a_spent_budget_still_gives_a_fit(short):
         C.fit(["1.smc_stable"], ["Ts"], scenarios=short)
     rows = ["3.max_delta_difference"]
     said: list[str] = []
+    counted: list[int] = []
     f = C.fit(rows, ["delta_amplitude"], scenarios=short, targets={rows[0]: 0.012}, seed=0,
-              budget=2, samples_per_dim=4, progress=said.append)
+              budget=2, samples_per_dim=4, progress=said.append, evaluated=counted.append)
     assert "evaluation budget spent" in said
     assert f.values == f.start and np.isfinite(f.cost) and f.rows == tuple(rows)
+    # The progress bar's count: every evaluation told once, in batches as they finish.
+    assert sum(counted) == f.n_evals and len(counted) > 1 and min(counted) >= 1
 
 
 def test_region_samples_are_the_ends_of_the_undetermined_ranges():

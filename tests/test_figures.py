@@ -127,8 +127,8 @@ def test_case_figure_redrawn_for_another_case_equals_a_new_one(case2):
 
 def test_case_gif_from_the_first_seconds_again_equals_the_gif_of_the_whole_runs(tmp_path):
     """`reproduce` draws case1.gif in its own process from case 1's first seconds run again
-    (cli.reproduce.write_animation): the same file as from the case's whole runs."""
-    from sbr_codegen.cli.reproduce import write_animation
+    (report.reproduce_files.write_animation): the same file as from the case's whole runs."""
+    from sbr_codegen.report.reproduce_files import write_animation
     from sbr_codegen.studies.reproduce.cases import run_scenario
     from sbr_codegen.timing import PartTimes
 

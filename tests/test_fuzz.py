@@ -38,6 +38,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sbr_codegen import cli
+from sbr_codegen.cli import progress
 from sbr_codegen.report import files
 from sbr_codegen.runtime import scenario
 from sbr_codegen.runtime.controllers import REGISTRY
@@ -50,6 +51,7 @@ FUZZ = settings(deadline=None, derandomize=True, database=None, print_blob=True,
                 suppress_health_check=list(HealthCheck))
 LOG = os.environ.get("SBR_FUZZ_LOG")  # a file to log every example to (debugging)
 TALLY: Counter = Counter()
+BAR: dict = {}  # the campaign's progress bar (drawn on a terminal only)
 FAILURES: list[str] = []
 NON_FINITE = re.compile(r"\b(nan|inf|infinity)\b", re.IGNORECASE)
 
@@ -135,6 +137,7 @@ def example_folder():
 
 def tally(argv: list[str], root: Path) -> None:
     TALLY["tried"] += 1
+    BAR["bar"].update()
     try:
         TALLY[contract(argv, root)] += 1
     except (AssertionError, ValueError) as exc:
@@ -172,7 +175,9 @@ def fast_and_tallied():
                 axis.get_major_formatter().format_ticks(axis.get_majorticklocs())
         files.atomic.write_text(path, "figure built, not rasterised\n")
 
-    with pytest.MonkeyPatch.context() as mp:
+    with pytest.MonkeyPatch.context() as mp, \
+            progress.bar(SCENARIO_EXAMPLES + ARGV_EXAMPLES, "example",
+                         quiet=not CAMPAIGN) as BAR["bar"]:
         for module, name in ((audit, "compute"), (bench, "run_bench"), (check, "compare"),
                              (changes, "changes"), (export, "render"), (calibrate, "fit")):
             mp.setattr(module, name, _reach)

@@ -5,11 +5,11 @@ calibration.md, calibration.json and calibrated.toml (a ``--defaults`` overlay).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 from sbr_codegen import atomic
+from sbr_codegen.cli import progress
 from sbr_codegen.cli.args import MAX_THREADS, UsageError, integer_in, out_folder, setting
 from sbr_codegen.report import calibration, files
 from sbr_codegen.runtime import limits
@@ -68,11 +68,15 @@ def run(args: argparse.Namespace) -> int:
     limits.check(evaluation, first.limits, "calibrate", "use a shorter --duration")
     final = out_folder(args.out)
 
-    def say(msg: str) -> None:
-        print(f"[{time.perf_counter() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
+    # The bar counts up to the search's budget, so its ETA is an upper bound.
+    evals_bar = progress.bar(calibrate.BUDGET, "evaluation", quiet=args.json)
 
-    fit = calibrate.fit(rows, names, scenarios=scenarios, seed=args.seed,
-                        threads=args.threads, progress=say)
+    def say(msg: str) -> None:
+        progress.say(evals_bar, f"[{time.perf_counter() - t0:5.1f} s] {msg}")
+
+    with evals_bar:
+        fit = calibrate.fit(rows, names, scenarios=scenarios, seed=args.seed,
+                            threads=args.threads, progress=say, evaluated=evals_bar.update)
     verdicts, evidence = classify.classify(fit, claims, scenarios, args.threads)
     result = calibration.to_dict(fit, verdicts, evidence, time.perf_counter() - t0)
     with atomic.staged_folder(final) as out:

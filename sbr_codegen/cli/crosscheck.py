@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from sbr_codegen import atomic
+from sbr_codegen.cli import progress
 from sbr_codegen.cli.args import MAX_THREADS, UsageError, case_list, integer_in, out_folder, setting
 from sbr_codegen.report import files
 from sbr_codegen.runtime import limits
@@ -60,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         fw = _firmware(scenarios[1], Path(tmp)) if 1 in scenarios else None
-    result = crosscheck.compute(scenarios, fw, args.threads)
+    with progress.bar(crosscheck.n_runs(scenarios), "run", quiet=args.json) as runs_bar:
+        result = crosscheck.compute(scenarios, fw, args.threads, runs_bar.update)
     data = crosscheck_md.as_json(result)
     if final is not None:
         with atomic.staged_folder(final) as out:

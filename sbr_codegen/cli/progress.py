@@ -1,5 +1,6 @@
-"""A progress bar with an ETA for the long commands (reproduce, sweep), on a terminal only:
-quiet when stderr is not a TTY, under CI (``$CI`` set) and when asked for machine output."""
+"""A progress bar with an ETA for the long commands (reproduce, sweep, calibrate, crosscheck,
+the fuzz campaign), on a terminal only: quiet when stderr is not a TTY, under CI (``$CI``
+set) and when asked for machine output."""
 
 from __future__ import annotations
 

@@ -6,7 +6,6 @@ LQR, ELQR, ...), Table 7 measured, report.md, summary.json, the time series and 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import functools
 import os
 import sys
@@ -25,12 +24,11 @@ from sbr_codegen.cli.args import (
     out_folder,
     setting,
 )
-from sbr_codegen.report import animation, files, plots, reproduce_md
-from sbr_codegen.runtime import limits, sim
+from sbr_codegen.report import files, reproduce_files, reproduce_md
+from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
-from sbr_codegen.runtime.scenario import Scenario, load_case
-from sbr_codegen.runtime.sim import Run
+from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies.claims import PAIR
 from sbr_codegen.studies.reproduce import reproduction, table7
 from sbr_codegen.studies.reproduce.cases import CaseResult
@@ -56,50 +54,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also run every case over this overlay of defaults.toml (e.g. a "
                         "calibration's calibrated.toml): a 'calibrated' column in the report")
     add_series_arguments(p)
-
-
-#: The case figure of this process, redrawn for each case it writes (a forked worker makes
-#: its own on its first case).
-_case_figure = functools.cache(plots.CaseFigure)
-
-
-def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, times: PartTimes, *,
-               out: Path, csv: bool, compress: bool) -> None:
-    """A case's figures and time series, of ESMC and SMC (in the process that ran it)."""
-    runs = {c: runs[c] for c in PAIR}  # the paper's Figs 18-27 and time series
-    with times("figures"):
-        files.save_figure(_case_figure().draw(runs, f"Case {n}: {sc.title}"),
-                          out / f"case{n}_states.png")
-        if res.paper.ekf_convergence_time is not None:
-            files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
-                                               f"EKF, case {n} ({sc.title})"),
-                              out / f"ekf_case{n}.png")
-    with times("files"):
-        files.write_timeseries(runs, out / f"case{n}", with_csv=csv, compress=compress)
-
-
-def write_animation(sc: Scenario, res: CaseResult, times: PartTimes, *, out: Path) -> None:
-    """case1.gif, the README's animation (SMC falling beside ESMC holding), drawn in this
-    process while the workers run the other cases: from the first
-    :data:`~sbr_codegen.report.animation.CASE_GIF_SECONDS` of case 1's ESMC and SMC runs,
-    simulated again here (tens of ms; the same samples as the case's runs, which are
-    deterministic) with the case's fall times: the frames the whole runs give."""
-    with times("figures"):
-        short = sc.with_changes(duration=min(animation.CASE_GIF_SECONDS, sc.simulation.duration))
-        runs = {c: dataclasses.replace(sim.simulate(short, c), fell_at=res.metrics[c]["fell_at"])
-                for c in PAIR}
-        animation.save_case_gif(runs, sc, out / "case1.gif")
-
-
-def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
-    """The Fig 29 boundary's maps and figure, and Fig 28 (on the thread that located the
-    boundary, while the cases run)."""
-    with times("figures"):
-        files.save_figure(plots.boundary_figure(grid["M_R"], grid["L_r"], grid["maps"]),
-                          out / "sweep" / "sweep.png")
-        files.save_figure(plots.rider_figure(reproduction.rider_geometry()), out / "fig28.png")
-    with times("files"):
-        files.write_sweep(out / "sweep", grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -139,13 +93,14 @@ def run(args: argparse.Namespace) -> int:
                      f"its process, {time.perf_counter() - t0:.1f} s so far)")
         cases_bar.update()
         if n == 1:  # here, while the workers go on with the other cases
-            write_animation(sc, res, times, out=out)
+            reproduce_files.write_animation(sc, res, times, out=out)
 
     with atomic.staged_folder(final) as out, progress.bar(len(scenarios), "case") as cases_bar:
-        on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
+        on_case = functools.partial(reproduce_files.write_case, out=out, csv=args.csv,
+                                    compress=args.compress)
+        on_sweep = functools.partial(reproduce_files.write_boundary, out=out)
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                                     on_sweep=functools.partial(write_sweep, out=out),
-                                     workers=args.jobs, times=times)
+                                     on_sweep=on_sweep, workers=args.jobs, times=times)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
         with times("files"):

@@ -16,6 +16,7 @@ Five parts (:func:`compute`):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +36,10 @@ STEP_VOLTS, STEP_SECONDS = 1.0, 0.5  # the open-loop voltage step and its length
 #: An estimate "finds the rider" within this fraction of the larger of the true and the
 #: nominal value (a zero rider has no relative error; the nominal sets the scale).
 ESTIMATE_BAND = 0.05
+#: Runs per C thread in one batch: few enough that progress is told often, enough that a
+#: run falling early leaves no thread idle for long.
+RUNS_PER_BATCH = 4
+Progress = Callable[[int], None]  # told the number of runs a finished batch made
 Z6, Z2, Z3 = np.zeros(6), np.zeros(2), np.zeros(3)
 I_MR, I_LR = g.ESTIMATED_INDEX
 
@@ -166,11 +171,25 @@ def _outcome(sc: Scenario, s: dict[str, float]) -> Outcome:
                    float(s["M_R_hat"]), float(s["L_r_hat"]))
 
 
-def _run_all(jobs: list[tuple[Scenario, str]], threads: int) -> list[Outcome]:
-    """Summaries of (scenario, controller) runs in compiled batches on ``threads``."""
-    preps = [sim.prepare(sc, c) for sc, c in jobs]
-    return [_outcome(sc, s) for (sc, _), s in
-            zip(jobs, sim.simulate_batch(preps, threads), strict=True)]
+def _run_all(jobs: list[tuple[Scenario, str]], threads: int,
+             progress: Progress | None = None) -> list[Outcome]:
+    """Summaries of (scenario, controller) runs in compiled batches on ``threads``, told to
+    ``progress`` batch by batch (:data:`RUNS_PER_BATCH` runs per thread)."""
+    out: list[Outcome] = []
+    step = RUNS_PER_BATCH * max(1, threads)
+    for i in range(0, len(jobs), step):
+        part = jobs[i:i + step]
+        preps = [sim.prepare(sc, c) for sc, c in part]
+        out += [_outcome(sc, s) for (sc, _), s in
+                zip(part, sim.simulate_batch(preps, threads), strict=True)]
+        if progress:
+            progress(len(part))
+    return out
+
+
+def n_runs(cases_: dict[int, Scenario]) -> int:
+    """The runs :func:`compute` makes (parts 3 and 5), the total a progress bar counts."""
+    return len(cases_) * (2 * len(EVERY) + sum(len(_controllers(s)) for s in SWITCHES))
 
 
 def scenarios(duration: float | None = None, case_numbers=CASES) -> dict[int, Scenario]:
@@ -196,11 +215,12 @@ def _paper_says(sc: Scenario) -> dict[str, bool]:
     return {c: bool(v) for c, v in said.items() if v is not None}
 
 
-def cases(cases_: dict[int, Scenario], threads: int = 2) -> list[CaseResult]:
+def cases(cases_: dict[int, Scenario], threads: int = 2,
+          progress: Progress | None = None) -> list[CaseResult]:
     """Part 3: every controller of each case on the paper's plant and on MuJoCo."""
     jobs = [(sc.with_changes(model=m), c) for sc in cases_.values()
             for m in ("paper", "mujoco") for c in sc.simulation.controllers]
-    done = iter(_run_all(jobs, threads))
+    done = iter(_run_all(jobs, threads, progress))
     out = []
     for n, sc in cases_.items():
         by_plant = {m: {c: next(done) for c in sc.simulation.controllers}
@@ -244,12 +264,13 @@ def _controllers(switch: Switch) -> tuple[str, ...]:
     return EVERY if switch.name in MODELS else PAIR
 
 
-def differences(cases_: dict[int, Scenario], threads: int = 2) -> list[Difference]:
+def differences(cases_: dict[int, Scenario], threads: int = 2,
+                progress: Progress | None = None) -> list[Difference]:
     """Part 5: every case on every rung of :data:`SWITCHES` (every controller on the four
     plants, ESMC and SMC on the switches)."""
     jobs = [(sc.with_changes(model=s.plant, **_changes(s, sc)), c)
             for s in SWITCHES for sc in cases_.values() for c in _controllers(s)]
-    done = iter(_run_all(jobs, threads))
+    done = iter(_run_all(jobs, threads, progress))
     return [Difference(s, {n: {c: next(done) for c in _controllers(s)} for n in cases_})
             for s in SWITCHES]
 
@@ -345,12 +366,14 @@ class Crosscheck:
     conclusions: list[Conclusion]
 
 
-def compute(cases_: dict[int, Scenario], firmware=None, threads: int = 2) -> Crosscheck:
+def compute(cases_: dict[int, Scenario], firmware=None, threads: int = 2,
+            progress: Progress | None = None) -> Crosscheck:
     """Parts 1-3 and 5 (part 4, the firmware loop, is run by the caller, who exports the
-    controller: :func:`sbr_codegen.studies.crosscheck_firmware.firmware`)."""
+    controller: :func:`sbr_codegen.studies.crosscheck_firmware.firmware`); ``progress``
+    is told the number of runs each finished batch made (:func:`n_runs` in all)."""
     base = next(iter(cases_.values())).with_changes(model="mujoco")
-    results = cases(cases_, threads)
+    results = cases(cases_, threads, progress)
     settings = {"mujoco": {k: v for k, v in vars(base.mujoco).items()},
                 "duration": base.simulation.duration, "Ts": base.simulation.Ts}
     return Crosscheck(settings, linearisations(base), responses(base), results, firmware,
-                      differences(cases_, threads), conclusions(results))
+                      differences(cases_, threads, progress), conclusions(results))

@@ -48,6 +48,7 @@ from sbr_codegen.studies.claims.catalog import Measure, claims_of
 
 CASES = tuple(range(1, 8))
 NOISE = 1e-6  # |d residual / dz| below this is rounding, not a dependence
+BUDGET = 3000  # the search's evaluations at most (the analysis after it adds a few)
 #: Search order: the sampling time first (it sets what every later run costs), the
 #: EKF before the initial state and band (it shapes the ESMC runs those rows read).
 #: Search order: the sampling time first (it sets what every later run costs), the
@@ -185,12 +186,15 @@ class Fit:
 
 def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
         scenarios: dict[int, Scenario] | None = None, targets: dict[str, float] | None = None,
-        seed: int = 0, threads: int = 2, budget: int = 3000, samples_per_dim: int = 30,
-        progress: Callable[[str], None] | None = None) -> Fit:
+        seed: int = 0, threads: int = 2, budget: int = BUDGET, samples_per_dim: int = 30,
+        progress: Callable[[str], None] | None = None,
+        evaluated: Callable[[int], None] | None = None) -> Fit:
     """Fit the open settings ``names`` (default: all) to the claims ``rows``.
 
     ``targets`` replaces the paper's numbers (synthetic data for tests); ``scenarios``
-    replaces the seven cases (e.g. shortened). At most about ``budget`` evaluations.
+    replaces the seven cases (e.g. shortened). At most about ``budget`` evaluations;
+    ``progress`` is told each phase's end in a line, ``evaluated`` the number of
+    evaluations each batch made.
     """
     t0 = time.perf_counter()
     say = progress or (lambda _msg: None)
@@ -203,7 +207,7 @@ def fit(rows: Sequence[str], names: Sequence[str] | None = None, *,
         if not claims[k].fittable:
             raise ValueError(f"{k} is a verdict or a bound, not a number: it cannot be fitted")
     start = setting_values(next(iter(scenarios.values())))
-    ev = Evaluator(scenarios, claims, threads)
+    ev = Evaluator(scenarios, claims, threads, evaluated=evaluated)
     p = Problem(ev, rows, budget)
     rng = np.random.default_rng(seed)
     tau = np.array([tolerance(claims[k]) for k in rows])

@@ -9,7 +9,7 @@ takes forward differences in the settings' z coordinates, one batch per Jacobian
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -27,11 +27,14 @@ class Evaluator:
     run is shared by every case and point that asks for the same controller, rider,
     gains and run inputs (settings that only define metrics, like the settling band,
     are not run inputs); batches run on ``threads`` threads (the compiled rollout
-    releases the GIL), ``chunk`` runs at a time to bound memory."""
+    releases the GIL), ``chunk`` runs at a time to bound memory; ``evaluated`` is told
+    the number of points each finished batch measured."""
 
     def __init__(self, scenarios: dict[int, Scenario], claims: dict[str, Claim],
-                 threads: int = 2, chunk: int = 24):
+                 threads: int = 2, chunk: int = 24,
+                 evaluated: Callable[[int], None] | None = None):
         self.scenarios, self.claims, self.chunk = scenarios, claims, chunk
+        self.evaluated = evaluated or (lambda _n: None)
         self.threads = max(1, threads)
         self.pool = ThreadPoolExecutor(self.threads)
         self.n_runs = 0
@@ -90,6 +93,7 @@ class Evaluator:
             self.n_runs += len(jobs)
             out += [{k: self.claims[k].measure({rk: done[i] for rk, i in ids.items()}, scs)
                      for k in keys} for scs, ids in zip(batch, index, strict=True)]
+            self.evaluated(len(batch))
         self.n_evals += len(points)
         return out
 
