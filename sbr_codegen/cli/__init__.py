@@ -78,8 +78,7 @@ def _log(exc: BaseException) -> str:
     """The traceback of ``exc`` in a new log file; its path."""
     fd, path = tempfile.mkstemp(prefix=f"{PROG}-error-", suffix=".log")
     with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(f"{PROG} {' '.join(sys.argv[1:])}\n")
-        f.write("".join(traceback.format_exception(exc)))
+        f.write(f"{PROG} {' '.join(sys.argv[1:])}\n{''.join(traceback.format_exception(exc))}")
     return path
 
 

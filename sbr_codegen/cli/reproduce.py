@@ -24,8 +24,7 @@ from sbr_codegen.cli.args import (
     setting,
 )
 from sbr_codegen.cli.options import add_sensors_argument, add_series_arguments
-from sbr_codegen.report import files, reproduce_md
-from sbr_codegen.report.reproduce_files import write_animation, write_case, write_sweep
+from sbr_codegen.report import files, reproduce_files, reproduce_md
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
@@ -100,13 +99,14 @@ def run(args: argparse.Namespace) -> int:
                      f"its process, {time.perf_counter() - t0:.1f} s so far)")
         cases_bar.update()
         if n == 1:  # here, while the workers go on with the other cases
-            write_animation(sc, res, times, out=out)
+            reproduce_files.write_animation(sc, res, times, out=out)
 
     with atomic.staged_folder(final) as out, progress.bar(len(scenarios), "case") as cases_bar:
-        on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
+        on_case = functools.partial(reproduce_files.write_case, out=out, csv=args.csv,
+                                    compress=args.compress)
+        on_sweep = functools.partial(reproduce_files.write_boundary, out=out)
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                                     on_sweep=functools.partial(write_sweep, out=out),
-                                     workers=args.jobs, times=times)
+                                     on_sweep=on_sweep, workers=args.jobs, times=times)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
         if sensed:  # ESMC and SMC with the sensor set: which verdicts survive

@@ -1,7 +1,6 @@
-"""The files of `sbr-codegen reproduce` written while it runs: each case's figures and time
-series (in the worker process that ran it), case1.gif (in the main process, while the
-workers run the other cases), the Fig 29 boundary's maps and Fig 28 (on the sweep's
-thread)."""
+"""The files ``reproduce`` writes as its parts finish, each in the process or thread that
+computed it: a case's figures and time series, case1.gif, the Fig 29 boundary's maps with
+Fig 28."""
 
 from __future__ import annotations
 
@@ -51,7 +50,7 @@ def write_animation(sc: Scenario, res: CaseResult, times: PartTimes, *, out: Pat
         animation.save_case_gif(runs, sc, out / "case1.gif")
 
 
-def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
+def write_boundary(grid: dict, times: PartTimes, *, out: Path) -> None:
     """The Fig 29 boundary's maps and figure, and Fig 28 (on the thread that located the
     boundary, while the cases run)."""
     with times("figures"):
