@@ -68,7 +68,7 @@ def expand_aux(expr: sp.Expr) -> sp.Expr:
 # Reaction forces and torques: the unknowns the elimination removes.
 H_L, H_R, V_L, V_R, H_TL, H_TR = sp.symbols("H_L H_R V_L V_R H_TL H_TR", real=True)
 C_L, C_R, C_theta, C_delta = sp.symbols("C_L C_R C_theta C_delta", real=True)
-i_a, v_e = sp.symbols("i v_e", real=True)
+i_a, i_dot, v_e = sp.symbols("i i_dot v_e", real=True)
 x_dd, y_dd = sp.symbols("x_ddot y_ddot", real=True)  # chassis COG accelerations
 x_WL_dd, x_WR_dd = sp.symbols("x_WL_ddot x_WR_ddot", real=True)
 x_WL_d, x_WR_d = sp.symbols("x_WL_dot x_WR_dot", real=True)
@@ -163,15 +163,25 @@ WHEEL_L = x_wm + D * sp.tan(delta) / 2
 WHEEL_R = x_wm - D * sp.tan(delta) / 2
 
 
-def _motor_torque(v: sp.Symbol, x_W_dot: sp.Expr) -> sp.Expr:
+def eq30(v: sp.Expr, theta_W_dot: sp.Expr, current: sp.Expr = i_a,
+         current_dot: sp.Expr = i_dot) -> sp.Eq:
+    """Eq 30 (Kirchhoff's voltage law on one armature) with Eq 29's back-EMF
+    v_e = K_e theta_W_dot: v - r i - L_i di/dt - v_e = 0."""
+    return sp.Eq(v - r * current - S.L_i * current_dot - K_e * theta_W_dot, 0)
+
+
+def _motor_torque(v: sp.Expr, x_W_dot: sp.Expr, current: sp.Expr | None = None) -> sp.Expr:
     """Eqs 28-31 and 43-47 for one wheel: torque C from voltage v and wheel speed.
 
-    Eq 29 v_e = K_e theta_W_dot, Eq 30 with L_i = 0: v - r i - v_e = 0, Eq 28 C_m = K_m i,
-    Eq 31 with t_a = 0 and the rotor inertia lumped into the wheel: C = C_m - K_f theta_W_dot.
-    The paper takes K_f = 0 (kept here as a parameter, nominal 0).
+    Eq 29 v_e = K_e theta_W_dot, Eq 30 with L_i = 0: v - r i - v_e = 0 (Eq 43, the
+    current algebraic), Eq 28 C_m = K_m i, Eq 31 with t_a = 0 and the rotor inertia lumped
+    into the wheel: C = C_m - K_f theta_W_dot. The paper takes K_f = 0 (kept here as a
+    parameter, nominal 0). ``current`` given (a state of paper_inductance, which keeps
+    L_i), v is not used: Eq 30 is then that current's own equation.
     """
     theta_W_dot = x_W_dot / R  # Eqs 14-15 differentiated
-    current = solve_for(sp.Eq(v - r * i_a - K_e * theta_W_dot, 0), i_a)  # Eqs 29-30 -> 43
+    if current is None:  # Eqs 29-30 with L_i = 0 -> 43
+        current = solve_for(eq30(v, theta_W_dot).subs(S.L_i, 0), i_a)
     return K_m * current - K_f * theta_W_dot  # Eqs 28, 31 -> 46, 47
 
 
@@ -258,8 +268,11 @@ def derive() -> Derivation:
     # edit of Eqs 28-31 cannot vanish between the free-body equations and Eqs 52-53.
     rest = sp.expand(c_th_v - m1 * S.v_theta + m2 * S.x_wm_dot)
     c_theta_u = m1 * S.v_theta - m2 * S.x_wm_dot + rest
-    d.add("theta_p_ddot", "52", (c1 - b1 * c_theta_u - d_theta) / a_det)
-    d.add("x_wm_ddot", "53", (c2 + b2 * c_theta_u + d_x) / a_det)
+    # Eqs 52-53 with the pitch torque C_theta left standing (for the inductance variant).
+    th_dd = d.add("theta_p_ddot_torque", "52", (c1 - b1 * C_theta - d_theta) / a_det)
+    x_dd_ = d.add("x_wm_ddot_torque", "53", (c2 + b2 * C_theta + d_x) / a_det)
+    d.add("theta_p_ddot", "52", th_dd.subs(C_theta, c_theta_u))
+    d.add("x_wm_ddot", "53", x_dd_.subs(C_theta, c_theta_u))
 
     # Eqs 54-58: yaw.
     h_l = solve_for(EQ16.subs(H_TL, h_tl), H_L)  # Eq 54
@@ -272,8 +285,12 @@ def derive() -> Derivation:
     d.add("eq57", "57", wheel_diff)
     # x_WL_ddot - x_WR_ddot enters Eq 56 only as a difference: substitute x_WL_ddot.
     hl_minus_hr = hl_minus_hr.subs(x_WL_dd, x_WR_dd + wheel_diff)
-    eq58 = sp.Eq(EQ4.lhs, (hl_minus_hr * D / 2).subs(C_delta, c_de_v))
-    delta_dd = solve_for(eq58, S.delta_ddot)
+    eq58_torque = sp.Eq(EQ4.lhs, hl_minus_hr * D / 2)
+    # Eq 58 with the yaw torque C_delta left standing (the inductance variant's currents
+    # give their own C_delta); expanded, x_WR_ddot cancels.
+    d.add("delta_ddot_torque", "58", sp.expand(solve_for(eq58_torque, S.delta_ddot)),
+          S.delta_ddot)
+    delta_dd = solve_for(eq58_torque.subs(C_delta, c_de_v), S.delta_ddot)
     # Eq 58's normalisation: v_delta enters as 12 M1 v_delta / A3.
     a3 = d.add("A3", "58", sp.factor_terms(sp.cancel(12 * m1 / sp.diff(delta_dd, S.v_delta))))
     n_delta = sp.expand(delta_dd * a3)

@@ -64,16 +64,14 @@ TABLE: tuple[Constant, ...] = (
     _c("K_m", 0.1, "N m/A", "K_m", "motor torque constant"),
     _c0("K_f", 0.0, "N m s/rad", "K_f", "motor viscous friction constant (paper: 0)"),
     _c("r", 1.0, "ohm", "r", "motor armature resistance"),
+    # The paper's Table 8 gives L_i = 0 and Eq 43 assumes it: its model has no L_i (the
+    # current is algebraic in voltage and speed). The model variant paper_inductance
+    # (derivation/inductance.py) keeps Eq 30's L_i di/dt, with the currents as two states.
+    _c0("L_i", 0.0, "H", "L_i", "motor armature inductance (Eq 30; the paper: 0, Eq 43)"),
     _c("c_R", 0.55, "1", "0.55", "rider COG height as a fraction of L_r (Eq 27)"),
     _c0("M_R", 80.0, "kg", "M_R", "rider mass (nominal; estimated by the EKF)"),
     _c0("L_r", 1.8, "m", "L_r", "rider height (nominal; estimated by the EKF)"),
 )
-
-# Structural constant: the armature inductance. The derivation takes L_i = 0 (Eq 43,
-# "inductance L_i of the motor is assumed to be zero"), which makes the current an
-# algebraic function of voltage and speed; a non-zero L_i would add two states. It is
-# therefore not a parameter of the generated functions.
-L_i = Constant(sp.Symbol("L_i", nonnegative=True), 0.0, "H", "L_i", "motor inductance")
 
 _BY_NAME = {c.name: c for c in TABLE}
 
@@ -99,6 +97,8 @@ theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot = sp.symbols(
 theta_p_ddot, x_wm_ddot, delta_ddot = sp.symbols("theta_p_ddot x_wm_ddot delta_ddot", real=True)
 v_theta, v_delta, v_l, v_r = sp.symbols("v_theta v_delta v_l v_r", real=True)
 f_dp, f_dl, f_dr = sp.symbols("f_dp f_dl f_dr", real=True)
+# The armature currents of the left and right motor (Eq 30), states of paper_inductance only.
+i_L, i_R, i_L_dot, i_R_dot = sp.symbols("i_L i_R i_L_dot i_R_dot", real=True)
 
 # Reference and controller gains (Eqs 59-64).
 theta_d, theta_d_dot, theta_d_ddot = sp.symbols("theta_d theta_d_dot theta_d_ddot", real=True)
@@ -110,6 +110,9 @@ K_theta, a_theta, K_delta, a_delta = sp.symbols("K_theta a_theta K_delta a_delta
 # ---------------------------------------------------------------------------
 STATE = (theta_p, theta_p_dot, x_wm, x_wm_dot, delta, delta_dot)
 STATE_DOT = (theta_p_dot, theta_p_ddot, x_wm_dot, x_wm_ddot, delta_dot, delta_ddot)
+#: The two states paper_inductance appends to STATE (its state is STATE + CURRENTS).
+CURRENTS = (i_L, i_R)
+CURRENTS_DOT = (i_L_dot, i_R_dot)
 INPUT = (v_theta, v_delta)
 DISTURBANCE = (f_dp, f_dl, f_dr)
 PARAMS = tuple(c.symbol for c in TABLE)

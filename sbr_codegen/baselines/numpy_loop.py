@@ -57,6 +57,9 @@ class NumpyClosedLoop:
 
         if model not in MODELS:
             raise ValueError(f"unknown model {model!r}; known: {', '.join(MODELS)}")
+        if MODELS[model].state != S.STATE:  # this loop writes the six-state plant out
+            raise ValueError(f"model {model!r} has states beyond the paper's six; the NumPy "
+                             "baseline runs the six-state models only")
         self.model = model
         args = [S.STATE, S.INPUT, S.PARAMS, S.DISTURBANCE]
         # The true plant (model) and the controller's model (the paper's, as in rollout.c).

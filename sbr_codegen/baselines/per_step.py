@@ -13,9 +13,54 @@ import numpy as np
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import lqr, signals, sim
 from sbr_codegen.runtime.controllers import controller as controller_named
+from sbr_codegen.runtime.plants import inductance
 from sbr_codegen.runtime.scenario import Scenario
 
 HALF_PI = np.pi / 2
+
+
+def plant_stepper(sc: Scenario, p_true: np.ndarray):
+    """The true plant one period at a time, as the rollout's plant steps it: ``substeps``
+    x ``rk4_step`` of a generated model, or, for paper_inductance at L_i > 0
+    (``runtime/csrc/extended_plant.c``), its eight states kept here, the currents set on
+    the first period (Eq 43's at the first voltages, or 0), the six states returned.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its plant model, Ts and substeps).
+    p_true : numpy.ndarray
+        The plant's parameters.
+
+    Returns
+    -------
+    callable
+        ``step(x, u, d) -> x_next``, the paper's six states.
+    """
+    Ts, model = sc.simulation.Ts, sc.simulation.model
+    if model == inductance.MODEL and inductance.tau(p_true) > 0:
+        m, n = g.model(model), inductance.steps_per_period(sc, p_true)
+        full: list[np.ndarray] = []  # the whole state, once the first period set it
+
+        def step_extended(x, u, d):
+            if not full:
+                extra = m.quasi_static(x, u, p_true) if \
+                    sc.inductance.initial_current == "quasi_static" else np.zeros(m.nx - len(x))
+                full.append(np.r_[x, extra])
+            for _ in range(n):
+                full[0] = m.rk4_step(full[0], u, p_true, d, Ts / n)
+            return full[0][:len(x)]
+
+        return step_extended
+    plant = g.model("paper" if model == inductance.MODEL else model)  # L_i = 0: the paper's
+    sub = sc.simulation.substeps
+
+    def step(x, u, d):
+        for _ in range(sub):
+            x = plant.rk4_step(x, u, p_true, d, Ts / sub)
+        return x
+
+    return step
 
 
 def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
@@ -24,11 +69,12 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
     compiled path (cut at a fall; the plant's parameters ``p_plant``, by default
     ``sc.plant_params()``)."""
     n = sc.n_steps if n_steps is None else n_steps
-    plant, paper = g.model(sc.simulation.model), g.model("paper")
-    Ts, sub, m = sc.simulation.Ts, sc.simulation.substeps, sc.simulation.ekf_substeps
+    paper = g.model("paper")
+    Ts, m = sc.simulation.Ts, sc.simulation.ekf_substeps
     Qs = (np.zeros_like(sc.ekf.Q), sc.ekf.Q)  # the EKF's Q: none, then at the last substep
     v_max = sc.realism.v_max
     p_true = sc.plant_params() if p_plant is None else np.asarray(p_plant, float)
+    plant_step = plant_stepper(sc, p_true)
     p_ctrl = sc.robot_params()
     i_mr, i_lr = g.ESTIMATED_INDEX
     ctrl = controller_named(controller)
@@ -65,9 +111,7 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
         else:
             u = np.array(v[:2])
         d = dist[k] if dist is not None else np.zeros(3)
-        xn = x
-        for _ in range(sub):
-            xn = plant.rk4_step(xn, u, p_true, d, Ts / sub)
+        xn = plant_step(x, u, d)
         xa_p, P_p = xa_u, P_u
         for s in range(m):  # Q once per Ts, at the last substep
             xa_p, P_p = paper.ekf_predict(xa_p, P_p, u, p_ctrl, Qs[s == m - 1], Ts / m)

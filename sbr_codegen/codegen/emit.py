@@ -62,7 +62,7 @@ def header_lines(model: ModelSource) -> list[str]:
 
 def build_functions(model: ModelSource) -> list[ca.Function]:
     """Every CasADi Function of one model (constructed here, in one thread)."""
-    plant = F.Plant.from_sympy(model.x_dot())
+    plant = F.Plant.from_sympy(model.x_dot(), model.state)
     funcs = F.plant_functions(model.prefix, plant)
     if model.controller:
         wheels = wheel_voltages()
@@ -70,7 +70,29 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
                   for name, law in controllers.laws().items()]
         funcs.extend(F.ekf_functions(model.prefix, plant))
         funcs.append(F.geometry_function(model.prefix, geometry()))
+    if model.quasi_static is not None:
+        funcs.append(F.quasi_static_function(model.prefix, model.quasi_static()))
     return funcs
+
+
+def model_signatures(model: ModelSource) -> dict[str, F.Signature]:
+    """The signatures of one model's functions, by short name: the plant functions at its
+    state's size, the control laws and the EKF (the controller model), quasi_static (a
+    variant with more states)."""
+    sigs = F.plant_signatures(len(model.state))
+    if model.controller:
+        sigs.update(F.signatures(controllers.laws()))
+    if model.quasi_static is not None:
+        sigs["quasi_static"] = F.quasi_static_signature(len(model.state) - len(S.STATE))
+    return sigs
+
+
+def singular_at_zero(model: ModelSource) -> list[str]:
+    """The constants that the table lets be zero and at zero make the model's x_dot
+    undefined (paper_inductance divides by L_i: at L_i = 0 it is Eq 43, the paper's)."""
+    rows = model.x_dot()
+    return [c.name for c in S.TABLE if not c.symbol.is_positive
+            and any(e.subs(c.symbol, 0).has(sp.zoo, sp.nan, sp.oo) for e in rows)]
 
 
 def controller_entry(prefix: str, name: str, law: controllers.ControlLaw) -> dict:
@@ -110,8 +132,6 @@ def manifest(models: list[ModelSource]) -> dict:
         "nominal": [c.nominal for c in S.TABLE],
         "units": [c.unit for c in S.TABLE],
         "param_signs": ["positive" if c.symbol.is_positive else "nonnegative" for c in S.TABLE],
-        "signatures": {k: {"args": [list(a) for a in v[0]], "outs": [list(o) for o in v[1]]}
-                       for k, v in F.signatures(laws).items()},
         "controllers": {n: controller_entry(paper.prefix, n, law) for n, law in laws.items()},
         "sensors": {n: sensor_entry(paper.prefix, n, s) for n, s in sensors.sets().items()},
         "models": {},
@@ -124,6 +144,10 @@ def manifest(models: list[ModelSource]) -> dict:
             "sources": list(m.sources),
             "derivation_sha256": sources_sha256(m),
             "expressions": exprs,
+            "state_names": list(S.names(m.state)),
+            "signatures": {k: {"args": [list(a) for a in v[0]], "outs": [list(o) for o in v[1]]}
+                           for k, v in model_signatures(m).items()},
+            "singular_at_zero": singular_at_zero(m),
         }
     return out
 
@@ -146,7 +170,8 @@ def emit_model(model: ModelSource, out: Path) -> list[str]:
         comment = "/*\n" + "".join(f" * {line}\n" for line in head) + " */\n"
         for ext in ("c", "h"):
             body = (Path(tmp) / f"{model.prefix}.{ext}").read_text()
-            extra = describe(model.prefix, funcs, body, laws) if ext == "h" else ""
+            extra = describe(model, funcs, body, model_signatures(model), laws) \
+                if ext == "h" else ""
             atomic.write_text(out / f"{model.prefix}.{ext}", comment + extra + body)
     return [f.name() for f in funcs]
 

@@ -14,6 +14,11 @@ Functions (the shapes are in :data:`SIGNATURES`):
 - ekf_predict(xa, P, u, p, Q, dt) -> (xa_pred, P_pred)   augmented RK4 map, exact Jacobian
 - ekf_update(xa_pred, P_pred, y, R_meas) -> (xa, P, innovation)  Joseph form, y = x
 - geometry(p) -> (M, L, J_r, J)                          Eqs 24, 26, 27 (rider effect, Fig 28)
+- quasi_static(x, u, p) -> x_qs                          a variant's extra states (Eq 43)
+
+A plant variant with more states (paper_inductance: x + (i_L, i_R)) has the plant
+functions at its own size (:func:`plant_signatures`) and ``quasi_static``; the control
+laws and the EKF exist on the paper's six-state model only.
 """
 
 from __future__ import annotations
@@ -38,14 +43,32 @@ NXA = NX + len(S.ESTIMATED)
 NREF, NGAINS = len(S.REFERENCE), len(S.GAINS)  # NGAINS: the SMC law's gains
 EST_INDEX = tuple(S.PARAMS.index(s) for s in S.ESTIMATED)  # where M_R, L_r sit in p
 
-#: name -> ((argument, rows, cols), ...), ((output, rows, cols), ...)
-SIGNATURES: dict[str, tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, int, int], ...]]] = {
-    "dynamics": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1)),
-                 (("x_dot", NX, 1),)),
-    "dynamics_jacobians": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1)),
-                           (("df_dx", NX, NX), ("df_du", NX, NU), ("df_dtheta", NX, 2))),
-    "rk4_step": ((("x", NX, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1), ("dt", 1, 1)),
-                 (("x_next", NX, 1),)),
+Signature = tuple[tuple[tuple[str, int, int], ...], tuple[tuple[str, int, int], ...]]
+
+
+def plant_signatures(nx: int) -> dict[str, Signature]:
+    """The signatures of a plant's functions (dynamics, dynamics_jacobians, rk4_step) for a
+    state of ``nx`` entries (the paper's six, or a variant's more)."""
+    return {
+        "dynamics": ((("x", nx, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1)),
+                     (("x_dot", nx, 1),)),
+        "dynamics_jacobians": ((("x", nx, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1)),
+                               (("df_dx", nx, nx), ("df_du", nx, NU), ("df_dtheta", nx, 2))),
+        "rk4_step": ((("x", nx, 1), ("u", NU, 1), ("p", NP, 1), ("d", ND, 1), ("dt", 1, 1)),
+                     (("x_next", nx, 1),)),
+    }
+
+
+def quasi_static_signature(n_extra: int) -> Signature:
+    """quasi_static(x, u, p) -> x_qs: a variant's states beyond the paper's six at their
+    quasi-static values (paper_inductance: the currents of Eq 43) at the paper's state."""
+    return (("x", NX, 1), ("u", NU, 1), ("p", NP, 1)), (("x_qs", n_extra, 1),)
+
+
+#: name -> ((argument, rows, cols), ...), ((output, rows, cols), ...): the paper's model
+#: (a variant with more states has :func:`plant_signatures` of its own size).
+SIGNATURES: dict[str, Signature] = {
+    **plant_signatures(NX),
     "ekf_predict": ((("xa", NXA, 1), ("P", NXA, NXA), ("u", NU, 1), ("p", NP, 1),
                      ("Q", NXA, NXA), ("dt", 1, 1)),
                     (("xa_pred", NXA, 1), ("P_pred", NXA, NXA))),
@@ -102,16 +125,22 @@ class Plant:
     f_tan: ca.Function  # (x, u, p, d, t) -> x_dot
     tan_of: tuple[int, ...]
 
+    @property
+    def nx(self) -> int:
+        """The number of states."""
+        return self.f.size1_in(0)
+
     @classmethod
-    def from_sympy(cls, x_dot: list[sp.Expr]) -> Plant:
+    def from_sympy(cls, x_dot: list[sp.Expr], state: tuple[sp.Symbol, ...] = S.STATE) -> Plant:
         """Each row is translated in the shorter of its two exact forms, as derived or
         ``sp.cancel``-ed (one fraction): the paper's yaw row (Eq 58 as derived, 867
-        operations) cancels to 85, the other rows stay as derived."""
-        x, u, p, d = _args(SIGNATURES["dynamics"])
-        binding = {**bind(S.STATE, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
+        operations) cancels to 85, the other rows stay as derived. ``state`` is the
+        model's state vector (the paper's six, or a variant's more)."""
+        x, u, p, d = _args(plant_signatures(len(state))["dynamics"])
+        binding = {**bind(state, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
                    **bind(S.DISTURBANCE, d)}
         rows = [min((e, sp.cancel(e)), key=sp.count_ops) for e in x_dot]
-        tans = sorted({a for e in rows for a in e.atoms(sp.tan) if a.args[0] in S.STATE},
+        tans = sorted({a for e in rows for a in e.atoms(sp.tan) if a.args[0] in state},
                       key=sp.default_sort_key)
         t = ca.SX.sym("t", len(tans))
         # The same translation (same operand order) with each tan(x_j) bound to t_k.
@@ -119,7 +148,7 @@ class Plant:
         tr, tr_tan = Translator(binding), Translator({**binding, **tan_binding})
         return cls(ca.Function("f", [x, u, p, d], [ca.vertcat(*[tr(e) for e in rows])]),
                    ca.Function("f_tan", [x, u, p, d, t], [ca.vertcat(*[tr_tan(e) for e in rows])]),
-                   tuple(S.STATE.index(a.args[0]) for a in tans))
+                   tuple(state.index(a.args[0]) for a in tans))
 
     def derivatives(self, z, theta, u, p):
         """f at (z, theta) with d = 0, and its Jacobians df/dz, df/dtheta (tan's derivative
@@ -181,20 +210,33 @@ def with_estimates(p: ca.SX, theta: ca.SX) -> ca.SX:
 
 
 def plant_functions(prefix: str, plant: Plant) -> list[ca.Function]:
-    """dynamics, dynamics_jacobians, rk4_step of one plant model."""
-    x, u, p, d = _args(SIGNATURES["dynamics"])
+    """dynamics, dynamics_jacobians, rk4_step of one plant model (of its own state size)."""
+    sigs = plant_signatures(plant.nx)
+    x, u, p, d = _args(sigs["dynamics"])
     xdot = plant.f(x, u, p, d)
     theta = ca.SX.sym("theta", 2)
     xdot_theta = plant.f(x, u, with_estimates(p, theta), d)
     jac_theta = ca.substitute(ca.jacobian(xdot_theta, theta), theta,
                               ca.vertcat(*[p[i] for i in EST_INDEX]))
-    xs, us, ps, ds, dt = _args(SIGNATURES["rk4_step"])
+    xs, us, ps, ds, dt = _args(sigs["rk4_step"])
     return [
-        _function(prefix, "dynamics", [x, u, p, d], [xdot]),
+        _function(prefix, "dynamics", [x, u, p, d], [xdot], sigs["dynamics"]),
         _function(prefix, "dynamics_jacobians", [x, u, p, d],
-                  [ca.jacobian(xdot, x), ca.jacobian(xdot, u), jac_theta]),
-        _function(prefix, "rk4_step", [xs, us, ps, ds, dt], [plant.rk4(xs, us, ps, ds, dt)]),
+                  [ca.jacobian(xdot, x), ca.jacobian(xdot, u), jac_theta],
+                  sigs["dynamics_jacobians"]),
+        _function(prefix, "rk4_step", [xs, us, ps, ds, dt], [plant.rk4(xs, us, ps, ds, dt)],
+                  sigs["rk4_step"]),
     ]
+
+
+def quasi_static_function(prefix: str, values: tuple[sp.Expr, ...]) -> ca.Function:
+    """quasi_static(x, u, p) -> x_qs: a variant's extra states as functions of the paper's
+    state, the voltages and the parameters (paper_inductance: Eq 43's currents)."""
+    sig = quasi_static_signature(len(values))
+    x, u, p = _args(sig)
+    tr = Translator({**bind(S.STATE, x), **bind(S.INPUT, u), **bind(S.PARAMS, p)})
+    return _function(prefix, "quasi_static", [x, u, p], [ca.vertcat(*[tr(e) for e in values])],
+                     sig)
 
 
 def controller_function(prefix: str, name: str, law: ControlLaw,

@@ -13,11 +13,13 @@ import re
 
 import casadi as ca
 
-from sbr_codegen.codegen.functions import signatures
+from sbr_codegen.codegen.functions import Signature
+from sbr_codegen.codegen.models import ModelSource
 from sbr_codegen.derivation import symbols as S
 from sbr_codegen.derivation.controllers import ControlLaw
 
-#: Vectors whose entries have names, by the argument names that carry them.
+#: Vectors whose entries have names, by the argument names that carry them (a model's own
+#: state, for x, x_next and x_dot, comes first: :func:`_entries`).
 _ENTRIES: dict[str, tuple[str, ...]] = {
     "x": S.names(S.STATE), "y": S.names(S.STATE), "x_dot": S.names(S.STATE_DOT),
     "x_next": S.names(S.STATE), "xa": S.names(S.STATE + S.ESTIMATED),
@@ -26,9 +28,7 @@ _ENTRIES: dict[str, tuple[str, ...]] = {
     "ref": S.names(S.REFERENCE), "gains": S.names(S.GAINS),
     "innovation": S.names(S.STATE), "r_meas": S.names(S.STATE),
 }
-_DIMS = {"NX": S.STATE, "NU": S.INPUT, "ND": S.DISTURBANCE, "NP": S.PARAMS,
-         "NXA": S.STATE + S.ESTIMATED, "NREF": S.REFERENCE, "NGAINS": S.GAINS}
-_INDEX_GROUPS = (("X", S.STATE), ("U", S.INPUT), ("D", S.DISTURBANCE), ("P", S.PARAMS),
+_INDEX_GROUPS = (("U", S.INPUT), ("D", S.DISTURBANCE), ("P", S.PARAMS),
                  ("REF", S.REFERENCE), ("GAINS", S.GAINS))
 
 
@@ -36,39 +36,58 @@ def _shape(rows: int, cols: int) -> str:
     return f"[{rows}]" if cols == 1 else f"[{rows}x{cols}, column-major]"
 
 
-def _function_doc(full_name: str, short: str, laws: dict[str, ControlLaw]) -> list[str]:
-    args, outs = signatures(laws)[short]
+def _entries(model: ModelSource, name: str, rows: int) -> tuple[str, ...] | None:
+    """The entry names of a vector argument of ``rows`` entries: the model's own state
+    (x, x_next, x_dot, and x_qs its states beyond the paper's), else the shared vectors."""
+    own = {"x": S.names(model.state), "x_next": S.names(model.state),
+           "x_dot": S.names(model.state_dot), "x_qs": S.names(model.state[len(S.STATE):])}
+    for entries in (own.get(name), _ENTRIES.get(name)):
+        if entries is not None and len(entries) == rows:
+            return entries
+    return None
+
+
+def _function_doc(model: ModelSource, full_name: str, sig: Signature,
+                  laws: dict[str, ControlLaw]) -> list[str]:
+    args, outs = sig
+    short = full_name.removeprefix(model.prefix + "_")
     own = {"gains": S.names(laws[short].gains)} if short in laws else {}
     lines = [f" * int {full_name}(const casadi_real **arg, casadi_real **res, "
              "casadi_int *iw, casadi_real *w, int mem)"]
     for label, items in (("arg", args), ("res", outs)):
         for k, (name, rows, cols) in enumerate(items):
-            entries = own.get(name, _ENTRIES.get(name))
+            entries = own.get(name) or _entries(model, name, rows)
             what = f" = ({', '.join(entries)})" if entries and cols == 1 and rows > 1 else ""
             lines.append(f" *   {label}[{k}] {name}{_shape(rows, cols)}{what}")
     return lines
 
 
-def describe(prefix: str, funcs: list[ca.Function], casadi_header: str,
-             laws: dict[str, ControlLaw]) -> str:
+def describe(model: ModelSource, funcs: list[ca.Function], casadi_header: str,
+             sigs: dict[str, Signature], laws: dict[str, ControlLaw]) -> str:
     """The C text inserted after the DO NOT EDIT comment of ``<prefix>.h``
-    (``casadi_header`` is the header CasADi wrote, checked for work-memory needs;
-    ``laws`` the control laws among ``funcs``)."""
+    (``casadi_header`` is the header CasADi wrote, checked for work-memory needs; ``sigs``
+    the model's signatures by short name; ``laws`` the control laws among ``funcs``)."""
     busy = re.findall(r"#define (\w+)_SZ_I?W ([1-9]\d*)", casadi_header)
     if busy:  # rollout.c and the compiled face pass no work memory
         raise ValueError(f"generated functions need work memory: {busy}")
-    up = prefix.upper()
+    up = model.prefix.upper()
+    dims = {"NX": model.state, "NU": S.INPUT, "ND": S.DISTURBANCE, "NP": S.PARAMS,
+            **({"NXA": S.STATE + S.ESTIMATED} if model.controller else {}),
+            "NREF": S.REFERENCE, "NGAINS": S.GAINS}
     lines = ["#ifndef " + up + "_DIMENSIONS", "#define " + up + "_DIMENSIONS",
              "/* Dimensions (derivation/symbols.py order). */"]
-    lines += [f"#define {up}_{k} {len(v)}" for k, v in _DIMS.items()]
+    lines += [f"#define {up}_{k} {len(v)}" for k, v in dims.items()]
     lines.append("/* Index of each named entry in its vector (x, u, d, p, ref, gains). */")
+    lines += [f"#define {up}_X_{name} {i}" for i, name in enumerate(S.names(model.state))]
     for group, vec in _INDEX_GROUPS:
         lines += [f"#define {up}_{group}_{name} {i}" for i, name in enumerate(S.names(vec))]
     nominal = ", ".join(f"{c.nominal!r}" for c in S.TABLE)
     lines += ["/* Nominal parameter vector p (derivation/symbols.py table), as an initializer. */",
               f"#define {up}_NOMINAL_P {{{nominal}}}"]
-    lines.append("/* Index of the EKF's estimated parameters in the augmented state xa. */")
-    lines += [f"#define {up}_XA_{s.name} {len(S.STATE) + k}" for k, s in enumerate(S.ESTIMATED)]
+    if model.controller:
+        lines.append("/* Index of the EKF's estimated parameters in the augmented state xa. */")
+        lines += [f"#define {up}_XA_{s.name} {len(S.STATE) + k}"
+                  for k, s in enumerate(S.ESTIMATED)]
     if laws:
         lines += ["/* Control laws (derivation/controllers/): each returns (v_theta, v_delta, "
                   f"diag[{up}_NDIAG], v_l, v_r);", " * the number of gains of each. */",
@@ -79,6 +98,7 @@ def describe(prefix: str, funcs: list[ca.Function], casadi_header: str,
               "extras; iw and w may be NULL:", " * every function needs no work memory)."]
     for f in funcs:
         lines.append(" *")
-        lines += _function_doc(f.name(), f.name().removeprefix(prefix + "_"), laws)
+        lines += _function_doc(model, f.name(), sigs[f.name().removeprefix(model.prefix + "_")],
+                               laws)
     lines.append(" */")
     return "\n".join(lines) + "\n"

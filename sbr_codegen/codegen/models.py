@@ -1,6 +1,7 @@
 """The models that go through code generation, and what each is made from.
 
-A model is a plant (its continuous dynamics in STATE order); the control laws
+A model is a plant (its continuous dynamics in its state's order: the paper's STATE, or
+a variant's that extends it); the control laws
 (``derivation/controllers/``: the paper's SMC, the LQR, any user law) and the EKF are
 designed on the paper's model, as in the article, so only the paper's model also emits
 them and ``ekf_*``.
@@ -14,16 +15,34 @@ from dataclasses import dataclass
 import sympy as sp
 
 from sbr_codegen.derivation import controllers, sensors
+from sbr_codegen.derivation import symbols as S
 
 
 @dataclass(frozen=True)
 class ModelSource:
+    """One generated model: its prefix, its sources, its x_dot in ``state`` order, the
+    coefficients recorded in the manifest, whether it carries the controllers, and, for
+    a variant whose state extends the paper's six, its extra states' quasi-static values
+    (``quasi_static``: functions of the paper's state, the voltages and p)."""
+
     name: str
     prefix: str
     sources: tuple[str, ...]  # derivation files (hashed into the generated header)
     x_dot: Callable[[], list[sp.Expr]]
     coefficients: Callable[[], dict[str, sp.Expr]]  # recorded in the manifest
     controller: bool  # emits the control laws + ekf (paper only)
+    state: tuple[sp.Symbol, ...] = S.STATE
+    state_dot: tuple[sp.Symbol, ...] = S.STATE_DOT
+    quasi_static: Callable[[], tuple[sp.Expr, ...]] | None = None
+
+    def __post_init__(self):
+        # The plant reports the paper's six states to the rollout: they come first.
+        if self.state[:len(S.STATE)] != S.STATE or len(self.state_dot) != len(self.state):
+            raise ValueError(f"model {self.name}: its state must start with the paper's "
+                             f"{', '.join(S.names(S.STATE))}")
+        if (len(self.state) > len(S.STATE)) != (self.quasi_static is not None):
+            raise ValueError(f"model {self.name}: a state beyond the paper's needs its "
+                             "quasi-static values (and only then)")
 
 
 def _paper_x_dot() -> list[sp.Expr]:
@@ -93,6 +112,18 @@ def _lagrange_model(name: str, prefix: str, back_emf: str) -> ModelSource:
                        controller=False)
 
 
+def _inductance_x_dot() -> list[sp.Expr]:
+    from sbr_codegen.derivation.inductance import state_derivative
+
+    return state_derivative()
+
+
+def _inductance_quasi_static() -> tuple[sp.Expr, ...]:
+    from sbr_codegen.derivation.inductance import quasi_static_currents
+
+    return quasi_static_currents()
+
+
 MODELS: dict[str, ModelSource] = {
     "paper": ModelSource(
         name="paper",
@@ -108,6 +139,19 @@ MODELS: dict[str, ModelSource] = {
     # relative to the chassis (the passive variant).
     "lagrangian": _lagrange_model("lagrangian", "sbr_lagrange", "absolute"),
     "lagrangian_relative": _lagrange_model("lagrangian_relative", "sbr_lagrange_rel", "relative"),
+    # The paper's model without Eq 43's L_i = 0 (issue 24): the armature currents are two
+    # more states; a plant only (the controllers and the EKF keep the paper's six states).
+    "paper_inductance": ModelSource(
+        name="paper_inductance",
+        prefix="sbr_paper_ind",
+        sources=("derivation/symbols.py", "derivation/newton.py", "derivation/inductance.py"),
+        x_dot=_inductance_x_dot,
+        coefficients=_no_coefficients,
+        controller=False,
+        state=S.STATE + S.CURRENTS,
+        state_dot=S.STATE_DOT + S.CURRENTS_DOT,
+        quasi_static=_inductance_quasi_static,
+    ),
 }
 
 

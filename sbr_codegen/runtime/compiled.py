@@ -102,11 +102,12 @@ class GeneratedFunction:
         The C function, ``<prefix>_<name>`` (e.g. ``sbr_paper_dynamics``).
     name : str
         Its name without the prefix, the key of its signature in the manifest.
+    sig : dict
+        Its signature in the manifest (``args``, ``outs``: name, rows, cols each).
     """
 
-    def __init__(self, lib: ctypes.CDLL, full_name: str, name: str):
+    def __init__(self, lib: ctypes.CDLL, full_name: str, name: str, sig: dict):
         self.name = name
-        sig = SIGNATURES[name]
         self.args = [tuple(a) for a in sig["args"]]
         self.outs = [tuple(o) for o in sig["outs"]]
         self._fn = getattr(lib, full_name)  # restype int, argtypes unset: the cheapest call
@@ -228,7 +229,8 @@ def _batch_entry(lib: ctypes.CDLL):
 
 class GeneratedModel:
     """All compiled functions of one model prefix, as attributes named without it
-    (``model("paper").dynamics`` is ``sbr_paper_dynamics``).
+    (``model("paper").dynamics`` is ``sbr_paper_dynamics``), with the model's own state
+    (``state_names``: the paper's six, or a variant's that starts with them).
 
     Parameters
     ----------
@@ -241,11 +243,45 @@ class GeneratedModel:
         if info is None:
             raise ValueError(f"unknown model {name!r}; known: {', '.join(MANIFEST['models'])}")
         self.name, self.prefix = name, info["prefix"]
+        self.state_names: tuple[str, ...] = tuple(info["state_names"])
+        #: Constants the table lets be 0 at which this model's x_dot is undefined
+        #: (paper_inductance: L_i, where it is the paper's model, Eq 43).
+        self.singular_at_zero: tuple[str, ...] = tuple(info["singular_at_zero"])
         self.library: Path = ensure_built()
         self._lib = runtime_library()
         for full in info["functions"]:
             short = full.removeprefix(self.prefix + "_")
-            setattr(self, short, GeneratedFunction(self._lib, full, short))
+            setattr(self, short, GeneratedFunction(self._lib, full, short,
+                                                   info["signatures"][short]))
+
+    @property
+    def nx(self) -> int:
+        """The number of states of this model."""
+        return len(self.state_names)
+
+    def check_params(self, p, where: str) -> None:
+        """Refuse parameters at which this model's x_dot is undefined.
+
+        Parameters
+        ----------
+        p : array_like
+            The parameter vector (PARAM_NAMES order), or a batch of them.
+        where : str
+            The caller, for the message.
+
+        Returns
+        -------
+        None
+            ValueError (one line) if a constant of :attr:`singular_at_zero` is 0 in ``p``.
+        """
+        p = np.asarray(p, dtype=float)
+        if p.ndim == 0 or p.shape[-1] != len(PARAM_NAMES):
+            return  # a wrong shape is the generated function's own refusal
+        for name in self.singular_at_zero:
+            if np.any(p[..., PARAM_NAMES.index(name)] == 0.0):
+                raise ValueError(
+                    f"{where}: model {self.name} needs {name} > 0 in p ({name} = 0 makes its "
+                    f"x_dot undefined: that limit is the paper's model, model='paper')")
 
 
 @cache

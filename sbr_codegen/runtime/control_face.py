@@ -5,7 +5,8 @@ Jacobians (``<model>_dynamics_jacobians``: exact derivatives of Eqs 52, 53, 58, 
 differences), with the states, inputs and outputs named as the generated code names
 them; ``nonlinear_system(p)`` is a :class:`control.NonlinearIOSystem` around the
 generated dynamics. ``control.lqr``, ``control.input_output_response``, pole-zero maps
-and the rest then work on this model directly::
+and the rest then work on this model directly (``model="paper_inductance"``: eight states,
+the currents last, at an L_i > 0 of p)::
 
     import control
     from sbr_codegen.runtime import compiled as g, control_face
@@ -37,11 +38,11 @@ def linearize(x0, u0, p, model: str = "paper"):
 
     Parameters
     ----------
-    x0 : array_like, shape (6,)
-        The state to linearise about.
+    x0 : array_like, shape (n,)
+        The state to linearise about (the model's n states).
     u0 : array_like, shape (2,)
         The input to linearise about [V].
-    p : array_like, shape (14,)
+    p : array_like, shape (NP,)
         The parameters (``compiled.params(...)``).
     model : str, optional
         The generated model (default "paper").
@@ -53,13 +54,15 @@ def linearize(x0, u0, p, model: str = "paper"):
         for a batch of points).
     """
     ct = _control()
-    A, B, _ = g.model(model).dynamics_jacobians(x0, u0, p, np.zeros(len(g.DISTURBANCE_NAMES)))
+    gm = g.model(model)
+    gm.check_params(p, "linearize")
+    A, B, _ = gm.dynamics_jacobians(x0, u0, p, np.zeros(len(g.DISTURBANCE_NAMES)))
     if A.ndim != 2:
         raise ValueError(f"linearize: x0, u0 and p must be one point each, got a batch of "
                          f"{A.shape[0]}")
     n, m = B.shape
-    return ct.ss(A, B, np.eye(n), np.zeros((n, m)), states=list(g.STATE_NAMES),
-                 inputs=list(g.INPUT_NAMES), outputs=list(g.STATE_NAMES),
+    return ct.ss(A, B, np.eye(n), np.zeros((n, m)), states=list(gm.state_names),
+                 inputs=list(g.INPUT_NAMES), outputs=list(gm.state_names),
                  name=f"sbr_{model}_linear")
 
 
@@ -71,7 +74,7 @@ def nonlinear_system(p, model: str = "paper", d=None):
 
     Parameters
     ----------
-    p : array_like, shape (14,)
+    p : array_like, shape (NP,)
         The parameters.
     model : str, optional
         The generated model (default "paper").
@@ -84,12 +87,14 @@ def nonlinear_system(p, model: str = "paper", d=None):
         dx/dt of the compiled ``dynamics``, y = x.
     """
     ct = _control()
-    f = g.model(model).dynamics
+    gm = g.model(model)
+    gm.check_params(p, "nonlinear_system")
+    f = gm.dynamics
     d = np.zeros(len(g.DISTURBANCE_NAMES)) if d is None else d
 
     def update(t, x, u, params):
         return f(x, u, params["p"], params["d"])
 
-    return ct.nlsys(update, None, states=list(g.STATE_NAMES), inputs=list(g.INPUT_NAMES),
-                    outputs=list(g.STATE_NAMES), name=f"sbr_{model}",
+    return ct.nlsys(update, None, states=list(gm.state_names), inputs=list(g.INPUT_NAMES),
+                    outputs=list(gm.state_names), name=f"sbr_{model}",
                     params={"p": np.array(p, dtype=float), "d": np.array(d, dtype=float)})

@@ -21,7 +21,10 @@ ESTIMATED_NAMES: tuple[str, ...] = tuple(MANIFEST["estimated_names"])
 REFERENCE_NAMES: tuple[str, ...] = tuple(MANIFEST["reference_names"])
 GAIN_NAMES: tuple[str, ...] = tuple(MANIFEST["gain_names"])
 MODELS: tuple[str, ...] = tuple(MANIFEST["model_names"])  # the paper's first
-SIGNATURES: dict = MANIFEST["signatures"]
+#: The paper's model's functions (the controllers', the EKF's): name -> args, outs. Every
+#: model lists its own under ``MANIFEST["models"][name]["signatures"]`` (a variant with more
+#: states has its plant functions at its own size).
+SIGNATURES: dict = MANIFEST["models"][MODELS[0]]["signatures"]
 PARAM_UNITS: tuple[str, ...] = tuple(MANIFEST["units"])
 #: Per parameter, "positive" or "nonnegative" (the symbol's assumption in the table).
 PARAM_SIGNS: tuple[str, ...] = tuple(MANIFEST["param_signs"])
@@ -42,8 +45,8 @@ def params(**overrides: float) -> np.ndarray:
 
     Returns
     -------
-    numpy.ndarray, shape (14,)
-        A fresh vector.
+    numpy.ndarray, shape (NP,)
+        A fresh vector, one entry per constant of the table.
     """
     p = NOMINAL.copy()
     for name, value in overrides.items():

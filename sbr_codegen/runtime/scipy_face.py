@@ -1,9 +1,10 @@
 """The generated dynamics as a right-hand side for ``scipy.integrate.solve_ivp``.
 
 ``ode(u=..., p=..., d=...)`` returns ``f(t, x)`` = dx/dt of Eqs 52, 53, 58 (the compiled
-``<model>_dynamics``) in solve_ivp's convention: ``x`` of shape (6,) gives (6,), and with
-``vectorized=True`` solve_ivp's ``x`` of shape (6, k) is evaluated in one batched C call
-and gives (6, k)::
+``<model>_dynamics``) in solve_ivp's convention: ``x`` of shape (n,) gives (n,), and with
+``vectorized=True`` solve_ivp's ``x`` of shape (n, k) is evaluated in one batched C call
+and gives (n, k), n the model's states (the paper's six; paper_inductance's eight, the
+currents last, at an L_i > 0 of p: at L_i = 0 it is the paper's model)::
 
     from scipy.integrate import solve_ivp
     from sbr_codegen.runtime import compiled as g, scipy_face
@@ -11,7 +12,7 @@ and gives (6, k)::
     sol = solve_ivp(rhs, (0.0, 1.0), x0, method="Radau", vectorized=True)
 
 ``u`` may be a callable ``u(t, x)`` (a closed loop: it receives ``x`` exactly as solve_ivp
-passes it, (6,) or (6, k), and returns (2,) or (2, k)); ``d`` may be a callable ``d(t)``.
+passes it, (n,) or (n, k), and returns (2,) or (2, k)); ``d`` may be a callable ``d(t)``.
 The input is then continuous in time, not held over a sampling period as in the compiled
 rollout. Nothing here imports scipy: the right-hand side is a plain function.
 """
@@ -35,7 +36,7 @@ class RightHandSide:
     u : array_like or callable
         The input (2,), or ``u(t, x)``; None for zero.
     p : array_like or None
-        The parameters (14,); None for the nominal ones.
+        The parameters (NP,); None for the nominal ones.
     d : array_like or callable
         The disturbance (3,), or ``d(t)``; None for zero.
     model : str
@@ -44,8 +45,10 @@ class RightHandSide:
 
     def __init__(self, u: Input, p, d, model: str):
         self.model = model
-        self._f = g.model(model).dynamics
+        m = g.model(model)
+        self._f, self._nx = m.dynamics, m.nx
         self.p = np.array(g.NOMINAL if p is None else p, dtype=float)
+        m.check_params(self.p, "ode")
         self._u = u if callable(u) else _constant(u, len(g.INPUT_NAMES), "u")
         self._d = d if callable(d) else _constant(d, len(g.DISTURBANCE_NAMES), "d")
         self.closed_loop = callable(u)
@@ -60,8 +63,9 @@ class RightHandSide:
         d = np.asarray(self._d(t) if callable(self._d) else self._d, dtype=float)
         if x.ndim == 1:
             return self._f(x, u, self.p, d)
-        if x.ndim != 2 or x.shape[0] != len(g.STATE_NAMES):
-            raise ValueError(f"ode: x has shape {x.shape}, expected (6,) or (6, k)")
+        if x.ndim != 2 or x.shape[0] != self._nx:
+            raise ValueError(f"ode: x has shape {x.shape}, expected ({self._nx},) or "
+                             f"({self._nx}, k)")
         return self._f(x.T, _columns(u), self.p, _columns(d)).T
 
 
@@ -84,8 +88,9 @@ def ode(u: Input = None, p=None, d=None, model: str = "paper") -> RightHandSide:
     ----------
     u : array_like, shape (2,), or callable, optional
         The input [V], constant, or ``u(t, x)`` for a closed loop (default zero).
-    p : array_like, shape (14,), optional
-        The parameters (default nominal).
+    p : array_like, shape (NP,), optional
+        The parameters (default nominal; a model whose x_dot divides by a constant needs
+        it > 0: ValueError naming it).
     d : array_like, shape (3,), or callable, optional
         The disturbance [N], constant or ``d(t)`` (default zero).
     model : str, optional
@@ -94,6 +99,7 @@ def ode(u: Input = None, p=None, d=None, model: str = "paper") -> RightHandSide:
     Returns
     -------
     RightHandSide
-        ``f(t, x)``: (6,) for x of shape (6,), (6, k) in one batched call for (6, k).
+        ``f(t, x)``: (n,) for x of shape (n,), (n, k) in one batched call for (n, k), n
+        the model's states.
     """
     return RightHandSide(u, p, d, model)

@@ -8,6 +8,9 @@ writes (the paper's x, Eqs 20-22), so every controller runs on every plant. Two 
 
 - :mod:`.generated`: the generated models of ``generated/manifest.json`` (paper,
   lagrangian, lagrangian_relative), ``substeps`` x ``<prefix>_rk4_step`` per period;
+- :mod:`.inductance`: the paper's model with the motors' inductance (paper_inductance),
+  eight states of which it reports the six, its substeps set by the currents' time
+  constant;
 - :mod:`.mujoco`: the MuJoCo twin (3-D rigid bodies, wheel-floor contact with friction,
   DC motors between chassis and wheels), its MJCF written from p by :mod:`.mjcf`, stepped
   in C against MuJoCo's C API (the ``mujoco`` extra).
@@ -60,13 +63,18 @@ def steps_per_period(sc: Any) -> int:
     Returns
     -------
     int
-        The RK4 substeps of a generated model, or Ts / timestep MuJoCo steps (a whole
-        number by the scenario's rules).
+        The RK4 substeps of a generated model (paper_inductance: as many as its currents'
+        time constant needs), or Ts / timestep MuJoCo steps (a whole number by the
+        scenario's rules).
     """
     if sc.simulation.model == "mujoco":
         from sbr_codegen.runtime.plants import mujoco
 
         return mujoco.steps_per_period(sc)
+    if sc.simulation.model == "paper_inductance":
+        from sbr_codegen.runtime.plants import inductance
+
+        return inductance.steps_per_period(sc)
     return sc.simulation.substeps
 
 
@@ -90,6 +98,10 @@ def make(sc: Any, p: np.ndarray) -> Any:
         from sbr_codegen.runtime.plants import mujoco
 
         return mujoco.plant(sc, p)
+    if sc.simulation.model == "paper_inductance":
+        from sbr_codegen.runtime.plants import inductance
+
+        return inductance.plant(sc, p)
     from sbr_codegen.runtime.plants import generated
 
     return generated.plant(sc.simulation.model, p, sc.simulation.substeps)

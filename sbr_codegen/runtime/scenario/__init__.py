@@ -35,12 +35,13 @@ from sbr_codegen.runtime.scenario.overlays import (
     read,
     read_defaults,
 )
-from sbr_codegen.runtime.scenario.rules import Rule, ScenarioError
+from sbr_codegen.runtime.scenario.rules import C_INT_MAX, Rule, ScenarioError
 from sbr_codegen.runtime.scenario.sections import (
     KEY_SECTION,
     SECTIONS,
     Case,
     Ekf,
+    Inductance,
     Initial,
     Limits,
     Lqr,
@@ -97,6 +98,8 @@ class Scenario:
         ``[limits]``.
     mujoco : Mujoco
         ``[mujoco]``, the MuJoCo twin's modelling choices.
+    inductance : Inductance
+        ``[inductance]``, how the paper_inductance plant integrates its currents.
     paper : Mapping, optional
         ``[paper]``, passed through as data.
     file : str, optional
@@ -116,6 +119,7 @@ class Scenario:
     lqr: Lqr
     limits: Limits
     mujoco: Mujoco
+    inductance: Inductance
     paper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     file: str = ""
 
@@ -274,6 +278,8 @@ def consistent(fname: str, sc: Scenario) -> None:
             f"with Ts = {sim.Ts:g} s; expected at most the Nyquist frequency {0.5 / sim.Ts:g} Hz")
     if sim.model in ENGINES:
         _engine_consistent(fname, sc)
+    if sim.model == "paper_inductance":
+        _inductance_consistent(fname, sc)
     w = 2 * math.pi * ref.delta_frequency
     if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
         raise ScenarioError(
@@ -301,6 +307,19 @@ def _engine_consistent(fname: str, sc: Scenario) -> None:
         raise ScenarioError(f"{fname}: robot.{name} = {p[PARAM_NAMES.index(name)]:g} is not "
                             "allowed with model = mujoco; the MuJoCo model does not express "
                             "it (runtime/plants/mjcf.py): expected its nominal value")
+
+
+def _inductance_consistent(fname: str, sc: Scenario) -> None:
+    """The currents' substeps per period must fit the rollout's int."""
+    from sbr_codegen.runtime.plants import inductance
+
+    n = inductance.steps_per_period(sc)
+    if n > C_INT_MAX:
+        L_i = sc.plant_params()[PARAM_NAMES.index("L_i")]
+        raise ScenarioError(
+            f"{fname}: robot.L_i = {L_i:g} H is not allowed with model = paper_inductance at "
+            f"Ts = {sc.simulation.Ts:g} s: its currents would need {n:.3g} RK4 substeps per "
+            f"period (at most {C_INT_MAX}); expected a larger L_i, or L_i = 0 (the paper's model)")
 
 
 def _build(cls: type, fname: str, section: str, values: dict) -> Any:

@@ -205,12 +205,25 @@ class Mujoco:
     roll_inertia_factor: float = key("number", "a factor > 0", positive)
 
 
+@dataclass(frozen=True)
+class Inductance:
+    """[inductance]: how the paper_inductance plant integrates its armature currents
+    (defaults.toml gives each choice's reason). Used when model = "paper_inductance"."""
+
+    # RK4 is stable on the current's decay for h / tau below 2.78; 2 keeps a margin.
+    step_per_tau: float = key("number", "a fraction > 0 and <= 2 of tau = L_i / r",
+                              lambda v: 0 < v <= 2)
+    min_substeps: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
+    initial_current: str = key("text", "one of quasi_static, zero",
+                               _one_of("quasi_static", "zero"))
+
+
 #: Every section of a scenario file -> its dataclass.
 SECTIONS: dict[str, type] = {"case": Case, "robot": Robot, "rider": Rider,
                              "simulation": Simulation,
                              "initial": Initial, "reference": Reference, "ekf": Ekf,
                              "realism": Realism, "lqr": Lqr, "limits": Limits,
-                             "mujoco": Mujoco}
+                             "mujoco": Mujoco, "inductance": Inductance}
 #: Sections passed through as data (any key, each value by this rule).
 PASSTHROUGH: dict[str, Rule] = {
     "paper": Rule("scalar", "a number, true or false, or " + TEXT)}

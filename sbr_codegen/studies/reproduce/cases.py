@@ -180,10 +180,11 @@ def verdicts(paper: Paper, ours: CaseResult) -> dict[str, Verdict]:
 
 def settings_of(sc: Scenario) -> dict:
     """The settings a report states (the paper leaves them open; on the MuJoCo plant its
-    [mujoco] settings too)."""
-    engine = {} if sc.simulation.model != "mujoco" else {"mujoco": {
+    [mujoco] settings too, on paper_inductance its [inductance] ones)."""
+    section = {"mujoco": "mujoco", "paper_inductance": "inductance"}.get(sc.simulation.model)
+    engine = {} if section is None else {section: {
         k: list(v) if isinstance(v, tuple) else v
-        for k, v in dataclasses.asdict(sc.mujoco).items()}}
+        for k, v in dataclasses.asdict(getattr(sc, section)).items()}}
     robot = {"robot": sc.robot_overrides()} if sc.robot_overrides() else {}
     return {**robot, "simulation": dataclasses.asdict(sc.simulation),
             "initial_state": sc.x0.tolist(),
