@@ -6,6 +6,7 @@ LQR, ELQR, ...), Table 7 measured, report.md, summary.json, the time series and 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import os
 import sys
@@ -13,6 +14,7 @@ import time
 from pathlib import Path
 
 from sbr_codegen import atomic
+from sbr_codegen.cli import progress
 from sbr_codegen.cli.args import (
     MAX_THREADS,
     UsageError,
@@ -24,7 +26,7 @@ from sbr_codegen.cli.args import (
     setting,
 )
 from sbr_codegen.report import animation, files, plots, reproduce_md
-from sbr_codegen.runtime import limits
+from sbr_codegen.runtime import limits, sim
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
 from sbr_codegen.runtime.scenario import Scenario, load_case
@@ -56,30 +58,48 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_series_arguments(p)
 
 
+#: The case figure of this process, redrawn for each case it writes (a forked worker makes
+#: its own on its first case).
+_case_figure = functools.cache(plots.CaseFigure)
+
+
 def write_case(n: int, sc: Scenario, runs: dict[str, Run], res: CaseResult, times: PartTimes, *,
                out: Path, csv: bool, compress: bool) -> None:
     """A case's figures and time series, of ESMC and SMC (in the process that ran it)."""
     runs = {c: runs[c] for c in PAIR}  # the paper's Figs 18-27 and time series
     with times("figures"):
-        files.save_figure(plots.case_figure(runs, f"Case {n}: {sc.title}"),
+        files.save_figure(_case_figure().draw(runs, f"Case {n}: {sc.title}"),
                           out / f"case{n}_states.png")
         if res.paper.ekf_convergence_time is not None:
             files.save_figure(plots.ekf_figure(runs["ESMC"], (sc.rider.M_R, sc.rider.L_r),
                                                f"EKF, case {n} ({sc.title})"),
                               out / f"ekf_case{n}.png")
-        if n == 1:  # the README's animation: SMC falling beside ESMC holding
-            animation.save_case_gif(runs, sc, out / "case1.gif")
     with times("files"):
         files.write_timeseries(runs, out / f"case{n}", with_csv=csv, compress=compress)
 
 
-def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
-    """The Fig 29 sweep's maps and heatmaps (on the thread that ran the sweep)."""
+def write_animation(sc: Scenario, res: CaseResult, times: PartTimes, *, out: Path) -> None:
+    """case1.gif, the README's animation (SMC falling beside ESMC holding), drawn in this
+    process while the workers run the other cases: from the first
+    :data:`~sbr_codegen.report.animation.CASE_GIF_SECONDS` of case 1's ESMC and SMC runs,
+    simulated again here (tens of ms; the same samples as the case's runs, which are
+    deterministic) with the case's fall times: the frames the whole runs give."""
     with times("figures"):
-        files.save_figure(plots.sweep_figure(grid["M_R"], grid["L_r"], grid["maps"]),
-                          out / "sweep.png")
+        short = sc.with_changes(duration=min(animation.CASE_GIF_SECONDS, sc.simulation.duration))
+        runs = {c: dataclasses.replace(sim.simulate(short, c), fell_at=res.metrics[c]["fell_at"])
+                for c in PAIR}
+        animation.save_case_gif(runs, sc, out / "case1.gif")
+
+
+def write_sweep(grid: dict, times: PartTimes, *, out: Path) -> None:
+    """The Fig 29 boundary's maps and figure, and Fig 28 (on the thread that located the
+    boundary, while the cases run)."""
+    with times("figures"):
+        files.save_figure(plots.boundary_figure(grid["M_R"], grid["L_r"], grid["maps"]),
+                          out / "sweep" / "sweep.png")
+        files.save_figure(plots.rider_figure(reproduction.rider_geometry()), out / "fig28.png")
     with times("files"):
-        files.write_sweep(out, grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])
+        files.write_sweep(out / "sweep", grid["M_R"], grid["L_r"], grid["maps"], grid["meta"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -115,20 +135,19 @@ def run(args: argparse.Namespace) -> int:
         fell = ", ".join(f"{c} fell at {res.metrics[c]['fell_at']:.3f} s"
                          for c in sc.simulation.controllers if res.fell(c)) or "all upright"
         i = list(scenarios).index(n) + 1
-        print(f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in its process, "
-              f"{time.perf_counter() - t0:.1f} s so far)", file=sys.stderr, flush=True)
+        progress.say(cases_bar, f"[{i}/{len(scenarios)}] case {n}: {fell} ({seconds:.2f} s in "
+                     f"its process, {time.perf_counter() - t0:.1f} s so far)")
+        cases_bar.update()
+        if n == 1:  # here, while the workers go on with the other cases
+            write_animation(sc, res, times, out=out)
 
-    with atomic.staged_folder(final) as out:
+    with atomic.staged_folder(final) as out, progress.bar(len(scenarios), "case") as cases_bar:
         on_case = functools.partial(write_case, out=out, csv=args.csv, compress=args.compress)
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                                     on_sweep=functools.partial(write_sweep, out=out / "sweep"),
+                                     on_sweep=functools.partial(write_sweep, out=out),
                                      workers=args.jobs, times=times)
-        with times("sweep"):  # Table 7's payload sweeps and saturated runs
-            rep.table7 = table7.measure(scenarios, rep.cases)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
-        with times("figures"):
-            files.save_figure(plots.rider_figure(rep.fig28), out / "fig28.png")
         with times("files"):
             rep.extra = {"elapsed_seconds": time.perf_counter() - t0,
                          "profile_seconds": dict(times.seconds)}  # summed over the processes
