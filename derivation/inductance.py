@@ -26,6 +26,7 @@ import sympy as sp
 from sbr_codegen.derivation import newton as Nw
 from sbr_codegen.derivation import symbols as S
 
+
 def _wheel_speeds() -> tuple[sp.Expr, sp.Expr]:
     """x_WL_dot, x_WR_dot in the state (Eqs 20-22 differentiated)."""
     return tuple(Nw.to_state(w.diff(S.t)) for w in (Nw.WHEEL_L, Nw.WHEEL_R))

@@ -22,29 +22,27 @@ def _matrix(rng, k: int, n: int) -> np.ndarray:
     return a @ a.transpose(0, 2, 1) / k + np.eye(k) + 0.1 * rng.normal(size=(n, k, k))
 
 
-def sample(arg: str, n: int, seed: int, rows: int = 1) -> np.ndarray:
-    """n physically sensible values of one generated function's argument (``rows`` long,
-    where the length depends on the function: a control law's gains)."""
+def sample(arg: str, n: int, seed: int, rows: int) -> np.ndarray:
+    """n physically sensible values of one generated function's argument, ``rows`` long
+    (its length in the function's signature: a model's own state, a law's gains)."""
     rng = np.random.default_rng(seed)
-    pts = physical_points(n, seed)
     if arg in ("x", "y"):
-        return pts["x"]
+        return physical_points(n, seed, nx=rows)["x"]
+    pts = physical_points(n, seed)
     if arg in ("p", "p_hat"):
         return pts["p"]
     if arg in ("u", "d"):
         return pts[arg]
     if arg in ("xa", "xa_pred"):
         return np.c_[pts["x"], pts["p"][:, list(g.ESTIMATED_INDEX)]]
-    if arg in ("P", "P_pred", "Q"):
-        return _matrix(rng, 8, n)
-    if arg == "R_meas":
-        return _matrix(rng, 6, n)
+    if arg in ("P", "P_pred", "Q", "R_meas"):
+        return _matrix(rng, rows, n)
     if arg == "r_meas":  # the variances of a diagonal R
-        return rng.uniform(0.1, 2.0, (n, 6))
+        return rng.uniform(0.1, 2.0, (n, rows))
     if arg == "dt":
         return rng.uniform(1e-4, 1e-2, n)
     if arg == "ref":
-        return rng.uniform(-0.5, 0.5, (n, 6))
+        return rng.uniform(-0.5, 0.5, (n, rows))
     if arg == "gains":
         return rng.uniform(0.5, 50, (n, rows))
     raise KeyError(arg)
@@ -88,7 +86,7 @@ def test_batch_equals_loop_of_single_calls_bit_for_bit(model, name):
 
 
 def test_single_calls_keep_their_shapes_and_types():
-    x, u, p, d = (sample(a, 1, 3)[0] for a in "xupd")
+    x, u, p, d = (sample(a, 1, 3, rows)[0] for a, rows, _ in g.dynamics.args)
     assert g.dynamics(x, u, p, d).shape == (6,)
     assert np.array_equal(g.dynamics(x.reshape(6, 1), list(u), p, tuple(d)),
                           g.dynamics(x, u, p, d))  # column vectors and lists still accepted

@@ -52,5 +52,5 @@ def test_refusals_name_the_function_and_the_argument():
                                         r"got 3$"):
         g.dynamics(X, np.zeros(2), g.NOMINAL)
     with pytest.raises(ValueError, match=r"^unknown model 'newton'; known: lagrangian, "
-                                         r"lagrangian_relative, paper$"):
+                                         r"lagrangian_relative, paper, paper_inductance$"):
         g.model("newton")

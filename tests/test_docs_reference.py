@@ -89,7 +89,7 @@ def test_the_generated_functions_page_agrees_with_manifest_and_headers():
         docs = generated_ref.header_docs((folder / f"{info['prefix']}.h").read_text())
         for full in info["functions"]:
             assert f"### `{full}`" in page
-            sig = manifest["signatures"][full.removeprefix(info["prefix"] + "_")]
+            sig = info["signatures"][full.removeprefix(info["prefix"] + "_")]
             documented = [(kind, name) for kind, _, name, _, _ in docs[full]]
             assert documented == [("arg", a) for a, _, _ in sig["args"]] + \
                 [("res", o) for o, _, _ in sig["outs"]], full

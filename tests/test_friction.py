@@ -37,7 +37,10 @@ def without_friction_shifted(expr: sp.Expr) -> sp.Expr:
 KNOWN_ANSWERS = {"alpha_slope": "tests/test_slope.py (the equilibrium, closed form and closed "
                                 "loop), tests/test_lagrange.py (the cart-pole on an incline); "
                                 "tests/points.py samples it, so every agreement test sees it",
-                 "K_f": "this file (friction is back-EMF damping)"}
+                 "K_f": "this file (friction is back-EMF damping)",
+                 "L_i": "tests/test_inductance.py (the paper's model has no L_i; "
+                        "paper_inductance converges to it as L_i -> 0, linearly); "
+                        "tests/points.py samples it"}
 
 
 def test_every_zero_parameter_has_a_known_answer():

@@ -32,7 +32,7 @@ def _refusal(tmp_path, text, name="bad.toml") -> str:
      "model, settle_band, skip, controllers"),
     (BASE + "[rider_mass]\nx = 1\n",
      "bad.toml: unknown section [rider_mass]; known: case, robot, rider, simulation, initial, "
-     "reference, ekf, realism, lqr, limits, mujoco, paper, gains"),
+     "reference, ekf, realism, lqr, limits, mujoco, inductance, paper, gains"),
     ("simulation = 3\n" + BASE, "bad.toml: [simulation] must be a table"),
     ("gains = 3\n[rider]\nM_R = 100.0\nL_r = 2.0\n",
      "bad.toml: gains = 3 is not allowed; expected a table of controllers ([gains.ESMC], "

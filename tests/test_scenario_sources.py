@@ -56,7 +56,8 @@ def test_an_overlay_changes_its_keys_and_keeps_the_rest(tmp_path):
 def test_an_overlay_may_set_only_the_sections_of_the_defaults(tmp_path):
     overlay = _file(tmp_path, OVERLAY + "[rider]\nM_R = 1.0\n", "over.toml")
     sections = ", ".join(read_defaults())
-    assert sections == "robot, simulation, initial, reference, ekf, realism, lqr, limits, mujoco"
+    assert sections == ("robot, simulation, initial, reference, ekf, realism, lqr, limits, "
+                        "mujoco, inductance")
     assert _refusal(read_defaults, overlay) == (
         f"over.toml: [rider] is not a section of defaults.toml; an overlay may set {sections}")
 

@@ -6,16 +6,18 @@ import sympy as sp
 
 from sbr_codegen.derivation import symbols as S
 
-#: name -> (nominal, unit) as the paper's nomenclature gives them; K_f is 0 in the paper.
+#: name -> (nominal, unit) as the paper's nomenclature gives them; K_f and L_i are 0 in the
+#: paper (L_i by Eq 43's assumption, Table 8).
 PAPER = {"R": (0.2, "m"), "D": (0.48, "m"), "g": (9.8, "m/s^2"), "M_W": (3.0, "kg"),
          "M_V": (30.0, "kg"), "h": (1.03, "m"), "J_v": (1.49, "kg m^2"),
          "K_e": (0.1, "V s/rad"), "K_m": (0.1, "N m/A"), "K_f": (0.0, "N m s/rad"),
-         "r": (1.0, "ohm"), "c_R": (0.55, "1"), "M_R": (80.0, "kg"), "L_r": (1.8, "m")}
+         "r": (1.0, "ohm"), "L_i": (0.0, "H"), "c_R": (0.55, "1"), "M_R": (80.0, "kg"),
+         "L_r": (1.8, "m")}
 #: constants beyond the paper's nomenclature: name -> (nominal, unit); the nominal value is
 #: the paper's situation (alpha_slope: its flat floor), the paper symbol "-".
 BEYOND = {"alpha_slope": (0.0, "rad")}
-#: constants that may be zero: no rider, no friction; and of either sign: a slope
-MAY_BE_ZERO = {"K_f", "M_R", "L_r"}
+#: constants that may be zero: no rider, no friction, no inductance; and of either sign: a slope
+MAY_BE_ZERO = {"K_f", "L_i", "M_R", "L_r"}
 EITHER_SIGN = {"alpha_slope"}
 
 
@@ -45,7 +47,7 @@ def test_lookups():
     with pytest.raises(KeyError) as err:
         S.constant("J_w")
     assert err.value.args[0] == ("unknown constant 'J_w'; known: R, D, g, alpha_slope, M_W, "
-                                 "M_V, h, J_v, K_e, K_m, K_f, r, c_R, M_R, L_r")
+                                 "M_V, h, J_v, K_e, K_m, K_f, r, L_i, c_R, M_R, L_r")
     assert S.names(S.STATE) == ("theta_p", "theta_p_dot", "x_wm", "x_wm_dot", "delta",
                                 "delta_dot")
     assert S.nominal_subs() == {S.constant(n).symbol: v for n, (v, _) in

@@ -19,9 +19,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, required=True, help="output folder (replaced whole)")
     p.add_argument("--precision", choices=export.PRECISIONS, default="double",
                    help="the real type sbr_real (default double)")
-    p.add_argument("--model", choices=export.MODELS, default="paper",
-                   help="the model the controller is designed on (default paper; a plant-only "
-                        "model such as paper_inductance is refused: it has no controller)")
+    p.add_argument("--model", choices=export.CONTROLLER_MODELS, default="paper",
+                   help="the model the controller is designed on (default paper)")
     p.add_argument("--measure", action="store_true",
                    help="compile, run and time the export here and write the numbers into "
                         "its README (the README then depends on this machine)")
@@ -34,10 +33,7 @@ def run(args: argparse.Namespace) -> int:
     except export.ExportError as exc:
         raise UsageError(f"sbr-codegen export: error: {exc}") from None
     settings = controller_settings(load_case(1))
-    try:
-        files = export.render(settings, args.precision, args.model)
-    except export.ExportError as exc:
-        raise UsageError(f"sbr-codegen export: error: {exc}") from None
+    files = export.render(settings, args.precision, args.model)
     if args.measure:
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp) / args.precision

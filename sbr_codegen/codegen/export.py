@@ -229,10 +229,8 @@ def render(settings: ControllerSettings, precision: str = "double", model: str =
         raise ExportError(f"--precision {precision!r} is not allowed; expected one of "
                           f"{', '.join(PRECISIONS)}")
     if model not in CONTROLLER_MODELS:
-        what = "is a plant only: the controllers and the EKF are designed on the paper's " \
-            "model" if model in MODELS else "is not a generated model"
-        raise ExportError(f"--model {model!r} is not allowed ({model} {what}); expected one "
-                          f"of {', '.join(CONTROLLER_MODELS)} (models with a controller)")
+        raise ExportError(f"--model {model!r} is not allowed; expected one of "
+                          f"{', '.join(CONTROLLER_MODELS)} (models with a controller)")
     src, prec = MODELS[model], cprint.PRECISIONS[precision]
     funcs = controller_functions(model)
     head = header_lines(src, settings, precision)

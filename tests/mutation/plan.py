@@ -78,6 +78,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "derivation/lagrange.py": ("tests/test_lagrange.py", "tests/test_friction.py"),
     "derivation/observability.py": ("tests/test_observability.py",),
     "derivation/slope.py": ("tests/test_slope.py",),
+    "derivation/inductance.py": ("tests/test_inductance.py",),
     # slow: every mutant reruns the whole audit, a calibration or an export build
     "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
     "derivation/variants.py": ("tests/test_audit.py",),

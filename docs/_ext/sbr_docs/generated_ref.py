@@ -98,7 +98,7 @@ def render(folder: Path | None = None) -> str:
                 "Derived from " + ", ".join(f"`{s}`" for s in info["sources"]) + ".", ""]
         for full in info["functions"]:
             short = full.removeprefix(prefix + "_")
-            sig = manifest["signatures"][short]
+            sig = info["signatures"][short]
             args = ", ".join(a for a, _, _ in sig["args"])
             outs = ", ".join(o for o, _, _ in sig["outs"])
             outs = f"({outs})" if len(sig["outs"]) > 1 else outs

@@ -210,9 +210,11 @@ class Inductance:
     """[inductance]: how the paper_inductance plant integrates its armature currents
     (defaults.toml gives each choice's reason). Used when model = "paper_inductance"."""
 
-    # RK4 is stable on the current's decay for h / tau below 2.78; 2 keeps a margin.
-    step_per_tau: float = key("number", "a fraction > 0 and <= 2 of tau = L_i / r",
-                              lambda v: 0 < v <= 2)
+    # The substep as a fraction of tau = L_i / r. RK4 is stable on the current's decay
+    # for h / tau below 2.78 (2 keeps a margin); below 1e-3 the substeps grow a
+    # thousandfold past any accuracy a double shows.
+    step_per_tau: float = key("number", "a fraction of tau = L_i / r from 0.001 to 2",
+                              lambda v: 0.001 <= v <= 2)
     min_substeps: int = key("integer", f"an integer >= 1 (at most {C_INT_MAX})", c_int)
     initial_current: str = key("text", "one of quasi_static, zero",
                                _one_of("quasi_static", "zero"))
