@@ -40,6 +40,7 @@ COMMANDS: dict[str, str] = {
     "export": "the ESMC controller step as a C99 package for a microcontroller",
     "calibrate": "fit the settings the paper leaves open to the numbers it reports",
     "crosscheck": "the MuJoCo twin beside the generated models: do the conclusions hold?",
+    "inductance": "the largest motor inductance at which each controller still holds",
 }
 
 
@@ -83,8 +84,7 @@ def _log(exc: BaseException) -> str:
 
 
 class Terminated(BaseException):
-    """SIGTERM arrived (a job scheduler, ``timeout``, ``kill``): unwinds like Ctrl-C, so
-    every staged output folder is removed and every worker process stopped."""
+    """SIGTERM (``timeout``, ``kill``): unwinds like Ctrl-C (staged folders, workers go)."""
 
 
 def _terminated(signum: int, frame) -> None:
