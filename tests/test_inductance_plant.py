@@ -127,3 +127,20 @@ def test_a_physical_inductance_runs_from_the_command_line(tmp_path, capsys):
 def test_with_robot_refuses_a_negative_inductance():
     with pytest.raises(ScenarioError, match=r"robot\.L_i"):
         load_case(1).with_robot(L_i=-1.0)
+
+
+def test_the_default_substeps_pass_the_convergence_study_and_coarser_ones_err_more():
+    """bench/inductance.py on 2 s of case 4 (ESMC, LQR; tau = Ts and 10 Ts): the defaults
+    are within the substep tolerance of the reference runs, and the coarsest pair of the
+    grid is further from them (the study measures discretisation, not noise)."""
+    from sbr_codegen.bench import inductance as study
+
+    sc = load_case(4).with_changes(duration=2.0)
+    d = sc.inductance
+    res = study.convergence_study([sc], ("ESMC", "LQR"), tau_over_ts=(1.0, 10.0),
+                                  steps_per_tau=(0.5, d.step_per_tau),
+                                  min_substeps=(1, d.min_substeps), n_threads=2)
+    default = res["worst"][f"{d.step_per_tau:g}/{d.min_substeps}"]
+    coarse = res["worst"]["0.5/1"]
+    assert default["within_tolerance"]
+    assert coarse["theta_p_error_max"] > 10 * default["theta_p_error_max"] > 0

@@ -94,23 +94,23 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
     x = sc.x0
     xa = sim.initial_estimate(x)
     P = sc.ekf.P0.copy()
-    xs, us, surfaces, est = [x.copy()], [], [], [xa[6:].copy()]
+    xs, us, surfaces, est = [x.copy()], [], [], [xa[g.XA_ESTIMATED].copy()]
     fell_at = None
     for k in range(n):
         y = x + (noise[k] if noise is not None else 0.0)
         xa_u, P_u, _ = update(xa, P, y)
         p_hat = p_ctrl.copy()
         if ctrl.estimated:
-            p_hat[i_mr], p_hat[i_lr] = xa_u[6], xa_u[7]
+            p_hat[i_mr], p_hat[i_lr] = xa_u[g.XA_ESTIMATED]
         if table is not None:
             gains = lqr.interpolated(table, p_hat[i_mr], p_hat[i_lr])
         v = law(y, ref[k], p_hat, gains)
         if sc.realism.saturation:
-            vl, vr = (min(max(vi, -v_max), v_max) for vi in v[4:6])
+            vl, vr = (min(max(vi, -v_max), v_max) for vi in v[-2:])  # v_l, v_r: the last two
             u = np.array([vl + vr, vl - vr])
         else:
             u = np.array(v[:2])
-        d = dist[k] if dist is not None else np.zeros(3)
+        d = dist[k] if dist is not None else np.zeros(g.ND)
         xn = plant_step(x, u, d)
         xa_p, P_p = xa_u, P_u
         for s in range(m):  # Q once per Ts, at the last substep
@@ -123,7 +123,7 @@ def run(sc: Scenario, controller: str, p_plant: np.ndarray | None = None,
         xs.append(x.copy())
         us.append(u)
         surfaces.append(v[2:4])
-        est.append(xa[6:].copy())
+        est.append(xa[g.XA_ESTIMATED].copy())
     done = len(us)
     return sim.Run(controller, np.arange(done + 1) * Ts, np.array(xs),
                    np.array(us).reshape(-1, 2), np.array(surfaces).reshape(-1, 2),

@@ -32,12 +32,13 @@ def python_us_per_call(reps: int, calls: int = 2000) -> dict[str, float]:
     """µs per call of each generated function through ``sbr_codegen.runtime.compiled``."""
     from sbr_codegen.runtime import compiled as g
 
-    x, u, d, p = np.full(6, 0.01), np.array([1.0, 0.2]), np.zeros(3), g.NOMINAL
-    xa, P = np.r_[x, g.NOMINAL[list(g.ESTIMATED_INDEX)]], np.eye(8) * 1e-2
+    x, u, d, p = np.full(g.NX, 0.01), np.array([1.0, 0.2]), np.zeros(g.ND), g.NOMINAL
+    xa, P = np.r_[x, g.NOMINAL[list(g.ESTIMATED_INDEX)]], np.eye(g.NXA) * 1e-2
     args = {"dynamics": (x, u, p, d), "dynamics_jacobians": (x, u, p, d),
-            "rk4_step": (x, u, p, d, 1e-3), "smc": (x, np.zeros(6), p, np.array([2, 1, 1, 1.])),
-            "ekf_predict": (xa, P, u, p, np.eye(8) * 1e-8, 1e-3),
-            "ekf_update": (xa, P, x, np.eye(6) * 1e-6)}
+            "rk4_step": (x, u, p, d, 1e-3),
+            "smc": (x, np.zeros(g.NREF), p, np.array([2, 1, 1, 1.])),
+            "ekf_predict": (xa, P, u, p, np.eye(g.NXA) * 1e-8, 1e-3),
+            "ekf_update": (xa, P, x, np.eye(g.NX) * 1e-6)}
     out = {}
     for name, a in args.items():
         f = getattr(g, name)

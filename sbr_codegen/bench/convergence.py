@@ -23,7 +23,7 @@ import numpy as np
 
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, case_numbers, load_case
 
 COUNTS = (1, 2, 4, 8)
 REFERENCE_SUBSTEPS = 64
@@ -65,7 +65,7 @@ def convergence_study(scenarios: list[Scenario] | None = None, counts=COUNTS,
     The runs go through the compiled rollout on ``n_threads`` threads (default: every
     core; ctypes releases the GIL during the rollout).
     """
-    scenarios = scenarios or [load_case(n) for n in range(1, 8)]
+    scenarios = scenarios or [load_case(n) for n in case_numbers()]
     groups = [(setting, i, c) for setting in SETTINGS for i in range(len(scenarios))
               for c in scenarios[i].simulation.controllers]
 

@@ -41,8 +41,8 @@ def per_call(fn, windows: int, calls: int = 200) -> float:
 
 def _points(n: int, seed: int = 0) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
-    return {"x": rng.uniform(-0.3, 0.3, (n, 6)), "u": rng.uniform(-5, 5, (n, 2)),
-            "p": g.params(M_R=200.0, L_r=3.0), "d": np.zeros(3)}
+    return {"x": rng.uniform(-0.3, 0.3, (n, g.NX)), "u": rng.uniform(-5, 5, (n, g.NU)),
+            "p": g.params(M_R=200.0, L_r=3.0), "d": np.zeros(g.ND)}
 
 
 def _bare_call(name: str):

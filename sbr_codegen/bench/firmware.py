@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sbr_codegen.runtime.build import ensure_built, find_compiler, generated_dir
+from sbr_codegen.runtime.manifest import ESTIMATED_NAMES, NU, NX
 from sbr_codegen.runtime.scenario import Scenario, defaults_path, load_case
 from sbr_codegen.runtime.signals import reference_signal
 from sbr_codegen.timing import machine
@@ -101,9 +102,9 @@ class LoopRun:
     """A closed loop of the harness; arrays end where the run stopped."""
 
     state_bytes: int      # sbr_esmc_state_size()
-    x: np.ndarray         # (done + 1, 6)
-    u: np.ndarray         # (done, 2)
-    estimate: np.ndarray  # (done + 1, 2)
+    x: np.ndarray         # (done + 1, NX)
+    u: np.ndarray         # (done, NU)
+    estimate: np.ndarray  # (done + 1, number of estimates)
     ns_per_step: float | None      # None when not timed
     ns_per_step_ftz: float | None  # subnormals flushed to zero (x86 only)
     ftz_same_u: bool | None        # flushing changed no voltage of the run
@@ -122,12 +123,13 @@ def run_loop(exe: Path, sc: Scenario, timing_reps: int = 0) -> LoopRun:
         raise RuntimeError(f"{exe.name} exited with {proc.returncode}:\n"
                            f"{proc.stderr.decode(errors='replace')}")
     out = proc.stdout
-    size, done = (int(v) for v in np.frombuffer(out[:8], np.int32))
-    vals = np.frombuffer(out[8:-4], np.float64)
-    sizes = np.cumsum([(done + 1) * 6, done * 2, (done + 1) * 2])
+    i32, n_est = np.dtype(np.int32).itemsize, len(ESTIMATED_NAMES)
+    size, done = (int(v) for v in np.frombuffer(out, np.int32, count=2))  # two int32 first
+    vals = np.frombuffer(out[2 * i32:-i32], np.float64)  # one int32 last
+    sizes = np.cumsum([(done + 1) * NX, done * NU, (done + 1) * n_est])
     x, u, est, (ns, ns_ftz) = np.split(vals, sizes)
-    same = int(np.frombuffer(out[-4:], np.int32)[0])
-    return LoopRun(size, x.reshape(-1, 6), u.reshape(-1, 2), est.reshape(-1, 2),
+    same = int(np.frombuffer(out[-i32:], np.int32)[0])
+    return LoopRun(size, x.reshape(-1, NX), u.reshape(-1, NU), est.reshape(-1, n_est),
                    None if ns < 0 else float(ns), None if ns_ftz < 0 else float(ns_ftz),
                    None if same < 0 else bool(same), proc.stderr.decode(errors="replace"))
 

@@ -8,8 +8,8 @@ pair (step_per_tau, min_substeps) of the grid is compared with the same run at
 :data:`REFERENCE` by the errors and the tolerance of :mod:`sbr_codegen.bench.convergence`
 (theta_P within 1e-9 rad all along the run, the estimates within 1e-9 of the nominal
 rider at its end, the same fall). ``defaults.toml`` uses the pair within tolerance on
-every run with the fewest substeps summed over the inductances
-(``tests/test_inductance_convergence.py`` checks it; ``bench`` prints the table).
+every run with the fewest substeps summed over the inductances (its comment gives the
+measurement; ``tests/test_inductance_plant.py`` runs a small grid of it).
 
 Nothing is written here; the result is plain data (strict JSON).
 """

@@ -25,7 +25,7 @@ from sbr_codegen.bench.convergence import convergence_study
 from sbr_codegen.bench.mujoco import mujoco_figures
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
-from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.runtime.scenario import case_numbers, load_case
 from sbr_codegen.timing import best_of, machine
 
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
@@ -86,7 +86,7 @@ def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -
     res["substeps"] = {k: getattr(sc.simulation, k) for k in ("substeps", "ekf_substeps")}
     res["speedup_vs_baseline"] = t_base / t_roll
     res["speedup_vs_per_step_calls"] = t_step / t_roll
-    cases = [load_case(n) for n in range(1, 8)]
+    cases = [load_case(n) for n in case_numbers()]
     if quick:
         cases = [c.with_changes(duration=5.0) for c in cases]
     res["reproduce_seconds"] = best_of(

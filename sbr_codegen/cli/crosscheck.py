@@ -19,6 +19,7 @@ from sbr_codegen.cli.args import MAX_THREADS, UsageError, case_list, integer_in,
 from sbr_codegen.report import files
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.plants import engine_missing
+from sbr_codegen.runtime.scenario import case_numbers
 
 PROG = "sbr-codegen crosscheck"
 
@@ -28,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--duration", type=setting("simulation", "duration"),
                    help="every run's duration [s] (default the cases': 60)")
-    p.add_argument("--cases", type=case_list, default=list(range(1, 8)),
+    p.add_argument("--cases", type=case_list, default=list(case_numbers()),
                    help="cases to run, e.g. 1-7 or 1,5 (the firmware loop runs case 1)")
     p.add_argument("--threads", type=integer_in(1, MAX_THREADS, "a number of C threads"),
                    default=min(os.cpu_count() or 1, MAX_THREADS), help="C threads")

@@ -28,7 +28,7 @@ from sbr_codegen.report import files, reproduce_files, reproduce_md
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
-from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.runtime.scenario import case_numbers, load_case
 from sbr_codegen.studies.claims import PAIR
 from sbr_codegen.studies.reproduce import reproduction, table7
 from sbr_codegen.studies.reproduce.cases import CaseResult
@@ -39,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     p.add_argument("--duration", type=setting("simulation", "duration"),
                    help="override every case's duration [s]")
-    p.add_argument("--cases", type=case_list, default=list(range(1, 8)),
+    p.add_argument("--cases", type=case_list, default=list(case_numbers()),
                    help="cases to run, e.g. 1-7 or 1,4,7")
     p.add_argument("--controllers", type=controller_list,
                    help=f"controllers to run (default every one with gains: {','.join(REGISTRY)}"

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from matplotlib.figure import Figure
 
-from sbr_codegen.runtime.manifest import INPUT_NAMES, STATE_NAMES
+from sbr_codegen.runtime.manifest import INPUT_NAMES, NX, STATE_NAMES
 from sbr_codegen.studies import crosscheck as C
 
 FIGURES = ("open_loop.png", "firmware.png")
@@ -109,7 +109,7 @@ def _matrix_rows(lin: C.Linearisation) -> list[str]:
         if i % 2 == 0:
             continue  # the kinematic rows are identities in every model
         for j, name in enumerate([*STATE_NAMES, *INPUT_NAMES]):
-            vals = [lin.A[m][i, j] if j < 6 else lin.B[m][i, j - 6] for m in C.MODELS]
+            vals = [lin.A[m][i, j] if j < NX else lin.B[m][i, j - NX] for m in C.MODELS]
             if any(abs(v) > 1e-9 for v in vals):
                 rows.append(f"| d({s})/d({name}) | " + " | ".join(_f(v) for v in vals) + " |")
     return rows

@@ -32,16 +32,24 @@ from sbr_codegen.runtime.manifest import (
     GAIN_NAMES,
     INPUT_NAMES,
     MANIFEST,
+    ND,
     NOMINAL,
+    NP,
+    NREF,
+    NU,
+    NX,
+    NXA,
     PARAM_NAMES,
     REFERENCE_NAMES,
     SIGNATURES,
     STATE_NAMES,
+    XA_ESTIMATED,
     params,
 )
 
 __all__ = ["STATE_NAMES", "INPUT_NAMES", "DISTURBANCE_NAMES", "PARAM_NAMES", "REFERENCE_NAMES",
-           "GAIN_NAMES", "ESTIMATED_INDEX", "NOMINAL", "SIGNATURES", "params", "model",
+           "GAIN_NAMES", "ESTIMATED_INDEX", "NOMINAL", "SIGNATURES", "NX", "NU", "ND", "NP",
+           "NREF", "NXA", "XA_ESTIMATED", "params", "model",
            "runtime_library", "CompilerNotFound", "dynamics", "dynamics_jacobians", "rk4_step",
            "smc", "ekf_predict", "ekf_update", "ekf_update_diagonal", "geometry"]
 

@@ -32,6 +32,13 @@ NOMINAL: np.ndarray = np.array(MANIFEST["nominal"], dtype=float)
 NOMINAL.setflags(write=False)
 #: Where the EKF's estimated parameters (M_R, L_r) sit in p.
 ESTIMATED_INDEX: tuple[int, ...] = tuple(PARAM_NAMES.index(n) for n in ESTIMATED_NAMES)
+#: The paper's model's dimensions (those of the controllers and the EKF): states, inputs,
+#: disturbances, parameters, reference; the EKF's state x + (M_R, L_r), whose estimates
+#: sit at XA_ESTIMATED (a variant's own state size is ``compiled.model(name).nx``).
+NX, NU, ND, NP, NREF = (len(v) for v in (STATE_NAMES, INPUT_NAMES, DISTURBANCE_NAMES,
+                                         PARAM_NAMES, REFERENCE_NAMES))
+NXA = NX + len(ESTIMATED_NAMES)
+XA_ESTIMATED = slice(NX, NXA)
 
 
 def params(**overrides: float) -> np.ndarray:

@@ -18,7 +18,11 @@ import math
 
 import numpy as np
 
-THETA_P, THETA_P_DOT, X_WM, X_WM_DOT, DELTA, DELTA_DOT = range(6)
+from sbr_codegen.runtime.manifest import NX, STATE_NAMES
+
+#: The columns of the states the metrics read, by their names in the manifest.
+THETA_P, THETA_P_DOT, X_WM, X_WM_DOT, DELTA, DELTA_DOT = (STATE_NAMES.index(n) for n in (
+    "theta_p", "theta_p_dot", "x_wm", "x_wm_dot", "delta", "delta_dot"))
 
 
 NO_SAMPLE = "no completed period (the run fell during its first)"
@@ -136,7 +140,7 @@ def run_metrics(
         The metrics above and ``"null_reasons"`` (:func:`with_reasons`).
     """
     t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float).reshape(-1, 6)
+    x = np.asarray(x, dtype=float).reshape(-1, NX)
     v = np.asarray(v_theta, dtype=float)
     fell = fell_at is not None
     values = {"fell": fell, "fell_at": None if fell_at is None else float(fell_at)}

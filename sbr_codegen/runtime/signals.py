@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sbr_codegen.runtime.manifest import NREF, NX, REFERENCE_NAMES
 from sbr_codegen.runtime.scenario import Scenario
 
 
@@ -29,10 +30,11 @@ def reference_signal(sc: Scenario, n: int) -> np.ndarray:
     """
     t = np.arange(n) * sc.simulation.Ts
     a, w = sc.reference.delta_amplitude, 2 * np.pi * sc.reference.delta_frequency
-    ref = np.zeros((n, 6))
-    ref[:, 0] = sc.reference.theta_pd
-    ref[:, 3], ref[:, 4], ref[:, 5] = a * np.sin(w * t), a * w * np.cos(w * t), \
-        -a * w**2 * np.sin(w * t)
+    ref = np.zeros((n, NREF))
+    col = {name: k for k, name in enumerate(REFERENCE_NAMES)}
+    ref[:, col["theta_d"]] = sc.reference.theta_pd
+    ref[:, col["delta_d"]], ref[:, col["delta_d_dot"]], ref[:, col["delta_d_ddot"]] = \
+        a * np.sin(w * t), a * w * np.cos(w * t), -a * w**2 * np.sin(w * t)
     return ref
 
 
@@ -81,7 +83,7 @@ def noise_signal(sc: Scenario, n: int) -> np.ndarray | None:
     if not std.any():
         return None
     with np.errstate(over="ignore"):  # an absurd std gives an infinite measurement: a fall
-        return np.random.default_rng(sc.realism.seed).normal(0.0, 1.0, (n + 1, 6)) * std
+        return np.random.default_rng(sc.realism.seed).normal(0.0, 1.0, (n + 1, NX)) * std
 
 
 __all__ = ["disturbance_signal", "noise_signal", "reference_signal"]

@@ -276,8 +276,8 @@ def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -
     limits.check(limits.runs(sc, 1, kept=1), sc.limits, sc.source, HINT, "summarize()")
     pr = prepare(sc, controller, p_plant=p_plant)
     n = sc.n_steps
-    x, u = np.empty((n + 1, 6)), np.empty((n, 2))
-    est, S = np.empty((n + 1, 2)), np.empty((n, 2))
+    x, u = np.empty((n + 1, g.NX)), np.empty((n, g.NU))
+    est, S = np.empty((n + 1, len(g.ESTIMATED_INDEX))), np.empty((n, len(g.ESTIMATED_INDEX)))
     done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
                               _ptr(x), _ptr(u), _ptr(est), _ptr(S), None)
     t = np.arange(done + 1) * sc.simulation.Ts

@@ -28,7 +28,7 @@ from sbr_codegen.derivation import symbols as S
 from sbr_codegen.derivation import variants as V
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, sim
-from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, case_numbers, load_case
 from sbr_codegen.studies.claims import PAIR, paper_of
 from sbr_codegen.studies.reproduce.cases import LOWER_CASE, UPPER_CASE
 
@@ -37,7 +37,7 @@ SECTIONS = ("linearization", "poles", "large_angle", "passivity", "closed_loop",
 MODELS = ("paper", "lagrangian")
 ALL_MODELS = ("paper", "lagrangian", "lagrangian_relative")
 I_MR, I_LR, I_JV, I_MV = (g.PARAM_NAMES.index(n) for n in ("M_R", "L_r", "J_v", "M_V"))
-Z6, Z2, Z3 = np.zeros(6), np.zeros(2), np.zeros(3)
+ZX, ZU, ZD = np.zeros(g.NX), np.zeros(g.NU), np.zeros(g.ND)
 EQUAL_RTOL = 1e-12
 PITCH_ANGLES = (0.2, 0.5, 1.0)  # rad
 YAW_ANGLES = (0.2, 0.5, 1.0)  # rad
@@ -58,7 +58,7 @@ def rider_params(M_R: float, L_r: float) -> np.ndarray:
 
 def linearize(model: str, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A = df/dx, B = df/du at the upright (x = 0, u = 0, d = 0), generated Jacobians."""
-    A, B, _ = g.model(model).dynamics_jacobians(Z6, Z2, p, Z3)
+    A, B, _ = g.model(model).dynamics_jacobians(ZX, ZU, p, ZD)
     return A, B
 
 
@@ -168,7 +168,7 @@ def paper_variant(sin2_factor: bool = True, back_emf: str = "absolute") -> Calla
     :func:`sbr_codegen.derivation.variants.pitch_travel`."""
     sol = V.pitch_travel(sin2_factor, back_emf)
     fn = sp.lambdify([S.STATE, S.INPUT, S.PARAMS, S.DISTURBANCE], list(sol), "math")
-    return lambda x, u, p, dist=Z3: np.array(fn(list(x), list(u), list(p), list(dist)))
+    return lambda x, u, p, dist=ZD: np.array(fn(list(x), list(u), list(p), list(dist)))
 
 
 #: Attribution keys -> what each removes (the change of the paper's value when removed).
@@ -185,12 +185,12 @@ YAW_Q = ("delta_ddot(u=0)", "delta_ddot(u=1V)", "ddelta_ddot/dv_delta")
 
 def _pitch_values(f: Callable, x: np.ndarray, p: np.ndarray) -> dict[str, float]:
     """PITCH_Q of a (theta_ddot, x_ddot) function (linear in u, so the gain is exact)."""
-    a0, a1 = f(x, Z2, p), f(x, UNIT, p)
+    a0, a1 = f(x, ZU, p), f(x, UNIT, p)
     return dict(zip(PITCH_Q, map(float, (a0[0], a1[0], a0[1], a1[1], *(a1 - a0))), strict=True))
 
 
 def _generated_pitch(model: str) -> Callable:
-    return lambda x, u, p: g.model(model).dynamics(x, u, p, Z3)[[1, 3]]
+    return lambda x, u, p: g.model(model).dynamics(x, u, p, ZD)[[1, 3]]
 
 
 def pitch_point(theta: float, p: np.ndarray) -> dict:
@@ -223,7 +223,7 @@ def pitch_point(theta: float, p: np.ndarray) -> dict:
 
 def _yaw_values(model: str, x: np.ndarray, p: np.ndarray) -> dict[str, float]:
     f = g.model(model).dynamics
-    a0, a1 = f(x, Z2, p, Z3)[5], f(x, UNIT, p, Z3)[5]
+    a0, a1 = f(x, ZU, p, ZD)[5], f(x, UNIT, p, ZD)[5]
     return dict(zip(YAW_Q, (float(a0), float(a1), float(a1 - a0)), strict=True))
 
 
@@ -277,7 +277,7 @@ def power_terms(model: str, X: np.ndarray, P: np.ndarray, energy: str | None = N
     """(n, 6) terms dE/dx_i * x_dot_i with u = d = 0, x_dot from the generated dynamics
     of ``model``, E that of ``energy`` (default: the model's own)."""
     f = g.model(model).dynamics
-    xdot = np.array([f(x, Z2, p, Z3) for x, p in zip(X, P, strict=True)])
+    xdot = np.array([f(x, ZU, p, ZD) for x, p in zip(X, P, strict=True)])
     return _energy_gradient(energy or model)(X, P) * xdot
 
 
@@ -346,7 +346,7 @@ def closed_loop(duration: float) -> dict:
     limits.check(closed_loop_work(sc), sc.limits, "the audit's closed loops",
                  "use a shorter duration")
     cases, changed = {}, []
-    for n in range(1, 8):
+    for n in case_numbers():
         sc = load_case(n).with_changes(duration=duration)
         row: dict = {"title": sc.title, "M_R": sc.rider.M_R, "L_r": sc.rider.L_r,
                      "paper_claim_stable": {c: getattr(paper_of(sc), f"{c.lower()}_stable")

@@ -24,13 +24,13 @@ import numpy as np
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import limits, metrics, sim
 from sbr_codegen.runtime.plants import mujoco as mj
-from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, case_numbers, load_case
 from sbr_codegen.studies.claims import PAIR, paper_of
 
 GENERATED = ("paper", "lagrangian", "lagrangian_relative")
 MODELS = (*GENERATED, "mujoco")
 RIDERS = ((0.0, 0.0), (80.0, 1.8), (200.0, 3.0))  # kg, m: lower limit, nominal, upper limit
-CASES = tuple(range(1, 8))
+CASES = case_numbers()
 EVERY = ("ESMC", "SMC", "LQR", "ELQR")
 STEP_VOLTS, STEP_SECONDS = 1.0, 0.5  # the open-loop voltage step and its length
 #: An estimate "finds the rider" within this fraction of the larger of the true and the
@@ -40,7 +40,7 @@ ESTIMATE_BAND = 0.05
 #: run falling early leaves no thread idle for long.
 RUNS_PER_BATCH = 4
 Progress = Callable[[int], None]  # told the number of runs a finished batch made
-Z6, Z2, Z3 = np.zeros(6), np.zeros(2), np.zeros(3)
+ZX, ZU, ZD = np.zeros(g.NX), np.zeros(g.NU), np.zeros(g.ND)
 I_MR, I_LR = g.ESTIMATED_INDEX
 
 
@@ -130,7 +130,7 @@ def linearisations(sc: Scenario) -> list[Linearisation]:
         p = g.params(M_R=M_R, L_r=L_r)
         A, B = {}, {}
         for m in GENERATED:
-            A[m], B[m], _ = g.model(m).dynamics_jacobians(Z6, Z2, p, Z3)
+            A[m], B[m], _ = g.model(m).dynamics_jacobians(ZX, ZU, p, ZD)
         A["mujoco"], B["mujoco"] = mj.linearize(sc, p)
         poles = {m: float(np.linalg.eigvals(a).real.max()) for m, a in A.items()}
         out.append(Linearisation(M_R, L_r, poles, A, B))
@@ -149,16 +149,16 @@ def responses(sc: Scenario, p: np.ndarray | None = None) -> list[Response]:
         u[k] = STEP_VOLTS
         xs = {}
         for m in GENERATED:
-            rk4, x, h = g.model(m).rk4_step, [Z6], Ts / sc.simulation.substeps
+            rk4, x, h = g.model(m).rk4_step, [ZX], Ts / sc.simulation.substeps
             for _ in range(n):
                 step = x[-1]
                 for _ in range(sc.simulation.substeps):
-                    step = rk4(step, u, p, Z3, h)
+                    step = rk4(step, u, p, ZD, h)
                 x.append(step)
             xs[m] = np.array(x)
         run = mj.plant(sc, p)
-        x = [run.reset(Z6)]
-        x += [run.step(u, Z3, Ts)[0] for _ in range(n)]
+        x = [run.reset(ZX)]
+        x += [run.step(u, ZD, Ts)[0] for _ in range(n)]
         xs["mujoco"] = np.array(x)
         out.append(Response(name, STEP_VOLTS, np.arange(n + 1) * Ts, xs))
     return out

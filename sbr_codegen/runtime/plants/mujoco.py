@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from sbr_codegen.runtime import build
+from sbr_codegen.runtime.manifest import NU, NX
 from sbr_codegen.runtime.plants import mjcf
 from sbr_codegen.runtime.plants.generated import PlantC
 
@@ -217,7 +218,7 @@ class MujocoPlant:
             The six states as measured there (FloatingPointError if MuJoCo cannot start
             from it).
         """
-        x0, x = np.ascontiguousarray(x0, float), np.empty(6)
+        x0, x = np.ascontiguousarray(x0, float), np.empty(NX)
         if self.model._lib.sbr_mj_reset(self.ctx, _ptr(x0), _ptr(x)):
             raise FloatingPointError("MuJoCo could not start from this state")
         return x
@@ -237,7 +238,7 @@ class MujocoPlant:
         numpy.ndarray, shape (6,)
             dx/dt.
         """
-        x, u, out = np.ascontiguousarray(x, float), np.ascontiguousarray(u, float), np.empty(6)
+        x, u, out = np.ascontiguousarray(x, float), np.ascontiguousarray(u, float), np.empty(NX)
         self.model._lib.sbr_mj_derivative(self.ctx, _ptr(x), _ptr(u), _ptr(out))
         return out
 
@@ -269,7 +270,7 @@ class MujocoPlant:
             The measured states after it, and whether MuJoCo's state went bad.
         """
         u, d = np.ascontiguousarray(u, float), np.ascontiguousarray(d, float)
-        x = np.empty(6)
+        x = np.empty(NX)
         bad = self.model._lib.sbr_mj_step(self.ctx, None, _ptr(u), _ptr(d), Ts, _ptr(x))
         return x, bool(bad)
 
@@ -281,7 +282,7 @@ class MujocoPlant:
         numpy.ndarray, shape (6,)
             x.
         """
-        x = np.empty(6)
+        x = np.empty(NX)
         self.model._lib.sbr_mj_measure(self.ctx, _ptr(x))
         return x
 
@@ -383,16 +384,16 @@ def linearize(sc: Any, p: np.ndarray, x0: np.ndarray | None = None,
     B : numpy.ndarray, shape (6, 2)
         df/du.
     """
-    x0 = np.zeros(6) if x0 is None else np.asarray(x0, float)
-    u0 = np.zeros(2) if u0 is None else np.asarray(u0, float)
+    x0 = np.zeros(NX) if x0 is None else np.asarray(x0, float)
+    u0 = np.zeros(NU) if u0 is None else np.asarray(u0, float)
     run = plant(sc, p)
-    A, B = np.empty((6, 6)), np.empty((6, 2))
-    for i in range(6):
-        e = np.zeros(6)
+    A, B = np.empty((NX, NX)), np.empty((NX, NU))
+    for i in range(NX):
+        e = np.zeros(NX)
         e[i] = FD_STATE_STEP
         A[:, i] = (run.derivative(x0 + e, u0) - run.derivative(x0 - e, u0)) / (2 * e[i])
-    for j in range(2):
-        e = np.zeros(2)
+    for j in range(NU):
+        e = np.zeros(NU)
         e[j] = FD_INPUT_STEP
         B[:, j] = (run.derivative(x0, u0 + e) - run.derivative(x0, u0 - e)) / (2 * e[j])
     return A, B

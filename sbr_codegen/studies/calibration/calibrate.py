@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sbr_codegen.runtime.scenario import Scenario, load_case
+from sbr_codegen.runtime.scenario import Scenario, case_numbers, load_case
 from sbr_codegen.studies.calibration import flat as F
 from sbr_codegen.studies.calibration.evaluate import (
     BudgetSpent,
@@ -46,7 +46,7 @@ from sbr_codegen.studies.calibration.evaluate import (
 from sbr_codegen.studies.calibration.open_settings import SETTINGS, setting_values
 from sbr_codegen.studies.claims.catalog import Measure, claims_of
 
-CASES = tuple(range(1, 8))
+CASES = case_numbers()
 NOISE = 1e-6  # |d residual / dz| below this is rounding, not a dependence
 BUDGET = 3000  # the search's evaluations at most (the analysis after it adds a few)
 #: Search order: the sampling time first (it sets what every later run costs), the
@@ -57,7 +57,7 @@ GROUP_ORDER = ("sampling", "ekf", "initial", "band", "yaw")
 
 #: the default fit: the rows that depend on settings the paper leaves open (issue 16)
 DEFAULT_FIT = (
-    *(f"{n}.max_delta_difference" for n in range(2, 8)),
+    *(f"{n}.max_delta_difference" for n in CASES[1:]),
     "6.v_theta_difference_at_0_01s", "6.esmc_oscillation_end", "6.smc_oscillation_end",
     "1.ekf_M_R_fraction_at_0_5s", "1.ekf_L_r_fraction_at_0_5s", "1.ekf_convergence_time",
     "1.ekf_L_r_overshoot_pct", "5.ekf_convergence_time",

@@ -68,12 +68,12 @@ def linear_growth(sc: Scenario, ctrl: str, Ts: float, eps: float = 1e-7) -> dict
     h = Ts / n_sub
 
     def step(x: np.ndarray) -> np.ndarray:
-        u = np.array(g.smc(x, np.zeros(6), p_ctrl, sc.gains[ctrl])[:2])
+        u = np.array(g.smc(x, np.zeros(g.NREF), p_ctrl, sc.gains[ctrl])[:g.NU])
         for _ in range(n_sub):
-            x = plant.rk4_step(x, u, p_true, np.zeros(3), h)
+            x = plant.rk4_step(x, u, p_true, np.zeros(g.ND), h)
         return x
 
-    J = np.stack([(step(eps * e) - step(-eps * e)) / (2 * eps) for e in np.eye(6)], axis=1)
+    J = np.stack([(step(eps * e) - step(-eps * e)) / (2 * eps) for e in np.eye(g.NX)], axis=1)
     lam = np.linalg.eigvals(J)
     k = int(np.argmax(np.abs(lam)))
     return {"Ts": Ts, "abs_lambda": float(abs(lam[k])),

@@ -13,7 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sbr_codegen.runtime.manifest import NX, NXA
 from sbr_codegen.runtime.scenario import Scenario
+
+#: Where the estimated M_R, L_r sit on the diagonals of the EKF's P0 and Q (after x).
+I_MR, I_LR = range(NX, NXA)
 
 
 @dataclass(frozen=True)
@@ -66,8 +70,8 @@ def setting_values(sc: Scenario) -> dict[str, float]:
     P0, Q, R = (np.diag(m) for m in (sc.ekf.P0, sc.ekf.Q, sc.ekf.R))
     return {"delta_amplitude": sc.reference.delta_amplitude,
             "delta_frequency": sc.reference.delta_frequency, "Ts": sc.simulation.Ts,
-            "P0_states": float(P0[0]), "P0_M_R": float(P0[6]), "P0_L_r": float(P0[7]),
-            "Q_states": float(Q[0]), "Q_M_R": float(Q[6]), "Q_L_r": float(Q[7]),
+            "P0_states": float(P0[0]), "P0_M_R": float(P0[I_MR]), "P0_L_r": float(P0[I_LR]),
+            "Q_states": float(Q[0]), "Q_M_R": float(Q[I_MR]), "Q_L_r": float(Q[I_LR]),
             "R_states": float(R[0]), "theta_p0": sc.initial.theta_p,
             "theta_p_dot0": sc.initial.theta_p_dot, "x_wm_dot0": sc.initial.x_wm_dot,
             "settle_band": sc.simulation.settle_band}

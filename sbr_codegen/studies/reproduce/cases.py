@@ -201,7 +201,7 @@ def r_alternative(sc: Scenario, times: PartTimes | None = None) -> dict:
     R = R_ALTERNATIVE * I instead of the default (reported side by side, never per case)."""
     times = times or PartTimes()
     with times("simulate"):
-        run = sim.simulate(sc.with_changes(R=np.eye(6) * R_ALTERNATIVE), "ESMC")
+        run = sim.simulate(sc.with_changes(R=np.eye(g.NX) * R_ALTERNATIVE), "ESMC")
     with times("metrics"):
         return {"ESMC_fell": run.fell_at is not None, "ESMC_fell_at": run.fell_at,
                 **ekf_convergence(run, sc)}
