@@ -156,3 +156,19 @@ def test_the_faces_refuse_L_i_zero_in_one_line(m):
     assert rhs(0.0, np.c_[x, x]).shape == (m.nx, 2)
     np.testing.assert_array_equal(rhs(0.0, x), m.dynamics(x, [1.0, 0.5], p,
                                                           np.zeros(len(S.DISTURBANCE))))
+
+
+def test_the_python_control_face_names_the_variants_eight_states(m):
+    """control_face.linearize on the variant: its own state names (the currents last), A
+    and B the generated Jacobians; L_i = 0 refused in one line."""
+    from sbr_codegen.runtime import control_face as cf
+
+    p = g.params(M_R=200.0, L_r=3.0, L_i=1e-3)
+    x0, u0 = np.zeros(m.nx), np.zeros(len(S.INPUT))
+    lin = cf.linearize(x0, u0, p, model=MODEL)
+    A, B, _ = m.dynamics_jacobians(x0, u0, p, np.zeros(len(S.DISTURBANCE)))
+    assert [lin.state_labels[k] for k in range(m.nx)] == list(m.state_names)
+    np.testing.assert_array_equal(lin.A, A)
+    np.testing.assert_array_equal(lin.B, B)
+    with pytest.raises(ValueError, match=r"^linearize: model paper_inductance needs L_i > 0"):
+        cf.linearize(x0, u0, g.NOMINAL, model=MODEL)

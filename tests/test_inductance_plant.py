@@ -144,3 +144,22 @@ def test_the_default_substeps_pass_the_convergence_study_and_coarser_ones_err_mo
     coarse = res["worst"]["0.5/1"]
     assert default["within_tolerance"]
     assert coarse["theta_p_error_max"] > 10 * default["theta_p_error_max"] > 0
+
+
+def test_a_sweep_runs_on_the_variant(tmp_path):
+    """The sweep (the batch rollout over riders) on the variant at L_i = 2 mH: each
+    point's summary is that of the single run at that rider."""
+    from sbr_codegen.runtime.scenario import load
+
+    out, path = tmp_path / "sweep", _scenario(tmp_path, "0.002")
+    assert main(["sweep", "--scenario", path, "--mr", "0:200:2", "--lr", "0:3:2",
+                 "--duration", "2", "--controllers", "ESMC", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    sc = load(path).with_changes(duration=2.0)
+    for i, M_R in enumerate(summary["grid"]["M_R"]):
+        for j, L_r in enumerate(summary["grid"]["L_r"]):
+            alone = sim.summarize(sc.with_changes(M_R=M_R, L_r=L_r), "ESMC")
+            for key in ("M_R_hat", "L_r_hat", "max_abs_v_theta"):
+                assert summary["ESMC"][key][i][j] == alone[key], (M_R, L_r, key)
+    paper = sim.summarize(sc.with_changes(M_R=200.0, L_r=3.0, model="paper"), "ESMC")
+    assert summary["ESMC"]["max_abs_v_theta"][1][1] != paper["max_abs_v_theta"]  # the variant ran

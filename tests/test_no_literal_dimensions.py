@@ -24,9 +24,8 @@ SIZED = {"zeros", "ones", "empty", "full", "eye", "identity", "reshape", "range"
          "broadcast_to", "resize", "normal", "uniform", "standard_normal", "integers",
          "random", "arange"}
 #: file -> the literals it may keep, each with its reason (what the number counts).
-_COUNTS = ("the argument and result pointer arrays of generated calls: ekf_predict's six "
-           "arguments (xa, P, u, p, Q, dt), a control law's six results (v_theta, v_delta, "
-           "two diagnostics, v_l, v_r), fixed by the function's signature, not a vector")
+_COUNTS = ("the argument pointer array of a generated call: ekf_predict's six arguments "
+           "(xa, P, u, p, Q, dt), fixed by its signature, not a vector's length")
 ALLOWED: dict[str, dict[int, str]] = {
     "sbr_codegen/runtime/csrc/rollout.c": {6: _COUNTS},
     "sbr_codegen/bench/c/bench_calls.c": {6: _COUNTS},

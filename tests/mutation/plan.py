@@ -81,6 +81,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "derivation/inductance.py": ("tests/test_inductance.py",),
     # slow: every mutant reruns the whole audit, a calibration or an export build
     "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
+    "sbr_codegen/studies/inductance.py": ("tests/test_inductance_study.py",),
     "derivation/variants.py": ("tests/test_audit.py",),
     **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",)
        for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},

@@ -26,7 +26,9 @@ int main(int argc, char **argv) {
   xa[SBR_PAPER_XA_M_R] = p[SBR_PAPER_P_M_R];
   xa[SBR_PAPER_XA_L_r] = p[SBR_PAPER_P_L_r];
   double *o1[1] = {out}, *o3[3] = {out, out2, out3};
-  double s0, s1, s2, s3, s4, s5, *o6[6] = {&s0, &s1, &s2, &s3, &s4, &s5};
+  enum { NLAW = 2 * SBR_PAPER_NU + SBR_PAPER_NDIAG }; /* (v_theta, v_delta), diag, (v_l, v_r) */
+  double s[NLAW], *o_law[NLAW];
+  for (int i = 0; i < NLAW; ++i) o_law[i] = &s[i];
   const char *names[7] = {"dynamics", "dynamics_jacobians", "rk4_step", "smc", "ekf_predict",
                           "ekf_update", "ekf_update_diagonal"};
   for (int f = 0; f < 7; ++f) {
@@ -43,7 +45,7 @@ int main(int argc, char **argv) {
         case 0: sbr_paper_dynamics(a_dyn, o1, 0, 0, 0); sink += out[1]; break;
         case 1: sbr_paper_dynamics_jacobians(a_dyn, o3, 0, 0, 0); sink += out[7]; break;
         case 2: sbr_paper_rk4_step(a_rk4, o1, 0, 0, 0); sink += out[1]; break;
-        case 3: sbr_paper_smc(a_smc, o6, 0, 0, 0); sink += s0; break;
+        case 3: sbr_paper_smc(a_smc, o_law, 0, 0, 0); sink += s[0]; break;
         case 4: sbr_paper_ekf_predict(a_pred, o3, 0, 0, 0); sink += out[0]; break;
         case 5: sbr_paper_ekf_update(a_upd, o3, 0, 0, 0); sink += out[0]; break;
         case 6: sbr_paper_ekf_update_diagonal(a_diag, o3, 0, 0, 0); sink += out[0]; break;

@@ -37,7 +37,9 @@ enum {
   IDX_LR = SBR_PAPER_P_L_r,
   XA_MR = SBR_PAPER_XA_M_R,
   XA_LR = SBR_PAPER_XA_L_r,
-  MAX_GAINS = SBR_PAPER_MAX_NGAINS
+  MAX_GAINS = SBR_PAPER_MAX_NGAINS,
+  /* A control law's results: (v_theta, v_delta), diag[NDIAG], (v_l, v_r). */
+  NLAW = 2 * SBR_PAPER_NU + SBR_PAPER_NDIAG
 };
 static const double HALF_PI = 1.57079632679489661923;
 
@@ -145,7 +147,7 @@ static int diagonal_R(const double *R, double *r) {
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
 int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
                          double *u, double *S) {
-  double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[6], scheduled[MAX_GAINS];
+  double y[NX], xa_u[NXA], P_u[NXA * NXA], innov[NX], p_hat[NP], v[NLAW], scheduled[MAX_GAINS];
   for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
   {
     double r[NX]; /* a diagonal R: its variances, for the sequential update */
@@ -169,7 +171,8 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   }
   {
     const double *arg[4] = {y, c->ref + (size_t)k * NREF, p_hat, gains};
-    double *res[6] = {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5]};
+    double *res[NLAW];
+    for (int i = 0; i < NLAW; ++i) res[i] = &v[i];
     c->control(arg, res, 0, 0, 0);
   }
   if (c->saturate) { /* clip each wheel's voltage, then recombine (Eqs 50-51) */
