@@ -21,7 +21,10 @@ ESTIMATED_NAMES: tuple[str, ...] = tuple(MANIFEST["estimated_names"])
 REFERENCE_NAMES: tuple[str, ...] = tuple(MANIFEST["reference_names"])
 GAIN_NAMES: tuple[str, ...] = tuple(MANIFEST["gain_names"])
 MODELS: tuple[str, ...] = tuple(MANIFEST["model_names"])  # the paper's first
-SIGNATURES: dict = MANIFEST["signatures"]
+#: The paper's model's functions (the controllers', the EKF's): name -> args, outs. Every
+#: model lists its own under ``MANIFEST["models"][name]["signatures"]`` (a variant with more
+#: states has its plant functions at its own size).
+SIGNATURES: dict = MANIFEST["models"][MODELS[0]]["signatures"]
 PARAM_UNITS: tuple[str, ...] = tuple(MANIFEST["units"])
 #: Per parameter, "positive" or "nonnegative" (the symbol's assumption in the table).
 PARAM_SIGNS: tuple[str, ...] = tuple(MANIFEST["param_signs"])
@@ -29,6 +32,13 @@ NOMINAL: np.ndarray = np.array(MANIFEST["nominal"], dtype=float)
 NOMINAL.setflags(write=False)
 #: Where the EKF's estimated parameters (M_R, L_r) sit in p.
 ESTIMATED_INDEX: tuple[int, ...] = tuple(PARAM_NAMES.index(n) for n in ESTIMATED_NAMES)
+#: The paper's model's dimensions (those of the controllers and the EKF): states, inputs,
+#: disturbances, parameters, reference; the EKF's state x + (M_R, L_r), whose estimates
+#: sit at XA_ESTIMATED (a variant's own state size is ``compiled.model(name).nx``).
+NX, NU, ND, NP, NREF = (len(v) for v in (STATE_NAMES, INPUT_NAMES, DISTURBANCE_NAMES,
+                                         PARAM_NAMES, REFERENCE_NAMES))
+NXA = NX + len(ESTIMATED_NAMES)
+XA_ESTIMATED = slice(NX, NXA)
 
 
 def params(**overrides: float) -> np.ndarray:
@@ -42,8 +52,8 @@ def params(**overrides: float) -> np.ndarray:
 
     Returns
     -------
-    numpy.ndarray, shape (14,)
-        A fresh vector.
+    numpy.ndarray, shape (NP,)
+        A fresh vector, one entry per constant of the table.
     """
     p = NOMINAL.copy()
     for name, value in overrides.items():

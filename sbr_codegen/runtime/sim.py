@@ -242,8 +242,8 @@ def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -
     limits.check(limits.runs(sc, 1, kept=1), sc.limits, sc.source, HINT, "summarize()")
     pr = prepare(sc, controller, p_plant=p_plant)
     n = sc.n_steps
-    x, u = np.empty((n + 1, 6)), np.empty((n, 2))
-    est, S = np.empty((n + 1, 2)), np.empty((n, 2))
+    x, u = np.empty((n + 1, g.NX)), np.empty((n, g.NU))
+    est, S = np.empty((n + 1, len(g.ESTIMATED_INDEX))), np.empty((n, len(g.ESTIMATED_INDEX)))
     sensed = pr.sensing
     xhat = None if sensed is None else np.empty((n, len(pr.xa0)))
     z = None if sensed is None else np.empty((n, pr.sensing.c.m))

@@ -52,7 +52,9 @@ enum {
   XA_LR = SBR_PAPER_XA_L_r,
   MAX_GAINS = SBR_PAPER_MAX_NGAINS,
   MAX_NZ = SBR_PAPER_MAX_NZ,
-  MAX_NXA = SBR_PAPER_MAX_NXA
+  MAX_NXA = SBR_PAPER_MAX_NXA,
+  /* A control law's results: (v_theta, v_delta), diag[NDIAG], (v_l, v_r). */
+  NLAW = 2 * SBR_PAPER_NU + SBR_PAPER_NDIAG
 };
 static const double HALF_PI = 1.57079632679489661923;
 
@@ -279,7 +281,7 @@ static void predict(const sbr_cfg *c, sbr_fn fn, int n, double *xa_u, double *P_
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
 int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
                          double *u, double *S, sbr_loop *L) {
-  double y[MAX_NZ], xa_u[MAX_NXA], P_u[MAX_NXA * MAX_NXA], innov[MAX_NZ], p_hat[NP], v[6];
+  double y[MAX_NZ], xa_u[MAX_NXA], P_u[MAX_NXA * MAX_NXA], innov[MAX_NZ], p_hat[NP], v[NLAW];
   double scheduled[MAX_GAINS];
   const sbr_sensing *sn = c->sensing;
   const int n = sn ? sn->nxa : NXA;
@@ -313,7 +315,8 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   }
   {
     const double *arg[4] = {sn ? xa_u : y, c->ref + (size_t)k * NREF, p_hat, gains};
-    double *res[6] = {&v[0], &v[1], &v[2], &v[3], &v[4], &v[5]};
+    double *res[NLAW];
+    for (int i = 0; i < NLAW; ++i) res[i] = &v[i];
     c->control(arg, res, 0, 0, 0);
   }
   if (c->saturate) { /* clip each wheel's voltage, then recombine (Eqs 50-51) */

@@ -40,6 +40,7 @@ from sbr_codegen.runtime.scenario.sections import (
     Actuators,
     Case,
     Ekf,
+    Inductance,
     Initial,
     Limits,
     Lqr,
@@ -101,6 +102,8 @@ class Scenario:
         ``[limits]``.
     mujoco : Mujoco
         ``[mujoco]``, the MuJoCo twin's modelling choices.
+    inductance : Inductance
+        ``[inductance]``, how the paper_inductance plant integrates its currents.
     paper : Mapping, optional
         ``[paper]``, passed through as data.
     file : str, optional
@@ -122,6 +125,7 @@ class Scenario:
     lqr: Lqr
     limits: Limits
     mujoco: Mujoco
+    inductance: Inductance
     paper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     file: str = ""
 

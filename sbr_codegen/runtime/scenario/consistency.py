@@ -1,6 +1,7 @@
 """The rules between keys of a scenario (:func:`consistent`): a duration of at least one
 sampling period, a yaw reference Ts can sample, an engine plant installed whose step divides
-Ts and that expresses every constant, a sensor set's settings that it can run."""
+Ts and that expresses every constant, an inductance variant whose currents' substeps fit the
+rollout, a sensor set's settings that it can run."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 from sbr_codegen.runtime.manifest import PARAM_NAMES
 from sbr_codegen.runtime.plants import ENGINES, engine_missing
-from sbr_codegen.runtime.scenario.rules import ScenarioError
+from sbr_codegen.runtime.scenario.rules import C_INT_MAX, ScenarioError
 from sbr_codegen.runtime.sensors import sensor_set
 from sbr_codegen.runtime.textfile import show
 
@@ -39,6 +40,8 @@ def consistent(fname: str, sc: Scenario) -> None:
             f"with Ts = {sim.Ts:g} s; expected at most the Nyquist frequency {0.5 / sim.Ts:g} Hz")
     if sim.model in ENGINES:
         _engine_consistent(fname, sc)
+    if sim.model == "paper_inductance":
+        _inductance_consistent(fname, sc)
     _sensors_consistent(fname, sc)
     w = 2 * math.pi * ref.delta_frequency
     if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
@@ -91,3 +94,16 @@ def _engine_consistent(fname: str, sc: Scenario) -> None:
         raise ScenarioError(f"{fname}: robot.{name} = {p[PARAM_NAMES.index(name)]:g} is not "
                             "allowed with model = mujoco; the MuJoCo model does not express "
                             "it (runtime/plants/mjcf.py): expected its nominal value")
+
+
+def _inductance_consistent(fname: str, sc: Scenario) -> None:
+    """The currents' substeps per period must fit the rollout's int."""
+    from sbr_codegen.runtime.plants import inductance
+
+    n = inductance.steps_per_period(sc)
+    if n > C_INT_MAX:
+        L_i = sc.plant_params()[PARAM_NAMES.index("L_i")]
+        raise ScenarioError(
+            f"{fname}: robot.L_i = {L_i:g} H is not allowed with model = paper_inductance at "
+            f"Ts = {sc.simulation.Ts:g} s: its currents would need {n:.3g} RK4 substeps per "
+            f"period (at most {C_INT_MAX}); expected a larger L_i, or L_i = 0 (the paper's model)")

@@ -182,10 +182,11 @@ def verdicts(paper: Paper, ours: CaseResult) -> dict[str, Verdict]:
 
 def settings_of(sc: Scenario) -> dict:
     """The settings a report states (the paper leaves them open; on the MuJoCo plant its
-    [mujoco] settings too)."""
-    engine = {} if sc.simulation.model != "mujoco" else {"mujoco": {
+    [mujoco] settings too, on paper_inductance its [inductance] ones)."""
+    section = {"mujoco": "mujoco", "paper_inductance": "inductance"}.get(sc.simulation.model)
+    engine = {} if section is None else {section: {
         k: list(v) if isinstance(v, tuple) else v
-        for k, v in dataclasses.asdict(sc.mujoco).items()}}
+        for k, v in dataclasses.asdict(getattr(sc, section)).items()}}
     robot = {"robot": sc.robot_overrides()} if sc.robot_overrides() else {}
     if sc.sensors.sensor_set != "full_state":  # the robot's sensors (the default: y = x)
         robot["sensors"] = dataclasses.asdict(sc.sensors)
@@ -206,7 +207,7 @@ def r_alternative(sc: Scenario, times: PartTimes | None = None) -> dict:
     R = R_ALTERNATIVE * I instead of the default (reported side by side, never per case)."""
     times = times or PartTimes()
     with times("simulate"):
-        run = sim.simulate(sc.with_changes(R=np.eye(6) * R_ALTERNATIVE), "ESMC")
+        run = sim.simulate(sc.with_changes(R=np.eye(g.NX) * R_ALTERNATIVE), "ESMC")
     with times("metrics"):
         return {"ESMC_fell": run.fell_at is not None, "ESMC_fell_at": run.fell_at,
                 **ekf_convergence(run, sc)}
