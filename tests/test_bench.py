@@ -36,7 +36,7 @@ def test_bench_json_has_the_promised_keys(capsys):
     for key in ("speedup_vs_baseline", "reproduce_seconds", "peak_memory_mb",
                 "python_us_per_call", "sweep_10000x10s_seconds_projected", "substeps",
                 "convergence", "reproduce_wall_seconds", "reproduce_cpu_seconds", "load_average",
-                "mujoco"):
+                "mujoco", "sensors"):
         assert key in res
     assert res["reproduce_cpu_seconds"] > 0
     face = res["python_face"]
@@ -54,6 +54,9 @@ def test_bench_json_has_the_promised_keys(capsys):
     if "missing" not in mj:
         assert set(mj["us_per_period"]) == {"generated_paper", "mujoco"}
         assert [r["timestep"] for r in mj["timestep_study"]["candidates"]][0] == 0.001
+    se = res["sensors"]
+    assert set(se["us_per_period_by_sensor_set"]) == {"full_state", "imu_encoders"}
+    assert se["period_ratio_to_full_state"]["full_state"] == 1.0
     assert all(math.isfinite(v) for v in _numbers(res))
     for key in ("us_per_step", "rollout_kernels_ns_per_call", "sweep_runs_per_second",
                 "c_ns_per_call", "python_us_per_call",

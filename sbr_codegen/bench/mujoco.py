@@ -25,7 +25,9 @@ CANDIDATES = (("implicitfast", 0.001), ("implicitfast", 0.0005), ("implicitfast"
               ("RK4", 0.001), ("Euler", 0.001))
 
 
-def _cpu_us_per_period(sc: Scenario, reps: int) -> float:
+def cpu_us_per_period(sc: Scenario, reps: int) -> float:
+    """µs of CPU per controller period of a whole compiled ESMC run of ``sc``, best of
+    ``reps``."""
     best = float("inf")
     for _ in range(reps):
         t0 = time.process_time()
@@ -43,7 +45,7 @@ def us_per_period(reps: int, duration: float) -> dict[str, float]:
     best = dict.fromkeys(plants, float("inf"))
     for _ in range(reps):  # alternate, so both see the same machine load
         for name, s in plants.items():
-            best[name] = min(best[name], _cpu_us_per_period(s, 1))
+            best[name] = min(best[name], cpu_us_per_period(s, 1))
     return best
 
 
@@ -67,7 +69,7 @@ def timestep_study(duration: float, reps: int = 1) -> dict:
     for integrator, step in CANDIDATES:
         s = sc.with_changes(integrator=integrator, timestep=step)
         row = {"integrator": integrator, "timestep": step,
-               "us_per_period": _cpu_us_per_period(s, reps)}
+               "us_per_period": cpu_us_per_period(s, reps)}
         row.update({c: _error(sim.simulate(s, c), ref[c]) for c in pair})
         row["ESMC_error_over_model_difference"] = \
             row["ESMC"]["theta_p_error_max"] / model_difference

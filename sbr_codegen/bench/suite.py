@@ -23,6 +23,7 @@ from sbr_codegen.bench import call_costs, face_costs, firmware
 from sbr_codegen.bench.controllers import controller_figures
 from sbr_codegen.bench.convergence import convergence_study
 from sbr_codegen.bench.mujoco import mujoco_figures
+from sbr_codegen.bench.sensors import TARGET_RATIO, sensor_figures
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import load_case
@@ -31,7 +32,7 @@ from sbr_codegen.timing import best_of, machine
 TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
            "speedup_vs_baseline": 100.0, "sweep_10000x10s_seconds": 120.0,
            "regenerate_seconds": 30.0, "derive_and_check_seconds": 20.0,
-           "mujoco_us_per_period": 10.0}
+           "mujoco_us_per_period": 10.0, "imu_encoders_period_ratio": TARGET_RATIO}
 
 
 def _subprocess_seconds(code: str) -> float:
@@ -122,6 +123,7 @@ def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -
     res["convergence"] = convergence_study(
         [cases[0].with_changes(duration=1.0)] if quick else None)
     res["mujoco"] = mujoco_figures(reps, quick)
+    res["sensors"] = sensor_figures(reps, quick)
     res["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     measured = {"rollout_us_per_step": res["us_per_step"]["rollout"],
                 "reproduce_seconds": res["reproduce_seconds"],
@@ -130,7 +132,9 @@ def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -
                 "sweep_10000x10s_seconds": res["sweep_10000x10s_seconds_projected"],
                 "regenerate_seconds": res["regenerate_seconds"],
                 "derive_and_check_seconds": res["derive_and_check_seconds"],
-                "mujoco_us_per_period": res["mujoco"].get("us_per_period", {}).get("mujoco")}
+                "mujoco_us_per_period": res["mujoco"].get("us_per_period", {}).get("mujoco"),
+                "imu_encoders_period_ratio":
+                    res["sensors"]["period_ratio_to_full_state"]["imu_encoders"]}
     res["ratio_to_target"] = {k: None if v is None else v / TARGETS[k]
                               for k, v in measured.items()}
     return res

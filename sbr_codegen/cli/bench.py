@@ -58,6 +58,11 @@ def run(args: argparse.Namespace) -> int:
             f"{k} {v:.0f}" for k, v in row["batch_ns_per_point"].items()))
     _print_convergence(res["convergence"])
     _print_mujoco(res["mujoco"])
+    se = res["sensors"]
+    print(f"controller period [µs CPU] (ESMC + EKF, case {se['case']}) by sensor set: "
+          + ", ".join(
+        f"{n} {v:.2f} ({se['period_ratio_to_full_state'][n]:.2f}x)"
+        for n, v in se["us_per_period_by_sensor_set"].items()) + " (target: <= 1.5x)")
     print("measured / target: " + ", ".join(f"{k} {v:.2f}" for k, v in
                                              res["ratio_to_target"].items() if v is not None))
     return 0
