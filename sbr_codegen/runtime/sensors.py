@@ -70,7 +70,7 @@ class SensorSet:
         Parameters
         ----------
         key : str
-            A key of :attr:`functions` (``measure``, ``ekf_update``, ...).
+            A key of ``functions`` (``measure``, ``ekf_update``, ...).
 
         Returns
         -------

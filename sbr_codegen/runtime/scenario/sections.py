@@ -184,7 +184,7 @@ class Sensors:
 @dataclass(frozen=True)
 class Actuators:
     """[actuators]: each wheel's motor driver and motor beyond the paper's ideal ones: a
-    dead zone of the driver (|v| <= deadband gives 0 V, beyond it v - sign(v) deadband),
+    dead zone of the driver (``|v| <= deadband`` gives 0 V, beyond it ``v - sign(v) deadband``),
     and a Coulomb (dry) friction torque between wheel and chassis, opposing their relative
     speed, smoothed over ``coulomb_speed`` (the plant's own friction on MuJoCo, a hinge
     ``frictionloss``); the voltage saturation is ``[realism]``'s."""
