@@ -20,7 +20,11 @@ def _children(pid: int) -> set[int]:
     """The live child processes of ``pid`` (from /proc; zombies are not running)."""
     out = set()
     for task in Path(f"/proc/{pid}/task").iterdir():
-        for child in (task / "children").read_text().split():
+        try:
+            children = (task / "children").read_text().split()
+        except FileNotFoundError:  # the thread ended since the folder was listed
+            continue
+        for child in children:
             if _running(int(child)):
                 out.add(int(child))
     return out
