@@ -65,6 +65,11 @@ def run(args: argparse.Namespace) -> int:
           f"{rp['replay_ekf_seconds']:.2f} (target {replay_speed.TARGETS['replay_ekf_seconds']:g}),"
           f" fit of {', '.join(replay_speed.FIT)} {rp['replay_fit4_seconds']:.1f} in "
           f"{rp['fit_passes']} passes (target {replay_speed.TARGETS['replay_fit4_seconds']:g})")
+    se = res["sensors"]
+    print(f"controller period [µs CPU] (ESMC + EKF, case {se['case']}) by sensor set: "
+          + ", ".join(
+        f"{n} {v:.2f} ({se['period_ratio_to_full_state'][n]:.2f}x)"
+        for n, v in se["us_per_period_by_sensor_set"].items()) + " (target: <= 1.5x)")
     print("measured / target: " + ", ".join(f"{k} {v:.2f}" for k, v in
                                              res["ratio_to_target"].items() if v is not None))
     return 0

@@ -77,9 +77,9 @@ def run(args: argparse.Namespace) -> int:
     calibrated = {n: load_case(n, args.defaults).with_changes(
         origin, controllers=list(PAIR), **changes)
         for n in args.cases} if args.defaults else {}
-    sensed = sensors.with_sensors(scenarios, args.sensors) if args.sensors else {}
     work = reproduction.reproduce_work(scenarios, args.duration, args.jobs)
     parts = [work, table7.work(scenarios)]
+    sensed = sensors.with_sensors(scenarios, args.sensors) if args.sensors else {}
     for extra in (calibrated, sensed):
         if extra:
             parts.append(reproduction.reproduce_work(extra, args.duration, args.jobs))
