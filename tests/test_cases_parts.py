@@ -2,6 +2,8 @@
 answer is known: why an EKF number is None, what a run's metrics add (the last state,
 the length), and what a summary-only run can and cannot say."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,7 @@ from sbr_codegen.runtime import metrics, sim
 from sbr_codegen.runtime.comparison import COMPARISON_ROWS
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies.reproduce import cases
+from sbr_codegen.timing import PartTimes
 
 
 def _run(t: np.ndarray, est: np.ndarray) -> sim.Run:
@@ -107,3 +110,61 @@ def test_settings_report_what_was_changed():
     assert s["simulation"]["Ts"] == 0.002 and s["simulation"]["substeps"] == 3
     assert s["R_diag"] == [1e-6] * 6
     assert s["initial_state"] == list(sc.x0) and len(s["P0_diag"]) == len(s["Q_diag"]) == 8
+
+
+def test_a_run_ending_exactly_at_half_a_second_overflows_rather_than_ends_early():
+    """The run's last sample is at 0.5 s (the one before it earlier): the fraction is None
+    because 1.7e308 / 0.1 overflows a double, not because the run ended before 0.5 s."""
+    sc = load_case(1).with_changes(M_R=200.0, L_r=0.1)
+    t = np.linspace(0.0, 0.5, 11)
+    est = np.linspace((80.0, 1.8), (200.0, 1.7e308), 11)
+    m = cases.ekf_convergence(_run(t, est), sc)["L_r"]
+    assert m["fraction_at_0.5s"] is None
+    assert m["null_reasons"]["fraction_at_0.5s"] == metrics.OVERFLOW
+
+
+def test_the_parts_of_a_case_are_timed_under_their_names():
+    """case_study (run_scenario, then the R alternative) adds its seconds to the parts
+    "simulate" and "metrics" only, each of them timed."""
+    times = PartTimes()
+    cases.case_study(load_case(4).with_changes(duration=0.05), times)
+    assert set(times.seconds) == {"simulate", "metrics"}
+    assert all(s > 0 for s in times.seconds.values())
+    alone = PartTimes()
+    cases.r_alternative(load_case(4).with_changes(duration=0.05), alone)
+    assert set(alone.seconds) == {"simulate", "metrics"}
+
+
+def test_the_case_study_judges_the_ekf_under_both_r_where_the_paper_quotes_it():
+    """Case 1 carries Fig 16's claims: its EKF verdicts are those of its own ESMC run
+    (default R) and of the R alternative, each with that run's numbers."""
+    sc = load_case(1).with_changes(duration=0.6)
+    _, res, alt = cases.case_study(sc)
+    assert res.ekf_verdicts == cases.ekf_verdicts(res.paper, res.ekf, alt)
+    for label, ekf in (("default", res.ekf), ("alternative", alt)):
+        assert res.ekf_verdicts[label]["fraction_M_R"] == ekf["M_R"]["fraction_at_0.5s"]
+        assert res.ekf_verdicts[label]["fraction_L_r"] == ekf["L_r"]["fraction_at_0.5s"]
+    assert res.ekf_verdicts["default"]["fraction_M_R"] != \
+        res.ekf_verdicts["alternative"]["fraction_M_R"]
+    assert res.to_json()["ekf_verdicts"] == res.ekf_verdicts
+
+
+def test_a_summary_only_run_that_falls_says_when():
+    """Case 1's SMC falls within 10 s: the summary-only metrics give the full run's fall."""
+    sc = load_case(1).with_changes(duration=10.0, controllers=["SMC"])
+    fell_at = sim.simulate(sc, "SMC").fell_at
+    m = cases.run_summary(sc).metrics["SMC"]
+    assert fell_at is not None
+    assert m["fell"] is True and m["fell_at"] == fell_at
+
+
+def test_settings_of_a_mujoco_run_state_its_mujoco_settings():
+    """On the MuJoCo plant the report states the [mujoco] section as set (vectors as
+    lists, every other value as it is); on the generated plant there is no such section."""
+    sc = load_case(1).with_changes(model="mujoco")
+    s = cases.settings_of(sc)["mujoco"]
+    assert s == {k: list(v) if isinstance(v, tuple) else v
+                 for k, v in dataclasses.asdict(sc.mujoco).items()}
+    assert s["integrator"] == sc.mujoco.integrator and isinstance(s["integrator"], str)
+    assert s["friction"] == list(sc.mujoco.friction)
+    assert "mujoco" not in cases.settings_of(load_case(1))

@@ -84,3 +84,20 @@ def test_sampled_score_interval_and_draw():
     assert len(set(draw)) == 60 and set(draw) <= set(names) and draw == sorted(draw)
     assert draw == sample_of(list(reversed(names)), 60, "derivation/check.py")
     assert draw != sample_of(names, 60, "derivation/observability.py")
+
+
+def test_a_derivation_module_is_mutated_where_the_tests_import_it(tmp_path):
+    """The tests import the derivation as sbr_codegen.derivation: a copy mutates it there,
+    in a real folder (mutmut's own copy drops the link, and the editable install would then
+    import the checkout's unmutated derivation/), and names its mutants by that package."""
+    from tests.mutation.mutmut_run import mutant_names, mutated_path, prepare
+    work = prepare(ROOT, tmp_path / "w", "derivation/smc.py", ["tests/test_derivation.py"])
+    folder = work / "sbr_codegen" / "derivation"
+    assert folder.is_dir() and not folder.is_symlink()
+    assert (folder / "smc.py").read_text() == (ROOT / "derivation" / "smc.py").read_text()
+    assert mutated_path("derivation/smc.py") == "sbr_codegen/derivation/smc.py"
+    assert mutated_path("sbr_codegen/runtime/sim.py") == "sbr_codegen/runtime/sim.py"
+    config = (work / "pyproject.toml").read_text()
+    assert 'only_mutate = ["sbr_codegen/derivation/smc.py"]' in config
+    names = mutant_names(work, "derivation/smc.py")
+    assert names and all(n.startswith("sbr_codegen.derivation.smc.") for n in names)

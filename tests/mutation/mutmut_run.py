@@ -20,6 +20,7 @@ import json
 import os
 import random
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -72,11 +73,20 @@ class ModuleResult:
         return sum(s.reason is not None for s in self.survivors)
 
 
+def mutated_path(module: str) -> str:
+    """Where mutmut mutates ``module`` in a copy: the derivation (``derivation/x.py``) as
+    ``sbr_codegen/derivation/x.py``, the package every import names it by (mutated as the
+    top-level folder, its mutants would be reached by no test: mutmut's copy drops the link
+    ``sbr_codegen/derivation``, and the editable install then imports the checkout's
+    unmutated folder)."""
+    return f"sbr_codegen/{module}" if module.startswith("derivation/") else module
+
+
 def _config(module: str, tests: list[str], also_copy: list[str]) -> str:
     return "\n".join([
         "", "[tool.mutmut]",
-        'source_paths = ["derivation", "sbr_codegen"]',
-        f"only_mutate = {json.dumps([module])}",
+        'source_paths = ["sbr_codegen"]',
+        f"only_mutate = {json.dumps([mutated_path(module)])}",
         f"also_copy = {json.dumps(also_copy)}",
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
         # one process per mutant (mutmut forks): no xdist workers (-n 0 over the addopts)
@@ -91,8 +101,12 @@ def _config(module: str, tests: list[str], also_copy: list[str]) -> str:
 def prepare(source: Path, work: Path, module: str, tests: list[str]) -> Path:
     """A copy of ``source`` in ``work`` configured to mutate ``module`` with ``tests``."""
     copy_tree(source, work)
+    link = work / "sbr_codegen" / "derivation"
+    if link.is_symlink():  # a real folder, so that mutmut's copy keeps it (mutated_path)
+        link.unlink()
+        shutil.copytree(work / "derivation", link)
     also_copy = sorted(p.name for p in work.iterdir()
-                       if p.name not in ("derivation", "sbr_codegen", "tests", "pyproject.toml"))
+                       if p.name not in ("sbr_codegen", "tests", "pyproject.toml"))
     with open(work / "pyproject.toml", "a") as f:
         f.write(_config(module, tests, also_copy))
     return work
@@ -145,9 +159,10 @@ def mutant_names(work: Path, module: str) -> list[str]:
     code = ("import sys; from pathlib import Path; from mutmut.mutation.file_mutation import "
             "mutate_file_contents as m; p = sys.argv[1]; "
             "print(*m(p, Path(p).read_text()).mutant_names)")
-    out = subprocess.run([sys.executable, "-c", code, module], cwd=work, check=True,
+    path = mutated_path(module)
+    out = subprocess.run([sys.executable, "-c", code, path], cwd=work, check=True,
                          capture_output=True, text=True).stdout
-    prefix = module.removesuffix(".py").replace("/", ".")
+    prefix = path.removesuffix(".py").replace("/", ".")
     return [f"{prefix}.{n}" for n in out.split()]
 
 
