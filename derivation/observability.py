@@ -88,7 +88,8 @@ def standard_points() -> dict[str, dict[sp.Symbol, float]]:
     - ``generic``: moving in pitch, travel and yaw, nominal rider, both voltages on;
     - ``rest``: upright, every rate zero, no voltage (an equilibrium for every rider);
     - ``no_rider``: as generic with M_R = 0;
-    - ``yaw_only``: turning on the spot, pitch and travel at rest, v_theta = 0.
+    - ``yaw_only``: turning on the spot, pitch and travel at rest, v_theta = 0 (the
+      generic point with those set to zero: the same position, yaw and v_delta).
     """
     params = {c.symbol: c.nominal for c in S.TABLE}
     moving = dict(zip(S.STATE, (0.13, -0.41, 0.7, 0.93, 0.37, 0.59), strict=True))

@@ -1,5 +1,6 @@
 """Observability rank of (x, M_R, L_r) for the paper's and the Lagrangian model, and toys."""
 
+import casadi as ca
 import numpy as np
 import pytest
 import sympy as sp
@@ -108,3 +109,59 @@ def test_explain():
     assert "M = M_R + M_V" in lines[3]
     assert "2 direction(s)" in Ob.explain({"elsewhere": 6})
     assert "full rank" in Ob.explain({"elsewhere": 8})
+
+
+@pytest.mark.parametrize("fn", [sp.sin, sp.cos, sp.tan, sp.sec, sp.csc, sp.cot, sp.sqrt,
+                                sp.exp, sp.log, sp.Abs, sp.tanh])
+def test_each_function_of_the_model_becomes_the_same_casadi_function(fn):
+    """Every SymPy function the conversion maps has the same value in CasADi (at a point
+    where each is defined and none is degenerate), so a Lie derivative through it is
+    the model's; the only difference allowed is rounding (1e-14 relative)."""
+    x = ca.SX.sym("x", 2)
+    expr = fn(x1) * x2 if fn is not sp.Abs else fn(x1 - 1.3) * x2
+    out = Ob._to_casadi([expr], (x1, x2), x)
+    value = float(ca.Function("f", [x], [out])([0.7, -1.9]))
+    assert value == pytest.approx(float(expr.subs({x1: 0.7, x2: -1.9})), rel=1e-14)
+
+
+def test_each_standard_point_is_explained_by_its_own_sentence():
+    """The line of each point names it and its rank out of 8 and gives that point's
+    meaning (its first and last words), so no point is mislabelled or left unexplained."""
+    lines = Ob.explain(EXPECTED).splitlines()
+    starts = {"generic": "both M_R and L_r are locally observable",
+              "rest": "the parameters are invisible",
+              "no_rider": "with M_R = 0 the rider height has no effect",
+              "yaw_only": "turning on the spot only sees the total mass"}
+    ends = {"generic": "from its height.", "rest": "only grows with Q).",
+            "no_rider": "is still observable.", "yaw_only": "but L_r is not."}
+    for line, (name, rank) in zip(lines, EXPECTED.items(), strict=True):
+        head = f"{name} (rank {rank} of 8): "
+        assert line.startswith(head + starts[name]) and line.endswith(ends[name]), line
+    assert Ob.explain({"elsewhere": 8}) == ("elsewhere (rank 8 of 8): full rank: the state "
+                                            "and both parameters are locally observable.")
+    assert Ob.explain({"elsewhere": 6}) == (
+        "elsewhere (rank 6 of 8): 2 direction(s) of (x, M_R, L_r) are unobservable here: "
+        "the EKF cannot correct the estimate along them from the measurements.")
+    assert Ob.explain({"generic": 7}).startswith("generic (rank 7 of 8): 1 direction(s)")
+
+
+def test_the_default_order_stacks_h_and_its_first_three_lie_derivatives():
+    """Without ``order``, O has the rows of h, L_f h, L_f^2 h and L_f^3 h (four blocks of
+    the output's length), and the rank's singular values are those of that matrix (the
+    audit reports them at the default)."""
+    f = [x2, -p1 * x1 - p2 * x2]
+    kw = {"state": (x1, x2), "estimated": (p1, p2)}
+    O = Ob.observability_matrix(f, TOY_POINT, **kw)
+    np.testing.assert_array_equal(O, Ob.observability_matrix(f, TOY_POINT, 3, **kw))
+    assert O.shape == (4 * 2, 4)
+    _, sv = Ob.observability_rank(f, TOY_POINT, **kw)
+    np.testing.assert_array_equal(sv, np.linalg.svd(O, compute_uv=False))
+
+
+def test_the_yaw_point_is_the_generic_point_with_pitch_and_travel_at_rest():
+    """yaw_only differs from generic only where its description says (pitch, pitch rate,
+    travel rate and v_theta zero), so the ranks of the two compare one change."""
+    at_rest = (S.theta_p, S.theta_p_dot, S.x_wm_dot, S.v_theta)
+    generic, yaw = POINTS["generic"], POINTS["yaw_only"]
+    assert {s: v for s, v in yaw.items() if s not in at_rest} == \
+        {s: v for s, v in generic.items() if s not in at_rest}

@@ -9,7 +9,9 @@ imports are paid once. Code that runs at import time (the scenario rules' ``_key
 symbol table's ``_c``) is then never mutated in a mutant's process, so the survivors are
 run once more by a fork server that preloads only third-party modules: each of them
 imports the project afresh with its mutant active, under every test of the module (mutmut
-credits what runs at import to whichever test ran first). The time limit per mutant is mutmut's:
+credits what runs at import to whichever test ran first); so are the mutants mutmut found
+no test for, which includes code a test module calls at import. The time limit per mutant
+is mutmut's:
 ``(expected test time + constant) * multiplier`` of CPU time, half that of wall time
 (generous: the machine is shared).
 """
@@ -206,7 +208,9 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
     with open(work / "mutmut.log", "w") as log:
         proc = _mutmut("run", "--max-children", str(jobs), *chosen, cwd=work, log=log)
     statuses = _statuses(work, chosen)
-    survived = [n for n, st in statuses.items() if st == "survived"]
+    # the survivors and the mutants no test reached (as mutmut saw it: code that a test
+    # module calls at import, e.g. ``POINTS = standard_points()``, is credited to no test)
+    survived = [n for n, st in statuses.items() if st in ("survived", "no tests")]
     if proc.returncode == 0 and survived:  # second pass: the project imported per mutant
         config = work / "pyproject.toml"
         config.write_text(config.read_text().replace(
