@@ -90,8 +90,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/reproduce/reproduction.py": (
         "tests/test_verdicts.py", "tests/test_outputs.py",
         "tests/test_sim.py::test_reproduce_end_to_end_on_a_short_duration"),
-    "sbr_codegen/studies/reproduce/table7.py": ("tests/test_verdicts.py",
-                                                "tests/test_calibrate.py"),
+    "sbr_codegen/studies/reproduce/table7.py": ("tests/test_table7.py",),
     "sbr_codegen/studies/crosscheck.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
