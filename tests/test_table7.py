@@ -2,6 +2,8 @@
 numbers (ties, the floor, falls), and the table of a short case 4 against independent
 paths (the full payload grid of ``sweep``, the saturated runs simulated again)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -52,6 +54,10 @@ def test_esmc_standing_names_who_beats_esmc_per_mode_and_metric():
 def test_the_quoted_rows_are_the_tsv_without_its_comments():
     """The header row, then one row per earlier technique, each as wide as the header."""
     columns, rows = table7.QUOTED_COLUMNS, table7.QUOTED
+    text = (Path(table7.__file__).with_name("table7_quoted.tsv")).read_text("utf-8")
+    lines = [ln.split("\t") for ln in text.splitlines() if not ln.startswith("#")]
+    assert columns == tuple(lines[0]) and columns[:2] == ("technique", "payload")
+    assert rows == tuple(map(tuple, lines[1:]))
     assert len(columns) > 1 and len(rows) > 1 and not columns[0].startswith("#")
     assert all(len(r) == len(columns) and not r[0].startswith("#") for r in rows)
 
