@@ -469,3 +469,57 @@ def test_printer_refuses_what_it_cannot_print():
                                           [ca.SX(1.0)]), "t", cprint.PRECISIONS["double"])
     assert cprint.PRECISIONS["float"].literal(1 / 6) == "0.16666667f"
     assert cprint.PRECISIONS["double"].literal(2.0) == "2.0"
+
+
+@pytest.mark.parametrize("precision", E.PRECISIONS)
+def test_the_example_prints_enough_digits_to_read_back_each_precision(exports, precision):
+    """SBR_ESMC_REAL_DIGITS (main.c's %.*g) is the round-trip digit count of the package's
+    real: 1 + p log10(2) rounded up for a p-bit significand (IEEE: 17 for a double, 9 for
+    a float), so a printed voltage reads back to the bit."""
+    bits = np.finfo(REAL[precision][1]).nmant + 1
+    digits = int(np.ceil(1 + bits * np.log10(2)))
+    header = exports[precision][1]["sbr_esmc.h"]
+    assert f"#define SBR_ESMC_REAL_DIGITS {digits} " in header
+    assert digits == {"double": 17, "float": 9}[precision]
+
+
+def _md_rows(readme: str, head: str) -> list[list[str]]:
+    """The rows of the README's markdown table whose header line is ``head``."""
+    lines = readme.splitlines()
+    start = lines.index(head) + 2
+    rows = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip().strip("`") for c in line.strip("|").split("|")])
+    return rows
+
+
+@pytest.mark.parametrize("precision", E.PRECISIONS)
+def test_the_readme_states_the_defaults_and_constants_it_was_exported_with(
+        exports, settings, precision):
+    """The package README's tables read back as the settings it was rendered from: the
+    gains by name, the diagonals of P0, Q and R, Ts and the clip; the constants' table
+    has the nominal value of every constant of p."""
+    readme = exports[precision][1]["README.md"]  # numbers printed with %g: 6 significant
+    # digits, so each reads back within 5e-6 relative (compared at 1e-5)
+    defaults = dict(_md_rows(readme, "| setting | default |"))
+    gains = dict(item.split(" = ") for item in defaults["gains"].split(", "))
+    assert list(gains) == list(g.GAIN_NAMES)
+    assert [float(v) for v in gains.values()] == pytest.approx(settings.gains, rel=1e-5)
+    for name, n in (("P0", F.NXA), ("Q", F.NXA), ("R", F.NX)):
+        text = defaults[name]
+        assert text.startswith("diag(") and text.endswith(")")  # all three are diagonal
+        values = [float(v) for v in text[len("diag("):-1].split(", ")]
+        full = np.reshape(getattr(settings, name), (n, n), order="F")
+        assert values == pytest.approx(np.diag(full), rel=1e-5)
+    assert defaults["Ts"] == f"{settings.Ts:g} s"
+    params = _md_rows(readme, "| array | name | nominal | unit | meaning |")
+    assert [r[1] for r in params] == list(g.PARAM_NAMES)
+    assert [float(r[2]) for r in params] == pytest.approx(g.NOMINAL, rel=1e-5)
+
+
+def test_export_creates_the_missing_folders_above_the_package(settings, tmp_path):
+    out = tmp_path / "a" / "b" / "pkg"
+    assert E.export(out, settings, "float") == sorted(E.FILES)
+    assert sorted(p.name for p in out.iterdir()) == sorted(E.FILES)
