@@ -265,3 +265,43 @@ def test_out_must_be_a_folder(capsys, tmp_path):
     target.write_text("x")
     assert main(["audit", "--out", str(target), "--closed-loop-duration", "1"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_the_large_angle_points_are_where_they_say(run):
+    """The large-angle section names its rider; each yaw point turns at rest in pitch and
+    travel (only delta and delta_dot set), as each pitch point moves in pitch only."""
+    la = run[1]["large_angle"]
+    assert la["rider"] == "nominal" and la["rate"] == audit.RATE
+    assert [pt["delta"] for pt in la["yaw"]] == list(audit.YAW_ANGLES)
+    for pt in la["yaw"]:
+        assert pt["x"] == [0, 0, 0, 0, pt["delta"], audit.RATE]
+
+
+def test_the_figures_grids_span_their_ranges():
+    """The pole figure's M_R (0-250 kg) and L_r (0-3 m) axes and the large-angle curves'
+    0-1.2 rad axes have the points asked for, from end to end."""
+    sweep = audit.pole_sweep(5)
+    np.testing.assert_array_equal(sweep["M_R"], np.linspace(0, 250, 5))
+    np.testing.assert_array_equal(sweep["L_r"], np.linspace(0, 3, 5))
+    assert all(len(v) == 5 for part in ("vs_M_R", "vs_L_r") for v in sweep[part].values())
+    curves = audit.large_angle_curves(4)
+    for axis in ("theta_p", "delta"):
+        np.testing.assert_array_equal(curves[axis], np.linspace(0.0, 1.2, 4))
+    assert len(curves["pitch"]) == len(curves["yaw"]) == 4
+
+
+def test_the_pitch_gain_with_the_lagrangian_inertia_is_the_lagrangians(run):
+    """d(theta_ddot)/d(theta) of the paper's model with the Lagrangian's pitch inertia is
+    the Lagrangian's (the linearisations agree to 1e-12, as above), not the paper's."""
+    for rider in RIDERS:
+        d = run[1]["large_angle"]["upright"][rider]["dtheta_ddot_dtheta"]
+        assert d["paper_with_lagrangian_inertia"] == pytest.approx(d["lagrangian"], rel=1e-12)
+
+
+def test_closed_loops_beyond_the_limits_are_refused_before_running():
+    """The API's own guard (the CLI refuses first, naming its option): one line ending
+    with what to do."""
+    from sbr_codegen.runtime.scenario import ScenarioError
+    with pytest.raises(ScenarioError, match=r"the audit's closed loops: .* would take .*; "
+                                            r"use a shorter duration$"):
+        audit.closed_loop(1e9)
