@@ -257,3 +257,14 @@ def test_simulate_and_reproduce_run_over_an_overlay(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["calibrated"]["settings"]["simulation"]["Ts"] == 0.002
     assert summary["settings"]["simulation"]["Ts"] == 0.001
+
+
+def test_a_fit_reports_the_measures_of_its_fitted_point(short):
+    """The measures a fit reports are those of the point it returns (the same rows
+    measured again there), not of another point it evaluated on the way."""
+    rows = ["3.max_delta_difference"]
+    targets = _synthetic(short, rows, {"delta_amplitude": 0.04})
+    f = C.fit(rows, ["delta_amplitude"], scenarios=short, targets=targets, seed=0)
+    assert f.values != f.start
+    again = _synthetic(short, rows, f.values)
+    assert {k: m.value for k, m in f.measures.items()} == again
