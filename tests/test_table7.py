@@ -4,7 +4,6 @@ paths (the full payload grid of ``sweep``, the saturated runs simulated again)."
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from sbr_codegen.runtime import limits, sim
