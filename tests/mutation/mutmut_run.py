@@ -9,7 +9,9 @@ imports are paid once. Code that runs at import time (the scenario rules' ``_key
 symbol table's ``_c``) is then never mutated in a mutant's process, so the survivors are
 run once more by a fork server that preloads only third-party modules: each of them
 imports the project afresh with its mutant active, under every test of the module (mutmut
-credits what runs at import to whichever test ran first). The time limit per mutant is mutmut's:
+credits what runs at import to whichever test ran first); so are the mutants mutmut found
+no test for, which includes code a test module calls at import. The time limit per mutant
+is mutmut's:
 ``(expected test time + constant) * multiplier`` of CPU time, half that of wall time
 (generous: the machine is shared).
 """
@@ -20,6 +22,7 @@ import json
 import os
 import random
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -72,11 +75,20 @@ class ModuleResult:
         return sum(s.reason is not None for s in self.survivors)
 
 
+def mutated_path(module: str) -> str:
+    """Where mutmut mutates ``module`` in a copy: the derivation (``derivation/x.py``) as
+    ``sbr_codegen/derivation/x.py``, the package every import names it by (mutated as the
+    top-level folder, its mutants would be reached by no test: mutmut's copy drops the link
+    ``sbr_codegen/derivation``, and the editable install then imports the checkout's
+    unmutated folder)."""
+    return f"sbr_codegen/{module}" if module.startswith("derivation/") else module
+
+
 def _config(module: str, tests: list[str], also_copy: list[str]) -> str:
     return "\n".join([
         "", "[tool.mutmut]",
-        'source_paths = ["derivation", "sbr_codegen"]',
-        f"only_mutate = {json.dumps([module])}",
+        'source_paths = ["sbr_codegen"]',
+        f"only_mutate = {json.dumps([mutated_path(module)])}",
         f"also_copy = {json.dumps(also_copy)}",
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
         # one process per mutant (mutmut forks): no xdist workers (-n 0 over the addopts)
@@ -91,8 +103,12 @@ def _config(module: str, tests: list[str], also_copy: list[str]) -> str:
 def prepare(source: Path, work: Path, module: str, tests: list[str]) -> Path:
     """A copy of ``source`` in ``work`` configured to mutate ``module`` with ``tests``."""
     copy_tree(source, work)
+    link = work / "sbr_codegen" / "derivation"
+    if link.is_symlink():  # a real folder, so that mutmut's copy keeps it (mutated_path)
+        link.unlink()
+        shutil.copytree(work / "derivation", link)
     also_copy = sorted(p.name for p in work.iterdir()
-                       if p.name not in ("derivation", "sbr_codegen", "tests", "pyproject.toml"))
+                       if p.name not in ("sbr_codegen", "tests", "pyproject.toml"))
     with open(work / "pyproject.toml", "a") as f:
         f.write(_config(module, tests, also_copy))
     return work
@@ -145,9 +161,10 @@ def mutant_names(work: Path, module: str) -> list[str]:
     code = ("import sys; from pathlib import Path; from mutmut.mutation.file_mutation import "
             "mutate_file_contents as m; p = sys.argv[1]; "
             "print(*m(p, Path(p).read_text()).mutant_names)")
-    out = subprocess.run([sys.executable, "-c", code, module], cwd=work, check=True,
+    path = mutated_path(module)
+    out = subprocess.run([sys.executable, "-c", code, path], cwd=work, check=True,
                          capture_output=True, text=True).stdout
-    prefix = module.removesuffix(".py").replace("/", ".")
+    prefix = path.removesuffix(".py").replace("/", ".")
     return [f"{prefix}.{n}" for n in out.split()]
 
 
@@ -191,7 +208,9 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
     with open(work / "mutmut.log", "w") as log:
         proc = _mutmut("run", "--max-children", str(jobs), *chosen, cwd=work, log=log)
     statuses = _statuses(work, chosen)
-    survived = [n for n, st in statuses.items() if st == "survived"]
+    # the survivors and the mutants no test reached (as mutmut saw it: code that a test
+    # module calls at import, e.g. ``POINTS = standard_points()``, is credited to no test)
+    survived = [n for n, st in statuses.items() if st in ("survived", "no tests")]
     if proc.returncode == 0 and survived:  # second pass: the project imported per mutant
         config = work / "pyproject.toml"
         config.write_text(config.read_text().replace(
