@@ -92,10 +92,7 @@ def other_shapes(tmp_path_factory):
                   "summed": {"args": [["a", 3, 2]], "outs": [["total", 1, 1]]},
                   "failing": {"args": [["s", 1, 1]], "outs": [["out", 1, 1]]}}
     cdll = ctypes.CDLL(str(lib))
-    with pytest.MonkeyPatch.context() as mp:
-        for name, sig in signatures.items():
-            mp.setitem(g.SIGNATURES, name, sig)
-        yield {name: g.GeneratedFunction(cdll, name, name) for name in signatures}
+    yield {name: g.GeneratedFunction(cdll, name, name, sig) for name, sig in signatures.items()}
 
 
 def test_a_scalar_output_beside_a_matrix_is_a_float_beside_a_2d_array(other_shapes):
