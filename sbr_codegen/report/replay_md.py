@@ -12,15 +12,11 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
+from sbr_codegen.report.plots import DISPLAY_BINS, _drawable, decimate
 from sbr_codegen.runtime.manifest import ESTIMATED_NAMES, MANIFEST, PARAM_NAMES
 from sbr_codegen.runtime.sensors import sensor_set
 from sbr_codegen.studies.identify import IDENTIFIED, UNDETERMINED, Information
 from sbr_codegen.studies.replay import ALPHA, LAGS, Replay
-
-
-def _drawable(a: np.ndarray) -> np.ndarray:
-    """Values matplotlib can place (+-1e300; a log may carry larger ones)."""
-    return np.clip(a, -1e300, 1e300)
 
 
 def _num(v: float) -> float | None:
@@ -184,8 +180,10 @@ def estimates_figure(r: Replay) -> Figure:
     for ax, n in zip(axes, ESTIMATED_NAMES, strict=True):
         i = r.ekf.names.index(n)
         v, b = _drawable(r.ekf.xa[:, i]), _drawable(2 * np.sqrt(r.ekf.var[:, i]))
-        ax.fill_between(t, v - b, v + b, color="tab:blue", alpha=0.25, lw=0, label="2 sigma")
-        ax.plot(t, v, color="tab:blue", lw=1, label=f"{n} estimate")
+        k = -(-len(t) // (4 * DISPLAY_BINS))  # the band is smooth: every k-th sample
+        ax.fill_between(t[::k], (v - b)[::k], (v + b)[::k], color="tab:blue", alpha=0.25,
+                        lw=0, label="2 sigma")
+        ax.plot(*decimate(t, v), color="tab:blue", lw=1, label=f"{n} estimate")
         ax.set_ylabel(f"{n} [{MANIFEST['units'][PARAM_NAMES.index(n)]}]")
         ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
@@ -212,8 +210,9 @@ def channels_figure(r: Replay) -> Figure:
     axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
     t, pred = r.log.t[:r.ekf.rows], r.predicted
     for j, (ax, n) in enumerate(zip(axes, names, strict=True)):
-        ax.plot(t, _drawable(r.ekf.z[:, j]), color="0.6", lw=0.8, label="measured")
-        ax.plot(t, _drawable(pred[:, j]), color="tab:red", lw=0.8, label="predicted")
+        ax.plot(*decimate(t, _drawable(r.ekf.z[:, j])), color="0.6", lw=0.8, label="measured")
+        ax.plot(*decimate(t, _drawable(pred[:, j])), color="tab:red", lw=0.8,
+                label="predicted")
         ax.set_ylabel(f"{n} [{s.units[j]}]", fontsize=8)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t [s]")

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincc
 
 from sbr_codegen.runtime import compiled as g
 from sbr_codegen.runtime.logfile import Log, LogError
@@ -141,7 +141,8 @@ def whiteness(names: Sequence[str], e: np.ndarray, used: np.ndarray) -> tuple[Ch
         den = float(c @ c) or 1.0
         rho = np.array([c[:-k] @ c[k:] / den for k in range(1, LAGS + 1)])
         q = float(n * (n + 2) * np.sum(rho ** 2 / (n - np.arange(1, LAGS + 1))))
-        out.append(Channel(name, n, float(np.mean(x ** 2)), q, float(chi2.sf(q, LAGS))))
+        p = float(gammaincc(LAGS / 2, q / 2))  # the chi-square survival function at q
+        out.append(Channel(name, n, float(np.mean(x ** 2)), q, p))
     return tuple(out)
 
 
