@@ -55,6 +55,12 @@ def _refusal(tmp_path, text, name="bad.toml") -> str:
     (BASE + "[simulation]\nTs = [1.0]\n",
      "bad.toml: simulation.Ts = [1.0] is not allowed; expected a sampling time > 0 s"),
     ("[rider\n", "bad.toml: not valid TOML ("),
+    # a finite setting whose variance per sample overflows (the fuzz campaign's find: an
+    # OverflowError from gyro_bias_walk ** 2 while the run was prepared)
+    *((BASE + f"[sensors]\n{k} = 1e200\n",
+       f"bad.toml: sensors.{k} = 1e+200 is not allowed with Ts = 0.001 s; expected a value "
+       "whose variance per sample is a finite number")
+      for k in ("gyro_noise_density", "accel_noise_density", "gyro_bias_std", "gyro_bias_walk")),
 ])
 def test_refusal_names_what_is_wrong(tmp_path, text, message):
     assert _refusal(tmp_path, text).startswith(message)

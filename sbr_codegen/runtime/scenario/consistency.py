@@ -56,6 +56,17 @@ def _sensors_consistent(fname: str, sc: Scenario) -> None:
     the paper's exact y = x); a kind dropped must be one the set reads; on MuJoCo every
     channel needs the sensor element that reads it there."""
     se = sc.sensors
+    Ts = sc.simulation.Ts
+    for k, variance in (  # the entries of runtime/sensing.py's R, P0 and Q (v * v: inf, not
+            # the OverflowError of v ** 2, where the square is too large)
+            ("gyro_noise_density", se.gyro_noise_density * se.gyro_noise_density * 0.5 / Ts),
+            ("accel_noise_density", se.accel_noise_density * se.accel_noise_density * 0.5 / Ts),
+            ("gyro_bias_std", se.gyro_bias_std * se.gyro_bias_std),
+            ("gyro_bias_walk", se.gyro_bias_walk * se.gyro_bias_walk * Ts)):
+        if not math.isfinite(variance):
+            raise ScenarioError(f"{fname}: sensors.{k} = {show(getattr(se, k))} is not "
+                                f"allowed with Ts = {Ts:g} s; expected a value whose variance "
+                                "per sample is a finite number")
     chosen = sensor_set(se.sensor_set)
     if chosen.full_state:
         for k, v in (("delay", se.delay), ("drop_kind", se.drop_kind),
