@@ -102,6 +102,9 @@ def test_fit_recovers_K_m_and_J_v_perturbed_20_percent(tmp_path):
         assert abs(info.values[i] - truth[n]) <= 3 * info.se[i], (n, info.values[i], info.se[i])
         assert info.se[i] < 0.05 * truth[n]  # and determined: the check is not vacuous
         assert abs(f.start[i] - truth[n]) > 10 * info.se[i]  # it moved from the robot's
+    # One pass (residuals and their generated Jacobian) per evaluation of least_squares, at
+    # most MAX_ITERATIONS and the final one: central differences would take 2 n + 1 each.
+    assert f.converged and f.passes <= identify.PASSES
 
 
 def test_whiteness_rejects_a_wrong_model(tmp_path):

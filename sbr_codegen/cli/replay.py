@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     names = identify.fittable(args.fit) if args.fit is not None else None
     final = out_folder(args.out or Path("results") / "replay")
     log = logfile.read(args.log, sc, args.sensors)
-    passes = 1 + (identify.PASSES_PER_CONSTANT * len(names) if names else 5)
+    passes = 1 + (identify.PASSES if names else 1)
     with progress.bar(passes, "pass", quiet=args.json) as bar:
         result = replay(log, sc, names, tick=lambda: bar.update(1))
     j = md.to_json(result)

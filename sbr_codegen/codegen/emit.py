@@ -25,6 +25,7 @@ import sympy as sp
 
 from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
+from sbr_codegen.codegen import replay_functions as RF
 from sbr_codegen.codegen import sensor_functions as SF
 from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import (
@@ -54,7 +55,8 @@ def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
     for rel in model.sources + ("sbr_codegen/codegen/functions.py",
                                 "sbr_codegen/codegen/measurement_update.py",
-                                "sbr_codegen/codegen/sensor_functions.py"):
+                                "sbr_codegen/codegen/sensor_functions.py",
+                                "sbr_codegen/codegen/replay_functions.py"):
         h.update(rel.encode() + b"\0" + source_path(rel).read_bytes())
     return h.hexdigest()
 
@@ -82,6 +84,8 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
         for name, sset in sensors.sets().items():
             if not sset.is_full_state:
                 funcs += SF.sensor_functions(model.prefix, plant, name, sset)
+        funcs += RF.replay_functions(model.prefix, {f.name(): f for f in funcs},
+                                     sensors.sets())
     if model.quasi_static is not None:
         funcs.append(F.quasi_static_function(model.prefix, model.quasi_static()))
     return funcs
@@ -95,6 +99,7 @@ def model_signatures(model: ModelSource) -> dict[str, F.Signature]:
     if model.controller:
         sigs.update(F.signatures(controllers.laws()))
         sigs.update(SF.set_signatures(sensors.sets()))
+        sigs.update(RF.set_signatures(sensors.sets()))
     if model.quasi_static is not None:
         sigs["quasi_static"] = F.quasi_static_signature(len(model.state) - len(S.STATE))
     return sigs
@@ -125,6 +130,7 @@ def sensor_entry(prefix: str, name: str, sensor_set: sensors.SensorSet) -> dict:
     else:
         functions = {k.replace(f"_{name}", "", 1): f"{prefix}_{k}"
                      for k in SF.signatures(name, sensor_set)}
+    functions.update(RF.entries(prefix, name, sensor_set))
     return {"channels": [c.name for c in sensor_set.channels],
             "units": [c.unit for c in sensor_set.channels],
             "kinds": [c.kind for c in sensor_set.channels],

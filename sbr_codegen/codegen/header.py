@@ -44,7 +44,7 @@ def _sensor_entries(short: str, sets: dict[str, SensorSet]) -> dict[str, tuple[s
             z = tuple(c.name for c in sset.channels)
             xa = S.names(S.STATE + S.ESTIMATED) + (
                 S.names(sset.bias_symbols) if short.endswith("_bias") or
-                short.startswith("measure_") else ())
+                short.startswith(("measure_", "replay_measure_")) else ())
             return {"z": z, "r_meas": z, "valid": z, "innovation": z, "xa": xa,
                     "xa_pred": xa, "x_dot": S.names(S.STATE_DOT)}
     return {}

@@ -8,9 +8,13 @@ here, fitted or held at the scenario's ``[rider]`` (the rider aboard, as far as 
 never estimated by the filter: an EKF that re-estimated it would absorb the other
 constants' errors); at the true theta they are white with unit variance, so minimising
 sum |e_k|^2 (scipy's ``least_squares``) is the maximum-likelihood fit for a fixed S.
-The filter inside each pass uses the generated Jacobians (the prediction's F, H of the
-update and of S); the residuals' derivatives with respect to theta are central
-differences of the compiled pass, in units of each constant's nominal value.
+One compiled pass (:func:`sbr_codegen.runtime.replay.tangent_pass`) returns the residuals
+and their exact Jacobian de_k/dtheta: the generated forward sensitivities of every EKF
+step (``codegen/replay_functions.py``: the tangents of xa, P and so of S_k and nu_k,
+through the generated F, dPhi/dp, H and dh/dp) carried along the log, one direction per
+constant; here in units of each constant's nominal value. A step of the fit costs one
+such pass (tests/test_replay_jacobian.py checks the Jacobian against central
+differences of the pass).
 
 The standard errors are s sqrt(diag((J^T J)^-1)), s^2 = sum e^2 / (N - n) (1 when the
 filter's noise model is right; larger when the log is noisier than it says). A direction
@@ -30,8 +34,8 @@ from scipy.optimize import least_squares
 
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.logfile import Log
-from sbr_codegen.runtime.manifest import ESTIMATED_NAMES, MANIFEST, PARAM_NAMES
-from sbr_codegen.runtime.replay import ekf_pass
+from sbr_codegen.runtime.manifest import MANIFEST, PARAM_NAMES
+from sbr_codegen.runtime.replay import tangent_pass
 from sbr_codegen.runtime.scenario import Scenario, ScenarioError
 
 #: A constant is identified when its standard error is at most this share of its value: its
@@ -42,18 +46,17 @@ IDENTIFIED = 0.1
 #: error changes them by more than half their values: the log cannot tell the constants
 #: from half or one and a half times themselves along it.
 UNDETERMINED = 0.5
-#: The relative step of the central differences: the residuals are smooth in theta, and
-#: 1e-5 keeps the truncation error (1e-10) and the rounding of a pass (1e-13 of e, over
-#: 2e-5) both below 1e-8 of the derivative.
-STEP = 1e-5
 #: A positive constant's lower bound, relative to its nominal value (a physical constant
 #: a million times smaller than the robot's is no longer the same robot).
 TINY = 1e-6
-#: least_squares's iterations at most (each costs 2 n + 1 passes over the log).
+#: least_squares's evaluations at most (each one pass with its Jacobian).
 MAX_ITERATIONS = 20
-#: EKF passes of one fit at most, for the limits' estimate: the iterations, their
-#: Jacobians and the final one.
-PASSES_PER_CONSTANT = 2 * MAX_ITERATIONS + 1
+#: Passes of one fit at most (the evaluations and the final one), each carrying a tangent
+#: per constant.
+PASSES = MAX_ITERATIONS + 1
+#: A pass with n tangents costs about 1 + 3 n passes without (the forward sensitivities'
+#: instructions: about three times the step's per direction): the limits' estimate.
+PASS_COST_PER_TANGENT = 3
 
 
 @dataclass(frozen=True)
@@ -154,7 +157,8 @@ def fittable(names: Sequence[str]) -> tuple[str, ...]:
 
 
 class _Residuals:
-    """theta (relative to ``base``) -> the whitened innovations of one EKF pass."""
+    """theta (relative to ``base``) -> the whitened innovations of one EKF pass and their
+    Jacobian (from the same pass, kept for the ``jac`` call at the same theta)."""
 
     def __init__(self, log: Log, sc: Scenario, names: tuple[str, ...], base: np.ndarray,
                  tick: Callable[[], None] | None):
@@ -162,26 +166,29 @@ class _Residuals:
         self.index = [PARAM_NAMES.index(n) for n in names]
         self.p0 = sc.plant_params()
         self.passes = 0
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
+    def _evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._last is not None and np.array_equal(self._last[0], x):
+            return self._last[1], self._last[2]
         p = self.p0.copy()
         p[self.index] = x * self.base
-        ps = ekf_pass(self.log, self.sc, p, ESTIMATED_NAMES)
+        e, de, rows = tangent_pass(self.log, self.sc, p, self.names)
         self.passes += 1
         if self.tick:
             self.tick()
-        e = ps.whitened().ravel()
-        if ps.rows < len(self.log.t) or not np.isfinite(e).all():
-            return np.full(len(self.log.t) * self.log.z.shape[1], 1e6)  # diverged: far off
-        return e
+        size = len(self.log.t) * self.log.z.shape[1]
+        e, J = e.reshape(-1), de.reshape(-1, len(self.names)) * self.base
+        if rows < len(self.log.t) or not (np.isfinite(e).all() and np.isfinite(J).all()):
+            e, J = np.full(size, 1e6), np.zeros((size, len(self.names)))  # diverged: far off
+        self._last = (x.copy(), e, J)
+        return e, J
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self._evaluate(x)[0]
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        cols = []
-        for i in range(len(x)):
-            d = np.zeros(len(x))
-            d[i] = STEP
-            cols.append((self(x + d) - self(x - d)) / (2 * STEP))
-        return np.column_stack(cols)
+        return self._evaluate(x)[1]
 
 
 def _information(names: tuple[str, ...], values: np.ndarray, base: np.ndarray,
@@ -210,7 +217,7 @@ def information(log: Log, sc: Scenario, names: Sequence[str],
                 values: np.ndarray | None = None,
                 tick: Callable[[], None] | None = None) -> Information:
     """What ``log`` determines of ``names`` at ``values`` (default the robot's), without
-    fitting: 2 n + 1 EKF passes.
+    fitting: one EKF pass with its Jacobian.
 
     Parameters
     ----------
@@ -233,7 +240,8 @@ def information(log: Log, sc: Scenario, names: Sequence[str],
     names = fittable(list(names))
     base = sc.plant_params()[[PARAM_NAMES.index(n) for n in names]] if values is None \
         else np.asarray(values, float)
-    limits.check(limits.log_pass(sc, len(log.t), 3 + log.z.shape[1], 2 * len(names) + 1),
+    limits.check(limits.log_pass(sc, len(log.t), 3 + log.z.shape[1],
+                                 1 + PASS_COST_PER_TANGENT * len(names)),
                  sc.limits, log.source, "split the log")
     r = _Residuals(log, sc, names, np.where(base != 0, base, 1.0), tick)
     x = np.where(base != 0, 1.0, 0.0)
@@ -265,13 +273,13 @@ def fit(log: Log, sc: Scenario, names: Sequence[str],
     names = fittable(list(names))
     start = sc.plant_params()[[PARAM_NAMES.index(n) for n in names]]
     limits.check(limits.log_pass(sc, len(log.t), 3 + log.z.shape[1],
-                                 PASSES_PER_CONSTANT * len(names)),
+                                 PASSES * (1 + PASS_COST_PER_TANGENT * len(names))),
                  sc.limits, log.source, "split the log or fit fewer constants")
     base = np.where(start != 0, start, 1.0)
     r = _Residuals(log, sc, names, base, tick)
     signs = [MANIFEST["param_signs"][PARAM_NAMES.index(n)] for n in names]
     lower = [0.0 if s == "nonnegative" else TINY if s == "positive" else -np.inf for s in signs]
-    res = least_squares(r, np.where(start != 0, 1.0, 0.0), jac=lambda x: r.jacobian(x),
+    res = least_squares(r, np.where(start != 0, 1.0, 0.0), jac=r.jacobian,
                         bounds=(lower, np.inf), method="trf", x_scale=1.0,
                         max_nfev=MAX_ITERATIONS)
     values = res.x * base

@@ -28,6 +28,10 @@ from sbr_codegen.runtime.scenario import Scenario
 from sbr_codegen.runtime.sensors import sensor_set
 from sbr_codegen.studies import identify
 
+#: The relative step of :func:`_excited`'s central differences of the dynamics: they are
+#: smooth in the constants, and 1e-5 keeps the truncation error (1e-10) and the rounding
+#: (1e-16 of x_dot, over 2e-5) both below 1e-8 of the derivative.
+STEP = 1e-5
 #: Lags of the whiteness test: 20 samples (20 ms at 1 kHz) cover the filter's fastest
 #: error dynamics, where a wrong model leaves correlated innovations first.
 LAGS = 20
@@ -156,7 +160,7 @@ def _excited(sc: Scenario, name: str, manoeuvre: str) -> float:
         x[STATE_NAMES.index(s)] = getattr(sc.lqr, f"max_{s}")
     u[g.INPUT_NAMES.index(inp)] = getattr(sc.lqr, f"max_{inp}")
     p, i = sc.plant_params(), g.PARAM_NAMES.index(name)
-    step = identify.STEP * (abs(p[i]) or 1.0)
+    step = STEP * (abs(p[i]) or 1.0)
     hi, lo = p.copy(), p.copy()
     hi[i] += step
     lo[i] -= step
