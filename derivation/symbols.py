@@ -75,6 +75,14 @@ TABLE: tuple[Constant, ...] = (
     # chassis": half the chassis height h above the axle (0.515 m), along the chassis axis.
     # Only a sensor set that reads an accelerometer uses it (derivation/sensors/).
     _c("h_imu", 0.515, "m", "-", "height of the IMU above the axle, along the chassis axis"),
+    # Not in the paper either: the IMU's board is mounted square to the chassis only as far
+    # as its bracket is, and a small pitch of its axes relative to the chassis's (positive
+    # forward, the sense of theta_p) is what a robot's accelerometer sees as a tilt it does
+    # not have; nominal 0, the paper's IMU "in the center of robot's chassis" with the
+    # chassis's axes. Only a sensor set that reads the IMU's axes uses it; a log's batch
+    # fit identifies it (replay --fit theta_offset).
+    _cr("theta_offset", 0.0, "rad", "-",
+        "IMU mounting offset: its axes pitched forward of the chassis's, about the axle"),
 )
 
 _BY_NAME = {c.name: c for c in TABLE}

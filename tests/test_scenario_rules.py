@@ -179,7 +179,8 @@ def test_the_robot_section_follows_the_parameter_table():
     for n, unit, sign in zip(m.PARAM_NAMES, m.PARAM_UNITS, m.PARAM_SIGNS, strict=True):
         if n in rules:
             assert f"({unit})" in rules[n].allowed
-            assert rules[n].check(0.0) is (sign == "nonnegative")
+            assert rules[n].check(0.0) is (sign != "positive")
+            assert rules[n].check(-1.0) is (sign == "real")  # alpha_slope, theta_offset
     sc = load_case(1).with_robot(K_m=0.12)
     i, j = m.PARAM_NAMES.index("K_m"), m.PARAM_NAMES.index("M_R")
     assert sc.robot_params()[i] == sc.plant_params()[i] == 0.12

@@ -7,11 +7,23 @@ z up the chassis axis. The paper's pitch theta_p is positive top forward, a rota
 +y; its yaw delta grows in a turn to the right (Eq 21: the left wheel runs ahead), a
 rotation about the ground's normal -z, so the heading angle about +z is -delta.
 
-- ``gyro_pitch`` = omega . y = theta_p_dot (+ its bias);
-- ``gyro_yaw`` = omega . z: the body turns at theta_p_dot about y and at -delta_dot about
-  the ground's normal n, and n . z = cos(theta_p), so -delta_dot cos(theta_p) (+ its bias);
+The IMU's board may be pitched on its bracket: its axes are the chassis's rotated by the
+table's ``theta_offset`` about y (positive forward, as theta_p), x_i = cos(theta_offset) x
+- sin(theta_offset) z and z_i = sin(theta_offset) x + cos(theta_offset) z, so y_i = y, and
+in the ground frame the IMU's axes are at the pitch theta_p + theta_offset. A constant
+rotation leaves the angular velocity omega unchanged; a gyro reads omega along its own axis.
+
+- ``gyro_pitch`` = omega . y_i = omega . y = theta_p_dot (+ its bias): the offset turns the
+  IMU about this very axis, so the pitch gyro does not see it;
+- ``gyro_yaw`` = omega . z_i: the body turns at theta_p_dot about y (y . z_i = 0) and at
+  -delta_dot about the ground's normal n, and n . z_i = cos(theta_p + theta_offset), so
+  -delta_dot cos(theta_p + theta_offset) (+ its bias): the offset tilts the yaw gyro's axis
+  away from the normal, a change of second order in it (cos);
 - ``accel_x``, ``accel_z``: the specific force (acceleration minus gravity, what an
-  accelerometer reads) at the IMU in the chassis frame. The IMU's position in the ground
+  accelerometer reads) at the IMU along its axes x_i, z_i: the chassis frame's (f_x, f_z)
+  below rotated by theta_offset, (f_x cos(theta_offset) - f_z sin(theta_offset),
+  f_x sin(theta_offset) + f_z cos(theta_offset)) -- at theta_offset = 0 exactly the
+  chassis frame's, operation for operation. The IMU's position in the ground
   frame of the free-body equations (x along the slope, y normal to it) is
   (x_wm + h_imu sin(theta_p), h_imu cos(theta_p)) above the axle (Eqs 10, 13 with
   h_imu for L), differentiated twice, gravity (G_X, G_Y) of the free-body equations; the
@@ -59,6 +71,22 @@ def specific_force() -> tuple[sp.Expr, sp.Expr]:
             sp.simplify(sp.expand(force.dot(z_axis))))
 
 
+def imu_specific_force() -> tuple[sp.Expr, sp.Expr]:
+    """(f_xi, f_zi): the specific force along the IMU's axes, the chassis's rotated by
+    theta_offset about y (module docstring): x_i = cos(o) x - sin(o) z, z_i = sin(o) x +
+    cos(o) z, so F . x_i = cos(o) f_x - sin(o) f_z and F . z_i = sin(o) f_x + cos(o) f_z.
+
+    Returns
+    -------
+    tuple of sympy.Expr
+        :func:`specific_force`'s, rotated (not re-simplified: at theta_offset = 0 the
+        generated code then computes f_x and f_z as before, times 1, plus 0).
+    """
+    f_x, f_z = specific_force()
+    c, s = sp.cos(S.theta_offset), sp.sin(S.theta_offset)
+    return c * f_x - s * f_z, s * f_x + c * f_z
+
+
 def encoder_angles() -> tuple[sp.Expr, sp.Expr]:
     """Each wheel's angle relative to the chassis, x_W / R - theta_p (Eqs 14-15, 21).
 
@@ -71,14 +99,15 @@ def encoder_angles() -> tuple[sp.Expr, sp.Expr]:
 
 
 def sensors() -> SensorSet:
-    f_x, f_z = specific_force()
+    f_x, f_z = imu_specific_force()
     enc_l, enc_r = encoder_angles()
     return SensorSet(
         channels=(
             Channel("gyro_pitch", "rad/s", S.theta_p_dot + b_gyro_pitch, "gyro",
                     "gyro about the chassis y axis (the axle, to the left): + when the top "
                     "pitches forward", ("gyro", "y")),
-            Channel("gyro_yaw", "rad/s", -S.delta_dot * sp.cos(S.theta_p) + b_gyro_yaw,
+            Channel("gyro_yaw", "rad/s",
+                    -S.delta_dot * sp.cos(S.theta_p + S.theta_offset) + b_gyro_yaw,
                     "gyro", "gyro about the chassis z axis (up the chassis): + turning left, "
                     "counter-clockwise seen from above (the paper's delta grows turning right)",
                     ("gyro", "z")),

@@ -159,7 +159,8 @@ def manifest(models: list[ModelSource]) -> dict:
         "model_names": [m.name for m in models],
         "nominal": [c.nominal for c in S.TABLE],
         "units": [c.unit for c in S.TABLE],
-        "param_signs": ["positive" if c.symbol.is_positive else "nonnegative" for c in S.TABLE],
+        "param_signs": ["positive" if c.symbol.is_positive else
+                        "nonnegative" if c.symbol.is_nonnegative else "real" for c in S.TABLE],
         "controllers": {n: controller_entry(paper.prefix, n, law) for n, law in laws.items()},
         "sensors": {n: sensor_entry(paper.prefix, n, s) for n, s in sensors.sets().items()},
         "models": {},

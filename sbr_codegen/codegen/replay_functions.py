@@ -36,6 +36,7 @@ import casadi as ca
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.derivation.sensors import SensorSet
 
+
 def _predict_sig(n: int) -> tuple:
     return ((("xa", n, 1), ("P", n, n), ("u", F.NU, 1), ("p", F.NP, 1), ("Q", n, n),
              ("dt", 1, 1), ("dxa", n, 1), ("dP", n, n), ("dp", F.NP, 1)),

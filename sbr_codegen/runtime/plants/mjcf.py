@@ -27,8 +27,9 @@ Bodies (MuJoCo frame: x forward, y left, z up; the body frame's origin is the ax
   motor's dry friction (``[actuators] coulomb_torque``) is the hinge's ``frictionloss``,
   MuJoCo's own dry-friction constraint (it sticks below the torque).
 - Sensors: a site ``imu`` on the body axis at h_imu above the axle (the IMU, axes the
-  body's: x forward, y left, z up the chassis) and, when a run reads a sensor set, MuJoCo's
-  own elements named after their type: ``gyro`` and ``accelerometer`` at the site,
+  body's: x forward, y left, z up the chassis, pitched by theta_offset about y) and, when
+  a run reads a sensor set, MuJoCo's own elements named after their type: ``gyro`` and
+  ``accelerometer`` at the site,
   ``jointpos_hinge_left`` / ``_right`` (each wheel's angle relative to the chassis).
 """
 
@@ -98,6 +99,15 @@ def _gravity(v: _Read) -> str:
     alpha_slope tilts it, -g (sin alpha, 0, cos alpha), as in the free-body equations."""
     a, g = v["alpha_slope"], v["g"]
     return _vec(-g * np.sin(a), 0.0, -g * np.cos(a))
+
+
+def _mounting(v: _Read) -> str:
+    """The IMU site's orientation: its axes pitched by theta_offset about the body's y (the
+    axle; MuJoCo's rotation about +y by +a tilts z towards +x, forward, the sense of
+    theta_p), so MuJoCo's gyro and accelerometer read along the IMU's axes as the sensor
+    set's h has them (derivation/sensors/imu_encoders.py); none at 0, the body's axes."""
+    offset = v["theta_offset"]
+    return f' euler="0 {_f(offset)} 0"' if offset != 0.0 else ""
 
 
 def bodies(p: np.ndarray | _Read, settings: Any) -> dict[str, float]:
@@ -203,7 +213,7 @@ def _text(v: _Read, settings: Any, sensors: bool = False, friction: float = 0.0)
         f'diaginertia="{_vec(b["I_roll"], b["I_pitch"], b["I_yaw"])}"/>',
         f'      <geom name="chassis" type="capsule" fromto="0 0 0 0 0 {_f(v["h"])}" '
         'size="0.03" contype="0" conaffinity="0"/>',
-        f'      <site name="imu" pos="0 0 {_f(v["h_imu"])}"/>',
+        f'      <site name="imu" pos="0 0 {_f(v["h_imu"])}"{_mounting(v)}/>',
     ]
     if v["M_R"] > 0 and v["L_r"] > 0:
         lines.append(f'      <geom name="rider" type="capsule" fromto="0 0 0 0 0 '

@@ -55,10 +55,12 @@ class Case:
 
 #: The robot's constants: every row of derivation/symbols.py's table but the rider's.
 ROBOT_NAMES = tuple(n for n in PARAM_NAMES if n not in ESTIMATED_NAMES)
+#: A constant's sign in the manifest -> its check and how the refusal says it.
+_SIGNS = {"positive": (positive, "> 0"), "nonnegative": (nonnegative, ">= 0"),
+          "real": (anything, "of either sign")}
 Robot = dataclasses.make_dataclass(
-    "Robot", [(n, float | None, key("number", f"a value {'> 0' if sign == 'positive' else '>= 0'}"
-                                    f" ({unit})", positive if sign == "positive" else nonnegative,
-                                    optional=True))
+    "Robot", [(n, float | None, key("number", f"a value {_SIGNS[sign][1]} ({unit})",
+                                    _SIGNS[sign][0], optional=True))
               for n, sign, unit in zip(PARAM_NAMES, PARAM_SIGNS, PARAM_UNITS, strict=True)
               if n in ROBOT_NAMES],
     frozen=True, namespace={"__module__": __name__, "__doc__": (
