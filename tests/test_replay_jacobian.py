@@ -42,20 +42,23 @@ def _log(tmp_path: Path, sensors: str, bias_states: bool, lost: float):
     return log, sc
 
 
-CASES = [("imu_encoders", True, 0.1), ("imu_encoders", False, 0.1), ("full_state", False, 0.2)]
+@pytest.fixture(params=[("imu_encoders", True, 0.1), ("imu_encoders", False, 0.1),
+                        ("full_state", False, 0.2)], ids=lambda c: "-".join(map(str, c)))
+def replayed(request, tmp_path):
+    """(log, scenario, p, e, de): a log of each kind and the generated pass over it."""
+    log, sc = _log(tmp_path, *request.param)
+    p = sc.plant_params()
+    e, de, rows = tangent_pass(log, sc, p, NAMES)
+    assert rows == len(log.t)
+    return log, sc, p, e, de
 
 
 def _whitened(log, sc, p: np.ndarray) -> np.ndarray:
     return ekf_pass(log, sc, p, ESTIMATED_NAMES).whitened()
 
 
-@pytest.mark.parametrize(("sensors", "bias_states", "lost"), CASES)
-def test_generated_residuals_are_the_whitened_innovations(tmp_path, sensors, bias_states,
-                                                          lost):
-    log, sc = _log(tmp_path, sensors, bias_states, lost)
-    p = sc.plant_params()
-    e, _, rows = tangent_pass(log, sc, p, NAMES)
-    assert rows == len(log.t)
+def test_generated_residuals_are_the_whitened_innovations(replayed):
+    log, sc, p, e, _ = replayed
     # The same L^-1 nu, its Cholesky factor and substitution generated (SX) on one side,
     # LAPACK's on the other: the operations differ in order only, so the results differ by
     # rounding, a few hundred ulps of the largest entry (6 channels, S's condition number
@@ -65,12 +68,8 @@ def test_generated_residuals_are_the_whitened_innovations(tmp_path, sensors, bia
     assert np.array_equal(e == 0.0, ref == 0.0)  # skipped readings: 0 on both
 
 
-@pytest.mark.parametrize(("sensors", "bias_states", "lost"), CASES)
-def test_generated_jacobian_agrees_with_central_differences(tmp_path, sensors, bias_states,
-                                                            lost):
-    log, sc = _log(tmp_path, sensors, bias_states, lost)
-    p = sc.plant_params()
-    _, de, _ = tangent_pass(log, sc, p, NAMES)
+def test_generated_jacobian_agrees_with_central_differences(replayed):
+    log, sc, p, _, de = replayed
     for j, name in enumerate(NAMES):
         i = PARAM_NAMES.index(name)
 
@@ -85,8 +84,11 @@ def test_generated_jacobian_agrees_with_central_differences(tmp_path, sensors, b
         # The central difference's own error is its truncation c h^2 plus rounding r / h
         # (the pass's rounding of e, r, over the step); |cd - cd2| measures it: 3 c h^2 +
         # rounding of about the same size, so the exact derivative is within 3 |cd - cd2|
-        # of cd (a wrong term of the sensitivities -- dP left out, dh/dp left out -- is of
-        # the order of the derivative itself, 1e2-1e6 times more on these logs).
+        # of cd (measured: within 0.8-1.0 |cd - cd2| on every column here; the update
+        # given dP = 0 instead of its tangent is off by 1e-5 to 1e-1 of the derivative,
+        # 3e3 times |cd - cd2| or more).
         err = np.linalg.norm(de[..., j] - cd)
         assert err <= 3 * np.linalg.norm(cd - cd2), (name, err, np.linalg.norm(cd - cd2))
-        assert np.linalg.norm(de[..., j]) > 0 or name == "h_imu" and sensors == "full_state"
+        # every column moves the residuals (h_imu: but for the full state, no IMU)
+        assert (np.linalg.norm(de[..., j]) > 0) is (name != "h_imu" or sc.sensors.sensor_set
+                                                    != "full_state")

@@ -15,10 +15,11 @@ PAPER = {"R": (0.2, "m"), "D": (0.48, "m"), "g": (9.8, "m/s^2"), "M_W": (3.0, "k
          "L_r": (1.8, "m")}
 #: constants beyond the paper's nomenclature: name -> (nominal, unit); the nominal value is
 #: the paper's situation (alpha_slope: its flat floor), the paper symbol "-".
-BEYOND = {"alpha_slope": (0.0, "rad"), "h_imu": (0.515, "m")}
-#: constants that may be zero: no rider, no friction, no inductance; and of either sign: a slope
+BEYOND = {"alpha_slope": (0.0, "rad"), "h_imu": (0.515, "m"), "theta_offset": (0.0, "rad")}
+#: constants that may be zero: no rider, no friction, no inductance; and of either sign: a
+#: slope, the IMU's mounting offset
 MAY_BE_ZERO = {"K_f", "L_i", "M_R", "L_r"}
-EITHER_SIGN = {"alpha_slope"}
+EITHER_SIGN = {"alpha_slope", "theta_offset"}
 
 
 def test_table_is_the_papers_nomenclature():

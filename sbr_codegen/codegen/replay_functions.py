@@ -34,6 +34,7 @@ from __future__ import annotations
 import casadi as ca
 
 from sbr_codegen.codegen import functions as F
+from sbr_codegen.codegen import sensor_functions as SF
 from sbr_codegen.derivation.sensors import SensorSet
 
 
@@ -118,25 +119,16 @@ def whiten(S_mat: ca.SX, nu: ca.SX, valid: ca.SX) -> ca.SX:
     return ca.vertcat(*e)
 
 
-def _function(prefix: str, short: str, sig: tuple, args: list, outs: list) -> ca.Function:
-    return ca.Function(f"{prefix}_{short}", args, [ca.densify(o) for o in outs],
-                       [a for a, _, _ in sig[0]], [o for o, _, _ in sig[1]], {"cse": True})
-
-
-def _args(sig: tuple) -> list[ca.SX]:
-    return [ca.SX.sym(a, r, c) for a, r, c in sig[0]]
-
-
 def _predict(prefix: str, short: str, sig: tuple, predict: ca.Function) -> ca.Function:
-    args = _args(sig)
+    args = SF.arguments(sig)
     xa, P, u, p, Q, dt, dxa, dP, dp = args
     outs = list(predict(xa, P, u, p, Q, dt))
-    return _function(prefix, short, sig, args, outs + _forward(outs, [xa, P, p], [dxa, dP, dp]))
+    return SF.function(prefix, short, sig, args, outs + _forward(outs, [xa, P, p], [dxa, dP, dp]))
 
 
 def _update(prefix: str, short: str, sig: tuple, update: ca.Function,
             covariance: ca.Function | None) -> ca.Function:
-    args = _args(sig)
+    args = SF.arguments(sig)
     xp, Pp, z, r, valid, u, p, dxa, dP, dp, dz = args
     if covariance is None:  # the full state's ekf_update_diagonal, H = [I 0]
         xa, P, nu = update(xp, Pp, z, r)
@@ -148,15 +140,15 @@ def _update(prefix: str, short: str, sig: tuple, update: ca.Function,
         P_h = ca.blockcat([[Pp, ca.SX(n, n_h - n)], [ca.SX(n_h - n, n), ca.SX(n_h - n, n_h - n)]])
         S_mat = covariance(ca.vertcat(xp, pad), P_h, r, u, p)
     outs = [xa, P, whiten(S_mat, nu, valid)]
-    return _function(prefix, short, sig, args,
+    return SF.function(prefix, short, sig, args,
                      outs + _forward(outs, [xp, Pp, p, z], [dxa, dP, dp, dz]))
 
 
 def _measure(prefix: str, short: str, sig: tuple, measure: ca.Function) -> ca.Function:
-    args = _args(sig)
+    args = SF.arguments(sig)
     xa, u, p, dxa, dp = args
     outs = [measure(xa, u, p)]
-    return _function(prefix, short, sig, args, outs + _forward(outs, [xa, p], [dxa, dp]))
+    return SF.function(prefix, short, sig, args, outs + _forward(outs, [xa, p], [dxa, dp]))
 
 
 def replay_functions(prefix: str, built: dict[str, ca.Function],

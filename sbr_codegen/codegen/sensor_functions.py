@@ -73,11 +73,13 @@ def set_signatures(sets: dict[str, SensorSet]) -> dict[str, tuple]:
             for k, v in signatures(n, s).items()}
 
 
-def _args(sig: tuple) -> list[ca.SX]:
+def arguments(sig: tuple) -> list[ca.SX]:
+    """One SX symbol per argument of the signature ``sig`` (its names and shapes)."""
     return [ca.SX.sym(a, r, c) for a, r, c in sig[0]]
 
 
-def _function(prefix: str, short: str, sig: tuple, args: list, outs: list) -> ca.Function:
+def function(prefix: str, short: str, sig: tuple, args: list, outs: list) -> ca.Function:
+    """``<prefix>_<short>`` of ``args`` -> ``outs`` named by ``sig``, dense outputs, CSE."""
     return ca.Function(f"{prefix}_{short}", args, [ca.densify(o) for o in outs],
                        [a for a, _, _ in sig[0]], [o for o, _, _ in sig[1]], {"cse": True})
 
@@ -132,7 +134,7 @@ def sensor_functions(prefix: str, plant: F.Plant, name: str,
     sigs = signatures(name, sset)
     funcs = []
     for short, sig in sigs.items():
-        args = _args(sig)
+        args = arguments(sig)
         if short.startswith("sense_"):
             x, u, p, x_dot = args
             outs = [_reading(sset, x, u, p, x_dot, None)]
@@ -150,7 +152,7 @@ def sensor_functions(prefix: str, plant: F.Plant, name: str,
             outs = [physical(corrected), P_new, innovation]
         else:
             outs = list(_predict(plant, *args))
-        funcs.append(_function(prefix, short, sig, args, outs))
+        funcs.append(function(prefix, short, sig, args, outs))
     return funcs
 
 

@@ -10,6 +10,11 @@ with its scenario gives the loop's own estimates (tests/test_replay.py).
 
 ``frozen`` holds estimated constants fixed (their variances and process noise zero): a
 batch fit (:mod:`sbr_codegen.studies.identify`) sets them instead of estimating them.
+
+:func:`tangent_pass` is the fit's pass: the same filter with the rider held, returning the
+whitened innovations and their exact derivatives with respect to chosen constants, the
+generated forward sensitivities of every step (``codegen/replay_functions.py``) carried
+along the log by ``sbr_replay_tangent`` in the same compiled call.
 """
 
 from __future__ import annotations

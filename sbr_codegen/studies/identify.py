@@ -54,8 +54,9 @@ MAX_ITERATIONS = 20
 #: Passes of one fit at most (the evaluations and the final one), each carrying a tangent
 #: per constant.
 PASSES = MAX_ITERATIONS + 1
-#: A pass with n tangents costs about 1 + 3 n passes without (the forward sensitivities'
-#: instructions: about three times the step's per direction): the limits' estimate.
+#: A pass with n tangents costs about 1 + 3 n passes without, for the limits' estimate: a
+#: direction's generated step has about three times the instructions of the step alone
+#: (imu_encoders' prediction 7,600 against 2,600, its update 8,400 against 2,800).
 PASS_COST_PER_TANGENT = 3
 
 
