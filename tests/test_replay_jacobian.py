@@ -90,5 +90,5 @@ def test_generated_jacobian_agrees_with_central_differences(replayed):
         err = np.linalg.norm(de[..., j] - cd)
         assert err <= 3 * np.linalg.norm(cd - cd2), (name, err, np.linalg.norm(cd - cd2))
         # every column moves the residuals (h_imu: but for the full state, no IMU)
-        assert (np.linalg.norm(de[..., j]) > 0) is (name != "h_imu" or sc.sensors.sensor_set
-                                                    != "full_state")
+        moves = bool(np.linalg.norm(de[..., j]) > 0)
+        assert moves == (name != "h_imu" or sc.sensors.sensor_set != "full_state"), name

@@ -54,7 +54,8 @@ def test_lookups():
     with pytest.raises(KeyError) as err:
         S.constant("J_w")
     assert err.value.args[0] == ("unknown constant 'J_w'; known: R, D, g, alpha_slope, M_W, "
-                                 "M_V, h, J_v, K_e, K_m, K_f, r, L_i, c_R, M_R, L_r, h_imu")
+                                 "M_V, h, J_v, K_e, K_m, K_f, r, L_i, c_R, M_R, L_r, h_imu, "
+                                 "theta_offset")
     assert S.names(S.STATE) == ("theta_p", "theta_p_dot", "x_wm", "x_wm_dot", "delta",
                                 "delta_dot")
     assert S.nominal_subs() == {S.constant(n).symbol: v for n, (v, _) in

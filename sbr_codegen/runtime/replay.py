@@ -239,4 +239,7 @@ def tangent_pass(log: Log, sc: Scenario, p: np.ndarray,
     rows = _lib().sbr_replay_tangent(ctypes.byref(st.cfg), nd, st.xa0.ctypes.data_as(_P),
                                      st.P0.ctypes.data_as(_P),
                                      *[a.ctypes.data_as(_P) for a in (dxa0, dp, dz, e, de)])
+    if rows < 0:
+        raise ValueError(f"{nd} constants: a pass differentiates by 1 to "
+                         f"{len(g.PARAM_NAMES)}")
     return e[:rows], de[:rows], rows
