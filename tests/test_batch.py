@@ -37,8 +37,10 @@ def sample(arg: str, n: int, seed: int, rows: int) -> np.ndarray:
     if arg in ("xa", "xa_pred"):  # (x, M_R, L_r) and any bias states (rad/s)
         xa = np.c_[pts["x"], pts["p"][:, list(g.ESTIMATED_INDEX)]]
         return np.c_[xa, rng.uniform(-0.05, 0.05, (n, rows - xa.shape[1]))]
-    if arg in ("P", "P_pred", "Q"):
+    if arg in ("P", "P_pred", "Q", "dP"):  # dP: a covariance's tangent (replay_*)
         return _matrix(rng, rows, n)
+    if arg in ("dxa", "dp", "dz"):  # tangents of xa, p, z along one constant (replay_*)
+        return rng.uniform(-1.0, 1.0, (n, rows))
     if arg == "R_meas":
         return _matrix(rng, rows, n)
     if arg == "r_meas":  # the variances of a diagonal R

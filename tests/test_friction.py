@@ -40,7 +40,10 @@ KNOWN_ANSWERS = {"alpha_slope": "tests/test_slope.py (the equilibrium, closed fo
                  "K_f": "this file (friction is back-EMF damping)",
                  "L_i": "tests/test_inductance.py (the paper's model has no L_i; "
                         "paper_inductance converges to it as L_i -> 0, linearly); "
-                        "tests/points.py samples it"}
+                        "tests/points.py samples it",
+                 "theta_offset": "tests/test_imu_offset.py (at rest the IMU reads the chassis "
+                                 "pitched by it; MuJoCo's rotated site; a log's fit recovers "
+                                 "it); tests/points.py samples it"}
 
 
 def test_every_zero_parameter_has_a_known_answer():

@@ -54,10 +54,10 @@ MAX_ITERATIONS = 20
 #: Passes of one fit at most (the evaluations and the final one), each carrying a tangent
 #: per constant.
 PASSES = MAX_ITERATIONS + 1
-#: A pass with n tangents costs about 1 + 3 n passes without, for the limits' estimate: a
-#: direction's generated step has about three times the instructions of the step alone
-#: (imu_encoders' prediction 7,600 against 2,600, its update 8,400 against 2,800).
-PASS_COST_PER_TANGENT = 3
+#: A pass with n tangents costs about 2 n passes without, for the limits' estimate: each
+#: direction's generated step computes the step too (measured on the bench's log: 0.29 s
+#: for one tangent, 1.15 s for four, against 0.16 s for the pass without).
+PASS_COST_PER_TANGENT = 2
 
 
 @dataclass(frozen=True)
@@ -242,7 +242,7 @@ def information(log: Log, sc: Scenario, names: Sequence[str],
     base = sc.plant_params()[[PARAM_NAMES.index(n) for n in names]] if values is None \
         else np.asarray(values, float)
     limits.check(limits.log_pass(sc, len(log.t), 3 + log.z.shape[1],
-                                 1 + PASS_COST_PER_TANGENT * len(names)),
+                                 PASS_COST_PER_TANGENT * len(names)),
                  sc.limits, log.source, "split the log")
     r = _Residuals(log, sc, names, np.where(base != 0, base, 1.0), tick)
     x = np.where(base != 0, 1.0, 0.0)
@@ -274,7 +274,7 @@ def fit(log: Log, sc: Scenario, names: Sequence[str],
     names = fittable(list(names))
     start = sc.plant_params()[[PARAM_NAMES.index(n) for n in names]]
     limits.check(limits.log_pass(sc, len(log.t), 3 + log.z.shape[1],
-                                 PASSES * (1 + PASS_COST_PER_TANGENT * len(names))),
+                                 PASSES * PASS_COST_PER_TANGENT * len(names)),
                  sc.limits, log.source, "split the log or fit fewer constants")
     base = np.where(start != 0, start, 1.0)
     r = _Residuals(log, sc, names, base, tick)

@@ -66,6 +66,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/codegen/measurement_update.py": ("tests/test_measurement_update.py",
                                                   "tests/test_codegen_functions.py"),
     "sbr_codegen/codegen/sensor_functions.py": ("tests/test_sensor_functions.py",),
+    "sbr_codegen/codegen/replay_functions.py": ("tests/test_replay_functions.py",),
     "sbr_codegen/codegen/sympy2casadi.py": ("tests/test_sympy2casadi.py",
                                             "tests/test_codegen_functions.py"),
     # derivation: SymPy only, exact checks against the paper and symbolic identities

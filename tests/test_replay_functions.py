@@ -1,0 +1,127 @@
+"""``codegen/replay_functions.py`` on its own: the forward sensitivities of the EKF's steps
+built here in the test process from the made-up plant of ``test_codegen_functions`` and the
+made-up set of ``test_sensor_functions`` (and the full state), against the steps they
+differentiate: the nominal outputs equal the step's, the whitened innovation equals NumPy's
+L^-1 nu, and every tangent equals central differences of the step along the same direction.
+
+Independent of the committed ``generated/`` code (the generated pass is checked against
+central differences of the compiled replay in ``test_replay_jacobian.py``)."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from sbr_codegen.codegen import functions as F
+from sbr_codegen.codegen import replay_functions as RF
+from sbr_codegen.codegen import sensor_functions as SF
+from sbr_codegen.derivation import sensors
+from tests.test_codegen_functions import _toy_x_dot
+from tests.test_sensor_functions import TOY, _point
+
+NX, NXA = F.NX, F.NXA
+#: The relative step of the central differences (and twice it, for their own error).
+STEP = 1e-6
+
+
+@pytest.fixture(scope="module")
+def fns() -> dict[str, ca.Function]:
+    plant = F.Plant.from_sympy(_toy_x_dot())
+    built = {f.name(): f for f in [*F.ekf_functions("toy", plant),
+                                   *SF.sensor_functions("toy", plant, "toy", TOY)]}
+    sets = {"full_state": sensors.sets()["full_state"], "toy": TOY}
+    replay = RF.replay_functions("toy", built, sets)
+    assert [f.name().removeprefix("toy_") for f in replay] == list(RF.set_signatures(sets))
+    return {f.name().removeprefix("toy_"): f for f in [*built.values(), *replay]}
+
+
+def _args(fn: ca.Function, seed: int) -> dict[str, np.ndarray]:
+    """A point of ``fn``'s arguments: the made-up set's (x, rider, bias, P, u, p) cut to its
+    sizes, readings, variances, one channel lost, a Q, a dt, and a random direction for
+    every tangent."""
+    xa, P, u, p, rng = _point(seed)
+    out = {"xa": xa, "xa_pred": xa, "P": P, "P_pred": P, "u": u, "p": p, "dt": 1e-3,
+           "Q": 1e-6 * np.eye(len(xa))}
+    for name in fn.name_in():
+        rows = fn.size1_in(fn.index_in(name))
+        if name in ("xa", "xa_pred", "P", "P_pred", "Q"):
+            out[name] = out[name][:rows, :rows] if out[name].ndim == 2 else out[name][:rows]
+        if name == "z":
+            out[name] = rng.uniform(-1, 1, rows)
+        if name == "r_meas":
+            out[name] = rng.uniform(0.1, 2.0, rows)
+        if name == "valid":  # one channel lost
+            out[name] = (np.arange(rows) != seed % rows).astype(float)
+        if name in ("dxa", "dp", "dz"):
+            out[name] = rng.uniform(-1, 1, rows)
+        if name == "dP":
+            a = rng.uniform(-1, 1, (rows, rows))
+            out[name] = 1e-3 * (a + a.T)  # a covariance's tangent is symmetric
+    return out
+
+
+def _base(fns, short: str) -> tuple[ca.Function, list[str]]:
+    """The step a replay function differentiates and the names of its tangent seeds."""
+    step = short.replace("replay_", "", 1)
+    if step == "update_full_state":
+        return fns["ekf_update_diagonal"], ["xa_pred", "P_pred", "z"]
+    if step.startswith("measure_"):
+        return fns[step], ["xa"]
+    return fns[f"ekf_{step}"], ["xa_pred", "P_pred", "z"] if "update" in step else ["xa", "P"]
+
+
+def _whiten(S: np.ndarray, nu: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    used = valid > 0
+    L = np.linalg.cholesky(S[np.ix_(used, used)])
+    e = np.zeros(len(nu))
+    e[used] = np.linalg.solve(L, nu[used])
+    return e
+
+
+def _outputs(fns, short: str, a: dict) -> list[np.ndarray]:
+    """The step's outputs at ``a`` (and for an update, the whitened innovation)."""
+    base, _ = _base(fns, short)
+    given = {k: a["z" if k == "y" else k] for k in base.name_in()}  # the full state's y
+    outs = [np.array(base.call(given)[n]) for n in base.name_out()]
+    if "update" not in short:
+        return outs
+    if short.endswith("full_state"):
+        S = a["P_pred"][:NX, :NX] + np.diag(a["r_meas"])
+    else:
+        cov = fns["innovation_covariance_toy"]
+        n_h = cov.size1_in(0)
+        xa = np.r_[a["xa_pred"], np.zeros(n_h - len(a["xa_pred"]))]
+        P = np.zeros((n_h, n_h))
+        P[:len(a["xa_pred"]), :len(a["xa_pred"])] = a["P_pred"]
+        S = np.array(cov(xa, P, a["r_meas"], a["u"], a["p"]))
+    return [outs[0], outs[1], _whiten(S, np.ravel(outs[2]), a["valid"])]
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_each_tangent_is_the_steps_central_difference(fns, seed):
+    for short in RF.set_signatures({"full_state": sensors.sets()["full_state"], "toy": TOY}):
+        fn = fns[short]
+        a = _args(fn, seed)
+        got = fn.call({k: a[k] for k in fn.name_in()})
+        nominal = _outputs(fns, short, a)
+        n_out = len(nominal)
+        for k, value in enumerate(nominal):  # the nominal outputs are the step's
+            np.testing.assert_allclose(np.ravel(got[fn.name_out(k)]), np.ravel(value),
+                                       rtol=1e-12, atol=1e-12, err_msg=(short, k))
+
+        def central(h: float, a: dict = a, short: str = short) -> list[np.ndarray]:
+            seeds = {"xa": "dxa", "xa_pred": "dxa", "P": "dP", "P_pred": "dP", "z": "dz"}
+            hi, lo = dict(a), dict(a)
+            for name in (*_base(fns, short)[1], "p"):
+                d = a[seeds.get(name, "dp")]
+                hi[name], lo[name] = a[name] + h * d, a[name] - h * d
+            return [(np.ravel(x) - np.ravel(y)) / (2 * h) for x, y in
+                    zip(_outputs(fns, short, hi), _outputs(fns, short, lo), strict=True)]
+
+        cd, cd2 = central(STEP), central(2 * STEP)
+        for k in range(n_out):
+            tangent = np.ravel(got[fn.name_out(n_out + k)])
+            # within 3 times the central difference's own error (|cd - cd2|: its truncation
+            # and rounding; tests/test_replay_jacobian.py), plus the rounding of the step's
+            # outputs over the step (1e-15 of them, over 2e-6) where cd happens to equal cd2
+            bound = 3 * np.abs(cd[k] - cd2[k]) + 1e-9 * (1 + np.abs(nominal[k]).max())
+            assert np.all(np.abs(tangent - cd[k]) <= bound), (short, k)
