@@ -81,7 +81,7 @@ def _outputs(fns, short: str, a: dict) -> list[np.ndarray]:
     """The step's outputs at ``a`` (and for an update, the whitened innovation)."""
     base, _ = _base(fns, short)
     given = {k: a["z" if k == "y" else k] for k in base.name_in()}  # the full state's y
-    outs = [np.array(base.call(given)[n]) for n in base.name_out()]
+    outs = [base.call(given)[n].full() for n in base.name_out()]
     if "update" not in short:
         return outs
     if short.endswith("full_state"):
@@ -92,7 +92,7 @@ def _outputs(fns, short: str, a: dict) -> list[np.ndarray]:
         xa = np.r_[a["xa_pred"], np.zeros(n_h - len(a["xa_pred"]))]
         P = np.zeros((n_h, n_h))
         P[:len(a["xa_pred"]), :len(a["xa_pred"])] = a["P_pred"]
-        S = np.array(cov(xa, P, a["r_meas"], a["u"], a["p"]))
+        S = cov(xa, P, a["r_meas"], a["u"], a["p"]).full()
     return [outs[0], outs[1], _whiten(S, np.ravel(outs[2]), a["valid"])]
 
 
@@ -105,7 +105,7 @@ def test_each_tangent_is_the_steps_central_difference(fns, seed):
         nominal = _outputs(fns, short, a)
         n_out = len(nominal)
         for k, value in enumerate(nominal):  # the nominal outputs are the step's
-            np.testing.assert_allclose(np.ravel(got[fn.name_out(k)]), np.ravel(value),
+            np.testing.assert_allclose(got[fn.name_out(k)].full().ravel(), np.ravel(value),
                                        rtol=1e-12, atol=1e-12, err_msg=(short, k))
 
         def central(h: float, a: dict = a, short: str = short) -> list[np.ndarray]:
@@ -119,7 +119,7 @@ def test_each_tangent_is_the_steps_central_difference(fns, seed):
 
         cd, cd2 = central(STEP), central(2 * STEP)
         for k in range(n_out):
-            tangent = np.ravel(got[fn.name_out(n_out + k)])
+            tangent = got[fn.name_out(n_out + k)].full().ravel()
             # within 3 times the central difference's own error (|cd - cd2|: its truncation
             # and rounding; tests/test_replay_jacobian.py), plus the rounding of the step's
             # outputs over the step (1e-15 of them, over 2e-6) where cd happens to equal cd2
