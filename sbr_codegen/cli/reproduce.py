@@ -1,7 +1,9 @@
 """`sbr-codegen reproduce [--out DIR] [--cases 1-7] [--duration S] [--controllers LIST]
 [--jobs N] [--csv] [--compress]`: the paper's seven cases with every controller (ESMC, SMC,
 LQR, ELQR, ...), Table 7 measured, report.md, summary.json, the time series and the figures
-(of ESMC and SMC); the cases run on N processes (default: every core)."""
+(of ESMC and SMC); the cases run on N processes (default: every core), the Fig 29 boundary
+in one more, forked first: the figure code (matplotlib) is imported after that fork, while
+the boundary is being located."""
 
 from __future__ import annotations
 
@@ -24,7 +26,6 @@ from sbr_codegen.cli.args import (
     setting,
 )
 from sbr_codegen.cli.options import add_sensors_argument, add_series_arguments
-from sbr_codegen.report import files, reproduce_files, reproduce_md
 from sbr_codegen.runtime import limits
 from sbr_codegen.runtime.controllers import REGISTRY
 from sbr_codegen.runtime.plants import REGISTRY as PLANTS
@@ -88,6 +89,18 @@ def run(args: argparse.Namespace) -> int:
                  "use a shorter --duration or fewer --cases")
     final = out_folder(args.out)
     t0 = time.perf_counter()
+    sweep_process = reproduction.SweepProcess(args.duration, next(iter(scenarios.values()))
+                                              .simulation.model)
+    with sweep_process:
+        return _run(args, scenarios, calibrated, sensed, final, t0, sweep_process)
+
+
+def _run(args: argparse.Namespace, scenarios: dict, calibrated: dict, sensed: dict,
+         final: Path, t0: float, sweep_process: reproduction.SweepProcess) -> int:
+    """:func:`run` from the cases' start: everything but the Fig 29 sweep, then the report."""
+    # The report's writers (matplotlib: about 0.4 s of imports) only now, with the sweep's
+    # process forked and at work on the other core.
+    from sbr_codegen.report import files, reproduce_files, reproduce_md
     times = PartTimes()
 
     def done(n: int, res: CaseResult, seconds: float) -> None:
@@ -106,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
                                     compress=args.compress)
         on_sweep = functools.partial(reproduce_files.write_boundary, out=out)
         rep = reproduction.reproduce(scenarios, args.duration, on_case=on_case, on_done=done,
-                                     on_sweep=on_sweep, workers=args.jobs, times=times)
+                                     on_sweep=on_sweep, workers=args.jobs, times=times,
+                                     sweep_process=sweep_process)
         if calibrated:  # the 'calibrated' column: ESMC and SMC over the overlay
             rep.calibrated = {"defaults": str(args.defaults), **reproduction.rerun(calibrated)}
         if sensed:  # ESMC and SMC with the sensor set: which verdicts survive

@@ -1,8 +1,9 @@
 """The whole reproduction (`sbr-codegen reproduce`) as data: every case
 (:func:`~sbr_codegen.studies.reproduce.cases.case_study`) on worker processes, beside the
-Fig 29 sweep on the grid of :data:`sbr_codegen.studies.claims.FIG29`, the rider geometry
-of Fig 28 and the R alternative, in one typed :class:`Reproduction`. Nothing is written
-(callbacks let the command write each case's files in the process that ran it).
+Fig 29 sweep on the grid of :data:`sbr_codegen.studies.claims.FIG29` (in a process of its
+own, :class:`SweepProcess`), the rider geometry of Fig 28 and the R alternative, in one
+typed :class:`Reproduction`. Nothing is written (callbacks let the command write each
+case's files in the process that ran it).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing.connection import wait
 
 import numpy as np
 
@@ -93,16 +95,17 @@ def _sensitivity_grid(duration: float | None, model: str = "paper"
 
 
 def sensitivity(duration: float | None, model: str = "paper",
-                progress: Callable | None = None) -> tuple[dict, dict]:
+                progress: Callable | None = None, threads: int = 2) -> tuple[dict, dict]:
     """Fig 29's claims at case 1's low gains (K_theta = 2) on the plant ``model``, the
     boundary located by bisection along M_R on each L_r line of the grid
     (:func:`~sbr_codegen.studies.reproduce.boundary.locate`): the summary and the maps
-    (grid, maps, runs made); ``progress`` as :func:`boundary.locate`'s."""
+    (grid, maps, runs made); ``progress`` as :func:`boundary.locate`'s, on ``threads`` C
+    threads (the default: sweep's)."""
     sc, mr, lr = _sensitivity_grid(duration, model)
     p, k = paper_of(sc), {c: float(sc.gains[c][0]) for c in PAIR}
     m0, l0, m_max = p.fig29_smc_unstable_M_R, p.fig29_smc_unstable_L_r, \
         p.fig29_esmc_stable_up_to_M_R
-    res = boundary.locate(sc, mr, lr, k, threads=2, progress=progress)  # as sweep's default
+    res = boundary.locate(sc, mr, lr, k, threads=threads, progress=progress)
     i, j = int(np.flatnonzero(mr == m0)[0]), int(np.flatnonzero(lr == l0)[0])
     esmc_ok = ~res["ESMC_fell"][mr <= m_max]
     summary = {"duration": sc.simulation.duration, "M_R": mr.tolist(), "L_r": lr.tolist(),
@@ -157,14 +160,69 @@ def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
     return res, alt, times.seconds
 
 
-def _sweep_task(scenarios: dict[int, Scenario], duration: float | None, model: str,
-                times: PartTimes, on_sweep: Callable[[dict, PartTimes], None] | None,
+class SweepProcess:
+    """Fig 29's boundary (:func:`sensitivity`) located in a process forked at construction,
+    so that it runs while this process goes on (`reproduce` starts it before importing the
+    figure code and solving the designed gains, on the core that would otherwise wait).
+    Its result comes back through a pipe (:meth:`result`); as a context manager the
+    process is stopped on the way out (at once if still running: SIGTERM's default action,
+    it ignores Ctrl-C and leaves that to this process)."""
+
+    def __init__(self, duration: float | None, model: str = "paper") -> None:
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=_sweep_child, args=(child, duration, model),
+                                   daemon=True)
+        self.process.start()
+        child.close()  # here only the reading end: the pipe ends with the process
+
+    def result(self, check: Callable[[], None]) -> tuple[dict, dict, dict[str, float]]:
+        """The summary and the grid of :func:`sensitivity` and the seconds it took (part
+        "sweep"), once the process sends them; ``check()`` between waits raises when the
+        command stops early."""
+        while not wait([self._conn, self.process.sentinel], timeout=0.05):
+            check()
+        try:
+            ok, value = self._conn.recv()
+        except EOFError:
+            raise RuntimeError("the Fig 29 sweep's process ended without its result "
+                               f"(exit code {self.process.exitcode})") from None
+        if not ok:
+            raise value
+        return value
+
+    def __enter__(self) -> SweepProcess:
+        return self
+
+    def __exit__(self, *_) -> None:
+        self.process.terminate()  # nothing if it already ended
+        self.process.join()
+        self._conn.close()
+
+
+def _sweep_child(conn, duration: float | None, model: str) -> None:
+    """In the forked process: :func:`sensitivity` sent through ``conn`` as (True, (summary,
+    grid, seconds)), or (False, the exception). On one C thread: it starts beside this
+    command's one busy thread (imports, gain design), then shares the cores with the
+    case workers."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command stops this process itself
+    times = PartTimes()
+    try:
+        with times("sweep"):
+            summary, grid = sensitivity(duration, model, threads=1)
+        conn.send((True, (summary, grid, times.seconds)))
+    except Exception as exc:  # raised again where the result is awaited
+        conn.send((False, exc))
+
+
+def _sweep_task(scenarios: dict[int, Scenario], sweep_process: SweepProcess, times: PartTimes,
+                on_sweep: Callable[[dict, PartTimes], None] | None,
                 check: Callable) -> tuple[dict, table7.Runs | None]:
-    """Fig 29's boundary, ``on_sweep`` on it, then Table 7's own runs (on a thread;
-    ``check()`` between batches raises when the command stops early)."""
-    with times("sweep"):
-        sens, grid = sensitivity(duration, model, progress=check)
-    check()
+    """Fig 29's boundary from ``sweep_process``, ``on_sweep`` on it, then Table 7's own runs
+    (on a thread; ``check()`` between batches raises when the command stops early)."""
+    sens, grid, seconds = sweep_process.result(check)
+    times.add(seconds)
     if on_sweep is not None:
         on_sweep(grid, times)
     with times("sweep"):
@@ -185,7 +243,8 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
               on_case: OnCase | None = None,
               on_done: Callable[[int, CaseResult, float], None] | None = None,
               on_sweep: Callable[[dict, PartTimes], None] | None = None, workers: int = 1,
-              times: PartTimes | None = None) -> Reproduction:
+              times: PartTimes | None = None, sweep_process: SweepProcess | None = None
+              ) -> Reproduction:
     """Every case's runs, metrics and verdicts, the R alternative and the EKF verdicts
     (Figs 16-17); Fig 28, the Fig 29 boundary's summary and Table 7 measured.
 
@@ -193,10 +252,11 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
     ``on_case(n, sc, runs, res, times)`` runs there on each case's runs (e.g. to write
     them; it must pickle: a module-level function or a ``functools.partial`` of one), and
     ``on_done(n, res, seconds)`` here, in case order, as each case is done (``seconds``:
-    what the case took in its process). Meanwhile the Fig 29 boundary is located on a
-    thread of this process (its C threads release the GIL), then ``on_sweep(grid, times)``
-    runs on the same thread with its grid and maps, then Table 7's payload and saturated
-    runs (:func:`table7.run`). ``times`` gets the seconds of every part, summed over the
+    what the case took in its process). Meanwhile the Fig 29 boundary is located in
+    ``sweep_process`` (a :class:`SweepProcess` of ``sensitivity_duration`` and the cases'
+    plant, started here if not given), awaited on a thread of this process, then
+    ``on_sweep(grid, times)`` runs on that thread with its grid and maps, then Table 7's
+    payload and saturated runs (:func:`table7.run`; their C threads release the GIL). ``times`` gets the seconds of every part, summed over the
     processes and threads. If anything raises here (Ctrl-C, SIGTERM through the command
     line, an error), the worker processes are stopped at once and the thread at its next
     batch before the exception goes on.
@@ -206,17 +266,19 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
                  next(iter(scenarios.values())).limits, "reproduce", "use shorter durations")
     times = times or PartTimes()
     task = functools.partial(_case_task, on_case=on_case)
-    _design(scenarios)
+    model = next(iter(scenarios.values())).simulation.model
     stop = threading.Event()  # set when the command stops early: the thread gives up
     with contextlib.ExitStack() as stack:
+        if sweep_process is None:
+            sweep_process = stack.enter_context(SweepProcess(sensitivity_duration, model))
+        _design(scenarios)
         if workers > 1:  # the processes fork at the first submit, before the thread starts
             pool, done, procs = _map_on_processes(stack, task, list(scenarios.items()), workers)
         else:
             pool, done, procs = None, map(task, scenarios.items()), set()
         thread = stack.enter_context(ThreadPoolExecutor(1))
-        sweep_future = thread.submit(_sweep_task, scenarios, sensitivity_duration,
-                                     next(iter(scenarios.values())).simulation.model, times,
-                                     on_sweep, functools.partial(_check, stop))
+        sweep_future = thread.submit(_sweep_task, scenarios, sweep_process, times, on_sweep,
+                                     functools.partial(_check, stop))
         stack.push(functools.partial(_stop_early, stop, pool, procs))  # the first on exit
         results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
         for n, (res, alt, seconds) in zip(scenarios, done, strict=True):
