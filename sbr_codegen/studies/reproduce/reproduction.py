@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import gc
 import multiprocessing
 import signal
 import threading
@@ -256,10 +257,12 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
     ``sweep_process`` (a :class:`SweepProcess` of ``sensitivity_duration`` and the cases'
     plant, started here if not given), awaited on a thread of this process, then
     ``on_sweep(grid, times)`` runs on that thread with its grid and maps, then Table 7's
-    payload and saturated runs (:func:`table7.run`; their C threads release the GIL). ``times`` gets the seconds of every part, summed over the
-    processes and threads. If anything raises here (Ctrl-C, SIGTERM through the command
-    line, an error), the worker processes are stopped at once and the thread at its next
-    batch before the exception goes on.
+    payload and saturated runs (:func:`table7.run`; their C threads release the GIL).
+    ``times`` gets the seconds of every part, summed over the processes and threads. The
+    cyclic garbage collector skips what is alive before the workers fork
+    (:func:`_gc_frozen`) until the block ends. If anything raises here (Ctrl-C, SIGTERM
+    through the command line, an error), the worker processes are stopped at once and the
+    thread at its next batch before the exception goes on.
     """
     work = reproduce_work(scenarios, sensitivity_duration, workers)
     limits.check(limits.combine(f"{work.what} and Table 7", work, table7.work(scenarios)),
@@ -272,6 +275,7 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
         if sweep_process is None:
             sweep_process = stack.enter_context(SweepProcess(sensitivity_duration, model))
         _design(scenarios)
+        stack.enter_context(_gc_frozen())  # after the design, before the forks
         if workers > 1:  # the processes fork at the first submit, before the thread starts
             pool, done, procs = _map_on_processes(stack, task, list(scenarios.items()), workers)
         else:
@@ -290,6 +294,21 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
     first = next(iter(scenarios.values()))
     return Reproduction(settings_of(first), results, rider_geometry(), sens, r_alt,
                         table7.measure(scenarios, results, runs=table7_runs))
+
+
+@contextlib.contextmanager
+def _gc_frozen() -> Iterator[None]:
+    """Everything alive now out of the cyclic garbage collector's reach until the block
+    ends (``gc.freeze``, as the ``gc`` docs advise before a fork): the forked workers'
+    collections neither walk nor copy (copy-on-write) the pages of what they inherit, and
+    this process's collections skip the imports' objects too (they took about 0.2 s of
+    `reproduce`'s CPU in this process). Reference counting still frees what dies; unfrozen
+    on the way out."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 class Stopped(Exception):
