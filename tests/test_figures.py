@@ -142,3 +142,27 @@ def test_case_gif_from_the_first_seconds_again_equals_the_gif_of_the_whole_runs(
     animation.save_case_gif({"ESMC": late, "SMC": runs["SMC"]}, sc, tmp_path / "whole.gif")
     write_animation(sc, res, PartTimes(), out=tmp_path)
     assert (tmp_path / "case1.gif").read_bytes() == (tmp_path / "whole.gif").read_bytes()
+
+
+def _searched(fig):
+    """``fig`` with matplotlib's own placement searches back on (private flags: what
+    ``set_title(y=...)`` and ``set_label_coords`` turn off), for the comparison below."""
+    for ax in fig.axes:
+        ax._autotitlepos = None  # as a new Axes: search where the title goes
+        ax.xaxis._autolabelpos = True
+    return fig
+
+
+def test_fixed_title_and_label_places_are_where_matplotlib_puts_them(case2):
+    """The figures place their axes titles (Fig 28, Fig 29) and the case figure its empty x
+    labels without matplotlib's search for a free place: the very pixels of the search."""
+    from sbr_codegen.studies.reproduce import reproduction
+
+    geometry = reproduction.rider_geometry()
+    mr, lr = np.array([0.0, 100.0, 200.0]), np.array([1.0, 2.0])
+    maps = {"SMC_fell": np.array([[0, 0], [0, 1], [1, 1]], bool),
+            "SMC_ran": np.array([[1, 1], [0, 1], [1, 1]], bool)}
+    for build in (lambda: plots.rider_figure(geometry),
+                  lambda: plots.boundary_figure(mr, lr, maps),
+                  lambda: plots.case_figure(case2, "Case 2")):
+        assert np.array_equal(_pixels(build()), _pixels(_searched(build())))

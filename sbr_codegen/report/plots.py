@@ -78,6 +78,8 @@ class CaseFigure:
             ax.set_ylabel(ylabel)
             ax.grid(alpha=0.3)
         self.axes[-1].set_xlabel("t [s]")
+        for ax in self.axes[:-1]:  # no x label to place: fixed, so no draw lays them out
+            ax.xaxis.set_label_coords(0.5, 0.0)
         self.fig.subplots_adjust(left=0.12, right=0.98, bottom=0.055, top=0.955, hspace=0.14)
 
     def draw(self, runs: dict[str, Run], title: str, bins: int | None = DISPLAY_BINS
@@ -157,7 +159,7 @@ def rider_figure(geometry: dict) -> Figure:
             axis.tick_params(axis="y", colors=line.get_color())
         ax.legend(handles=lines, loc="upper left", fontsize=8)
         ax.grid(alpha=0.3)
-        ax.set_title(f"steps of {what}")
+        ax.set_title(f"steps of {what}", y=1.0)  # y given: where it goes, without a search
     fig.suptitle("Fig 28: L and J_r for +10 % steps of L_r and of M_R from the nominal rider")
     fig.subplots_adjust(left=0.07, right=0.93, bottom=0.15, top=0.84, wspace=0.37)
     return fig
@@ -210,7 +212,8 @@ def boundary_figure(mr: np.ndarray, lr: np.ndarray, res: dict[str, np.ndarray]) 
         for mask, marker, label in ((ran & ~fell, "o", "run: upright"),
                                     (ran & fell, "x", "run: fell")):
             ax.plot(L[mask], M[mask], marker, color="w", mec="k", ms=5, ls="none", label=label)
-        ax.set_title(f"{ctrl}: fell ({int(ran.sum())} runs of {fell.size} points)")
+        ax.set_title(f"{ctrl}: fell ({int(ran.sum())} runs of {fell.size} points)",
+                     y=1.0)  # y given: where matplotlib would put it, without its search
         ax.set_xlabel("L_r [m]")
         ax.set_ylabel("M_R [kg]")
     axes[0].legend(loc="lower left", fontsize=7)
