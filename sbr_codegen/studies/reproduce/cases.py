@@ -245,7 +245,13 @@ def case_study(sc: Scenario, times: PartTimes | None = None
     times = times or PartTimes()
     runs, res = run_scenario(sc, times)
     alt = r_alternative(sc, times)
+    judge_ekf(res, alt, times)
+    return runs, res, alt
+
+
+def judge_ekf(res: CaseResult, alternative: dict, times: PartTimes) -> None:
+    """``res.ekf_verdicts`` from its EKF's convergence and the R alternative's
+    (:func:`r_alternative`), where the paper quotes the EKF's convergence (Figs 16-17)."""
     with times("metrics"):
         if res.paper.ekf_convergence_time is not None:
-            res.ekf_verdicts = ekf_verdicts(res.paper, res.ekf, alt)
-    return runs, res, alt
+            res.ekf_verdicts = ekf_verdicts(res.paper, res.ekf, alternative)

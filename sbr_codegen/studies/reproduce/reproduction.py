@@ -1,5 +1,7 @@
-"""The whole reproduction (`sbr-codegen reproduce`) as data: every case
-(:func:`~sbr_codegen.studies.reproduce.cases.case_study`) on worker processes, beside the
+"""The whole reproduction (`sbr-codegen reproduce`) as data: every case (its runs by
+:func:`~sbr_codegen.studies.reproduce.cases.run_scenario`, its ESMC again under the R
+alternative, :func:`~sbr_codegen.studies.reproduce.cases.r_alternative`) on worker
+processes, beside the
 Fig 29 sweep on the grid of :data:`sbr_codegen.studies.claims.FIG29` (in a process of its
 own, :class:`SweepProcess`), the rider geometry of Fig 28 and the R alternative, in one
 typed :class:`Reproduction`. Nothing is written (callbacks let the command write each
@@ -31,7 +33,8 @@ from sbr_codegen.studies.reproduce import boundary, sweep, table7
 from sbr_codegen.studies.reproduce.cases import (
     R_ALTERNATIVE,
     CaseResult,
-    case_study,
+    judge_ekf,
+    r_alternative,
     run_scenario,
     settings_of,
 )
@@ -150,15 +153,29 @@ def reproduce_work(scenarios: dict[int, Scenario], sensitivity_duration: float |
     return dataclasses.replace(total, peak_bytes=at_once + sweep_work.peak_bytes)
 
 
-def _case_task(item: tuple[int, Scenario], on_case: OnCase | None
-               ) -> tuple[CaseResult, dict, dict[str, float]]:
-    """:func:`case_study` of one case, then ``on_case`` on its runs (in a worker process)."""
-    n, sc = item
+#: A worker's job: ("case", n, scenario) or ("alternative", n, scenario).
+Job = tuple[str, int, Scenario]
+
+
+def jobs(scenarios: dict[int, Scenario]) -> list[Job]:
+    """The workers' jobs in the order they are handed out: every case's runs (with its
+    figures and files), then the R alternative's runs, short ones (one ESMC run each) that
+    keep both workers busy to the end instead of one waiting for the other's last case."""
+    return [(kind, n, sc) for kind in ("case", "alternative") for n, sc in scenarios.items()]
+
+
+def _task(job: Job, on_case: OnCase | None) -> tuple[CaseResult | dict, dict[str, float]]:
+    """One job (in a worker process), with its seconds per part: a case's runs and metrics
+    (:func:`run_scenario`), then ``on_case`` on its runs; or its ESMC under the R
+    alternative (:func:`r_alternative`)."""
+    kind, n, sc = job
     times = PartTimes()
-    runs, res, alt = case_study(sc, times)
+    if kind == "alternative":
+        return r_alternative(sc, times), times.seconds
+    runs, res = run_scenario(sc, times)
     if on_case is not None:
         on_case(n, sc, runs, res, times)
-    return res, alt, times.seconds
+    return res, times.seconds
 
 
 class SweepProcess:
@@ -268,7 +285,7 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
     limits.check(limits.combine(f"{work.what} and Table 7", work, table7.work(scenarios)),
                  next(iter(scenarios.values())).limits, "reproduce", "use shorter durations")
     times = times or PartTimes()
-    task = functools.partial(_case_task, on_case=on_case)
+    task = functools.partial(_task, on_case=on_case)
     model = next(iter(scenarios.values())).simulation.model
     stop = threading.Event()  # set when the command stops early: the thread gives up
     with contextlib.ExitStack() as stack:
@@ -277,19 +294,23 @@ def reproduce(scenarios: dict[int, Scenario], sensitivity_duration: float | None
         _design(scenarios)
         stack.enter_context(_gc_frozen())  # after the design, before the forks
         if workers > 1:  # the processes fork at the first submit, before the thread starts
-            pool, done, procs = _map_on_processes(stack, task, list(scenarios.items()), workers)
+            pool, done, procs = _map_on_processes(stack, task, jobs(scenarios), workers)
         else:
-            pool, done, procs = None, map(task, scenarios.items()), set()
+            pool, done, procs = None, map(task, jobs(scenarios)), set()
         thread = stack.enter_context(ThreadPoolExecutor(1))
         sweep_future = thread.submit(_sweep_task, scenarios, sweep_process, times, on_sweep,
                                      functools.partial(_check, stop))
         stack.push(functools.partial(_stop_early, stop, pool, procs))  # the first on exit
         results, r_alt = {}, {"R_diag": R_ALTERNATIVE, "cases": {}}
-        for n, (res, alt, seconds) in zip(scenarios, done, strict=True):
-            results[n], r_alt["cases"][str(n)] = res, alt
+        for n in scenarios:  # in the jobs' order: the cases, then their R alternatives
+            results[n], seconds = next(done)
             times.add(seconds)
             if on_done is not None:
-                on_done(n, res, sum(seconds.values()))
+                on_done(n, results[n], sum(seconds.values()))
+        for n in scenarios:
+            r_alt["cases"][str(n)], seconds = next(done)
+            times.add(seconds)
+            judge_ekf(results[n], r_alt["cases"][str(n)], times)
         sens, table7_runs = sweep_future.result()
     first = next(iter(scenarios.values()))
     return Reproduction(settings_of(first), results, rider_geometry(), sens, r_alt,
