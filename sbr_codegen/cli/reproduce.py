@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 
 from sbr_codegen import atomic
-from sbr_codegen.cli import progress
 from sbr_codegen.cli.args import (
     MAX_THREADS,
     UsageError,
@@ -122,8 +121,9 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, scenarios: dict, calibrated: dict, sensed: dict,
          final: Path, t0: float, sweep_process: reproduction.SweepProcess) -> int:
     """:func:`run` from the cases' start: everything but the Fig 29 sweep, then the report."""
-    # The report's writers (matplotlib: about 0.4 s of imports) only now, with the sweep's
-    # process forked and at work on the other core.
+    # The report's writers (matplotlib: about 0.4 s of imports) and the progress bar (tqdm,
+    # importlib.metadata) only now, with the sweep's process forked and at work beside.
+    from sbr_codegen.cli import progress
     from sbr_codegen.report import files, reproduce_files, reproduce_md
     times = PartTimes()
 
