@@ -62,25 +62,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 #: glibc's mallopt parameters (malloc.h) and the values `reproduce` sets: blocks up to 32 MiB
-#: (glibc's largest threshold; a 60 s run's series are a few MiB each) from the heap rather
-#: than a mapping of their own, and up to 256 MiB of freed heap kept for the next ones.
+#: (a 60 s run's series are about 3 MiB each) from the heap rather than a mapping of their
+#: own, and up to 256 MiB of freed heap kept for the next ones (a case's runs hold ~100 MiB).
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
 TRIM_BYTES, MMAP_BYTES = 256 << 20, 32 << 20
 
 
-def _keep_freed_memory() -> None:
+def _keep_freed_memory() -> bool:
     """Let freed memory serve the next runs' arrays (glibc; elsewhere nothing): every run
     allocates its series anew, and by default each large block is a fresh mapping whose
     pages fault in one by one and go back to the system when freed. Kept, `reproduce`
     makes about 40 % fewer page faults and spends about 0.2 s less CPU in the kernel
-    (measured over its processes, which inherit the setting when they fork)."""
+    (measured over its processes, which inherit the setting when they fork). Whether
+    glibc took both settings."""
     try:
         mallopt = ctypes.CDLL(None).mallopt
     except (OSError, AttributeError):  # not glibc
-        return
+        return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    mallopt(M_MMAP_THRESHOLD, MMAP_BYTES)
-    mallopt(M_TRIM_THRESHOLD, TRIM_BYTES)
+    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_BYTES)) & bool(mallopt(M_TRIM_THRESHOLD,
+                                                                      TRIM_BYTES))
 
 
 def run(args: argparse.Namespace) -> int:
