@@ -1,11 +1,10 @@
 """The whole reproduction (`sbr-codegen reproduce`) as data: every case (its runs by
 :func:`~sbr_codegen.studies.reproduce.cases.run_scenario`, its ESMC again under the R
 alternative, :func:`~sbr_codegen.studies.reproduce.cases.r_alternative`) on worker
-processes, beside the
-Fig 29 sweep on the grid of :data:`sbr_codegen.studies.claims.FIG29` (in a process of its
-own, :class:`SweepProcess`), the rider geometry of Fig 28 and the R alternative, in one
-typed :class:`Reproduction`. Nothing is written (callbacks let the command write each
-case's files in the process that ran it).
+processes, beside the Fig 29 sweep on the grid of :data:`sbr_codegen.studies.claims.FIG29`
+(in a process of its own, :class:`SweepProcess`), the rider geometry of Fig 28 and Table 7,
+in one typed :class:`Reproduction`. Nothing is written (callbacks let the command write
+each case's files in the process that ran it).
 """
 
 from __future__ import annotations
