@@ -80,9 +80,9 @@ def test_the_collector_is_frozen_only_inside_the_block():
 ROUNDS = """
 import resource, sys
 import numpy as np
-from sbr_codegen.cli.reproduce import _keep_freed_memory
+from sbr_codegen.studies.reproduce.reproduction import keep_freed_memory
 if sys.argv[1] == "kept":
-    assert _keep_freed_memory()
+    assert keep_freed_memory()
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for _ in range(6):
     arrays = [np.ones((60_001, 6)) for _ in range(8)]

@@ -8,7 +8,6 @@ the boundary is being located."""
 from __future__ import annotations
 
 import argparse
-import ctypes
 import functools
 import os
 import sys
@@ -61,29 +60,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_series_arguments(p)
 
 
-#: glibc's mallopt parameters (malloc.h) and the values `reproduce` sets: blocks up to 32 MiB
-#: (a 60 s run's series are about 3 MiB each) from the heap rather than a mapping of their
-#: own, and up to 256 MiB of freed heap kept for the next ones (a case's runs hold ~100 MiB).
-M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
-TRIM_BYTES, MMAP_BYTES = 256 << 20, 32 << 20
-
-
-def _keep_freed_memory() -> bool:
-    """Let freed memory serve the next runs' arrays (glibc; elsewhere nothing): every run
-    allocates its series anew, and by default each large block is a fresh mapping whose
-    pages fault in one by one and go back to the system when freed. Kept, `reproduce`
-    makes about 40 % fewer page faults and spends about 0.2 s less CPU in the kernel
-    (measured over its processes, which inherit the setting when they fork). Whether
-    glibc took both settings."""
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):  # not glibc
-        return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_BYTES)) & bool(mallopt(M_TRIM_THRESHOLD,
-                                                                      TRIM_BYTES))
-
-
 def run(args: argparse.Namespace) -> int:
     if args.controllers and not set(PAIR) <= set(args.controllers):
         raise UsageError(f"--controllers {','.join(args.controllers)}: reproduce needs "
@@ -112,7 +88,6 @@ def run(args: argparse.Namespace) -> int:
                  "use a shorter --duration or fewer --cases")
     final = out_folder(args.out)
     t0 = time.perf_counter()
-    _keep_freed_memory()
     sweep_process = reproduction.SweepProcess(args.duration, next(iter(scenarios.values()))
                                               .simulation.model)
     with sweep_process:
