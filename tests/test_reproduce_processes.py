@@ -46,6 +46,13 @@ def test_a_sweep_process_killed_outright_is_an_error_not_a_wait():
             proc.result(_never_stop)
 
 
+def test_a_sweep_process_whose_command_is_gone_ends_quietly(capfd):
+    proc = reproduction.SweepProcess(DURATION)
+    proc._conn.close()  # nobody reads any more (a command killed outright)
+    proc.process.join(120)
+    assert proc.process.exitcode == 0 and "Traceback" not in capfd.readouterr().err
+
+
 class Stop(Exception):
     pass
 

@@ -189,8 +189,8 @@ class SweepProcess:
     def __init__(self, duration: float | None, model: str = "paper") -> None:
         ctx = multiprocessing.get_context("fork")
         self._conn, child = ctx.Pipe(duplex=False)
-        self.process = ctx.Process(target=_sweep_child, args=(child, duration, model),
-                                   daemon=True)
+        self.process = ctx.Process(target=_sweep_child,
+                                   args=(self._conn, child, duration, model), daemon=True)
         self.process.start()
         child.close()  # here only the reading end: the pipe ends with the process
 
@@ -218,20 +218,23 @@ class SweepProcess:
         self._conn.close()
 
 
-def _sweep_child(conn, duration: float | None, model: str) -> None:
+def _sweep_child(reader, conn, duration: float | None, model: str) -> None:
     """In the forked process: :func:`sensitivity` sent through ``conn`` as (True, (summary,
-    grid, seconds)), or (False, the exception). On one C thread: it starts beside this
-    command's one busy thread (imports, gain design), then shares the cores with the
-    case workers."""
+    grid, seconds)), or (False, the exception); ``reader``, the command's end of the pipe,
+    closed here first. On one C thread: it starts beside this command's one busy thread
+    (imports, gain design), then shares the cores with the case workers."""
+    reader.close()  # so that the pipe breaks (instead of filling) if the command is gone
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command stops this process itself
     times = PartTimes()
     try:
         with times("sweep"):
             summary, grid = sensitivity(duration, model, threads=1)
-        conn.send((True, (summary, grid, times.seconds)))
+        message = (True, (summary, grid, times.seconds))
     except Exception as exc:  # raised again where the result is awaited
-        conn.send((False, exc))
+        message = (False, exc)
+    with contextlib.suppress(OSError):  # the command is gone (killed outright): no one to tell
+        conn.send(message)
 
 
 def _sweep_task(scenarios: dict[int, Scenario], sweep_process: SweepProcess, times: PartTimes,
