@@ -271,3 +271,45 @@ def test_a_fit_reports_the_measures_of_its_fitted_point(short):
     assert f.values != f.start
     again = _synthetic(short, rows, f.values)
     assert {k: m.value for k, m in f.measures.items()} == again
+
+
+def test_a_block_linking_two_groups_is_fitted_jointly_and_the_ekf_scaling_is_exact(short):
+    """Rows read from the EKF's estimates depend on both the sampling time and the EKF's
+    covariances: the screen links the two groups into one block (each group searched,
+    then the block fitted jointly), and with every P0, Q and R setting offered the fit
+    checks the EKF's exact invariance (all scaled by one factor leave the estimates
+    unchanged, flat.ekf_scaling) and reports it as the one exact flat direction, over
+    those seven settings only, which leaves each of them undetermined."""
+    from sbr_codegen.studies.calibration.flat import EKF_SCALING
+
+    rows = ["1.ekf_M_R_fraction_at_0_5s", "1.ekf_L_r_fraction_at_0_5s"]
+    targets = _synthetic(short, rows, {})
+    said: list[str] = []
+    f = C.fit(rows, [*EKF_SCALING, "Ts"], scenarios=short, targets=targets, seed=0,
+              samples_per_dim=2, progress=said.append)
+    assert f.blocks == ((tuple(rows), ("sampling", "ekf")),)
+    assert any(s.startswith("block of 2 rows, groups sampling, ekf") for s in said)
+    (exact,) = [fl for fl in f.flat if fl.exact]
+    assert set(exact.direction) == set(EKF_SCALING)
+    assert all(c > 0 for c in exact.direction.values())  # scaled together, one sign
+    assert exact.singular_value <= 1.0  # the rows moved by less than their rounding
+    assert set(EKF_SCALING) <= set(f.undetermined)
+
+
+def test_a_whole_run_search_samples_at_least_two_points_per_setting(short, monkeypatch):
+    """Where a row needs whole runs to rank points (a delta row: no ranking horizon), the
+    group search draws an eighth of ``samples_per_dim`` per setting, but never fewer than
+    two (times three for a single setting), plus two: here 2 + 2 * 3 points for 4 // 8 = 0."""
+    drawn: list[tuple[int, int]] = []
+    latin = C._latin_hypercube
+
+    def spy(rng, n, dim):
+        drawn.append((n, dim))
+        return latin(rng, n, dim)
+
+    monkeypatch.setattr(C, "_latin_hypercube", spy)
+    rows = ["3.max_delta_difference"]
+    assert C.claims_of(short)[rows[0]].ranking is None  # a whole-run row
+    C.fit(rows, ["delta_amplitude"], scenarios=short, targets={rows[0]: 0.012}, seed=0,
+          budget=2, samples_per_dim=4)
+    assert drawn == [(2 + 2 * 3, 1)]
