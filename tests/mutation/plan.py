@@ -85,7 +85,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/identifiability.py": ("tests/test_identifiability.py",),
     "sbr_codegen/studies/inductance.py": ("tests/test_inductance_study.py",),
     "derivation/variants.py": ("tests/test_audit.py",),
-    **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",)
+    **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",
+                                                    "tests/test_classify.py")
        for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},
     "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",),
     "sbr_codegen/studies/claims/rules.py": ("tests/test_verdicts.py",),
