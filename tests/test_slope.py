@@ -41,7 +41,7 @@ def test_on_the_flat_floor_the_equilibrium_is_the_upright_at_no_voltage(equilibr
     values = {c.symbol: c.nominal for c in S.TABLE}  # alpha_slope = 0
     for eq in equilibria.values():
         theta = slope.pitch(eq, values)
-        assert theta == 0.0
+        assert theta == 0.0 and type(theta) is float  # a plain float: prints as a number
         assert float(eq.v_theta.subs(values).subs(S.theta_p, theta)) == 0.0
 
 
@@ -114,3 +114,35 @@ def test_the_online_summary_measures_the_pitch_against_its_reference():
     assert summary["max_abs_theta_after_skip"] == full["max_abs_theta_after_skip"]
     # against theta_Pd (~theta*): |theta_p| alone would be at least theta* at the end
     assert full["max_abs_theta_after_skip"] < sc.reference.theta_pd
+
+
+def test_rows_not_linear_in_the_voltage_or_without_one_slope_factor_are_refused():
+    """condition() relies on the rest rows being linear in v_theta and on one factor of
+    a_1 b_2 - a_2 b_1 carrying the slope: a model breaking either is refused by name
+    (only the pitch and travel rows, x_dot[1] and x_dot[3], are read)."""
+    v, th, a = S.v_theta, S.theta_p, S.alpha_slope
+    quadratic = [0, v ** 2 + th, 0, v]  # theta_p_ddot with v_theta^2: not linear
+    with pytest.raises(ValueError, match="not linear in v_theta at rest"):
+        slope.condition(quadratic)
+    no_slope = [0, v + th, 0, v]  # a_1 b_2 - a_2 b_1 = theta_p: no factor with alpha
+    with pytest.raises(ValueError, match="one factor carrying the slope, found 0"):
+        slope.condition(no_slope)
+    two = [0, v + sp.sin(a) * (th - a), 0, v * sp.cos(a)]  # sin, cos, theta_p - alpha
+    with pytest.raises(ValueError, match="one factor carrying the slope, found 3"):
+        slope.condition(two)
+
+
+def test_newtons_method_gives_up_after_fifty_steps():
+    """No pitch satisfies 2 + sin(theta_p) = 0: Newton's method stops with a one-line error
+    instead of returning a point that is not an equilibrium. It is given 50 steps: at a
+    double root, (theta_p - r)^2, it converges linearly (each step half the last), so from
+    the flat floor's start (alpha = 0) r = 1 rad is reached at the 50th step (the first
+    below 1e-15) and r = 1.5 rad would need a 51st."""
+    values = {c.symbol: c.nominal for c in S.TABLE}
+    assert values[S.alpha_slope] == 0
+    with pytest.raises(ValueError, match="did not converge on the equilibrium pitch"):
+        slope.pitch(slope.Equilibrium(2 + sp.sin(S.theta_p), S.theta_p), values)
+    near = slope.pitch(slope.Equilibrium((S.theta_p - 1) ** 2, S.theta_p), values)
+    assert near == pytest.approx(1.0, abs=1e-14)  # the error left: the last step's, < 1e-15
+    with pytest.raises(ValueError, match="did not converge"):
+        slope.pitch(slope.Equilibrium((S.theta_p - 1.5) ** 2, S.theta_p), values)
