@@ -2,7 +2,8 @@
 
 Usage: python -m tests.mutation [--modules metrics,scenario] [--all] [--no-hand | --hand-only]
                                 [--hand IDS] [--hand-tests own|suite] [--jobs 2]
-                                [--sample N] [--source DIR] [--work DIR] [--json FILE]
+                                [--sample N | --mutants NAMES] [--source DIR] [--work DIR]
+                                [--json FILE]
        python -m tests.mutation --report saved.json [more.json ...]
 
 Exit 0 when every mutant is killed or listed as equivalent (tests/mutation/equivalent.md),
@@ -41,6 +42,10 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--sample", type=int, metavar="N",
                    help="run N mutants of each module that has more, drawn with a fixed seed "
                         "(the score is then an estimate, with its 95 %% interval)")
+    p.add_argument("--mutants", metavar="NAMES",
+                   help="comma-separated mutmut names (pkg.mod.x_func__mutmut_3) to run, and "
+                        "only those, in the one module given (e.g. the survivors of a saved "
+                        "--sample run, again after new tests)")
     p.add_argument("--source", type=Path, default=ROOT, help="the checkout to mutate")
     p.add_argument("--work", type=Path, default=ROOT / "build" / "mutation",
                    help="where the copies go (default build/mutation)")
@@ -56,6 +61,8 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     if not a.report and not a.hand_only and not MUTMUT.is_file():
         p.error(f"mutmut is not installed in this environment ({MUTMUT}); `make mutate` "
                 "installs it (the [mutate] extra)")
+    if a.mutants and (a.sample is not None or not a.modules or "," in a.modules):
+        p.error("--mutants needs one module (--modules NAME) and no --sample")
     if a.modules:
         unknown = [m for m in a.modules.split(",") if m not in plan.SHORT]
         if unknown:
@@ -195,7 +202,7 @@ def _run(a: argparse.Namespace, entries: list[equivalent.Entry]
             shutil.rmtree(work, ignore_errors=True)
             print(f"mutmut: {module} ...", flush=True)
             r = run_module(a.source, work, module, list(plan.MODULES[module]), a.jobs, entries,
-                           a.sample)
+                           a.sample, a.mutants.split(",") if a.mutants else None)
             modules.append(r)
             print(f"  {r.killed} of {r.total} killed, {len(r.survivors)} survived "
                   f"({r.equivalent} equivalent), {len(r.untested)} not tested, "

@@ -188,9 +188,11 @@ def function_of(name: str) -> str:
 
 
 def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: int,
-               equivalents: list[Entry], sample: int | None = None) -> ModuleResult:
+               equivalents: list[Entry], sample: int | None = None,
+               only: list[str] | None = None) -> ModuleResult:
     """Mutate ``module`` in a fresh copy at ``work`` and collect what survived (``sample``:
-    only that many of its mutants, drawn at random with a fixed seed, when it has more)."""
+    only that many of its mutants, drawn at random with a fixed seed, when it has more;
+    ``only``: just the mutants of these names)."""
     result = ModuleResult(module)
     present = [t for t in tests if (source / t.split("::")[0]).is_file()]
     prepare(source, work, module, present)
@@ -200,7 +202,14 @@ def run_module(source: Path, work: Path, module: str, tests: list[str], jobs: in
         result.untested = [f"all {n} mutants (none of {', '.join(tests)} exists)"]
         return result
     chosen: list[str] = []
-    if sample is not None:
+    if only:
+        names = mutant_names(work, module)
+        unknown = sorted(set(only) - set(names))
+        if unknown:
+            result.error = f"no mutant {unknown[0]} in {module}"
+            return result
+        chosen, result.population = sorted(only), len(names)
+    elif sample is not None:
         names = mutant_names(work, module)
         if len(names) > sample:
             chosen, result.population = sample_of(names, sample, module), len(names)
