@@ -3,6 +3,7 @@ recovers the settings the rows determine and flags those they cannot; determinis
 flat directions; one-line refusals of bad usage."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -276,19 +277,23 @@ def test_a_fit_reports_the_measures_of_its_fitted_point(short):
 def test_a_block_linking_two_groups_is_fitted_jointly_and_the_ekf_scaling_is_exact(short):
     """Rows read from the EKF's estimates depend on both the sampling time and the EKF's
     covariances: the screen links the two groups into one block (each group searched,
-    then the block fitted jointly), and with every P0, Q and R setting offered the fit
-    checks the EKF's exact invariance (all scaled by one factor leave the estimates
-    unchanged, flat.ekf_scaling) and reports it as the one exact flat direction, over
-    those seven settings only, which leaves each of them undetermined."""
+    then the block fitted jointly, a short polish of at most four least-squares steps);
+    and with every P0, Q and R setting offered the fit checks the EKF's exact invariance
+    (all scaled by one factor leave the estimates unchanged, flat.ekf_scaling) and reports
+    it as the one exact flat direction, over those seven settings only, which leaves each
+    of them undetermined. Fitted to the paper's numbers (0.96 and 0.93 of the truth at
+    0.5 s), which the defaults miss."""
     from sbr_codegen.studies.calibration.flat import EKF_SCALING
 
     rows = ["1.ekf_M_R_fraction_at_0_5s", "1.ekf_L_r_fraction_at_0_5s"]
-    targets = _synthetic(short, rows, {})
+    names = [*EKF_SCALING, "Ts"]
     said: list[str] = []
-    f = C.fit(rows, [*EKF_SCALING, "Ts"], scenarios=short, targets=targets, seed=0,
-              samples_per_dim=2, progress=said.append)
+    f = C.fit(rows, names, scenarios=short, seed=0, samples_per_dim=2, progress=said.append)
     assert f.blocks == ((tuple(rows), ("sampling", "ekf")),)
-    assert any(s.startswith("block of 2 rows, groups sampling, ekf") for s in said)
+    evals = [int(re.search(r"(\d+) evaluations", s)[1]) for s in said]
+    assert said[3].startswith("block of 2 rows, groups sampling, ekf")
+    # least_squares' max_nfev = 4: four residual evaluations, each with its Jacobian's 8
+    assert 0 < evals[3] - evals[2] <= 4 * (1 + len(names))
     (exact,) = [fl for fl in f.flat if fl.exact]
     assert set(exact.direction) == set(EKF_SCALING)
     assert all(c > 0 for c in exact.direction.values())  # scaled together, one sign
