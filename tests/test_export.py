@@ -523,3 +523,15 @@ def test_export_creates_the_missing_folders_above_the_package(settings, tmp_path
     out = tmp_path / "a" / "b" / "pkg"
     assert E.export(out, settings, "float") == sorted(E.FILES)
     assert sorted(p.name for p in out.iterdir()) == sorted(E.FILES)
+
+
+@pytest.mark.parametrize("precision", E.PRECISIONS)
+def test_the_readme_regenerates_with_the_command_of_its_header(exports, precision):
+    """The README's "Regenerate" section gives the command its header names (the precision
+    and the model it was exported for), so that following it rebuilds the same package."""
+    readme = exports[precision][1]["README.md"]
+    head, body = readme.split("-->", 1)
+    command = body.split("## Regenerate", 1)[1].split("```sh\n", 1)[1].split("\n```", 1)[0]
+    assert command == (f"sbr-codegen export --out <this folder> --precision {precision} "
+                       "--model paper")
+    assert f"Regenerate with: {command}" in head
