@@ -535,3 +535,36 @@ def test_the_readme_regenerates_with_the_command_of_its_header(exports, precisio
     assert command == (f"sbr-codegen export --out <this folder> --precision {precision} "
                        "--model paper")
     assert f"Regenerate with: {command}" in head
+
+
+def test_the_header_documents_the_constants_and_where_the_rider_sits(exports):
+    """The exported header's comment lists every constant of cfg->p[] by index, name and
+    nominal value (repr: reads back exactly), and names the two entries holding the rider
+    the EKF starts from (M_R and L_r, by their index in p)."""
+    header = exports["double"][1]["sbr_esmc.h"]
+    i_mr, i_lr = g.PARAM_NAMES.index("M_R"), g.PARAM_NAMES.index("L_r")
+    assert f"p[{i_mr}] and p[{i_lr}] are the rider the\n * EKF starts from" in header
+    rows = [line.split() for line in header.splitlines() if line.startswith(" *   p[")]
+    assert [r[1] for r in rows] == [f"p[{i}]" for i in range(len(g.PARAM_NAMES))]
+    assert [r[2] for r in rows] == list(g.PARAM_NAMES)
+    assert [float(r[3]) for r in rows] == list(g.NOMINAL)
+
+
+def test_the_readme_lists_every_signal_with_its_array_and_index(exports):
+    """The README's units table: y[i] the state, ref[i] the reference, u[i] the input, each
+    by its manifest name and in the API's order."""
+    rows = _md_rows(exports["float"][1]["README.md"], "| array | name | unit | meaning |")
+    want = [(f"{v}[{i}]", n) for v, names in (("y", g.STATE_NAMES), ("ref", g.REFERENCE_NAMES),
+                                              ("u", g.INPUT_NAMES)) for i, n in enumerate(names)]
+    assert [(r[0], r[1]) for r in rows] == want
+
+
+def test_export_writes_the_sensors_step_when_given_a_sensor_set(tmp_path):
+    """export(..., sensors=) writes the package with the step on the robot's sensors (its
+    two extra files), as render does."""
+    from sbr_codegen.codegen import export_sensors as ES
+
+    case = load_case(1).with_changes(sensor_set="imu_encoders")
+    out = tmp_path / "pkg"
+    names = E.export(out, B.controller_settings(case), "float", sensors=B.sensor_settings(case))
+    assert names == sorted(E.FILES + ES.FILES) == sorted(p.name for p in out.iterdir())
