@@ -318,3 +318,33 @@ def test_a_whole_run_search_samples_at_least_two_points_per_setting(short, monke
     C.fit(rows, ["delta_amplitude"], scenarios=short, targets={rows[0]: 0.012}, seed=0,
           budget=2, samples_per_dim=4)
     assert drawn == [(2 + 2 * 3, 1)]
+
+
+def test_the_tolerance_is_half_the_last_printed_digit_and_half_the_scale_of_a_zero():
+    """How far a row may move and fit equally well (evaluate.tolerance): half a unit of
+    the paper's last printed digit as a log-ratio, at least 1 %; for a reported 0 (whose
+    residual is ours / scale), half the scale: 0.5e-5 rad fits a Table 7 zero, 0.6e-5 not."""
+    from sbr_codegen.studies.calibration.evaluate import tolerance
+
+    def ratio(paper):
+        return Claim("9.x", paper, (), lambda R, s: Measure(None))
+
+    assert tolerance(ratio(0.012)) == pytest.approx(np.log1p(0.0005 / 0.012), rel=1e-12)
+    assert tolerance(ratio(2.0)) == pytest.approx(np.log1p(0.25), rel=1e-12)
+    assert tolerance(ratio(123.456)) == pytest.approx(np.log1p(0.01), rel=1e-12)  # the floor
+    z = Claim("9.z", 0.0, (), lambda R, s: Measure(None), kind="zero", scale=1e-5)
+    assert abs(z.residual(Measure(0.5e-5))) <= tolerance(z) < abs(z.residual(Measure(0.6e-5)))
+
+
+def test_finite_differences_step_backwards_at_the_top_of_a_box(short):
+    """fd_points steps each setting forward in z, except one at the top of its box, which
+    steps backward (a forward step would be clipped back onto the point itself)."""
+    from sbr_codegen.studies.calibration.evaluate import fd_points, z_of
+
+    at = dict(O.setting_values(short[1]), Ts=O.SETTINGS["Ts"].hi)
+    pts, h = fd_points(at, ["Ts", "delta_amplitude"], 0.02)
+    assert list(h) == [-0.02, 0.02]
+    assert z_of(pts[0], ["Ts"])[0] == pytest.approx(1 - 0.02)
+    assert pts[0]["delta_amplitude"] == at["delta_amplitude"] and pts[1]["Ts"] == at["Ts"]
+    assert z_of(pts[1], ["delta_amplitude"])[0] == pytest.approx(
+        z_of(at, ["delta_amplitude"])[0] + 0.02)
