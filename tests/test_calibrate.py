@@ -298,6 +298,7 @@ def test_a_block_linking_two_groups_is_fitted_jointly_and_the_ekf_scaling_is_exa
     assert set(exact.direction) == set(EKF_SCALING)
     assert all(c > 0 for c in exact.direction.values())  # scaled together, one sign
     assert exact.singular_value <= 1.0  # the rows moved by less than their rounding
+    assert "scaled together by 10^+1 moved" in exact.note  # a factor of 10: the box allows it
     assert set(EKF_SCALING) <= set(f.undetermined)
 
 
@@ -348,3 +349,31 @@ def test_finite_differences_step_backwards_at_the_top_of_a_box(short):
     assert pts[0]["delta_amplitude"] == at["delta_amplitude"] and pts[1]["Ts"] == at["Ts"]
     assert z_of(pts[1], ["delta_amplitude"])[0] == pytest.approx(
         z_of(at, ["delta_amplitude"])[0] + 0.02)
+
+
+def test_the_least_squares_inverse_keeps_the_directions_moved_by_one_rounding():
+    """flat._pinv inverts A over the directions it moves by at least one rounding
+    (singular values >= 1) and drops the others: a singular value of 1.5 is kept, 0.5 not."""
+    from sbr_codegen.studies.calibration.flat import _pinv
+
+    np.testing.assert_allclose(_pinv(np.diag([1.5, 0.5, 1.0])), np.diag([1 / 1.5, 0.0, 1.0]),
+                               atol=1e-15)
+
+
+def test_a_flat_directions_extent_is_the_line_through_the_point_inside_the_box():
+    """flat.extent: each setting's values at the two ends of the straight line through the
+    point along a flat direction, as far as the line runs inside the box: both ends on the
+    line (their z displacements keep the direction's ratio), each on the box's boundary."""
+    from sbr_codegen.studies.calibration.flat import Flat, extent
+
+    names = ["delta_amplitude", "delta_frequency"]
+    d = np.array([0.6, -0.8])
+    at = {n: O.SETTINGS[n].from_z(z) for n, z in zip(names, (0.3, 0.9), strict=True)}
+    ends = extent(Flat(dict(zip(names, d, strict=True)), 0.0), at)
+    z0 = np.array([0.3, 0.9])
+    lo, hi = (np.array([O.SETTINGS[n].to_z(ends[n][k]) for n in names]) for k in (0, 1))
+    # amplitude rises along d, frequency falls: the line's ends pair low with high
+    for a, b in ((lo[0], hi[1]), (hi[0], lo[1])):
+        step = np.array([a, b]) - z0
+        assert step[0] * d[1] == pytest.approx(step[1] * d[0], abs=1e-12)  # on the line
+        assert min(a, b) == pytest.approx(0.0, abs=1e-12) or max(a, b) == pytest.approx(1.0)
