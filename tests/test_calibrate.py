@@ -377,3 +377,60 @@ def test_a_flat_directions_extent_is_the_line_through_the_point_inside_the_box()
         step = np.array([a, b]) - z0
         assert step[0] * d[1] == pytest.approx(step[1] * d[0], abs=1e-12)  # on the line
         assert min(a, b) == pytest.approx(0.0, abs=1e-12) or max(a, b) == pytest.approx(1.0)
+
+
+class _Valley:
+    """A stand-in for evaluate.Problem (what flat's walks read: rows, residuals, history):
+    row "a" is 0 where the yaw amplitude's z is in [0.3, 0.6) or [0.7, 1], else 10 (a
+    valley with a gap); row "b" is the frequency's z."""
+
+    rows = ("a", "b")
+    names = ["delta_amplitude", "delta_frequency"]
+
+    def __init__(self):
+        self.history: list = []
+
+    def residuals(self, points, rows=None):
+        from sbr_codegen.studies.calibration.evaluate import z_of
+
+        out = []
+        for v in points:
+            za, zf = z_of(v, self.names)
+            r = {"a": 0.0 if 0.3 <= za < 0.6 or za >= 0.7 else 10.0, "b": zf}
+            out.append(np.array([r[k] for k in (rows or self.rows)]))
+        return out
+
+
+def test_a_walk_bisects_once_after_a_failed_step_then_goes_on_by_itself():
+    """flat._walk along the amplitude from z = 0.5 (room 0.5 each way), in steps of 1/8,
+    1/4, 1/2 and all of the room: upwards the step to 0.625 fails (the gap), so it retries
+    once halfway back (0.59375), then goes on past the gap (0.75, 1.0); downwards the step
+    to 0.25 fails and its retry reaches 0.3125. The upward walk's earlier retry does not
+    make it join the downward one's (which would stop it in the gap at 0.6875)."""
+    from sbr_codegen.studies.calibration.evaluate import z_of
+    from sbr_codegen.studies.calibration.flat import _walk
+
+    p = _Valley()
+    at = {n: O.SETTINGS[n].from_z(0.5) for n in p.names}
+    Jw, tau = np.eye(2), np.ones(2)
+    (r0,) = p.residuals([at])
+    _walk(p, at, p.names, np.array([1.0, 0.0]), np.zeros((2, 2)), Jw, r0, tau)
+    accepted = sorted(round(float(z_of(v, p.names)[0]), 6) for v, _, _ in p.history)
+    assert accepted == [0.3125, 0.375, 0.4375, 0.5625, 0.59375, 0.75, 1.0]
+
+
+def test_probe_walks_the_profile_of_a_loosely_determined_setting():
+    """flat.probe: with no flat direction, a setting whose linearised range is wide (here
+    the amplitude: one rounding per 1/1.5 of its box) has its profile walked, and the
+    points that fit equally well join the history; the tightly determined frequency's
+    (100 roundings across its box) is not walked."""
+    from sbr_codegen.studies.calibration.evaluate import z_of
+    from sbr_codegen.studies.calibration.flat import probe
+
+    p = _Valley()
+    at = {n: O.SETTINGS[n].from_z(0.5) for n in p.names}
+    (r0,) = p.residuals([at])
+    probe(p, (), p.names, np.diag([1.5, 100.0]), at, r0, np.ones(2))
+    moved_z = [z_of(v, p.names) for v, _, _ in p.history]
+    assert moved_z and all(z[1] == pytest.approx(0.5) for z in moved_z)  # only the amplitude
+    assert {round(float(z[0]), 6) for z in moved_z} >= {0.4375, 0.5625}
