@@ -43,6 +43,32 @@ def test_the_calibration_judges_by_the_same_rule():
         assert claim.agrees(ours) is claims.agrees("ratio", ours, 0.8) is (0.4 <= ours <= 1.6)
 
 
+@pytest.mark.parametrize("kind,ours,paper,inside", [
+    # "remaining": the error left, 1 - value, within a factor two and on the same side
+    ("remaining", 0.97, 0.96, True), ("remaining", 0.93, 0.96, True),
+    ("remaining", 0.99, 0.96, False), ("remaining", 0.90, 0.96, False),
+    ("remaining", 1.02, 0.96, False),                  # past the truth: the other side
+    # "zero": reported as 0, agrees when |ours| is at most the scale
+    ("zero", 1e-5, 0.0, True), ("zero", -1e-5, 0.0, True), ("zero", 1.1e-5, 0.0, False),
+    # "bound": the paper's number is a lower bound; never happening agrees
+    ("bound", None, 200.0, True), ("bound", 200.0, 200.0, True), ("bound", 190.0, 200.0, False),
+    # "bool": a verdict, equal or not
+    ("bool", True, True, True), ("bool", False, True, False), ("bool", None, False, False),
+])
+def test_each_kind_of_claim_agrees_by_its_own_rule(kind, ours, paper, inside):
+    assert claims.agrees(kind, ours, paper, scale=claims.TABLE7_SCALE) is inside
+
+
+def test_a_verdict_carries_its_note():
+    """judge() keeps the qualification of a verdict (e.g. a run fell, so a difference covers
+    the common span only) beside the rule's answer, into summary.json."""
+    v = claims.judge("4.x", "ratio", 1.0, 1.5, note="over the common span only")
+    assert v.reproduced and v.note == "over the common span only"
+    assert v.to_json() == {"paper": 1.5, "ours": 1.0, "verdict": "reproduced",
+                           "note": "over the common span only"}
+    assert "note" not in claims.judge("4.x", "ratio", 9.0, 1.5).to_json()
+
+
 def test_unknown_claim_kinds_are_refused():
     with pytest.raises(ValueError, match="unknown claim kind 'ratios'"):
         claims.agrees("ratios", 1.0, 1.0)
