@@ -434,3 +434,53 @@ def test_probe_walks_the_profile_of_a_loosely_determined_setting():
     moved_z = [z_of(v, p.names) for v, _, _ in p.history]
     assert moved_z and all(z[1] == pytest.approx(0.5) for z in moved_z)  # only the amplitude
     assert {round(float(z[0]), 6) for z in moved_z} >= {0.4375, 0.5625}
+
+
+def test_each_claim_carries_the_horizons_its_runs_need():
+    """The catalog's claims know how long their runs must be: one sample for an initial
+    voltage or tilt (horizon and ranking 0), whole runs for a delta row (neither), and for
+    ranking search points the cheaper horizons of RANKING (20 s for the EKF's convergence,
+    10 s for its other rows, 1 s for an oscillation)."""
+    c = claims_of({n: load_case(n) for n in C.CASES})
+    assert (c["4.table7_v_initial"].horizon, c["4.table7_v_initial"].ranking) == (0.0, 0.0)
+    assert (c["3.max_delta_difference"].horizon, c["3.max_delta_difference"].ranking) == (
+        None, None)
+    assert c["1.ekf_convergence_time"].ranking == 20.0
+    assert c["1.ekf_M_R_fraction_at_0_5s"].ranking == 10.0
+    assert (c["6.smc_oscillation_end"].horizon, c["6.smc_oscillation_end"].ranking) == (
+        None, 1.0)
+
+
+def test_fig29s_smc_claim_along_l_r_runs_smc_at_the_papers_mass():
+    """Fig 29's "SMC falls from L_r" claim runs SMC along the L_r axis at the paper's M_R
+    (120 kg), not the ESMC runs of the other Fig 29 claim."""
+    c = claims_of({1: load_case(1)})["1.fig29_smc_unstable_L_r"]
+    assert c.label == "Fig 29: SMC falls from L_r [m], 120 kg"
+    assert {rk[:3] for rk in c.runs} == {("fig29", "SMC", 120.0)}
+    assert len({rk[3] for rk in c.runs}) == len(c.runs) > 2  # one run per L_r of the grid
+
+
+def test_the_ekf_convergence_time_and_table7s_settling_time_are_the_runs_own(short):
+    """1.ekf_convergence_time: when both estimates stay within 1 % of the truth (200 kg,
+    3 m), found again here from the ESMC run itself; 4.table7_settling_time on a 10 s run
+    that settles: the metric's time, also its fit number."""
+    from sbr_codegen.runtime import sim
+
+    claims = claims_of(short)
+    ev = Evaluator(short, claims)
+    (m,) = ev.measure([O.setting_values(short[1])], ["1.ekf_convergence_time"])
+    ev.close()
+    r = sim.simulate(short[1], "ESMC")
+    times = []
+    for k, truth in enumerate((short[1].rider.M_R, short[1].rider.L_r)):
+        out = np.flatnonzero(np.abs(r.estimate[:, k] - truth) > 0.01 * truth)
+        times.append(r.t[out[-1] + 1])
+    # within one sample (1 ms): where the settling time is put within the last step
+    assert m["1.ekf_convergence_time"].value == pytest.approx(max(times), abs=1.001e-3)
+    ten = {n: load_case(n).with_changes(duration=10.0) for n in (4,)}
+    ev = Evaluator(ten, claims_of(ten))
+    (m,) = ev.measure([O.setting_values(ten[4])], ["4.table7_settling_time"])
+    ev.close()
+    settling = m["4.table7_settling_time"]
+    assert settling.value is not None and 1.0 < settling.value < 10.0
+    assert settling.fit == settling.value
