@@ -67,10 +67,37 @@ def test_a_verdict_carries_its_note():
     assert v.to_json() == {"paper": 1.5, "ours": 1.0, "verdict": "reproduced",
                            "note": "over the common span only"}
     assert "note" not in claims.judge("4.x", "ratio", 9.0, 1.5).to_json()
+    assert v.key == "4.x" and v.verdict == "reproduced"
+
+
+def test_a_zeros_resolution_is_its_scale_one_unless_given():
+    """A "zero" claim agrees when |ours| is at most its scale: 1 unless one is given, and
+    judge() passes the claim's own (Table 7's 1e-5 rad) to the rule."""
+    assert claims.agrees("zero", 1.0, 0.0) and not claims.agrees("zero", 1.5, 0.0)
+    assert not claims.judge("7.z", "zero", 1.5, 0.0).reproduced
+    assert claims.judge("7.z", "zero", 1e-5, 0.0, scale=1e-5).reproduced
+    assert not claims.judge("7.z", "zero", 0.5, 0.0, scale=1e-5).reproduced
+
+
+def test_the_ekf_figures_bands_are_inclusive():
+    """Figs 16-17 reproduce with each fraction at 0.5 s within 3 (M_R) and 5 (L_r) points
+    of the paper's, the band's edge included (the paper's fractions at 0 here, so that the
+    edges are exact in floating point), and L_r settled by twice the paper's time."""
+    from types import SimpleNamespace
+
+    from sbr_codegen.studies.claims.rules import ekf_figure_reproduced
+
+    p = SimpleNamespace(ekf_M_R_fraction_at_0_5s=0.0, ekf_L_r_fraction_at_0_5s=0.0,
+                        ekf_convergence_time=1.0)
+    assert ekf_figure_reproduced(p, 0.03, 0.05, None, 2.0)
+    assert not ekf_figure_reproduced(p, 0.031, 0.05, None, 2.0)
+    assert not ekf_figure_reproduced(p, 0.03, 0.051, None, 2.0)
+    assert not ekf_figure_reproduced(p, 0.03, 0.05, None, 2.001)
 
 
 def test_unknown_claim_kinds_are_refused():
-    with pytest.raises(ValueError, match="unknown claim kind 'ratios'"):
+    with pytest.raises(ValueError, match="unknown claim kind 'ratios'; known: ratio, "
+                                         "remaining, zero, bound, bool$"):
         claims.agrees("ratios", 1.0, 1.0)
 
 
