@@ -251,3 +251,29 @@ def test_rider_geometry_follows_eqs_26_and_27():
     np.testing.assert_allclose(geo["L_vs_M_R"], L(m0 * (1 + steps), l0), rtol=1e-14)
     np.testing.assert_allclose(geo["J_r_vs_L_r"], m0 * (l0 * (1 + steps)) ** 2 / 3, rtol=1e-14)
     np.testing.assert_allclose(geo["J_r_vs_M_R"], m0 * (1 + steps) * l0**2 / 3, rtol=1e-14)
+
+
+def test_a_bad_paper_table_is_refused_with_what_is_allowed():
+    """A [paper] key of the wrong type is refused naming what it must be (a number, the
+    paper's value); an unknown key, listing every known key of the Paper model."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from sbr_codegen.runtime.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"^c\.toml: paper\.max_delta_difference = 'yes' "
+                                            r"is not allowed; expected a number \(the paper's "
+                                            r"value\)$"):
+        claims.paper_of(SimpleNamespace(source="c.toml", paper={"max_delta_difference": "yes"}))
+    known = ", ".join(f.name for f in dataclasses.fields(Paper))
+    with pytest.raises(ScenarioError) as e:
+        claims.paper_of(SimpleNamespace(source="c.toml", paper={"bogus": 1}))
+    assert str(e.value) == f"c.toml: unknown key paper.bogus; known keys: {known}"
+
+
+def test_fig29s_axes_hold_the_grid_and_the_papers_point():
+    """The Fig 29 axes: the grid's values and the paper's point (120 kg, 2.7 m), sorted,
+    each once."""
+    m_r, l_r = claims.FIG29.axes(claims.paper_of(load_case(1)))
+    assert m_r.tolist() == sorted({*claims.FIG29.M_R, 120.0})
+    assert l_r.tolist() == sorted({*claims.FIG29.L_r, 2.7})
