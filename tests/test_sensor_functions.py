@@ -76,6 +76,27 @@ def test_the_functions_and_their_signatures(fns):
             assert (f.size1_out(k), f.size2_out(k)) == (r, c) and f.nnz_out(k) == r * c
 
 
+def test_each_argument_has_the_name_and_shape_the_callers_pass(fns):
+    """The interface the runtime and the export call, written out: each function's
+    arguments in order, each a column of its vector's length or a square matrix over the
+    state it updates (the augmented state, with the set's bias where the function carries
+    it: the plain update keeps the full-state EKF's size)."""
+    m, nb = len(TOY.channels), len(TOY.biases)
+    full = {"sense": ["x", "u", "p", "x_dot"], "measure": ["xa", "u", "p"],
+            "innovation_covariance": ["xa", "P", "r_meas", "u", "p"],
+            "ekf_update": ["xa_pred", "P_pred", "z", "r_meas", "valid", "u", "p"],
+            "ekf_predict": ["xa", "P", "u", "p", "Q", "dt"]}
+    for short, f in fns.items():
+        kind = next(k for k in full if short.startswith(k + "_"))
+        n = NXA if short == "ekf_update_toy" else NXA + nb
+        shape = {"x": (NX, 1), "x_dot": (NX, 1), "u": (F.NU, 1), "p": (F.NP, 1),
+                 "xa": (n, 1), "xa_pred": (n, 1), "P": (n, n), "P_pred": (n, n), "Q": (n, n),
+                 "z": (m, 1), "r_meas": (m, 1), "valid": (m, 1), "dt": (1, 1)}
+        assert f.name_in() == full[kind], short
+        assert [(f.size1_in(k), f.size2_in(k)) for k in range(f.n_in())] == [
+            shape[a] for a in full[kind]], short
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_sense_reads_the_given_derivative_and_no_bias(fns, seed):
     xa, _, u, p, rng = _point(seed)
