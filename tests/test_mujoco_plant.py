@@ -211,3 +211,25 @@ def test_body_numbers_are_the_lagrangian_models_inertias(sc):
         assert b["I_pitch"] + b["M"] * b["L"] ** 2 == pytest.approx(J["J_pitch"], rel=1e-13)
         assert b["I_yaw"] == pytest.approx(J["J_delta"], rel=1e-13)
         assert b["I_wheel_spin"] == pytest.approx(J["J_w"], rel=1e-13)
+
+
+@pytest.mark.parametrize("geom", ["sphere", "cylinder"])
+def test_the_wheels_geometry_is_the_setting(sc, geom):
+    """[mujoco] wheel_geom: a sphere of radius R (the default), or a cylinder of radius R and
+    the set half width, its axis turned onto the axle (y); MuJoCo compiles either, with
+    the wheel's contact radius R (the robot rests on it)."""
+    import dataclasses
+
+    p = g.params()
+    R = float(p[g.PARAM_NAMES.index("R")])
+    setting = dataclasses.replace(sc.mujoco, wheel_geom=geom)
+    text = mjcf.mjcf(p, setting)
+    wheels = [ln for ln in text.splitlines() if '<geom name="wheel_' in ln]
+    assert len(wheels) == 2
+    size = repr(R) if geom == "sphere" else f"{R!r} {float(setting.wheel_half_width)!r}"
+    for ln in wheels:
+        assert f'type="{geom}" size="{size}" ' in ln
+        assert ('zaxis="0 1 0"' in ln) is (geom == "cylinder")
+    # the soft contact sinks the wheel by 1.5e-4 R (sphere) or 7.7e-5 R (cylinder): 1e-3 R
+    # tells resting on the radius from resting on anything else of the wheel
+    assert mj.model(text, 1).rest_height == pytest.approx(R, rel=1e-3)
