@@ -91,9 +91,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/inductance.py": ("tests/test_inductance_study.py",),
     "derivation/variants.py": ("tests/test_audit.py",),
     **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",
-                                                    "tests/test_classify.py")
+                                                    "tests/test_classify.py",
+                                                    "tests/test_calibration_parts.py")
        for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},
-    "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",),
+    "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",
+                                              "tests/test_calibration_parts.py"),
     "sbr_codegen/studies/claims/rules.py": ("tests/test_verdicts.py",),
     "sbr_codegen/studies/claims/paper.py": (
         "tests/test_verdicts.py", "tests/test_scenario_rules.py", "tests/test_hardening.py"),
