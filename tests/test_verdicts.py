@@ -43,8 +43,61 @@ def test_the_calibration_judges_by_the_same_rule():
         assert claim.agrees(ours) is claims.agrees("ratio", ours, 0.8) is (0.4 <= ours <= 1.6)
 
 
+@pytest.mark.parametrize("kind,ours,paper,inside", [
+    # "remaining": the error left, 1 - value, within a factor two and on the same side
+    ("remaining", 0.97, 0.96, True), ("remaining", 0.93, 0.96, True),
+    ("remaining", 0.99, 0.96, False), ("remaining", 0.90, 0.96, False),
+    ("remaining", 1.02, 0.96, False),                  # past the truth: the other side
+    # "zero": reported as 0, agrees when |ours| is at most the scale
+    ("zero", 1e-5, 0.0, True), ("zero", -1e-5, 0.0, True), ("zero", 1.1e-5, 0.0, False),
+    # "bound": the paper's number is a lower bound; never happening agrees
+    ("bound", None, 200.0, True), ("bound", 200.0, 200.0, True), ("bound", 190.0, 200.0, False),
+    # "bool": a verdict, equal or not
+    ("bool", True, True, True), ("bool", False, True, False), ("bool", None, False, False),
+])
+def test_each_kind_of_claim_agrees_by_its_own_rule(kind, ours, paper, inside):
+    assert claims.agrees(kind, ours, paper, scale=claims.TABLE7_SCALE) is inside
+
+
+def test_a_verdict_carries_its_note():
+    """judge() keeps the qualification of a verdict (e.g. a run fell, so a difference covers
+    the common span only) beside the rule's answer, into summary.json."""
+    v = claims.judge("4.x", "ratio", 1.0, 1.5, note="over the common span only")
+    assert v.reproduced and v.note == "over the common span only"
+    assert v.to_json() == {"paper": 1.5, "ours": 1.0, "verdict": "reproduced",
+                           "note": "over the common span only"}
+    assert "note" not in claims.judge("4.x", "ratio", 9.0, 1.5).to_json()
+    assert v.key == "4.x" and v.verdict == "reproduced"
+
+
+def test_a_zeros_resolution_is_its_scale_one_unless_given():
+    """A "zero" claim agrees when |ours| is at most its scale: 1 unless one is given, and
+    judge() passes the claim's own (Table 7's 1e-5 rad) to the rule."""
+    assert claims.agrees("zero", 1.0, 0.0) and not claims.agrees("zero", 1.5, 0.0)
+    assert not claims.judge("7.z", "zero", 1.5, 0.0).reproduced
+    assert claims.judge("7.z", "zero", 1e-5, 0.0, scale=1e-5).reproduced
+    assert not claims.judge("7.z", "zero", 0.5, 0.0, scale=1e-5).reproduced
+
+
+def test_the_ekf_figures_bands_are_inclusive():
+    """Figs 16-17 reproduce with each fraction at 0.5 s within 3 (M_R) and 5 (L_r) points
+    of the paper's, the band's edge included (the paper's fractions at 0 here, so that the
+    edges are exact in floating point), and L_r settled by twice the paper's time."""
+    from types import SimpleNamespace
+
+    from sbr_codegen.studies.claims.rules import ekf_figure_reproduced
+
+    p = SimpleNamespace(ekf_M_R_fraction_at_0_5s=0.0, ekf_L_r_fraction_at_0_5s=0.0,
+                        ekf_convergence_time=1.0)
+    assert ekf_figure_reproduced(p, 0.03, 0.05, None, 2.0)
+    assert not ekf_figure_reproduced(p, 0.031, 0.05, None, 2.0)
+    assert not ekf_figure_reproduced(p, 0.03, 0.051, None, 2.0)
+    assert not ekf_figure_reproduced(p, 0.03, 0.05, None, 2.001)
+
+
 def test_unknown_claim_kinds_are_refused():
-    with pytest.raises(ValueError, match="unknown claim kind 'ratios'"):
+    with pytest.raises(ValueError, match="unknown claim kind 'ratios'; known: ratio, "
+                                         "remaining, zero, bound, bool$"):
         claims.agrees("ratios", 1.0, 1.0)
 
 
@@ -198,3 +251,29 @@ def test_rider_geometry_follows_eqs_26_and_27():
     np.testing.assert_allclose(geo["L_vs_M_R"], L(m0 * (1 + steps), l0), rtol=1e-14)
     np.testing.assert_allclose(geo["J_r_vs_L_r"], m0 * (l0 * (1 + steps)) ** 2 / 3, rtol=1e-14)
     np.testing.assert_allclose(geo["J_r_vs_M_R"], m0 * (1 + steps) * l0**2 / 3, rtol=1e-14)
+
+
+def test_a_bad_paper_table_is_refused_with_what_is_allowed():
+    """A [paper] key of the wrong type is refused naming what it must be (a number, the
+    paper's value); an unknown key, listing every known key of the Paper model."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from sbr_codegen.runtime.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"^c\.toml: paper\.max_delta_difference = 'yes' "
+                                            r"is not allowed; expected a number \(the paper's "
+                                            r"value\)$"):
+        claims.paper_of(SimpleNamespace(source="c.toml", paper={"max_delta_difference": "yes"}))
+    known = ", ".join(f.name for f in dataclasses.fields(Paper))
+    with pytest.raises(ScenarioError) as e:
+        claims.paper_of(SimpleNamespace(source="c.toml", paper={"bogus": 1}))
+    assert str(e.value) == f"c.toml: unknown key paper.bogus; known keys: {known}"
+
+
+def test_fig29s_axes_hold_the_grid_and_the_papers_point():
+    """The Fig 29 axes: the grid's values and the paper's point (120 kg, 2.7 m), sorted,
+    each once."""
+    m_r, l_r = claims.FIG29.axes(claims.paper_of(load_case(1)))
+    assert m_r.tolist() == sorted({*claims.FIG29.M_R, 120.0})
+    assert l_r.tolist() == sorted({*claims.FIG29.L_r, 2.7})

@@ -47,6 +47,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/runtime/lqr.py": ("tests/test_controllers.py", "tests/test_lqr_design.py"),
     "sbr_codegen/runtime/controllers.py": ("tests/test_controllers.py",
                                            "tests/test_controller_registry.py"),
+    "sbr_codegen/runtime/sensing.py": ("tests/test_sensing.py",),
+    "sbr_codegen/runtime/sensors.py": ("tests/test_sensors.py", "tests/test_sensing.py"),
+    "sbr_codegen/runtime/control_face.py": ("tests/test_control_face.py",),
+    "sbr_codegen/runtime/scipy_face.py": ("tests/test_scipy_face.py",),
+    "sbr_codegen/runtime/plants/inductance.py": ("tests/test_inductance_plant.py",),
     "sbr_codegen/runtime/plants/mjcf.py": ("tests/test_mujoco_plant.py",),
     "sbr_codegen/runtime/plants/mujoco.py": ("tests/test_mujoco_plant.py",
                                              "tests/test_mujoco_crosscheck.py"),
@@ -86,9 +91,12 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/identifiability.py": ("tests/test_identifiability.py",),
     "sbr_codegen/studies/inductance.py": ("tests/test_inductance_study.py",),
     "derivation/variants.py": ("tests/test_audit.py",),
-    **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",)
+    **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",
+                                                    "tests/test_classify.py",
+                                                    "tests/test_calibration_parts.py")
        for m in ("calibrate", "classify", "evaluate", "flat", "open_settings")},
-    "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",),
+    "sbr_codegen/studies/claims/catalog.py": ("tests/test_calibrate.py",
+                                              "tests/test_calibration_parts.py"),
     "sbr_codegen/studies/claims/rules.py": ("tests/test_verdicts.py",),
     "sbr_codegen/studies/claims/paper.py": (
         "tests/test_verdicts.py", "tests/test_scenario_rules.py", "tests/test_hardening.py"),
