@@ -61,6 +61,11 @@ def _refusal(tmp_path, text, name="bad.toml") -> str:
        f"bad.toml: sensors.{k} = 1e+200 is not allowed with Ts = 0.001 s; expected a value "
        "whose variance per sample is a finite number")
       for k in ("gyro_noise_density", "accel_noise_density", "gyro_bias_std", "gyro_bias_walk")),
+    # a dry friction whose voltage r tau / K_m overflows (the fuzz campaign's overflow
+    # warning in runtime/sensing.py: an infinite friction voltage reached the C loop)
+    (BASE + "[actuators]\ncoulomb_torque = 1e308\n",
+     "bad.toml: actuators.coulomb_torque = 1e+308 N m is not allowed; expected a torque whose "
+     "voltage r tau / K_m is a finite number"),
 ])
 def test_refusal_names_what_is_wrong(tmp_path, text, message):
     assert _refusal(tmp_path, text).startswith(message)

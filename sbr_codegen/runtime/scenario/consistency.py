@@ -43,6 +43,7 @@ def consistent(fname: str, sc: Scenario) -> None:
     if sim.model == "paper_inductance":
         _inductance_consistent(fname, sc)
     _sensors_consistent(fname, sc)
+    _actuators_consistent(fname, sc)
     w = 2 * math.pi * ref.delta_frequency
     if not math.isfinite(w * w * max(abs(ref.delta_amplitude), 1.0)):
         raise ScenarioError(
@@ -84,6 +85,18 @@ def _sensors_consistent(fname: str, sc: Scenario) -> None:
         raise ScenarioError(f"{fname}: sensors.sensor_set = {se.sensor_set} is not allowed "
                             "with model = mujoco; expected a set whose every channel names "
                             "its MuJoCo sensor element")
+
+
+def _actuators_consistent(fname: str, sc: Scenario) -> None:
+    """A motor's dry friction must be a finite voltage r tau / K_m (runtime/sensing.py's
+    friction_volts, where the generated plant turns the torque into a voltage)."""
+    p = sc.plant_params()
+    tau = sc.actuators.coulomb_torque
+    if not math.isfinite(tau * float(p[PARAM_NAMES.index("r")])
+                         / float(p[PARAM_NAMES.index("K_m")])):
+        raise ScenarioError(f"{fname}: actuators.coulomb_torque = {show(tau)} N m is not "
+                            "allowed; expected a torque whose voltage r tau / K_m is a finite "
+                            "number")
 
 
 def _engine_consistent(fname: str, sc: Scenario) -> None:
