@@ -29,7 +29,7 @@ from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import case_numbers, load_case
 from sbr_codegen.timing import best_of, machine
 
-TARGETS = {"rollout_us_per_step": 1.5, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
+TARGETS = {"rollout_us_per_step": 1.0, "reproduce_seconds": 2.0, "reproduce_wall_seconds": 5.0,
            "speedup_vs_baseline": 100.0, "sweep_10000x10s_seconds": 120.0,
            "regenerate_seconds": 30.0, "derive_and_check_seconds": 20.0,
            "mujoco_us_per_period": 10.0, "imu_encoders_period_ratio": TARGET_RATIO}

@@ -29,8 +29,12 @@ CSRC = PACKAGE / "runtime" / "csrc"
 #: Built on the machine that runs it, so -march=native is safe. Reciprocal math (x/y as
 #: x*(1/y), about 1 ulp) buys 10-20 %; -ffast-math is NOT used: its -ffinite-math-only
 #: would let the compiler assume away the NaN checks of the rollout's fall detection.
+#: -fno-semantic-interposition: CasADi's helpers (casadi_sq, casadi_fmax) are global
+#: functions, which in a shared library are otherwise called through the PLT (a call that
+#: spills every live floating-point register) instead of inlined: 23 calls per EKF
+#: prediction and per RK4 step (3.6 % of a closed-loop step's instructions, callgrind).
 OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
-            "-freciprocal-math")
+            "-freciprocal-math", "-fno-semantic-interposition")
 
 
 class CompilerNotFound(RuntimeError):
