@@ -26,6 +26,7 @@ import sympy as sp
 from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen import sensor_functions as SF
+from sbr_codegen.codegen.collected import rider_lumps, undisturbed_rows
 from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import (
     MODELS,
@@ -53,6 +54,7 @@ def source_path(rel: str) -> Path:
 def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
     for rel in model.sources + ("sbr_codegen/codegen/functions.py",
+                                "sbr_codegen/codegen/collected.py",
                                 "sbr_codegen/codegen/measurement_update.py",
                                 "sbr_codegen/codegen/sensor_functions.py"):
         h.update(rel.encode() + b"\0" + source_path(rel).read_bytes())
@@ -76,12 +78,16 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
         wheels = wheel_voltages()
         funcs += [F.controller_function(model.prefix, name, law, wheels)
                   for name, law in controllers.laws().items()]
-        funcs.extend(F.ekf_functions(model.prefix, plant))
+        # The EKF's model: the same rows at d = 0, collected (codegen/collected.py).
+        rows, coefficients = undisturbed_rows(model.x_dot(), model.state,
+                                              rider_lumps(geometry()))
+        ekf_plant = F.Plant.from_sympy(rows, model.state, coefficients)
+        funcs.extend(F.ekf_functions(model.prefix, ekf_plant))
         funcs.append(F.geometry_function(model.prefix, geometry()))
         funcs.append(F.wheel_speeds_function(model.prefix, wheel_speeds()))
         for name, sset in sensors.sets().items():
             if not sset.is_full_state:
-                funcs += SF.sensor_functions(model.prefix, plant, name, sset)
+                funcs += SF.sensor_functions(model.prefix, ekf_plant, name, sset)
     if model.quasi_static is not None:
         funcs.append(F.quasi_static_function(model.prefix, model.quasi_static()))
     return funcs

@@ -133,15 +133,24 @@ class Plant:
         return self.f.size1_in(0)
 
     @classmethod
-    def from_sympy(cls, x_dot: list[sp.Expr], state: tuple[sp.Symbol, ...] = S.STATE) -> Plant:
+    def from_sympy(cls, x_dot: list[sp.Expr], state: tuple[sp.Symbol, ...] = S.STATE,
+                   coefficients: dict[sp.Symbol, sp.Expr] | None = None) -> Plant:
         """Each row is translated in the shorter of its two exact forms, as derived or
         ``sp.cancel``-ed (one fraction): the paper's yaw row (Eq 58 as derived, 867
         operations) cancels to 85, the other rows stay as derived. ``state`` is the
-        model's state vector (the paper's six, or a variant's more)."""
+        model's state vector (the paper's six, or a variant's more). With
+        ``coefficients`` (symbol -> expression in the parameters: the rows of
+        :func:`~sbr_codegen.codegen.collected.undisturbed_rows`) the rows are translated
+        as given, each coefficient symbol bound to its translated expression."""
         x, u, p, d = _args(plant_signatures(len(state))["dynamics"])
         binding = {**bind(state, x), **bind(S.INPUT, u), **bind(S.PARAMS, p),
                    **bind(S.DISTURBANCE, d)}
-        rows = [min((e, sp.cancel(e)), key=sp.count_ops) for e in x_dot]
+        if coefficients is None:
+            rows = [min((e, sp.cancel(e)), key=sp.count_ops) for e in x_dot]
+        else:
+            rows = list(x_dot)
+            tr_p = Translator(binding)
+            binding.update({k: tr_p(v) for k, v in coefficients.items()})
         tans = sorted({a for e in rows for a in e.atoms(sp.tan) if a.args[0] in state},
                       key=sp.default_sort_key)
         t = ca.SX.sym("t", len(tans))

@@ -1,0 +1,112 @@
+"""The model's rows in the form the EKF's prediction evaluates: the state-dependent work
+small, the parameter-dependent work done once per call.
+
+The prediction evaluates x_dot = f(x, u, p) and its Jacobians at the four RK4 stages of
+every step (:meth:`~sbr_codegen.codegen.functions.Plant.rk4_augmented`), with d = 0 (the
+paper's EKF assumes no disturbance) and the rider (M_R, L_r) an estimated state. Each row
+(Eqs 52, 53, 58 and the kinematic rows) is rewritten, exactly, as N / D with
+
+- the rider's lumped quantities of Eqs 24, 26, 27 (M, M L, J: every place the rider enters
+  the rows) as symbols while the row is rearranged, so its coefficients come out factored
+  in them;
+- sin and cos of a state reduced with sin^2 + cos^2 = 1 (N and D of degree <= 1 in cos);
+- N and D polynomials in the state-dependent atoms (sin, cos, tan of a state, the states,
+  the inputs), Horner-nested, each coefficient a symbol ``kappa<k>`` bound to its
+  expression in the parameters (and the rider): CasADi then computes a coefficient and its
+  derivative with respect to the rider once per call, where the rows as derived
+  interleave parameter and state factors at every stage.
+
+The rows agree with the derived ones in exact arithmetic (tests/test_collected.py, to 30
+digits) and round differently only at the last bits (tests/test_ekf_predict.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import sympy as sp
+
+from sbr_codegen.derivation import symbols as S
+
+
+def rider_lumps(geometry: Mapping[str, sp.Expr]) -> dict[sp.Symbol, sp.Expr]:
+    """The lumped quantities the rider enters the rows by: M (below Eq 27), M L (Eq 27's
+    numerator) and J (Eq 24), each as a new symbol -> its expression in the table's
+    constants.
+
+    Parameters
+    ----------
+    geometry : mapping
+        ``M``, ``L`` and ``J`` of :func:`sbr_codegen.codegen.models.geometry`.
+
+    Returns
+    -------
+    dict
+        Symbol -> expression (substituted into the rows as written, back afterwards).
+    """
+    M_, ML_, J_ = sp.symbols("lump_M lump_ML lump_J")
+    return {M_: geometry["M"], ML_: sp.cancel(geometry["M"] * geometry["L"]),
+            J_: geometry["J"]}
+
+
+def undisturbed_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],
+                     lumps: Mapping[sp.Symbol, sp.Expr]
+                     ) -> tuple[list[sp.Expr], dict[sp.Symbol, sp.Expr]]:
+    """The rows at d = 0 in the collected form (module docstring).
+
+    Parameters
+    ----------
+    x_dot : sequence of sympy.Expr
+        The model's rows, in ``state`` order.
+    state : sequence of sympy.Symbol
+        The model's state.
+    lumps : mapping
+        Symbol -> expression of :func:`rider_lumps` (empty: none).
+
+    Returns
+    -------
+    (rows, coefficients)
+        The rows in the states, the inputs and coefficient symbols ``kappa<k>``, and each
+        coefficient symbol -> its expression in the table's constants.
+    """
+    coefficients: dict[sp.Symbol, sp.Expr] = {}
+    rows = []
+    for row in x_dot:
+        atoms, back = _trig_atoms(state)
+        e = row.subs({d: 0 for d in S.DISTURBANCE}).subs({v: k for k, v in back.items()})
+        e = e.subs({v: k for k, v in lumps.items()})
+        num, den = sp.fraction(sp.cancel(sp.together(e)))
+        gens: list[sp.Symbol] = []
+        for s_, c_, t_ in atoms:
+            if num.has(s_) or den.has(s_):  # sin^2 + cos^2 = 1: degree <= 1 in cos
+                num = sp.rem(sp.expand(num), c_**2 + s_**2 - 1, c_)
+                den = sp.rem(sp.expand(den), c_**2 + s_**2 - 1, c_)
+            gens += [a for a in (s_, c_, t_) if num.has(a) or den.has(a)]
+        gens += [a for a in (*state, *S.INPUT) if num.has(a) or den.has(a)]
+        parts = [_horner(q, gens, coefficients, lumps).subs(back) for q in (num, den)]
+        rows.append(parts[0] / parts[1])
+    return rows, coefficients
+
+
+def _trig_atoms(state: Sequence[sp.Symbol]):
+    """One (sin, cos, tan) symbol triple per state, and each symbol -> the function of its
+    state it stands for."""
+    atoms, back = [], {}
+    for j, x in enumerate(state):
+        triple = sp.symbols(f"sin_{j} cos_{j} tan_{j}")
+        atoms.append(triple)
+        back.update(zip(triple, (sp.sin(x), sp.cos(x), sp.tan(x)), strict=True))
+    return atoms, back
+
+
+def _horner(q: sp.Expr, gens: list[sp.Symbol], coefficients: dict[sp.Symbol, sp.Expr],
+            lumps: Mapping[sp.Symbol, sp.Expr]) -> sp.Expr:
+    """q as a Horner-nested polynomial in ``gens`` whose coefficients are new ``kappa``
+    symbols (recorded in ``coefficients``, factored, the lumps expanded)."""
+    poly = sp.Poly(q, *gens)
+    terms = []
+    for monomial, coefficient in poly.terms():
+        kappa = sp.Symbol(f"kappa{len(coefficients)}")
+        coefficients[kappa] = sp.factor(coefficient).subs(lumps)
+        terms.append(kappa * sp.Mul(*[g**k for g, k in zip(gens, monomial, strict=True)]))
+    return sp.horner(sp.Add(*terms), *gens) if gens else sp.Add(*terms)

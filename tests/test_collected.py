@@ -1,0 +1,55 @@
+"""The EKF's rows (codegen/collected.py) against the derivation's rows at d = 0.
+
+The collected form is an exact rearrangement: evaluated in 40-digit arithmetic at physical
+points it equals the rows as derived to far below double precision, and its structure is
+what makes it cheap (coefficients free of the state, cos of degree <= 1 after
+sin^2 + cos^2 = 1).
+"""
+
+import mpmath
+import pytest
+import sympy as sp
+
+from sbr_codegen.codegen.collected import rider_lumps, undisturbed_rows
+from sbr_codegen.codegen.models import MODELS, geometry
+from sbr_codegen.derivation import symbols as S
+from tests.points import physical_points
+
+N = 40
+
+
+@pytest.fixture(scope="module")
+def rows():
+    derived = MODELS["paper"].x_dot()
+    collected, coefficients = undisturbed_rows(derived, S.STATE, rider_lumps(geometry()))
+    return derived, collected, coefficients
+
+
+def test_collected_rows_equal_the_derived_rows_at_zero_disturbance(rows):
+    derived, collected, coefficients = rows
+    args = (*S.STATE, *S.INPUT, *S.PARAMS)
+    no_d = {d: 0 for d in S.DISTURBANCE}
+    want = sp.lambdify(args, [e.subs(no_d) for e in derived], "mpmath")
+    got = sp.lambdify(args, [e.subs(coefficients) for e in collected], "mpmath")
+    pts = physical_points(N, seed=31)
+    worst = 0
+    with mpmath.workdps(40):
+        for i in range(N):
+            values = [mpmath.mpf(float(v)) for v in (*pts["x"][i], *pts["u"][i], *pts["p"][i])]
+            for a, b in zip(got(*values), want(*values), strict=True):
+                worst = max(worst, abs(a - b) / max(abs(b), mpmath.mpf(1)))
+    # 40 digits evaluate both forms far below double precision: an exact rearrangement
+    # leaves ~1e-38, a wrong term (or coefficient) leaves ~1e-3 or more.
+    assert worst < 1e-30, worst
+
+
+def test_coefficients_carry_no_state_and_cos_enters_at_degree_one(rows):
+    _, collected, coefficients = rows
+    state = set(S.STATE) | set(S.INPUT) | set(S.DISTURBANCE)
+    for kappa, expr in coefficients.items():
+        assert not expr.free_symbols & state, (kappa, expr)
+    c = sp.Symbol("c")
+    for row in collected:
+        num, den = sp.fraction(row)
+        for part in (num, den):
+            assert sp.degree(sp.expand(part.subs(sp.cos(S.theta_p), c)), c) <= 1, part
