@@ -156,6 +156,8 @@ typedef struct {             /* online summary (what a sweep keeps of a run) */
 
 /* What a run carries between periods besides x, xa and P. */
 typedef struct {
+  int diagonal;                /* R is diagonal (its variances in r): sequential update */
+  double r[SBR_PAPER_NX];      /* R's diagonal (the full state's channels) */
   double u_prev[2], d_prev[3]; /* held during the last period (a reading's input) */
   double boot[MAX_NZ];         /* an incremental encoder's reading at the start */
   double skipped[MAX_NZ];      /* readings skipped by the EKF, per channel */
@@ -189,7 +191,7 @@ void sbr_scheduled_gains(const sbr_schedule *s, double M_R, double L_r, double *
 
 /* 1 if the measurement covariance R (NX x NX) is diagonal, with its diagonal in r; else 0.
  * The EKF update then runs channel by channel (ekf_update_diagonal: the same posterior as
- * the batch ekf_update, exact for any R, at a fraction of its operations). */
+ * the batch ekf_update, exact for any R, at a fraction of its operations). Once per run. */
 static int diagonal_R(const double *R, double *r) {
   int off = 0; /* branch-free: the compiler unrolls and vectorises it */
   for (int k = 0; k < NX * NX; ++k) off |= (k % (NX + 1) != 0) & (R[k] != 0.0);
@@ -286,12 +288,10 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   const sbr_sensing *sn = c->sensing;
   const int n = sn ? sn->nxa : NXA;
   if (!sn) { /* the paper's full state */
-    double r[NX]; /* a diagonal R: its variances, for the sequential update */
     for (int i = 0; i < NX; ++i) y[i] = x[i] + (c->noise ? c->noise[k * NX + i] : 0.0);
-    const int diagonal = diagonal_R(c->R, r);
-    const double *arg[4] = {xa, P, y, diagonal ? r : c->R};
+    const double *arg[4] = {xa, P, y, L->diagonal ? L->r : c->R};
     double *res[3] = {xa_u, P_u, innov};
-    if (diagonal)
+    if (L->diagonal)
       sbr_paper_ekf_update_diagonal(arg, res, 0, 0, 0);
     else
       sbr_paper_ekf_update(arg, res, 0, 0, 0);
@@ -333,11 +333,12 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   double xn[NX], u_plant[2] = {u[0], u[1]};
   if (c->actuators) actuate(c, x, u, u_plant);
   if (c->plant.step(c->plant.ctx, x, u_plant, d, c->Ts, xn)) xn[0] = NAN; /* a failed step falls */
-  double xa_p[MAX_NXA], P_p[MAX_NXA * MAX_NXA];
+  double pred[MAX_NXA + MAX_NXA * MAX_NXA]; /* xa_p (n), then P_p (n x n): one check */
+  double *xa_p = pred, *P_p = pred + n;
   predict(c, sn && sn->predict ? sn->predict : sbr_paper_ekf_predict, n, xa_u, P_u, u, xa_p,
           P_p);
   if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||
-      !finite_all(xa_p, n) || !finite_all(P_p, n * n))
+      !finite_all(pred, n + n * n))
     return 1; /* fell: x, xa, P stay frozen at the last upright values */
   memcpy(x, xn, sizeof xn);
   memcpy(xa, xa_p, n * sizeof(double));
@@ -362,7 +363,8 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
                 double *z_out, sbr_summary *sum) {
   const int n = c->sensing ? c->sensing->nxa : NXA, m = c->sensing ? c->sensing->m : 0;
   double x[NX], xa[MAX_NXA], P[MAX_NXA * MAX_NXA], u[2], S[2];
-  sbr_loop L = {{0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0}, {0.0}, NULL, NULL};
+  sbr_loop L = {0, {0.0}, {0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0}, {0.0}, NULL, NULL};
+  if (!c->sensing) L.diagonal = diagonal_R(c->R, L.r); /* the run's R, looked at once */
   memcpy(x, x0, sizeof x);
   memcpy(xa, xa0, n * sizeof(double));
   int failed = c->plant.reset ? c->plant.reset(c->plant.ctx, x0, x) : 0; /* falls at once */
