@@ -1,4 +1,5 @@
-"""The EKF's rows (codegen/collected.py) against the derivation's rows at d = 0.
+"""The collected rows (codegen/collected.py) against the derivation's: the EKF's at d = 0,
+the closed loop's plant step's with the disturbance.
 
 The collected form is an exact rearrangement: evaluated in 40-digit arithmetic at physical
 points it equals the rows as derived to far below double precision, and its structure is
@@ -10,7 +11,7 @@ import mpmath
 import pytest
 import sympy as sp
 
-from sbr_codegen.codegen.collected import rider_lumps, undisturbed_rows
+from sbr_codegen.codegen.collected import collected_rows, rider_lumps, undisturbed_rows
 from sbr_codegen.codegen.models import MODELS, geometry
 from sbr_codegen.derivation import symbols as S
 from tests.points import physical_points
@@ -18,24 +19,30 @@ from tests.points import physical_points
 N = 40
 
 
-@pytest.fixture(scope="module")
-def rows():
+@pytest.fixture(scope="module", params=["ekf", "plant"])
+def rows(request):
+    """(derived rows, collected rows, coefficients, disturbance values): the EKF's at d = 0,
+    the plant step's with d as a variable."""
     derived = MODELS["paper"].x_dot()
-    collected, coefficients = undisturbed_rows(derived, S.STATE, rider_lumps(geometry()))
-    return derived, collected, coefficients
+    lumps = rider_lumps(geometry())
+    if request.param == "ekf":
+        return (derived, *undisturbed_rows(derived, S.STATE, lumps), False)
+    return (derived, *collected_rows(derived, S.STATE, lumps, (*S.INPUT, *S.DISTURBANCE)),
+            True)
 
 
-def test_collected_rows_equal_the_derived_rows_at_zero_disturbance(rows):
-    derived, collected, coefficients = rows
-    args = (*S.STATE, *S.INPUT, *S.PARAMS)
-    no_d = {d: 0 for d in S.DISTURBANCE}
+def test_collected_rows_equal_the_derived_rows(rows):
+    derived, collected, coefficients, disturbed = rows
+    args = (*S.STATE, *S.INPUT, *S.PARAMS, *S.DISTURBANCE)
+    no_d = {} if disturbed else {d: 0 for d in S.DISTURBANCE}
     want = sp.lambdify(args, [e.subs(no_d) for e in derived], "mpmath")
     got = sp.lambdify(args, [e.subs(coefficients) for e in collected], "mpmath")
     pts = physical_points(N, seed=31)
     worst = 0
     with mpmath.workdps(40):
         for i in range(N):
-            values = [mpmath.mpf(float(v)) for v in (*pts["x"][i], *pts["u"][i], *pts["p"][i])]
+            values = [mpmath.mpf(float(v)) for v in
+                      (*pts["x"][i], *pts["u"][i], *pts["p"][i], *pts["d"][i])]
             for a, b in zip(got(*values), want(*values), strict=True):
                 worst = max(worst, abs(a - b) / max(abs(b), mpmath.mpf(1)))
     # 40 digits evaluate both forms far below double precision: an exact rearrangement
@@ -44,7 +51,7 @@ def test_collected_rows_equal_the_derived_rows_at_zero_disturbance(rows):
 
 
 def test_coefficients_carry_no_state_and_cos_enters_at_degree_one(rows):
-    _, collected, coefficients = rows
+    _, collected, coefficients, _ = rows
     state = set(S.STATE) | set(S.INPUT) | set(S.DISTURBANCE)
     for kappa, expr in coefficients.items():
         assert not expr.free_symbols & state, (kappa, expr)

@@ -1,10 +1,11 @@
-"""The model's rows in the form the EKF's prediction evaluates: the state-dependent work
-small, the parameter-dependent work done once per call.
+"""The model's rows in the form the closed loop evaluates: the state-dependent work small,
+the parameter-dependent work done once per call.
 
-The prediction evaluates x_dot = f(x, u, p) and its Jacobians at the four RK4 stages of
-every step (:meth:`~sbr_codegen.codegen.functions.Plant.rk4_augmented`), with d = 0 (the
-paper's EKF assumes no disturbance) and the rider (M_R, L_r) an estimated state. Each row
-(Eqs 52, 53, 58 and the kinematic rows) is rewritten, exactly, as N / D with
+The EKF's prediction evaluates x_dot = f(x, u, p) and its Jacobians at the four RK4 stages
+of every step (:meth:`~sbr_codegen.codegen.functions.Plant.rk4_augmented`), with d = 0
+(the paper's EKF assumes no disturbance) and the rider (M_R, L_r) an estimated state; the
+plant's own rk4_step evaluates f four times per period (with d). Each row (Eqs 52, 53, 58
+and the kinematic rows) is rewritten, exactly, as N / D with
 
 - the rider's lumped quantities of Eqs 24, 26, 27 (M, M L, J: every place the rider enters
   the rows) as symbols while the row is rearranged, so its coefficients come out factored
@@ -52,7 +53,7 @@ def rider_lumps(geometry: Mapping[str, sp.Expr]) -> dict[sp.Symbol, sp.Expr]:
 def undisturbed_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],
                      lumps: Mapping[sp.Symbol, sp.Expr]
                      ) -> tuple[list[sp.Expr], dict[sp.Symbol, sp.Expr]]:
-    """The rows at d = 0 in the collected form (module docstring).
+    """The rows at d = 0 (the EKF's model) in the collected form (module docstring).
 
     Parameters
     ----------
@@ -69,11 +70,39 @@ def undisturbed_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],
         The rows in the states, the inputs and coefficient symbols ``kappa<k>``, and each
         coefficient symbol -> its expression in the table's constants.
     """
+    no_d = {d: 0 for d in S.DISTURBANCE}
+    return collected_rows([row.subs(no_d) for row in x_dot], state, lumps, S.INPUT)
+
+
+def collected_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],
+                   lumps: Mapping[sp.Symbol, sp.Expr], variables: Sequence[sp.Symbol]
+                   ) -> tuple[list[sp.Expr], dict[sp.Symbol, sp.Expr]]:
+    """The rows in the collected form (module docstring), polynomials in the trigonometric
+    atoms of the state, the state and ``variables``.
+
+    Parameters
+    ----------
+    x_dot : sequence of sympy.Expr
+        The model's rows, in ``state`` order.
+    state : sequence of sympy.Symbol
+        The model's state.
+    lumps : mapping
+        Symbol -> expression of :func:`rider_lumps` (empty: none).
+    variables : sequence of sympy.Symbol
+        The other arguments the rows are polynomial in (the inputs; the disturbances for
+        the plant's own step).
+
+    Returns
+    -------
+    (rows, coefficients)
+        The rows in the states, ``variables`` and coefficient symbols ``kappa<k>``, and
+        each coefficient symbol -> its expression in the table's constants.
+    """
     coefficients: dict[sp.Symbol, sp.Expr] = {}
     rows = []
     for row in x_dot:
         atoms, back = _trig_atoms(state)
-        e = row.subs({d: 0 for d in S.DISTURBANCE}).subs({v: k for k, v in back.items()})
+        e = row.subs({v: k for k, v in back.items()})
         e = e.subs({v: k for k, v in lumps.items()})
         num, den = sp.fraction(sp.cancel(sp.together(e)))
         gens: list[sp.Symbol] = []
@@ -82,7 +111,7 @@ def undisturbed_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],
                 num = sp.rem(sp.expand(num), c_**2 + s_**2 - 1, c_)
                 den = sp.rem(sp.expand(den), c_**2 + s_**2 - 1, c_)
             gens += [a for a in (s_, c_, t_) if num.has(a) or den.has(a)]
-        gens += [a for a in (*state, *S.INPUT) if num.has(a) or den.has(a)]
+        gens += [a for a in (*state, *variables) if num.has(a) or den.has(a)]
         parts = [_horner(q, gens, coefficients, lumps).subs(back) for q in (num, den)]
         rows.append(parts[0] / parts[1])
     return rows, coefficients

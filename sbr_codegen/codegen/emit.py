@@ -26,7 +26,7 @@ import sympy as sp
 from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen import sensor_functions as SF
-from sbr_codegen.codegen.collected import rider_lumps, undisturbed_rows
+from sbr_codegen.codegen.collected import collected_rows, rider_lumps, undisturbed_rows
 from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import (
     MODELS,
@@ -73,14 +73,20 @@ def header_lines(model: ModelSource) -> list[str]:
 def build_functions(model: ModelSource) -> list[ca.Function]:
     """Every CasADi Function of one model (constructed here, in one thread)."""
     plant = F.Plant.from_sympy(model.x_dot(), model.state)
-    funcs = F.plant_functions(model.prefix, plant)
-    if model.controller:
+    if not model.controller:
+        funcs = F.plant_functions(model.prefix, plant)
+    else:
+        # The closed loop's own step and the EKF's model (its rows at d = 0): the rows in
+        # the collected form (codegen/collected.py).
+        lumps = rider_lumps(geometry())
+        rows, coefficients = collected_rows(model.x_dot(), model.state, lumps,
+                                            (*S.INPUT, *S.DISTURBANCE))
+        stepper = F.Plant.from_sympy(rows, model.state, coefficients)
+        funcs = F.plant_functions(model.prefix, plant, stepper)
         wheels = wheel_voltages()
         funcs += [F.controller_function(model.prefix, name, law, wheels)
                   for name, law in controllers.laws().items()]
-        # The EKF's model: the same rows at d = 0, collected (codegen/collected.py).
-        rows, coefficients = undisturbed_rows(model.x_dot(), model.state,
-                                              rider_lumps(geometry()))
+        rows, coefficients = undisturbed_rows(model.x_dot(), model.state, lumps)
         ekf_plant = F.Plant.from_sympy(rows, model.state, coefficients)
         funcs.extend(F.ekf_functions(model.prefix, ekf_plant))
         funcs.append(F.geometry_function(model.prefix, geometry()))

@@ -220,8 +220,11 @@ def with_estimates(p: ca.SX, theta: ca.SX) -> ca.SX:
     return ca.vertcat(*entries)
 
 
-def plant_functions(prefix: str, plant: Plant) -> list[ca.Function]:
-    """dynamics, dynamics_jacobians, rk4_step of one plant model (of its own state size)."""
+def plant_functions(prefix: str, plant: Plant, stepper: Plant | None = None) -> list[ca.Function]:
+    """dynamics, dynamics_jacobians, rk4_step of one plant model (of its own state size);
+    rk4_step from ``stepper`` if given (the same rows in another exact form: the
+    collected one of codegen/collected.py, which the closed loop evaluates four times per
+    period)."""
     sigs = plant_signatures(plant.nx)
     x, u, p, d = _args(sigs["dynamics"])
     xdot = plant.f(x, u, p, d)
@@ -235,8 +238,8 @@ def plant_functions(prefix: str, plant: Plant) -> list[ca.Function]:
         _function(prefix, "dynamics_jacobians", [x, u, p, d],
                   [ca.jacobian(xdot, x), ca.jacobian(xdot, u), jac_theta],
                   sigs["dynamics_jacobians"]),
-        _function(prefix, "rk4_step", [xs, us, ps, ds, dt], [plant.rk4(xs, us, ps, ds, dt)],
-                  sigs["rk4_step"]),
+        _function(prefix, "rk4_step", [xs, us, ps, ds, dt],
+                  [(stepper or plant).rk4(xs, us, ps, ds, dt)], sigs["rk4_step"]),
     ]
 
 
