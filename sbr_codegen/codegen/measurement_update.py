@@ -23,7 +23,10 @@ Per channel, with c = P H_i^T, s = H_i c + r_i, k = c / s:
   form (I - k h) P suffers when r_i << P_jj (the project's R = 1e-14 against P ~ 1e-8),
   which is where the Joseph form is more accurate than the simple one; the other entries
   round as the Joseph product does (a subtraction of k_a c_b from P_ab either way).
-- any other row takes the Joseph product: A = P - k c^T, P' = A - (A H_i^T) k^T + r_i k k^T.
+- any other row takes the Joseph product: A = P - k c^T, P' = A - (A H_i^T) k^T + r_i k k^T,
+  formed as P' = A - g k^T with g = A H_i^T - r_i k (one vector per channel instead of a
+  third term per entry; A H_i^T itself is still the product of A with the row: written
+  as c - k (H_i c) it cancels when r_i << H_i c).
 Each channel's covariance is formed from its upper triangle, so it is exactly symmetric.
 On the project's ill-conditioned numbers (tests/test_measurement_update.py) the posterior
 of the measured states comes out to 1e-13 of its size in the closed form, 5e-13 in the
@@ -166,9 +169,10 @@ def _channel_covariance(P: list[list[ca.SX]], c: list[ca.SX], k: list[ca.SX], r:
     if j is None:
         A = [[P[a][b] - k[a] * c[b] for b in range(n)] for a in range(n)]  # (I - k h) P
         Ah = [sum(A[a][b] * row[b] for b in range(n)) for a in range(n)]
+        g = [Ah[a] - r * k[a] for a in range(n)]  # (A h^T - r k)_a, once per row
         for a in range(n):
             for b in range(a, n):
-                upper[a, b] = A[a][b] - Ah[a] * k[b] + r * k[a] * k[b]
+                upper[a, b] = A[a][b] - g[a] * k[b]
     else:
         for a in range(n):
             for b in range(a, n):
