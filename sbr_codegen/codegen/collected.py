@@ -57,18 +57,13 @@ def undisturbed_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],
 
     Parameters
     ----------
-    x_dot : sequence of sympy.Expr
-        The model's rows, in ``state`` order.
-    state : sequence of sympy.Symbol
-        The model's state.
-    lumps : mapping
-        Symbol -> expression of :func:`rider_lumps` (empty: none).
+    x_dot, state, lumps
+        As for :func:`collected_rows`.
 
     Returns
     -------
     (rows, coefficients)
-        The rows in the states, the inputs and coefficient symbols ``kappa<k>``, and each
-        coefficient symbol -> its expression in the table's constants.
+        As :func:`collected_rows` gives them, polynomials in the inputs.
     """
     no_d = {d: 0 for d in S.DISTURBANCE}
     return collected_rows([row.subs(no_d) for row in x_dot], state, lumps, S.INPUT)
