@@ -27,6 +27,7 @@ from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen import replay_functions as RF
 from sbr_codegen.codegen import sensor_functions as SF
+from sbr_codegen.codegen.collected import collected_rows, rider_lumps, undisturbed_rows
 from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import (
     MODELS,
@@ -54,6 +55,7 @@ def source_path(rel: str) -> Path:
 def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
     for rel in model.sources + ("sbr_codegen/codegen/functions.py",
+                                "sbr_codegen/codegen/collected.py",
                                 "sbr_codegen/codegen/measurement_update.py",
                                 "sbr_codegen/codegen/sensor_functions.py",
                                 "sbr_codegen/codegen/replay_functions.py"):
@@ -73,17 +75,27 @@ def header_lines(model: ModelSource) -> list[str]:
 def build_functions(model: ModelSource) -> list[ca.Function]:
     """Every CasADi Function of one model (constructed here, in one thread)."""
     plant = F.Plant.from_sympy(model.x_dot(), model.state)
-    funcs = F.plant_functions(model.prefix, plant)
-    if model.controller:
+    if not model.controller:
+        funcs = F.plant_functions(model.prefix, plant)
+    else:
+        # The closed loop's own step and the EKF's model (its rows at d = 0): the rows in
+        # the collected form (codegen/collected.py).
+        lumps = rider_lumps(geometry())
+        rows, coefficients = collected_rows(model.x_dot(), model.state, lumps,
+                                            (*S.INPUT, *S.DISTURBANCE))
+        stepper = F.Plant.from_sympy(rows, model.state, coefficients)
+        funcs = F.plant_functions(model.prefix, plant, stepper)
         wheels = wheel_voltages()
         funcs += [F.controller_function(model.prefix, name, law, wheels)
                   for name, law in controllers.laws().items()]
-        funcs.extend(F.ekf_functions(model.prefix, plant))
+        rows, coefficients = undisturbed_rows(model.x_dot(), model.state, lumps)
+        ekf_plant = F.Plant.from_sympy(rows, model.state, coefficients)
+        funcs.extend(F.ekf_functions(model.prefix, ekf_plant))
         funcs.append(F.geometry_function(model.prefix, geometry()))
         funcs.append(F.wheel_speeds_function(model.prefix, wheel_speeds()))
         for name, sset in sensors.sets().items():
             if not sset.is_full_state:
-                funcs += SF.sensor_functions(model.prefix, plant, name, sset)
+                funcs += SF.sensor_functions(model.prefix, ekf_plant, name, sset)
         funcs += RF.replay_functions(model.prefix, {f.name(): f for f in funcs},
                                      sensors.sets())
     if model.quasi_static is not None:
