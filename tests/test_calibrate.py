@@ -283,6 +283,7 @@ def test_a_block_linking_two_groups_is_fitted_jointly_and_the_ekf_scaling_is_exa
     it as the one exact flat direction, over those seven settings only, which leaves each
     of them undetermined. Fitted to the paper's numbers (0.96 and 0.93 of the truth at
     0.5 s), which the defaults miss."""
+    from sbr_codegen.studies.calibration.evaluate import z_of
     from sbr_codegen.studies.calibration.flat import EKF_SCALING
 
     rows = ["1.ekf_M_R_fraction_at_0_5s", "1.ekf_L_r_fraction_at_0_5s"]
@@ -298,7 +299,12 @@ def test_a_block_linking_two_groups_is_fitted_jointly_and_the_ekf_scaling_is_exa
     assert set(exact.direction) == set(EKF_SCALING)
     assert all(c > 0 for c in exact.direction.values())  # scaled together, one sign
     assert exact.singular_value <= 1.0  # the rows moved by less than their rounding
-    assert "scaled together by 10^+1 moved" in exact.note  # a factor of 10: the box allows it
+    # a factor of 10 (the box allows it), towards the side of the box with more room
+    # (where the fit ends in the box moves with the last digits of the rows)
+    z = np.array(z_of(f.values, EKF_SCALING))
+    v = np.array(list(exact.direction.values()))
+    side = "+" if np.min((1 - z) / v) >= np.min(z / v) else "-"
+    assert f"scaled together by 10^{side}1 moved" in exact.note
     assert set(EKF_SCALING) <= set(f.undetermined)
 
 

@@ -70,8 +70,9 @@ SHORT = load_case(table7.CASE).with_changes(duration=3.0, Ts=0.01)
 def measured():
     results = {table7.CASE: cases.run_scenario(SHORT)[1]}
     calls = []
-    runs = table7.run({table7.CASE: SHORT}, threads=1, progress=lambda *_: calls.append(1))
-    return results, runs, len(calls), table7.measure({table7.CASE: SHORT}, results,
+    runs = table7.run({table7.CASE: SHORT}, threads=1,
+                      progress=lambda done, at_most: calls.append((done, at_most)))
+    return results, runs, calls, table7.measure({table7.CASE: SHORT}, results,
                                                      runs=runs)
 
 
@@ -106,7 +107,11 @@ def test_each_row_holds_the_cases_run_and_the_saturated_run(measured):
         assert set(row["unsaturated"]) == set(row["saturated"]) == {*keys, "payload_held"}
         assert all(row["unsaturated"][k] == results[table7.CASE].metrics[c][k] for k in keys)
         assert all(row["saturated"][k] == again[k] for k in keys)
-    assert calls >= len(SHORT.simulation.controllers)  # progress between the runs
+    # progress(done, at_most) after each saturated run, last of all (one argument list
+    # with the payload sweeps' rounds)
+    n = len(SHORT.simulation.controllers)
+    assert calls[-n:] == [(i, n) for i in range(1, n + 1)]
+    assert all(0 < done <= at_most for done, at_most in calls)
 
 
 def test_the_table_states_its_case_gains_clip_and_the_papers_row(measured):

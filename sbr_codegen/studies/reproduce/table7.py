@@ -125,7 +125,9 @@ def run(scenarios: dict[int, Scenario], threads: int | None = None,
         progress: Callable | None = None) -> Runs | None:
     """The payload ranges and the saturated runs (they need no case result, so they can
     run beside the cases); None when the carrying case is not in ``scenarios``.
-    ``progress()`` is called between batches and runs (it may raise to stop)."""
+    ``progress(runs_done, runs_at_most)`` is called after each round of a payload sweep
+    (:func:`boundary.locate`'s counts) and after each saturated run (counted over the
+    controllers); it may raise to stop."""
     if CASE not in scenarios:
         return None
     sc = scenarios[CASE]
@@ -134,10 +136,11 @@ def run(scenarios: dict[int, Scenario], threads: int | None = None,
     located = {"unsaturated": payload_held(sc, threads, progress),
                "saturated": payload_held(saturated, threads, progress)}
     metrics = {}
-    for c in sc.simulation.controllers:
+    ctrls = sc.simulation.controllers
+    for done, c in enumerate(ctrls, 1):
         metrics[c] = cases.controller_metrics(sim.simulate(saturated, c), saturated)
         if progress:
-            progress()
+            progress(done, len(ctrls))
     return Runs({mode: fractions for mode, (fractions, _) in located.items()},
                 sum(n for _, n in located.values()), metrics)
 
