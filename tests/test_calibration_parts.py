@@ -119,6 +119,50 @@ def test_a_walk_bisects_once_after_a_failed_step_then_goes_on_by_itself():
     assert accepted == [0.3125, 0.375, 0.4375, 0.5625, 0.59375, 0.75, 1.0]
 
 
+class _Tilted:
+    """A stand-in with one row, 40 (z_a - 0.5) - h(z_f): h is 0 for z_f in [0.88, 0.99),
+    4 at and above 0.99 (the top of the frequency's box), 2.5 below 0.88. Walking the
+    amplitude up needs the frequency moved, which its Gauss-Newton corrections do: first
+    past the top of the box, then back down."""
+
+    rows = ("b",)
+    names = ["delta_amplitude", "delta_frequency"]
+
+    def __init__(self):
+        self.history: list = []
+
+    def residuals(self, points, rows=None):
+        from sbr_codegen.studies.calibration.evaluate import z_of
+
+        def h(zf: float) -> float:
+            return 4.0 if zf >= 0.99 else (0.0 if zf >= 0.88 else 2.5)
+
+        return [np.array([40.0 * (za - 0.5) - h(zf)])
+                for za, zf in (z_of(v, self.names) for v in points)]
+
+
+def test_a_walks_correction_is_clipped_to_the_box():
+    """flat._walk's Gauss-Newton corrections stay in the box: the first step up (the
+    amplitude's z 0.5 -> 0.5625, the row 2.5 roundings off) corrects the frequency's z
+    from 0.9 by +0.25, clipped to 1.0 (the row -1.5 there), then by -0.15 to 0.85, where
+    the row is 0: accepted; the next step (0.625) is accepted at the top, its correction
+    clipped to 1.0 (the row 1.0 off). Unclipped, the first correction would reach 1.15
+    (evaluated at the box's top all the same) and the second only 1.0, still 1.5 off: the
+    walk would accept no point."""
+    from sbr_codegen.studies.calibration.evaluate import z_of
+    from sbr_codegen.studies.calibration.flat import _walk
+
+    p = _Tilted()
+    at = {"delta_amplitude": O.SETTINGS["delta_amplitude"].from_z(0.5),
+          "delta_frequency": O.SETTINGS["delta_frequency"].from_z(0.9)}
+    (r0,) = p.residuals([at])
+    Jp = np.array([[0.0], [-0.1]])  # z - Jp e: the frequency follows the row's deviation
+    _walk(p, at, p.names, np.array([1.0, 0.0]), Jp, np.array([[1.0, 0.0]]), r0, np.ones(1))
+    zs = [tuple(z_of(v, p.names)) for v, _, _ in p.history]
+    assert [(round(float(a), 6), round(float(b), 6)) for a, b in zs] == [(0.5625, 0.85),
+                                                                       (0.625, 1.0)]
+
+
 def test_probe_walks_the_profile_of_a_loosely_determined_setting():
     """flat.probe: with no flat direction, a setting whose linearised range is wide (here
     the amplitude: one rounding per 1/1.5 of its box) has its profile walked, and the
