@@ -120,25 +120,40 @@ def test_a_walk_bisects_once_after_a_failed_step_then_goes_on_by_itself():
 
 
 class _Tilted:
-    """A stand-in with one row, 40 (z_a - 0.5) - h(z_f): h is 0 for z_f in [0.88, 0.99),
-    4 at and above 0.99 (the top of the frequency's box), 2.5 below 0.88. Walking the
-    amplitude up needs the frequency moved, which its Gauss-Newton corrections do: first
-    past the top of the box, then back down."""
+    """A stand-in with one row, k (z_a - 0.5) - h(z_f): h is ``top`` at and above z_f =
+    0.99 (the top of the frequency's box), 0 from ``middle`` up, ``low`` below. Walking
+    the amplitude up needs the frequency moved, which the walk's Gauss-Newton corrections
+    do (past the top of the box, then back down)."""
 
     rows = ("b",)
     names = ["delta_amplitude", "delta_frequency"]
 
-    def __init__(self):
+    def __init__(self, k: float, top: float, middle: float, low: float):
         self.history: list = []
+        self.k, self.top, self.middle, self.low = k, top, middle, low
 
     def residuals(self, points, rows=None):
         from sbr_codegen.studies.calibration.evaluate import z_of
 
         def h(zf: float) -> float:
-            return 4.0 if zf >= 0.99 else (0.0 if zf >= 0.88 else 2.5)
+            return self.top if zf >= 0.99 else (0.0 if zf >= self.middle else self.low)
 
-        return [np.array([40.0 * (za - 0.5) - h(zf)])
+        return [np.array([self.k * (za - 0.5) - h(zf)])
                 for za, zf in (z_of(v, self.names) for v in points)]
+
+
+def _tilted_walk(p: _Tilted, v: list[float], gain: float, zf0: float) -> list[tuple]:
+    """flat._walk on ``p`` along ``v`` from z = (0.5, zf0), the frequency corrected by
+    ``gain`` times the row's deviation: the accepted points' z, rounded to 1e-9."""
+    from sbr_codegen.studies.calibration.evaluate import z_of
+    from sbr_codegen.studies.calibration.flat import _walk
+
+    at = {"delta_amplitude": O.SETTINGS["delta_amplitude"].from_z(0.5),
+          "delta_frequency": O.SETTINGS["delta_frequency"].from_z(zf0)}
+    (r0,) = p.residuals([at])
+    _walk(p, at, p.names, np.array(v), np.array([[0.0], [-gain]]), np.array([[1.0, 0.0]]),
+          r0, np.ones(1))
+    return [tuple(round(float(z), 9) for z in z_of(a, p.names)) for a, _, _ in p.history]
 
 
 def test_a_walks_correction_is_clipped_to_the_box():
@@ -149,18 +164,21 @@ def test_a_walks_correction_is_clipped_to_the_box():
     clipped to 1.0 (the row 1.0 off). Unclipped, the first correction would reach 1.15
     (evaluated at the box's top all the same) and the second only 1.0, still 1.5 off: the
     walk would accept no point."""
-    from sbr_codegen.studies.calibration.evaluate import z_of
-    from sbr_codegen.studies.calibration.flat import _walk
+    p = _Tilted(k=40.0, top=4.0, middle=0.88, low=2.5)
+    assert _tilted_walk(p, [1.0, 0.0], 0.1, 0.9) == [(0.5625, 0.85), (0.625, 1.0)]
 
-    p = _Tilted()
-    at = {"delta_amplitude": O.SETTINGS["delta_amplitude"].from_z(0.5),
-          "delta_frequency": O.SETTINGS["delta_frequency"].from_z(0.9)}
-    (r0,) = p.residuals([at])
-    Jp = np.array([[0.0], [-0.1]])  # z - Jp e: the frequency follows the row's deviation
-    _walk(p, at, p.names, np.array([1.0, 0.0]), Jp, np.array([[1.0, 0.0]]), r0, np.ones(1))
-    zs = [tuple(z_of(v, p.names)) for v, _, _ in p.history]
-    assert [(round(float(a), 6), round(float(b), 6)) for a, b in zs] == [(0.5625, 0.85),
-                                                                       (0.625, 1.0)]
+
+def test_a_walks_step_starts_inside_the_box():
+    """flat._walk's steps start inside the box: along (1, 0.2), from the accepted point
+    (0.625, 0.9875) the step to the amplitude's 0.75 would put the frequency at 1.0125;
+    it starts at the top (1.0) instead, and its corrections (the row 3.5 roundings off
+    there: -0.175 to 0.825; 2.5 off there: +0.125) end at 0.95, 0.5 off: accepted. Started
+    beyond the box (evaluated at its top all the same), the same corrections would end at
+    0.9625."""
+    p = _Tilted(k=10.0, top=4.0, middle=0.95, low=-2.0)
+    accepted = _tilted_walk(p, [1.0, 0.2], 0.05, 0.9)
+    assert accepted == [(0.5625, 0.9125), (0.4375, 0.8875), (0.625, 0.9875),
+                        (0.40625, 0.88125), (0.75, 0.95), (1.0, 1.0)]
 
 
 def test_probe_walks_the_profile_of_a_loosely_determined_setting():
