@@ -33,8 +33,10 @@ CSRC = PACKAGE / "runtime" / "csrc"
 #: functions, which in a shared library are otherwise called through the PLT (a call that
 #: spills every live floating-point register) instead of inlined: 23 calls per EKF
 #: prediction and per RK4 step (3.6 % of a closed-loop step's instructions, callgrind).
+#: -fno-plt: the libm calls (about 20 per closed-loop period) go through the GOT directly,
+#: without the PLT's extra jump.
 OPTFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fno-trapping-math", "-fno-signed-zeros",
-            "-freciprocal-math", "-fno-semantic-interposition")
+            "-freciprocal-math", "-fno-semantic-interposition", "-fno-plt")
 
 
 class CompilerNotFound(RuntimeError):

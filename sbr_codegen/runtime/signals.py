@@ -33,8 +33,9 @@ def reference_signal(sc: Scenario, n: int) -> np.ndarray:
     ref = np.zeros((n, NREF))
     col = {name: k for k, name in enumerate(REFERENCE_NAMES)}
     ref[:, col["theta_d"]] = sc.reference.theta_pd
+    sin_wt = np.sin(w * t)
     ref[:, col["delta_d"]], ref[:, col["delta_d_dot"]], ref[:, col["delta_d_ddot"]] = \
-        a * np.sin(w * t), a * w * np.cos(w * t), -a * w**2 * np.sin(w * t)
+        a * sin_wt, a * w * np.cos(w * t), -a * w**2 * sin_wt
     return ref
 
 

@@ -250,7 +250,7 @@ def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -
     done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
                               _ptr(x), _ptr(u), _ptr(est), _ptr(S), _ptr(xhat), _ptr(z), None)
     t = np.arange(done + 1) * sc.simulation.Ts
-    ref = pr.arrays["ref"][:done].copy()
+    ref = pr.arrays["ref"][:done]  # this run's own array (prepare made it), not shared
     run = Run(controller, t, x[:done + 1], u[:done], S[:done], est[:done + 1], ref,
               fell_time(sc, done), sc.sensors.sensor_set)
     if sensed is not None:  # the period that fell wrote its reading and no posterior

@@ -224,8 +224,10 @@ static void plant_reading(const sbr_cfg *c, int k, const double *x, sbr_loop *L,
 
 /* Period k's measurement of a sensor set: the reading taken now (noise, bias, counts) goes
  * into flight, the one taken `delay` periods ago arrives as z (in the units of h) with its
- * validity; returns the number of channels it lacks. */
-static int sensed(const sbr_cfg *c, int k, const double *x, sbr_loop *L, double *z,
+ * validity; returns the number of channels it lacks. Not inlined (nor actuate): the paper's
+ * full-state period then stays one compact block of code, which with the generated
+ * kernels it calls is more than the 32 KiB instruction cache holds. */
+__attribute__((noinline)) static int sensed(const sbr_cfg *c, int k, const double *x, sbr_loop *L, double *z,
                   double *valid) {
   const sbr_sensing *s = c->sensing;
   const int m = s->m, slots = s->delay + 1;
@@ -251,7 +253,7 @@ static int sensed(const sbr_cfg *c, int k, const double *x, sbr_loop *L, double 
 
 /* The voltages the plant receives for the commanded u (cfg->actuators; x the plant's state
  * at the period's start). */
-static void actuate(const sbr_cfg *c, const double *x, const double *u, double *u_plant) {
+__attribute__((noinline)) static void actuate(const sbr_cfg *c, const double *x, const double *u, double *u_plant) {
   const sbr_actuators *a = c->actuators;
   double w[2] = {0.0, 0.0}, v[2] = {0.5 * (u[0] + u[1]), 0.5 * (u[0] - u[1])}; /* Eqs 50-51 */
   if (a->friction_volts > 0.0) {
@@ -341,8 +343,13 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
       !finite_all(pred, n + n * n))
     return 1; /* fell: x, xa, P stay frozen at the last upright values */
   memcpy(x, xn, sizeof xn);
-  memcpy(xa, xa_p, n * sizeof(double));
-  memcpy(P, P_p, (size_t)n * n * sizeof(double));
+  if (n == NXA) { /* the full state's sizes, known here: copied inline */
+    memcpy(xa, xa_p, NXA * sizeof(double));
+    memcpy(P, P_p, NXA * NXA * sizeof(double));
+  } else {
+    memcpy(xa, xa_p, n * sizeof(double));
+    memcpy(P, P_p, (size_t)n * n * sizeof(double));
+  }
   memcpy(L->u_prev, u, sizeof L->u_prev);
   memcpy(L->d_prev, d, sizeof L->d_prev);
   return 0;
