@@ -1,5 +1,5 @@
 """The collected rows (codegen/collected.py) against the derivation's: the EKF's at d = 0,
-the closed loop's plant step's with the disturbance.
+the closed loop's plant step's with the disturbance; and each control law's voltages.
 
 The collected form is an exact rearrangement: evaluated in 40-digit arithmetic at physical
 points it equals the rows as derived to far below double precision, and its structure is
@@ -8,11 +8,18 @@ sin^2 + cos^2 = 1).
 """
 
 import mpmath
+import numpy as np
 import pytest
 import sympy as sp
 
-from sbr_codegen.codegen.collected import collected_rows, rider_lumps, undisturbed_rows
+from sbr_codegen.codegen.collected import (
+    collected_law,
+    collected_rows,
+    rider_lumps,
+    undisturbed_rows,
+)
 from sbr_codegen.codegen.models import MODELS, geometry
+from sbr_codegen.derivation import controllers
 from sbr_codegen.derivation import symbols as S
 from tests.points import physical_points
 
@@ -60,3 +67,50 @@ def test_coefficients_carry_no_state_and_cos_enters_at_degree_one(rows):
         num, den = sp.fraction(row)
         for part in (num, den):
             assert sp.degree(sp.expand(part.subs(sp.cos(S.theta_p), c)), c) <= 1, part
+
+
+@pytest.mark.parametrize("name", controllers.names())
+def test_collected_law_equals_the_law_as_derived(name):
+    """Each law's voltages in the collected form (SMC: Eqs 69-70, its tanh of the surfaces a
+    polynomial variable) equal the law as derived, at 40 digits, at physical points with
+    random references and gains."""
+    law = controllers.laws()[name]
+    collected, coefficients = collected_law((law.v_theta, law.v_delta), law.gains,
+                                            rider_lumps(geometry()))
+    args = (*S.STATE, *S.REFERENCE, *S.PARAMS, *law.gains)
+    want = sp.lambdify(args, [law.v_theta, law.v_delta], "mpmath")
+    got = sp.lambdify(args, [e.subs(coefficients) for e in collected], "mpmath")
+    pts = physical_points(N, seed=37)
+    rng = np.random.default_rng(37)
+    ref = rng.uniform(-0.5, 0.5, (N, len(S.REFERENCE)))
+    gains = rng.uniform(0.1, 5.0, (N, len(law.gains)))
+    worst = 0
+    with mpmath.workdps(40):
+        for i in range(N):
+            values = [mpmath.mpf(float(v)) for v in
+                      (*pts["x"][i], *ref[i], *pts["p"][i], *gains[i])]
+            for a, b in zip(got(*values), want(*values), strict=True):
+                worst = max(worst, abs(a - b) / max(abs(b), mpmath.mpf(1)))
+    # As for the rows: an exact rearrangement leaves ~1e-38, a wrong term ~1e-3 or more.
+    assert worst < 1e-30, worst
+
+
+def test_the_smc_law_is_collected_into_one_fraction_per_voltage():
+    """The SMC's voltages come out as N / D with coefficients free of the state, the
+    reference and the gains (computed once per call), not as derived (Eqs 69-70: one
+    division per term)."""
+    law = controllers.laws()["smc"]
+    collected, coefficients = collected_law((law.v_theta, law.v_delta), law.gains,
+                                            rider_lumps(geometry()))
+    assert coefficients
+    variables = set(S.STATE) | set(S.REFERENCE) | set(law.gains)
+    for kappa, expr in coefficients.items():
+        assert not expr.free_symbols & variables, (kappa, expr)
+    for v in collected:
+        assert len(v.atoms(sp.tanh)) == 1
+
+
+def test_a_law_that_is_no_polynomial_is_kept_as_given():
+    """|theta_p| is no polynomial atom: such a law is translated as written."""
+    v = sp.Abs(S.theta_p) * S.theta_p_dot
+    assert collected_law((v, -v), (), rider_lumps(geometry())) == ([v, -v], {})

@@ -17,6 +17,8 @@ and the kinematic rows) is rewritten, exactly, as N / D with
   derivative with respect to the rider once per call, where the rows as derived
   interleave parameter and state factors at every stage.
 
+A control law's voltages take the same form (:func:`collected_law`).
+
 The rows agree with the derived ones in exact arithmetic (tests/test_collected.py, to 30
 digits) and round differently only at the last bits (tests/test_ekf_predict.py).
 """
@@ -67,6 +69,45 @@ def undisturbed_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],
     """
     no_d = {d: 0 for d in S.DISTURBANCE}
     return collected_rows([row.subs(no_d) for row in x_dot], state, lumps, S.INPUT)
+
+
+def collected_law(voltages: Sequence[sp.Expr], gains: Sequence[sp.Symbol],
+                  lumps: Mapping[sp.Symbol, sp.Expr]
+                  ) -> tuple[list[sp.Expr], dict[sp.Symbol, sp.Expr]]:
+    """A control law's two voltages (v_theta, v_delta) in the collected form: the rows'
+    form (module docstring) with the law's own variables, the reference and the gains, as
+    polynomial variables beside the state, and each tanh of the state (SMC's reaching
+    law, Eqs 63-64) as one more. The law runs once per period with p_hat the EKF's
+    estimate, so its coefficients are computed at every call, but in the collected form
+    (one fraction, factored coefficients) the SMC's function takes 207 operations where
+    the law as derived (Eqs 69-70) takes 304
+    (:func:`~sbr_codegen.codegen.functions.controller_function` keeps the shorter).
+
+    Parameters
+    ----------
+    voltages : sequence of sympy.Expr
+        v_theta and v_delta as the law gives them.
+    gains : sequence of sympy.Symbol
+        The law's gain symbols.
+    lumps : mapping
+        Symbol -> expression of :func:`rider_lumps`.
+
+    Returns
+    -------
+    (voltages, coefficients)
+        As :func:`collected_rows` gives its rows; a law that is no polynomial in these
+        atoms (say with a |x|) as given, with no coefficients.
+    """
+    tanhs = sorted({a for e in voltages for a in e.atoms(sp.tanh)}, key=sp.default_sort_key)
+    marks = sp.symbols(f"tanh_0:{len(tanhs)}")
+    to_mark = dict(zip(tanhs, marks, strict=True))
+    try:
+        rows, coefficients = collected_rows([e.subs(to_mark) for e in voltages], S.STATE,
+                                            lumps, (*marks, *S.REFERENCE, *gains))
+    except sp.PolynomialError:  # a user's law not polynomial in these (|x|, sign(x), ...)
+        return list(voltages), {}
+    back = {m: t for t, m in to_mark.items()}
+    return [row.subs(back) for row in rows], coefficients
 
 
 def collected_rows(x_dot: Sequence[sp.Expr], state: Sequence[sp.Symbol],

@@ -27,7 +27,12 @@ from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
 from sbr_codegen.codegen import replay_functions as RF
 from sbr_codegen.codegen import sensor_functions as SF
-from sbr_codegen.codegen.collected import collected_rows, rider_lumps, undisturbed_rows
+from sbr_codegen.codegen.collected import (
+    collected_law,
+    collected_rows,
+    rider_lumps,
+    undisturbed_rows,
+)
 from sbr_codegen.codegen.header import describe
 from sbr_codegen.codegen.models import (
     MODELS,
@@ -86,7 +91,9 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
         stepper = F.Plant.from_sympy(rows, model.state, coefficients)
         funcs = F.plant_functions(model.prefix, plant, stepper)
         wheels = wheel_voltages()
-        funcs += [F.controller_function(model.prefix, name, law, wheels)
+        funcs += [F.controller_function(model.prefix, name, law, wheels,
+                                        collected_law((law.v_theta, law.v_delta), law.gains,
+                                                      lumps))
                   for name, law in controllers.laws().items()]
         rows, coefficients = undisturbed_rows(model.x_dot(), model.state, lumps)
         ekf_plant = F.Plant.from_sympy(rows, model.state, coefficients)

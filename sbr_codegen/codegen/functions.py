@@ -253,21 +253,34 @@ def quasi_static_function(prefix: str, values: tuple[sp.Expr, ...]) -> ca.Functi
                      sig)
 
 
-def controller_function(prefix: str, name: str, law: ControlLaw,
-                        wheels: dict[str, sp.Expr]) -> ca.Function:
+def controller_function(prefix: str, name: str, law: ControlLaw, wheels: dict[str, sp.Expr],
+                        collected: tuple[list[sp.Expr], dict[sp.Symbol, sp.Expr]] | None = None
+                        ) -> ca.Function:
     """One control law from its SymPy expressions; ``wheels`` are v_l, v_r in v_theta,
-    v_delta (Eqs 50-51). A symbol outside x, ref, p_hat and the law's gains is an error."""
+    v_delta (Eqs 50-51). A symbol outside x, ref, p_hat and the law's gains is an error.
+    With ``collected`` (the voltages and coefficients of
+    :func:`~sbr_codegen.codegen.collected.collected_law`) the law is translated in the
+    form of fewer operations: that one (the SMC: 207 against 304) or as derived (a linear
+    law such as LQR: 65 against 75), each coefficient symbol bound to its translation."""
     sig = controller_signature(law)
-    x, ref, p_hat, gains = _args(sig)
+    args = _args(sig)
+    x, ref, p_hat, gains = args
     binding = {**bind(S.STATE, x), **bind(S.REFERENCE, ref), **bind(S.PARAMS, p_hat),
                **bind(law.gains, gains)}
-    tr = Translator(binding)
-    v_th, v_de = tr(law.v_theta), tr(law.v_delta)
-    volts = {S.v_theta: v_th, S.v_delta: v_de}
-    tr_v = Translator({**binding, **volts})
-    outs = [v_th, v_de, *(tr(e) for _, e in law.diagnostics), tr_v(wheels["v_l"]),
-            tr_v(wheels["v_r"])]
-    return _function(prefix, name, [x, ref, p_hat, gains], outs, sig)
+
+    def translated(voltages: tuple[sp.Expr, ...], coefficients: dict) -> ca.Function:
+        tr_p = Translator(binding)
+        tr = Translator({**binding, **{k: tr_p(v) for k, v in coefficients.items()}})
+        v_th, v_de = (tr(v) for v in voltages)
+        tr_v = Translator({**binding, S.v_theta: v_th, S.v_delta: v_de})
+        outs = [v_th, v_de, *(tr(e) for _, e in law.diagnostics), tr_v(wheels["v_l"]),
+                tr_v(wheels["v_r"])]
+        return _function(prefix, name, args, outs, sig)
+
+    forms = [translated((law.v_theta, law.v_delta), {})]
+    if collected is not None:
+        forms.append(translated(tuple(collected[0]), collected[1]))
+    return min(forms, key=lambda f: f.n_instructions())  # a tie: as derived
 
 
 def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
