@@ -28,14 +28,17 @@ def reference_signal(sc: Scenario, n: int) -> np.ndarray:
     numpy.ndarray, shape (n, 6)
         theta_d, its two rates (0), delta_d and its exact first and second derivatives.
     """
-    t = np.arange(n) * sc.simulation.Ts
     a, w = sc.reference.delta_amplitude, 2 * np.pi * sc.reference.delta_frequency
+    wt = np.arange(n) * sc.simulation.Ts
+    wt *= w  # w t; in place, as the rest: a 60 s run's columns are 480 KB each, and every
+    # new array of that size is fresh pages to fault in (about 1 ms of a 20 s run's 22)
     ref = np.zeros((n, NREF))
     col = {name: k for k, name in enumerate(REFERENCE_NAMES)}
     ref[:, col["theta_d"]] = sc.reference.theta_pd
-    sin_wt = np.sin(w * t)
-    ref[:, col["delta_d"]], ref[:, col["delta_d_dot"]], ref[:, col["delta_d_ddot"]] = \
-        a * sin_wt, a * w * np.cos(w * t), -a * w**2 * sin_wt
+    sin_wt = np.sin(wt)
+    np.multiply(a, sin_wt, out=ref[:, col["delta_d"]])
+    np.multiply(-a * w**2, sin_wt, out=ref[:, col["delta_d_ddot"]])
+    np.multiply(a * w, np.cos(wt, out=wt), out=ref[:, col["delta_d_dot"]])
     return ref
 
 
