@@ -55,15 +55,14 @@ MUTANTS: tuple[HandMutant, ...] = (
     # --- the C runtime: fall detection ------------------------------------------------
     HandMutant("rollout_no_finiteness_checks", ROLLOUT,
                "if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||\n"
-               "      !finite_all(pred, n + n * n))",
+               "      !finite_all(xa_p, n) || !finite_all(P, n * n))",
                "if (fabs(xn[0]) >= HALF_PI)", (NONFINITE,),
                "every isfinite check of the fall detection removed"),
     HandMutant("rollout_no_state_finiteness_check", ROLLOUT,
                "if (!finite_all(xn, NX) || fabs", "if (fabs", (NONFINITE,),
                "a non-finite plant state is not a fall"),
     HandMutant("rollout_no_covariance_finiteness_check", ROLLOUT,
-               " ||\n      !finite_all(pred, n + n * n))",
-               " ||\n      !finite_all(pred, n))", (NONFINITE,),
+               " || !finite_all(P, n * n))", ")", (NONFINITE,),
                "a non-finite EKF covariance is not a fall"),
     HandMutant("rollout_fall_angle", ROLLOUT, "fabs(xn[0]) >= HALF_PI",
                "fabs(xn[0]) >= 2 * HALF_PI",

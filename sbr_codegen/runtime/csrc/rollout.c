@@ -160,6 +160,7 @@ typedef struct {
   double r[SBR_PAPER_NX];      /* R's diagonal (the full state's channels) */
   double u_prev[2], d_prev[3]; /* held during the last period (a reading's input) */
   double boot[MAX_NZ];         /* an incremental encoder's reading at the start */
+  double p_hat[SBR_PAPER_NP];  /* the controller's parameters: p_ctrl, its rider set per period */
   double skipped[MAX_NZ];      /* readings skipped by the EKF, per channel */
   double *z_out, *xhat_out;    /* this period's delivered reading and posterior, or NULL */
 } sbr_loop;
@@ -285,7 +286,8 @@ static void predict(const sbr_cfg *c, sbr_fn fn, int n, double *xa_u, double *P_
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
 int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double *P,
                          double *u, double *S, sbr_loop *L) {
-  double y[MAX_NZ], xa_u[MAX_NXA], P_u[MAX_NXA * MAX_NXA], innov[MAX_NZ], p_hat[NP], v[NLAW];
+  double y[MAX_NZ], xa_u[MAX_NXA], P_u[MAX_NXA * MAX_NXA], innov[MAX_NZ], v[NLAW];
+  double *p_hat = L->p_hat;
   double scheduled[MAX_GAINS];
   const sbr_sensing *sn = c->sensing;
   const int n = sn ? sn->nxa : NXA;
@@ -305,7 +307,6 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
     sn->update(arg, res, 0, 0, 0);
     if (L->xhat_out) memcpy(L->xhat_out, xa_u, n * sizeof(double));
   }
-  memcpy(p_hat, c->p_ctrl, sizeof p_hat);
   if (c->estimate) { /* ekf_update keeps the estimates physical (M_R, L_r >= 0) */
     p_hat[IDX_MR] = xa_u[XA_MR];
     p_hat[IDX_LR] = xa_u[XA_LR];
@@ -335,21 +336,18 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   double xn[NX], u_plant[2] = {u[0], u[1]};
   if (c->actuators) actuate(c, x, u, u_plant);
   if (c->plant.step(c->plant.ctx, x, u_plant, d, c->Ts, xn)) xn[0] = NAN; /* a failed step falls */
-  double pred[MAX_NXA + MAX_NXA * MAX_NXA]; /* xa_p (n), then P_p (n x n): one check */
-  double *xa_p = pred, *P_p = pred + n;
+  /* P_pred straight into P (the update has read it; nothing reads P after a fall) */
+  double xa_p[MAX_NXA];
   predict(c, sn && sn->predict ? sn->predict : sbr_paper_ekf_predict, n, xa_u, P_u, u, xa_p,
-          P_p);
+          P);
   if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||
-      !finite_all(pred, n + n * n))
-    return 1; /* fell: x, xa, P stay frozen at the last upright values */
+      !finite_all(xa_p, n) || !finite_all(P, n * n))
+    return 1; /* fell: x and xa stay frozen at the last upright values */
   memcpy(x, xn, sizeof xn);
-  if (n == NXA) { /* the full state's sizes, known here: copied inline */
+  if (n == NXA) /* the full state's size, known here: copied inline */
     memcpy(xa, xa_p, NXA * sizeof(double));
-    memcpy(P, P_p, NXA * NXA * sizeof(double));
-  } else {
+  else
     memcpy(xa, xa_p, n * sizeof(double));
-    memcpy(P, P_p, (size_t)n * n * sizeof(double));
-  }
   memcpy(L->u_prev, u, sizeof L->u_prev);
   memcpy(L->d_prev, d, sizeof L->d_prev);
   return 0;
@@ -370,7 +368,8 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
                 double *z_out, sbr_summary *sum) {
   const int n = c->sensing ? c->sensing->nxa : NXA, m = c->sensing ? c->sensing->m : 0;
   double x[NX], xa[MAX_NXA], P[MAX_NXA * MAX_NXA], u[2], S[2];
-  sbr_loop L = {0, {0.0}, {0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0}, {0.0}, NULL, NULL};
+  sbr_loop L = {0, {0.0}, {0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0}, {0.0}, {0.0}, NULL, NULL};
+  memcpy(L.p_hat, c->p_ctrl, sizeof L.p_hat); /* an E-controller's rider: each period */
   if (!c->sensing) L.diagonal = diagonal_R(c->R, L.r); /* the run's R, looked at once */
   memcpy(x, x0, sizeof x);
   memcpy(xa, xa0, n * sizeof(double));
