@@ -319,8 +319,9 @@ def ekf_functions(prefix: str, plant: Plant) -> list[ca.Function]:
 
 
 def physical(xa: ca.SX) -> ca.SX:
-    """The estimate with (M_R, L_r) projected onto M_R >= 0, L_r >= 0."""
-    return ca.vertcat(xa[:NX], ca.fmax(xa[NX:], 0))
+    """The estimate with (M_R, L_r) projected onto M_R >= 0, L_r >= 0 (a sensor set's bias
+    states beyond them are signed)."""
+    return ca.vertcat(xa[:NX], ca.fmax(xa[NX:NXA], 0), xa[NXA:])
 
 
 def geometry_function(prefix: str, quantities: dict[str, sp.Expr]) -> ca.Function:

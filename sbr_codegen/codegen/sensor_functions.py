@@ -106,11 +106,6 @@ def measurement(plant: F.Plant, sset: SensorSet, xa: ca.SX, u: ca.SX, p: ca.SX) 
     return _reading(sset, x, u, p_hat, x_dot, biases)
 
 
-def physical(xa: ca.SX) -> ca.SX:
-    """The estimate with (M_R, L_r) projected onto >= 0 (the biases are signed)."""
-    return ca.vertcat(xa[:F.NX], ca.fmax(xa[F.NX:F.NXA], 0), xa[F.NXA:])
-
-
 def sensor_functions(prefix: str, plant: F.Plant, name: str,
                      sset: SensorSet) -> list[ca.Function]:
     """Every Function of one sensor set (module docstring), in :func:`signatures` order.
@@ -149,7 +144,7 @@ def sensor_functions(prefix: str, plant: F.Plant, name: str,
             xp, Pp, z, r, valid, u, p = args
             meas = Measurement.of(xp, measurement(plant, sset, xp, u, p))
             corrected, P_new, innovation = sequential_update(xp, Pp, z, meas, r, valid)
-            outs = [physical(corrected), P_new, innovation]
+            outs = [F.physical(corrected), P_new, innovation]
         else:
             outs = list(_predict(plant, *args))
         funcs.append(function(prefix, short, sig, args, outs))
