@@ -22,7 +22,7 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert main(["bench", "--json", "--quick"]) == 0
     res = json.loads(capsys.readouterr().out,
                      parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
-    assert set(res["us_per_step"]) == {"baseline", "per_step_calls", "rollout"}
+    assert set(res["us_per_step"]) == {"baseline", "per_step_calls", "rollout", "summary_only"}
     assert set(res["sweep_runs_per_second"]) == {"1", "2"}
     for key in ("us_per_step_by_controller", "sweep_runs_per_second_by_controller"):
         assert list(res[key])[:4] == ["ESMC", "SMC", "LQR", "ELQR"]

@@ -73,8 +73,11 @@ def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -
     t_step = best_of(lambda: per_step.run(short, "ESMC"), reps) / steps
     long = sc.with_changes(duration=5.0 if quick else 20.0)
     t_roll = best_of(lambda: sim.simulate(long, "ESMC"), reps) / long.n_steps
+    # The same run keeping only its online summary (as a sweep does): the rollout less the
+    # series it returns (written, and new memory to fault in, at every period).
+    t_summary = best_of(lambda: sim.summarize(long, "ESMC"), reps) / long.n_steps
     res["us_per_step"] = {"baseline": t_base * 1e6, "per_step_calls": t_step * 1e6,
-                          "rollout": t_roll * 1e6}
+                          "rollout": t_roll * 1e6, "summary_only": t_summary * 1e6}
     # Beside the rollout's period, the C cost of each generated call it makes per period
     # and their sum over the period: a slower machine shows in both.
     ns = call_costs.c_ns_per_call()

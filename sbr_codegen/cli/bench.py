@@ -30,7 +30,8 @@ def run(args: argparse.Namespace) -> int:
     u, sub = res["us_per_step"], res["substeps"]
     print(f"{res['date']} on {res['machine']}")
     print(f"closed-loop step [µs]: baseline {u['baseline']:.1f}, per-step calls "
-          f"{u['per_step_calls']:.1f}, rollout {u['rollout']:.2f} at {sub['substeps']} plant "
+          f"{u['per_step_calls']:.1f}, rollout {u['rollout']:.2f} (summary only "
+          f"{u['summary_only']:.2f}) at {sub['substeps']} plant "
           f"/ {sub['ekf_substeps']} EKF substeps  "
           f"(speed-up {res['speedup_vs_baseline']:.0f}x vs baseline, "
           f"{res['speedup_vs_per_step_calls']:.0f}x vs per-step calls)")
