@@ -65,6 +65,10 @@ def test_fraction_and_difference_at_the_ends_of_the_span():
     assert m.estimate_fraction_at(t, est, 200.0, 0.05) == pytest.approx(0.5025)
     assert m.estimate_fraction_at(t, est, 200.0, -1e-9) is None
     assert m.estimate_fraction_at(t, est, 200.0, 1.0 + 1e-9) is None
+    # only a zero truth has no fraction: a truth of 1 (kg, m) gives the estimate itself,
+    # a negative one its signed ratio
+    assert m.estimate_fraction_at(t, est, 1.0, 0.5) == pytest.approx(105.0, rel=1e-12)
+    assert m.estimate_fraction_at(t, est, -210.0, 0.5) == pytest.approx(-0.5, rel=1e-12)
     run = {"t": t, "x": _states(11), "v_theta": 10.0 * t}
     other = {"t": t, "x": _states(11), "v_theta": np.zeros(11)}
     # the voltage is held over each period: u[k] on [t_k, t_k+1), never interpolated

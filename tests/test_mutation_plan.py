@@ -101,3 +101,14 @@ def test_a_derivation_module_is_mutated_where_the_tests_import_it(tmp_path):
     assert 'only_mutate = ["sbr_codegen/derivation/smc.py"]' in config
     names = mutant_names(work, "derivation/smc.py")
     assert names and all(n.startswith("sbr_codegen.derivation.smc.") for n in names)
+
+
+def test_a_package_init_is_named_by_its_package(tmp_path):
+    """mutmut names the mutants of a package's __init__.py by the package
+    (``pkg.x_load__mutmut_1``, no ``.__init__``): --sample and --mutants pass those names,
+    which it refuses otherwise ("nothing matches")."""
+    from tests.mutation.mutmut_run import mutant_names, prepare
+    module = "sbr_codegen/runtime/scenario/__init__.py"
+    work = prepare(ROOT, tmp_path / "w", module, ["tests/test_scenarios.py"])
+    names = mutant_names(work, module)
+    assert names and all(n.startswith("sbr_codegen.runtime.scenario.x") for n in names)

@@ -164,7 +164,8 @@ def mutant_names(work: Path, module: str) -> list[str]:
     path = mutated_path(module)
     out = subprocess.run([sys.executable, "-c", code, path], cwd=work, check=True,
                          capture_output=True, text=True).stdout
-    prefix = path.removesuffix(".py").replace("/", ".")
+    # a package's __init__.py: mutmut names its mutants by the package (pkg.x_func__mutmut_3)
+    prefix = path.removesuffix(".py").replace("/", ".").removesuffix(".__init__")
     return [f"{prefix}.{n}" for n in out.split()]
 
 
