@@ -3,9 +3,14 @@ at least one sampling period, and the yaw reference delta_d = A sin(2 pi f t) is
 below the Nyquist frequency 1/(2 Ts) with a finite acceleration A (2 pi f)^2. Each is
 probed on both sides of its bound, and each refusal is the exact line a user reads."""
 
+import dataclasses
+import math
+import sys
+
 import pytest
 
-from sbr_codegen.runtime.scenario import ScenarioError, load, load_case
+from sbr_codegen.runtime import sensors
+from sbr_codegen.runtime.scenario import ScenarioError, consistency, load, load_case
 from tests.test_scenario_rules import BASE
 
 #: Ts = 0.25 s puts the Nyquist frequency at exactly 2 Hz (0.5 / 0.25 in binary).
@@ -83,3 +88,63 @@ def test_with_changes_names_the_scenario_and_the_origin_of_the_changes():
         sc.with_changes("--delta-frequency 600", delta_frequency=600.0)
     assert str(err.value).startswith(
         "case1.toml with --delta-frequency 600: reference.delta_frequency = 600 Hz")
+
+
+# The variance per sample of each sensor setting (runtime/sensing.py's R, P0 and Q entries)
+# must be a finite double: 0.5 v^2 / Ts for a noise density, v^2 for the bias' spread,
+# v^2 Ts for its walk, where the square itself is the bound (computed first, as sensing's
+# walk ** 2 * Ts; Ts < 1 only shrinks it). At Ts = 0.001 s each bound is
+# v_max = sqrt(DBL_MAX / factor); 1e-6 either side of it moves v^2 by 2e-6, a million times
+# the rounding of the two products.
+@pytest.mark.parametrize("key,factor", [
+    ("gyro_noise_density", 0.5 / 1e-3), ("accel_noise_density", 0.5 / 1e-3),
+    ("gyro_bias_std", 1.0), ("gyro_bias_walk", 1.0)])
+def test_a_sensor_setting_is_accepted_up_to_a_finite_variance_per_sample(tmp_path, key,
+                                                                         factor):
+    v_max = math.sqrt(sys.float_info.max) / math.sqrt(factor)  # DBL_MAX / 1e-3 overflows
+    below, above = v_max * (1 - 1e-6), v_max * (1 + 1e-6)
+    assert getattr(_load(tmp_path, f"[sensors]\n{key} = {below!r}\n").sensors, key) == below
+    assert _refusal(tmp_path, f"[sensors]\n{key} = {above!r}\n").startswith(
+        f"bad.toml: sensors.{key} = {above!r} is not allowed with Ts = 0.001 s")
+
+
+# The friction voltage is r tau / K_m (runtime/sensing.py's friction_volts): with r = 4 ohm
+# and K_m = 0.1 N m/A a torque of 1e307 N m makes 4e308 V, beyond the largest double, while
+# 4e306 N m makes 1.6e308 V. (At the nominal r = 1 ohm, r tau and tau / r are the same.)
+def test_the_friction_voltage_grows_with_the_armature_resistance(tmp_path):
+    robot = "[robot]\nr = 4.0\nK_m = 0.1\n[actuators]\ncoulomb_torque = "
+    assert _load(tmp_path, robot + "4e306\n").actuators.coulomb_torque == 4e306
+    assert _refusal(tmp_path, robot + "1e307\n") == (
+        "bad.toml: actuators.coulomb_torque = 1e+307 N m is not allowed; expected a torque "
+        "whose voltage r tau / K_m is a finite number")
+
+
+def test_a_dropped_kind_must_be_one_the_sensor_set_reads(tmp_path, monkeypatch):
+    """Every kind of imu_encoders can be dropped; a set without encoders (a stand-in: the
+    registry has no such set yet) refuses drop_kind = "encoder" and lists what it reads."""
+    imu = sensors.sensor_set("imu_encoders")
+    no_encoders = dataclasses.replace(imu, kinds=tuple(
+        "gyro" if k == "encoder" else k for k in imu.kinds))
+    drop = '[sensors]\nsensor_set = "imu_encoders"\ndrop_kind = "encoder"\n'
+    assert _load(tmp_path, drop).sensors.drop_kind == "encoder"
+    monkeypatch.setattr(consistency, "sensor_set", lambda name: no_encoders)
+    assert _refusal(tmp_path, drop) == (
+        "bad.toml: sensors.drop_kind = encoder is not allowed with sensor_set = imu_encoders; "
+        "expected one of its kinds: accelerometer, gyro")
+
+
+def test_the_mujoco_step_must_divide_the_sampling_period(tmp_path):
+    pytest.importorskip("mujoco")
+    engine = '[simulation]\nmodel = "mujoco"\n[mujoco]\ntimestep = '
+    assert _load(tmp_path, engine + "0.00025\n").mujoco.timestep == 0.00025
+    assert _refusal(tmp_path, engine + "0.0003\n") == (
+        "bad.toml: mujoco.timestep = 0.0003 s is not allowed with Ts = 0.001 s; expected "
+        "Ts / timestep a whole number >= 1")
+
+
+def test_the_inductance_variant_checks_its_substeps_and_the_paper_model_does_not(tmp_path):
+    """At L_i = 1e-300 H the currents' time constant L_i / r needs far more RK4 substeps
+    than a C int holds; the paper's model (L_i not in it) accepts the same robot."""
+    tiny = "[robot]\nL_i = 1e-300\n[simulation]\nmodel = "
+    assert "RK4 substeps per period" in _refusal(tmp_path, tiny + '"paper_inductance"\n')
+    assert _load(tmp_path, tiny + '"paper"\n').simulation.model == "paper"
