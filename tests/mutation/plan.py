@@ -40,7 +40,10 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_reference_falls_at_the_same_step", "test_reference_with_friction_in_the_plant")),
         "tests/test_nonfinite.py", "tests/test_sweep_summaries.py", "tests/test_sim_face.py",
         "tests/test_sim_limits.py",
-        "tests/test_controllers.py::test_lqr_rollouts_equal_the_per_step_loop"),
+        "tests/test_controllers.py::test_lqr_rollouts_equal_the_per_step_loop",
+        *(f"tests/test_sensing.py::{t}" for t in (  # a sensor set's readings (run.z)
+            "test_the_ekf_reads_the_plants_sensors_with_noise_bias_and_counts",
+            "test_every_accelerometer_sample_lost_for_a_second"))),
     "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py", "tests/test_compiled_face.py",
                                         "tests/test_batch.py", "tests/test_compiled_signatures.py"),
     "sbr_codegen/runtime/limits.py": ("tests/test_hardening.py", "tests/test_limits_estimates.py"),
