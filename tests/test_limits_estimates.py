@@ -62,6 +62,18 @@ def test_a_grid_runs_every_controller_at_every_point():
     assert w.peak_bytes == N * 8 * 6 + 1_234 * 2000 and w.grid_points == 1_234
 
 
+def test_a_pass_over_a_log_counts_its_rows_as_periods():
+    """A replay's EKF pass (a row is a period of ekf_substeps = 2 RK4 steps) over a log of
+    5,000 rows x 9 columns, four passes one after another (a fit): the periods and RK4
+    steps of one pass, of all four, and the log's cells (150 B) and a pass' rows (1100 B)."""
+    w = limits.log_pass(SC, 5_000, 9, passes=4)
+    assert w.what == "4 EKF passes over a log of 5e+03 rows (2 substeps a row)"
+    assert (w.steps_per_run, w.substeps_per_run, w.steps, w.substeps) == \
+        (5_000, 10_000, 20_000, 40_000)
+    assert w.peak_bytes == 5_000 * (9 * 150 + 1100) and w.grid_points == 0
+    assert limits.log_pass(SC, 3, 9).what == "1 EKF pass over a log of 3 rows (2 substeps a row)"
+
+
 def test_parts_in_sequence_add_their_work_and_hold_the_largest_memory():
     a = Work("a", 10, 50, 30, 150, 1e6, 3)
     b = Work("b", 20, 40, 20, 100, 5e5, 7)
