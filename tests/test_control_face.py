@@ -2,6 +2,8 @@
 generated Jacobians, its unstable pole is the audit's, LQR on it stabilises the linear
 model and the nonlinear generated plant."""
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -75,3 +77,25 @@ def test_nonlinear_system_is_the_generated_dynamics():
                                    solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-14})
     xs = np.array(xs).T
     assert np.abs(res.states - xs).max() <= 1e-10 * np.abs(xs).max()
+
+
+@pytest.mark.parametrize("model", ["paper", "lagrangian"])
+def test_the_systems_are_named_by_their_model(model):
+    """python-control connects systems by name: the linearisation and the nonlinear system
+    of one model have distinct names, and the nonlinear system's outputs are its states,
+    named as the generated code names them."""
+    p = g.params(M_R=120.0, L_r=2.0)
+    assert cf.linearize(Z6, Z2, p, model=model).name == f"sbr_{model}_linear"
+    nl = cf.nonlinear_system(p, model=model)
+    assert nl.name == f"sbr_{model}"
+    assert nl.output_labels == nl.state_labels == list(g.STATE_NAMES)
+    assert nl.input_labels == list(g.INPUT_NAMES)
+
+
+def test_without_python_control_the_error_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "control", None)  # `import control` raises ImportError
+    for call in (lambda: cf.linearize(Z6, Z2, g.NOMINAL), lambda: cf.nonlinear_system(g.NOMINAL)):
+        with pytest.raises(ImportError) as err:
+            call()
+        assert str(err.value) == ("python-control is not installed: pip install "
+                                  "'sbr-codegen[control]' (or pip install control)")

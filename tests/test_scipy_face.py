@@ -12,6 +12,7 @@ from sbr_codegen.runtime.scipy_face import ode
 solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
 P = g.params(M_R=200.0, L_r=3.0)
 X0 = np.array([0.05, -0.1, 0.0, 0.2, 0.1, 0.0])
+Z2, Z3 = np.zeros(2), np.zeros(3)
 TIGHT = {"rtol": 1e-11, "atol": 1e-14}
 
 
@@ -100,3 +101,20 @@ def test_bad_inputs_are_one_line_errors():
         ode()(0.0, np.zeros((6, 2, 1)))
     with pytest.raises(ValueError, match="dynamics: argument 'x' has shape \\(5,\\)"):
         ode()(0.0, np.zeros(5))
+    with pytest.raises(ValueError, match="^ode: d has 1 values, expected 3 or a callable$"):
+        ode(d=[1.0])
+    ind = g.params(M_R=200.0, L_r=3.0, L_i=0.0)
+    with pytest.raises(ValueError, match="^ode: model paper_inductance needs L_i > 0 in p"):
+        ode(p=ind, model="paper_inductance")
+
+
+def test_the_defaults_are_the_nominal_robot_at_rest_and_the_state_a_float():
+    """No p: the nominal parameters; no u, no d: zero. A law u(t, x) is given the state
+    as float64 even for integers (as solve_ivp passes it): 1 ** -1 is 1.0, where NumPy
+    refuses an integer to a negative power."""
+    assert np.array_equal(ode()(0.0, X0), g.dynamics(X0, Z2, g.NOMINAL, Z3))
+    u = np.array([0.5, -0.2])
+    assert np.array_equal(ode(u=u)(0.0, X0), g.dynamics(X0, u, g.NOMINAL, Z3))
+    law = ode(u=lambda t, x: np.array([x[0] ** -1, 0.0]))
+    assert np.array_equal(law(0.0, [1, 0, 0, 0, 0, 0]),
+                          g.dynamics(np.r_[1.0, np.zeros(5)], [1.0, 0.0], g.NOMINAL, Z3))
