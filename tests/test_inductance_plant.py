@@ -55,6 +55,17 @@ def test_at_L_i_zero_the_variant_is_the_papers_model_bit_for_bit():
         np.testing.assert_array_equal(a.u, b.u)
 
 
+def test_the_variant_reads_its_parameters_as_doubles_whatever_their_array_type():
+    """The C plant points at the parameters: given as float32 (or any other dtype) they
+    are converted, not reinterpreted, so the run is that of the same values in float64."""
+    sc = on_variant(load_case(1).with_changes(duration=0.5), 1e-3)
+    p32 = sc.plant_params().astype(np.float32)
+    a = sim.simulate(sc, "SMC", p_plant=p32)
+    b = sim.simulate(sc, "SMC", p_plant=p32.astype(np.float64))
+    assert a.fell_at is None
+    np.testing.assert_array_equal(a.x, b.x)
+
+
 @pytest.mark.parametrize("controller", list(REGISTRY))
 def test_every_controller_runs_on_the_variant_and_agrees_with_the_per_step_loop(controller):
     """The compiled rollout (the C plant keeps the eight states, reports six) against the
