@@ -10,6 +10,8 @@ the linearisation. Without noslip the friction constraint is soft too and lets t
 creep (1e-3 to 2e-2 relative in the damping entries); the defaults switch noslip on.
 """
 
+import os
+
 import numpy as np
 import pytest
 
@@ -154,6 +156,46 @@ def test_reset_measures_the_initial_state(sc):
     for _ in range(20):
         x0 = rng.uniform(-1, 1, 6) * [0.3, 1.0, 2.0, 1.0, 4.0, 1.0]
         np.testing.assert_allclose(run.reset(x0), x0, rtol=0, atol=1e-12)
+
+
+def test_the_derivative_reads_integer_states_and_voltages_as_numbers(sc):
+    """The C side reads doubles: an integer state or voltage is converted, not
+    reinterpreted (int64 1 read as a double would be 5e-324)."""
+    run = mj.plant(sc, g.params())
+    x, u = [0, 1, 0, -2, 0, 1], [3, -1]
+    want = run.derivative(np.array(x, float), np.array(u, float))
+    assert np.abs(want).max() > 1.0  # the rates and voltages do move it
+    np.testing.assert_array_equal(run.derivative(np.array(x), u), want)
+    np.testing.assert_array_equal(run.derivative(x, np.array(u)), want)
+
+
+def test_a_model_without_sensor_elements_refuses_to_read_a_sensor_set(sc):
+    """A full-state run's MJCF has no sensor elements: attaching imu_encoders names the
+    first channel it cannot read and the element it lacks."""
+    from sbr_codegen.runtime.sensors import sensor_set
+
+    run = mj.plant(sc, g.params())  # sc reads the full state
+    with pytest.raises(ValueError) as err:
+        run.attach(sensor_set("imu_encoders"))
+    assert str(err.value) == "channel gyro_pitch: the MuJoCo model has no gyro element"
+
+
+def _resident_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="Linux's /proc")
+def test_a_model_no_longer_used_frees_its_memory(sc):
+    """Compiling and dropping 2000 models leaves the resident memory within 10 MB: each
+    compiled model holds about 20 kB (measured: 2000 never freed add 40 MB), while freed
+    ones are reused by the allocator (measured: about 1 MB of growth)."""
+    xml = mjcf.mjcf(g.params(), sc.mujoco)
+    mj.Model(xml, 1)  # the library loaded, the allocator warm
+    before = _resident_bytes()
+    for _ in range(2000):
+        mj.Model(xml, 1)
+    assert _resident_bytes() - before < 10e6
 
 
 def test_first_period_voltages_equal_the_generated_plants(sc):

@@ -56,8 +56,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/runtime/scipy_face.py": ("tests/test_scipy_face.py",),
     "sbr_codegen/runtime/plants/inductance.py": ("tests/test_inductance_plant.py",),
     "sbr_codegen/runtime/plants/mjcf.py": ("tests/test_mujoco_plant.py",),
-    "sbr_codegen/runtime/plants/mujoco.py": ("tests/test_mujoco_plant.py",
-                                             "tests/test_mujoco_crosscheck.py"),
+    "sbr_codegen/runtime/plants/mujoco.py": (
+        "tests/test_mujoco_plant.py", "tests/test_mujoco_crosscheck.py",
+        *(f"tests/test_sensing.py::{t}" for t in (  # the twin's own sensor elements (attach)
+            "test_mujoco_gyros_read_the_generated_h_at_placed_states",
+            "test_mujoco_sensors_along_a_run_read_the_generated_h"))),
     # studies
     "sbr_codegen/bench/convergence.py": ("tests/test_convergence.py",
                                            "tests/test_convergence_parts.py"),
