@@ -114,7 +114,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/sensors.py": ("tests/test_sensors_study.py",),
     "sbr_codegen/studies/crosscheck.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
-    "sbr_codegen/runtime/logfile.py": ("tests/test_replay.py",),
+    "sbr_codegen/runtime/logfile.py": ("tests/test_replay.py", "tests/test_logfile.py"),
     "sbr_codegen/runtime/replay.py": ("tests/test_replay.py",),
     "sbr_codegen/studies/identify.py": ("tests/test_replay.py",),
     "sbr_codegen/studies/replay.py": ("tests/test_replay.py",),
