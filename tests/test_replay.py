@@ -45,6 +45,24 @@ def test_replay_is_the_loops_own_ekf(tmp_path):
     assert np.array_equal(ps.used, run.z_valid)
 
 
+def test_whitened_innovations_use_only_the_readings_that_arrived(tmp_path):
+    """Each row's whitened innovation e = L^-1 nu over its used channels (L L^T = S there):
+    e.e is the innovation's squared Mahalanobis length nu_u^T S_u^-1 nu_u, computed here
+    by a solve on the used block alone, and e is 0 on a lost channel. 1e-10 relative: two
+    factorisations of the same 6 x 6 (at most) block agree to rounding times its
+    condition number."""
+    sc = load_case(1).with_changes(None, duration=2.0, sensor_set="imu_encoders",
+                                   drop_rate=0.02)
+    ps = ekf_pass(_logged(sc, tmp_path=tmp_path)[0], sc)
+    e, used = ps.whitened(), ps.used[:ps.rows]
+    partial = np.flatnonzero(used.any(axis=1) & ~used.all(axis=1))
+    assert len(partial) > 10 and np.isfinite(e).all() and not e[~used].any()
+    for k in partial:
+        u = used[k]
+        nu, S = ps.innovation[k, u], ps.S[k][np.ix_(u, u)]
+        assert e[k] @ e[k] == pytest.approx(nu @ np.linalg.solve(S, nu), rel=1e-10)
+
+
 def test_round_trip_recovers_the_rider_within_its_band(tmp_path):
     sc = load_case(1).with_changes(None, duration=30.0)  # 200 kg, 3 m; full state
     r = replay(_logged(sc, tmp_path=tmp_path)[0], sc)
