@@ -103,3 +103,22 @@ def test_cli_bad_scenario_exits_2_and_writes_nothing(tmp_path, capsys):
     assert main(["simulate", "--case", "1", "--bogus"]) == 2
     assert main(["reproduce", "--cases", "0-3", "--out", str(out)]) == 2
     assert not out.exists()
+
+
+def test_plant_params_take_another_rider_one_constant_at_a_time():
+    """A sweep's grid point replaces [rider]'s M_R, L_r (each alone, or both); the robot's
+    own constants stay."""
+    sc = load_case(1).with_robot(K_m=0.12)  # rider 200 kg, 3 m
+    at = {n: g.PARAM_NAMES.index(n) for n in ("M_R", "L_r", "K_m")}
+    for given, want in (({}, (200.0, 3.0)), ({"M_R": 150.0}, (150.0, 3.0)),
+                        ({"L_r": 2.5}, (200.0, 2.5)), ({"M_R": 0.0, "L_r": 0.0}, (0.0, 0.0))):
+        p = sc.plant_params(**given)
+        assert (p[at["M_R"]], p[at["L_r"]]) == want and p[at["K_m"]] == 0.12, given
+
+
+def test_with_robot_refusal_names_the_scenario_and_the_origin():
+    sc = load_case(2)
+    with pytest.raises(ScenarioError, match=r"^case2\.toml: robot\.K_m = -1\.0 is not allowed"):
+        sc.with_robot(K_m=-1.0)
+    with pytest.raises(ScenarioError, match=r"^case2\.toml with --robot K_m=-1: robot\.K_m = "):
+        sc.with_robot("--robot K_m=-1", K_m=-1.0)
