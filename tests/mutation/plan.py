@@ -40,7 +40,10 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_reference_falls_at_the_same_step", "test_reference_with_friction_in_the_plant")),
         "tests/test_nonfinite.py", "tests/test_sweep_summaries.py", "tests/test_sim_face.py",
         "tests/test_sim_limits.py",
-        "tests/test_controllers.py::test_lqr_rollouts_equal_the_per_step_loop"),
+        "tests/test_controllers.py::test_lqr_rollouts_equal_the_per_step_loop",
+        *(f"tests/test_sensing.py::{t}" for t in (  # a sensor set's readings (run.z)
+            "test_the_ekf_reads_the_plants_sensors_with_noise_bias_and_counts",
+            "test_every_accelerometer_sample_lost_for_a_second"))),
     "sbr_codegen/runtime/compiled.py": ("tests/test_generated.py", "tests/test_compiled_face.py",
                                         "tests/test_batch.py", "tests/test_compiled_signatures.py"),
     "sbr_codegen/runtime/limits.py": ("tests/test_hardening.py", "tests/test_limits_estimates.py"),
@@ -53,8 +56,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/runtime/scipy_face.py": ("tests/test_scipy_face.py",),
     "sbr_codegen/runtime/plants/inductance.py": ("tests/test_inductance_plant.py",),
     "sbr_codegen/runtime/plants/mjcf.py": ("tests/test_mujoco_plant.py",),
-    "sbr_codegen/runtime/plants/mujoco.py": ("tests/test_mujoco_plant.py",
-                                             "tests/test_mujoco_crosscheck.py"),
+    "sbr_codegen/runtime/plants/mujoco.py": (
+        "tests/test_mujoco_plant.py", "tests/test_mujoco_crosscheck.py",
+        *(f"tests/test_sensing.py::{t}" for t in (  # the twin's own sensor elements (attach)
+            "test_mujoco_gyros_read_the_generated_h_at_placed_states",
+            "test_mujoco_sensors_along_a_run_read_the_generated_h"))),
     # studies
     "sbr_codegen/bench/convergence.py": ("tests/test_convergence.py",
                                            "tests/test_convergence_parts.py"),
@@ -108,7 +114,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/sensors.py": ("tests/test_sensors_study.py",),
     "sbr_codegen/studies/crosscheck.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
-    "sbr_codegen/runtime/logfile.py": ("tests/test_replay.py",),
+    "sbr_codegen/runtime/logfile.py": ("tests/test_replay.py", "tests/test_logfile.py"),
     "sbr_codegen/runtime/replay.py": ("tests/test_replay.py",),
     "sbr_codegen/studies/identify.py": ("tests/test_replay.py",),
     "sbr_codegen/studies/replay.py": ("tests/test_replay.py",),
