@@ -4,7 +4,6 @@ valid region is a result; work is estimated and refused before anything is alloc
 
 import json
 import math
-import time
 import tracemalloc
 from pathlib import Path
 
@@ -150,16 +149,24 @@ def test_zero_or_tiny_true_mass_gives_strict_json(tmp_path, M_R):
 
 
 # --------------------------------------------------------------------- work is estimated
-def test_the_estimate_refuses_before_allocating():
+@pytest.fixture
+def no_runs(monkeypatch):
+    """The compiled rollout made unreachable: a refusal that comes up front never gets to it
+    (the check is of what ran, not of how long it took)."""
+    def started(*_args):
+        raise AssertionError("a closed-loop run started before the work was refused")
+
+    monkeypatch.setattr(sim, "_lib", started)
+
+
+def test_the_estimate_refuses_before_allocating(no_runs):
     sc = load_case(1).with_changes(duration=1e12)
     tracemalloc.start()
-    t0 = time.perf_counter()
     with pytest.raises(ScenarioError, match=r"1e\+15 periods per run.*max_steps_per_run"):
         sim.simulate(sc, "ESMC")
-    elapsed = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert elapsed < 0.5 and peak < 1_000_000
+    assert peak < 1_000_000  # 1e15 periods' series would be petabytes
 
 
 @pytest.mark.parametrize("argv,needles", [
@@ -172,12 +179,10 @@ def test_the_estimate_refuses_before_allocating():
     (["sweep", "--duration", "1e6"], ["periods in all", "max_steps_per_command"]),
     (["audit", "--closed-loop-duration", "1e9"], ["max_steps_per_run"]),
 ])
-def test_commands_refuse_runaway_work_up_front(tmp_path, capsys, monkeypatch, argv, needles):
+def test_commands_refuse_runaway_work_up_front(tmp_path, capsys, monkeypatch, no_runs, argv,
+                                               needles):
     monkeypatch.chdir(tmp_path)
-    t0 = time.perf_counter()
     refused([*argv, "--out", str(tmp_path / "out")], capsys, tmp_path, *needles)
-    if argv[0] != "audit":  # the audit imports SymPy (seconds) before it estimates
-        assert time.perf_counter() - t0 < 1.0
 
 
 @pytest.mark.parametrize("extra,needle", [
