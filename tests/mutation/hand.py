@@ -158,7 +158,7 @@ MUTANTS: tuple[HandMutant, ...] = (
                "the measured entry's row of the channel-by-channel update by the simple form "
                "(P_ab - k_a c_b) instead of the Joseph form's r k", regenerate=True),
     HandMutant("no_estimate_projection", FUNCTIONS,
-               "return ca.vertcat(xa[:NX], ca.fmax(xa[NX:], 0))", "return xa",
+               "return ca.vertcat(xa[:NX], ca.fmax(xa[NX:NXA], 0), xa[NXA:])", "return xa",
                ("tests/test_ekf.py",),
                "the EKF's (M_R, L_r) no longer projected onto >= 0", regenerate=True),
     HandMutant("rollout_diagonal_R_ignores_correlations", ROLLOUT, "  return !off;",
