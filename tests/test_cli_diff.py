@@ -4,7 +4,7 @@ import dataclasses
 import json
 
 from sbr_codegen.cli import main
-from sbr_codegen.derivation import printed
+from sbr_codegen.derivation import check, printed
 from tests import golden
 
 
@@ -43,3 +43,18 @@ def test_diff_bad_usage_exits_2_with_one_line(capsys):
     assert len(err) == 1 and "no-such-option" in err[0]
     assert main(["diff", "--item", "B9"]) == 2
     assert "unknown item 'B9'" in capsys.readouterr().err
+
+
+def test_the_table_flags_a_misprint_as_undocumented_only_when_errata_lack_it(monkeypatch,
+                                                                              capsys):
+    """Each result says whether its name is in the errata; the table marks the misprints
+    that are not (eq42 once ERRATA.md's list loses it) and no documented one (eq32)."""
+    results = {r.name: r for r in check.compare(errata={"eq32": "documented"})}
+    assert results["eq32"].documented is True and results["eq42"].documented is False
+    assert results["A"].documented is False  # a match is in no errata list
+    monkeypatch.setattr(printed, "DOCUMENTED_ERRATA",
+                        {"eq32": printed.DOCUMENTED_ERRATA["eq32"]})
+    assert main(["diff"]) == 1
+    lines = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines() if ln.strip()}
+    assert lines["eq42"].endswith("misprint  (undocumented)")
+    assert lines["eq32"].endswith("misprint")
