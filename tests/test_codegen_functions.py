@@ -152,6 +152,22 @@ def test_dynamics_rk4_and_jacobians(fns, seed):
             np.testing.assert_allclose(jac[:, j], fd, rtol=1e-6, atol=1e-7)
 
 
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_a_plant_from_coefficient_rows_binds_each_coefficient_to_its_parameters(seed):
+    """``coefficients`` (codegen/collected.py's form): rows in coefficient symbols, each
+    bound to its expression in the parameters, give the plant of the rows as written out
+    (the toy plant by hand, to the same rounding)."""
+    k1, k2, k3 = sp.symbols("kappa_1 kappa_2 kappa_3")
+    coefficients = {k1: S.g / (S.h + S.L_r), k2: S.K_m / (S.M_R + S.M_V),
+                    k3: 1 / (S.J_v + S.M_R * S.L_r**2)}
+    rows = [e.subs({v: k for k, v in coefficients.items()}) for e in _toy_x_dot()]
+    assert all(sum(r.has(k) for r in rows) == 1 for k in coefficients)  # each one used
+    plant = F.Plant.from_sympy(rows, coefficients=coefficients)
+    x, u, p, d, _ = _point(seed)
+    (xdot,) = _np(plant.f(x, u, p, d))
+    np.testing.assert_allclose(xdot.ravel(), toy_f(x, u, p, d), rtol=1e-14, atol=1e-14)
+
 def test_smc_outputs_in_order_with_the_wheel_voltages_of_the_law(fns):
     x, _, p, _, rng = _point(7)
     ref, gains = rng.uniform(-1, 1, 6), rng.uniform(0.5, 5, 4)
