@@ -60,3 +60,18 @@ def test_coefficients_carry_no_state_and_cos_enters_at_degree_one(rows):
         num, den = sp.fraction(row)
         for part in (num, den):
             assert sp.degree(sp.expand(part.subs(sp.cos(S.theta_p), c)), c) <= 1, part
+
+
+@pytest.mark.parametrize("row", [
+    sp.cos(S.theta_p) ** 2 * sp.sin(S.theta_p) / (S.M_R + 1),  # sin in N only
+    sp.cos(S.theta_p) ** 2 / (2 + sp.sin(S.theta_p)),  # sin in D only
+], ids=["sin-in-numerator", "sin-in-denominator"])
+def test_a_sin_in_either_part_brings_cos_to_degree_one_in_both(row):
+    """sin^2 + cos^2 = 1 is applied to N and D together whenever either holds sin of the
+    state (the paper's rows have it in both; a made-up row here in one only), and the
+    collected row is still the row."""
+    (collected,), coefficients = collected_rows([row], S.STATE, {}, S.INPUT)
+    c = sp.Symbol("c")
+    for part in sp.fraction(collected):
+        assert sp.degree(sp.expand(part.subs(sp.cos(S.theta_p), c)), c) <= 1, part
+    assert sp.simplify(collected.subs(coefficients) - row) == 0
