@@ -197,6 +197,40 @@ def test_a_general_measurement_model_both_ways(seed):
         assert err_x <= 1e-12 and err_P <= 1e-12, (fn.name(), err_x, err_P)
 
 
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_masked_channel_is_skipped_exactly(seed):
+    """``valid`` (a dropped sample): the update over the valid channels only, the masked
+    channels' innovations reported as 0; for y = x (every row a selection, the closed form's
+    masked row j) and for the general rows of ``_imu_like`` (its one selection row masked
+    or not), against the dense Joseph form of the valid rows, to the 1e-12 of
+    test_sequential_update_equals_the_dense_joseph_form (same draws of P and r)."""
+    rng = np.random.default_rng(300 + seed)
+    xa0, P0, y0, r0 = _case(rng, 16, -3)
+    for h_of, m in ((lambda xa: xa[:M], M), (_imu_like, 5)):
+        xa, P, z, r, valid = (ca.SX.sym(n, k) for n, k in
+                              (("xa", N), ("P", N * N), ("z", m), ("r", m), ("valid", m)))
+        Pm = ca.reshape(P, N, N)
+        meas = MU.Measurement.of(xa, h_of(xa))
+        fn = ca.Function("masked", [xa, P, z, r, valid],
+                         list(MU.sequential_update(xa, Pm, z, meas, r, valid)))
+        if m == M:
+            h, H, z0, r_ = xa0[:M], np.hstack([np.eye(M), np.zeros((M, N - M))]), y0, r0
+        else:
+            h, H = _imu_like_numpy(xa0)
+            r_ = np.diag(H @ P0 @ H.T) * 10.0 ** rng.uniform(-2, 1, m)
+            z0 = h + rng.normal(size=m) * np.sqrt(r_)
+        on = rng.permutation(np.arange(m) % 2).astype(float)  # about half masked
+        x_new, P_new, innovation = _np(fn(xa0, P0.ravel(order="F"), z0, r_, on))
+        keep = on == 1
+        x_ref, P_ref = _dense_joseph(xa0, P0, z0[keep], h[keep], H[keep], np.diag(r_[keep]))
+        np.testing.assert_array_equal(innovation, np.where(keep, z0 - h, 0.0))
+        err_x, err_P = _errors(x_new, P_new, x_ref, P_ref, xa0, P0)
+        assert err_x <= 1e-12 and err_P <= 1e-12, (m, err_x, err_P)
+        x_all, P_all, _ = _np(fn(xa0, P0.ravel(order="F"), z0, r_, np.zeros(m)))
+        np.testing.assert_array_equal(x_all, xa0)  # every channel masked: nothing moves
+        np.testing.assert_array_equal(P_all, P0)
+
 def test_spd_solve_and_symmetric_from_upper():
     rng = np.random.default_rng(9)
     A = rng.normal(size=(5, 5))
