@@ -125,3 +125,36 @@ def test_each_tangent_is_the_steps_central_difference(fns, seed):
             # outputs over the step (1e-15 of them, over 2e-6) where cd happens to equal cd2
             bound = 3 * np.abs(cd[k] - cd2[k]) + 1e-9 * (1 + np.abs(nominal[k]).max())
             assert np.all(np.abs(tangent - cd[k]) <= bound), (short, k)
+
+
+#: The module docstring's signatures: (arguments, outputs) of each kind of replay function.
+DOCUMENTED = {
+    "replay_predict": (["xa", "P", "u", "p", "Q", "dt", "dxa", "dP", "dp"],
+                       ["xa_pred", "P_pred", "dxa_pred", "dP_pred"]),
+    "replay_update": (["xa_pred", "P_pred", "z", "r_meas", "valid", "u", "p", "dxa", "dP", "dp",
+                       "dz"], ["xa", "P", "e", "dxa_new", "dP_new", "de"]),
+    "replay_measure": (["xa", "u", "p", "dxa", "dp"], ["z", "dz"]),
+}
+
+
+def test_every_replay_function_has_the_documented_names(fns):
+    replay = {k: f for k, f in fns.items() if k.startswith("replay_")}
+    assert len(replay) == 6  # predict, the two sets' updates, TOY's measure and bias pair
+    for key, f in replay.items():
+        kind = "_".join(key.split("_")[:2])
+        assert (f.name_in(), f.name_out()) == DOCUMENTED[kind], key
+
+
+def test_the_manifest_entries_drop_the_set_name_once_and_leave_the_shared_predict_out():
+    """emit.sensor_entry files each set's replay functions under these keys;
+    ``replay_predict`` (the full state's, shared by every set without bias states) is
+    among no set's entries."""
+    full = sensors.sets()["full_state"]
+    assert RF.entries("toy", "full_state", full) == {
+        "replay_update": "toy_replay_update_full_state"}
+    want = {"replay_update": "toy_replay_update_toy", "replay_measure": "toy_replay_measure_toy",
+            "replay_update_bias": "toy_replay_update_toy_bias",
+            "replay_predict_bias": "toy_replay_predict_toy_bias"}
+    assert RF.entries("toy", "toy", TOY) == want
+    # a set named like a key's own word still gets four distinct keys, the same ones
+    assert set(RF.entries("toy", "bias", TOY)) == set(want)
