@@ -137,12 +137,24 @@ DOCUMENTED = {
 }
 
 
-def test_every_replay_function_has_the_documented_names(fns):
+def test_every_replay_function_has_the_documented_names_and_its_signatures_shapes(fns):
+    """The names of the module docstring; the shapes the signatures give (what the
+    manifest and header tell the runtime) are the built function's, each tangent of its
+    nominal's shape."""
     replay = {k: f for k, f in fns.items() if k.startswith("replay_")}
-    assert len(replay) == 6  # predict, the two sets' updates, TOY's measure and bias pair
+    sigs = RF.set_signatures({"full_state": sensors.sets()["full_state"], "toy": TOY})
+    assert len(replay) == 6 == len(sigs)  # predict, two updates, TOY's measure, bias pair
     for key, f in replay.items():
         kind = "_".join(key.split("_")[:2])
         assert (f.name_in(), f.name_out()) == DOCUMENTED[kind], key
+        args, outs = sigs[key]
+        assert [(f.size1_in(k), f.size2_in(k)) for k in range(f.n_in())] == [
+            (r, c) for _, r, c in args], key
+        assert [(f.size1_out(k), f.size2_out(k)) for k in range(f.n_out())] == [
+            (r, c) for _, r, c in outs], key
+        half = f.n_out() // 2
+        assert [f.size_out(k) for k in range(half)] == [
+            f.size_out(k) for k in range(half, f.n_out())], key
 
 
 def test_the_manifest_entries_drop_the_set_name_once_and_leave_the_shared_predict_out():
