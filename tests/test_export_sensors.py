@@ -169,6 +169,21 @@ def test_the_header_documents_every_channel(exports):
     assert "sbr_esmc_sensors.o" in files["Makefile"]
 
 
+
+def test_the_readme_tables_the_raw_vector_in_the_headers_order(exports):
+    """The README's sensors section: the sentence that introduces the raw vector, then its
+    table, one row per channel in the order of the header's SBR_ESMC_Z_ defines."""
+    _, files = exports["double"]
+    s = sensor_set(SET)
+    lines = files["README.md"].splitlines()
+    at = lines.index("The raw vector, one reading per period:")
+    assert lines[at + 1] == "" and lines[at + 2] == "| array | name | unit | meaning |"
+    rows = [ln.strip("|").split("|") for ln in lines[at + 4:at + 4 + len(s.channels)]]
+    assert [tuple(c.strip() for c in r[:3]) for r in rows] == [
+        (f"`raw[{i}]`", f"`{name}`", unit)
+        for i, (name, unit) in enumerate(zip(s.channels, s.raw_units, strict=True))]
+    assert lines[at + 4 + len(s.channels)] == ""  # the table ends with the channels
+
 def test_the_full_state_export_is_unchanged_by_the_option(exports, case):
     plain = E.render(B.controller_settings(load_case(1)), "double")
     full = E.render(B.controller_settings(load_case(1)), "double", sensors=None)
