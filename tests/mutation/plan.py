@@ -114,7 +114,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/replay.py": ("tests/test_replay.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
     "sbr_codegen/codegen/export_sensors.py": ("tests/test_export_sensors.py",),
-    "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
+    "sbr_codegen/codegen/cprint.py": ("tests/test_export.py", "tests/test_cprint.py"),
 }
 
 #: Modules left out of the default run (each mutant reruns the whole audit, a short
