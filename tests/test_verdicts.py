@@ -277,3 +277,15 @@ def test_fig29s_axes_hold_the_grid_and_the_papers_point():
     m_r, l_r = claims.FIG29.axes(claims.paper_of(load_case(1)))
     assert m_r.tolist() == sorted({*claims.FIG29.M_R, 120.0})
     assert l_r.tolist() == sorted({*claims.FIG29.L_r, 2.7})
+
+
+@pytest.mark.parametrize("model", ["paper", "lagrangian"])
+def test_the_fig29_grid_is_on_the_plant_asked_for_with_the_papers_point(model):
+    """`reproduce --model`: the Fig 29 sweep's scenario runs the plant asked for, over the
+    duration given (the figure's own without one), its axes through the paper's point."""
+    sc, mr, lr = reproduction._sensitivity_grid(2.5, model)
+    assert sc.simulation.model == model and sc.simulation.duration == 2.5
+    p = claims.paper_of(sc)
+    assert p.fig29_smc_unstable_M_R in mr and p.fig29_smc_unstable_L_r in lr
+    assert reproduction._sensitivity_grid(None, model)[0].simulation.duration == \
+        claims.FIG29.duration
