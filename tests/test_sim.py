@@ -8,6 +8,7 @@ import pytest
 from sbr_codegen.cli import main
 from sbr_codegen.runtime import sim
 from sbr_codegen.runtime.scenario import load_case
+from sbr_codegen.studies.reproduce import cases
 from tests import golden
 
 
@@ -71,6 +72,9 @@ def test_reproduce_end_to_end_on_a_short_duration(tmp_path, update_goldens, caps
     for case in s["cases"].values():
         assert {"ESMC", "SMC", "ekf", "comparison", "verdicts"} <= case.keys()
         assert case["ESMC"]["fell"] is False and case["ESMC"]["fell_at"] is None
+    # the R alternative: its variance under the scenario key's name, every case run again
+    assert s["ekf_R_alternative"]["R_diag"] == cases.R_ALTERNATIVE
+    assert set(s["ekf_R_alternative"]["cases"]) == set(s["cases"])
     report = (out / "report.md").read_text()
     golden.check("reproduce_1s/report.md", report, update_goldens)
     for png in ("case1_states.png", "case7_states.png", "ekf_case1.png", "ekf_case5.png",
