@@ -289,3 +289,17 @@ def test_the_fig29_grid_is_on_the_plant_asked_for_with_the_papers_point(model):
     assert p.fig29_smc_unstable_M_R in mr and p.fig29_smc_unstable_L_r in lr
     assert reproduction._sensitivity_grid(None, model)[0].simulation.duration == \
         claims.FIG29.duration
+
+
+def test_the_fig29_sweep_runs_at_case_1s_low_pitch_gain():
+    """Fig 29 is measured at case 1's K_theta (its TOML's [gains] tables, 2: the paper's low
+    gains), not at another of its gains; the summary and the maps' meta say which."""
+    import tomllib
+
+    from sbr_codegen.runtime.scenario.overlays import case_path
+
+    with case_path(claims.FIG29.case).open("rb") as f:
+        gains = tomllib.load(f)["gains"]
+    summary, grid = reproduction.sensitivity(0.5)  # short runs: the gains are what is read
+    assert summary["K_theta"] == {c: gains[c]["K_theta"] for c in ("SMC", "ESMC")}
+    assert grid["meta"]["k_theta"] == gains["SMC"]["K_theta"]
