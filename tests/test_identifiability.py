@@ -46,6 +46,9 @@ def test_every_set_is_reported_on_its_own_xa(sets):
             assert sorted(p["observable"] + p["unobservable"]) == sorted(v["xa"])
             # a rank counts directions: at least the observable coordinates, at most all
             assert len(p["observable"]) <= p["rank"] <= p["of"] - (len(p["unobservable"]) > 0)
+            # the rider's and the biases' flags say which of them are among the observable
+            assert p["rider"] == {n: n in p["observable"] for n in ("M_R", "L_r")}
+            assert p["biases"] == {n: n in p["observable"] for n in v["xa"][8:]}
 
 
 def test_without_encoders_travel_and_heading_are_not_observable(sets):
