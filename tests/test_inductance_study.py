@@ -64,3 +64,12 @@ def test_bad_usage_is_one_line_and_exit_2(capsys, argv, words):
     assert main(["inductance", *argv]) == 2
     err = capsys.readouterr().err
     assert words in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_default_bracket_is_the_commands_one_percent():
+    """compute's own default width is the command's --rel-width default (1 %), and the
+    bracket it returns is that narrow."""
+    out = inductance.compute(SC.with_changes(duration=2.0), ("ESMC",), n_threads=1)
+    assert out["rel_width"] == 0.01
+    (t,) = out["thresholds"]
+    assert t["largest_holding"] < t["smallest_falling"] <= t["largest_holding"] * 1.01
