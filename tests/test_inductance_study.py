@@ -73,3 +73,13 @@ def test_the_default_bracket_is_the_commands_one_percent():
     assert out["rel_width"] == 0.01
     (t,) = out["thresholds"]
     assert t["largest_holding"] < t["smallest_falling"] <= t["largest_holding"] * 1.01
+
+
+def test_runs_counts_every_closed_loop_run(monkeypatch):
+    """``runs``: the grid's runs and each bisection step's, as many as were made."""
+    made = []
+    real = inductance._fell_at
+    monkeypatch.setattr(inductance, "_fell_at", lambda *a: made.append(a) or real(*a))
+    t = inductance.threshold(SC.with_changes(duration=2.0), "ESMC", rel_width=0.05)
+    assert t.largest_holding is not None  # a bracket was bisected, not only the grid run
+    assert t.runs == len(made) > len(t.grid)
