@@ -91,7 +91,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
     "sbr_codegen/studies/identifiability.py": ("tests/test_identifiability.py",),
     "sbr_codegen/studies/inductance.py": ("tests/test_inductance_study.py",),
-    "derivation/variants.py": ("tests/test_audit.py",),
+    "derivation/variants.py": ("tests/test_audit.py", "tests/test_variants.py"),
     **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",
                                                     "tests/test_classify.py",
                                                     "tests/test_calibration_parts.py")
