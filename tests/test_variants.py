@@ -36,3 +36,12 @@ def test_the_paper_energy_is_conserved_by_the_papers_equations(naive_yaw):
             worst_pitch, worst_yaw = max(worst_pitch, pitch), max(worst_yaw, yaw)
     assert worst_pitch < 1e-25, worst_pitch
     assert (worst_yaw > 1e-3) if naive_yaw else (worst_yaw < 1e-25), worst_yaw
+
+
+def test_the_yaw_energy_is_the_kinetic_energy_at_zero_heading():
+    """Eq 58's integral 1/2 I_58^2 / I_58(0) delta'^2 and the naive 1/2 I_58 delta'^2 agree
+    where I_58 = I_58(0) (delta = 0): an energy in joules, not scaled by I_58(0)^2; and
+    they differ elsewhere."""
+    exact, naive = variants.paper_energy(False), variants.paper_energy(True)
+    assert sp.simplify((exact - naive).subs(S.delta, 0)) == 0
+    assert sp.simplify((exact - naive).subs(S.delta, sp.Rational(1, 3))) != 0
