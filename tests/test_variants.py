@@ -45,3 +45,16 @@ def test_the_yaw_energy_is_the_kinetic_energy_at_zero_heading():
     exact, naive = variants.paper_energy(False), variants.paper_energy(True)
     assert sp.simplify((exact - naive).subs(S.delta, 0)) == 0
     assert sp.simplify((exact - naive).subs(S.delta, sp.Rational(1, 3))) != 0
+
+
+def test_the_paper_energy_has_the_lagrangian_models_travel_and_yaw_inertia():
+    """Its Hessian in the rates against the independent Lagrangian model's: the same
+    travel mass, and at delta = 0 the same yaw inertia (J_delta and the wheels at D/2; the
+    pitch inertia is where the two models differ, derivation/lagrange.py)."""
+    from sbr_codegen.derivation import lagrange
+
+    rates = S.STATE[1::2]
+    paper, other = variants.paper_energy(), lagrange.mechanical_energy()
+    for k in (1, 2):
+        diff = sp.diff(paper, rates[k], 2) - sp.diff(other, rates[k], 2)
+        assert sp.simplify(diff.subs(S.delta, 0)) == 0, S.STATE[2 * k + 1]
