@@ -69,6 +69,13 @@ def test_the_json_is_strict_and_the_report_states_its_counts(full, robot):
     out = sensors.to_json(robot, full)
     text = json.dumps(out, allow_nan=False)  # strict: no NaN or Infinity
     c = json.loads(text)["survival"]["counts"]
+    # each case's fates and ESMC's estimate figures, under the case's number as a string
+    got, want = json.loads(text)["survival"], sensors.survival(full, robot["cases"])
+    assert set(got["cases"]) == set(got["ekf"]) == {str(n) for n in full}
+    for n in full:
+        assert got["cases"][str(n)] == want["cases"][n]
+        assert got["ekf"][str(n)] == {q: {f: list(v) for f, v in e.items()}
+                                      for q, e in want["ekf"][n].items()}
     assert sum(c.values()) == sum(len(r.verdicts) for r in full.values())
     lines = sensors_md.section(robot, full)
     assert f"Of the {c['kept'] + c['lost']} claims reproduced with the full state, " \
