@@ -94,3 +94,43 @@ def test_a_bad_mujoco_setting_is_one_line(tmp_path, capsys):
     assert main(["simulate", "--scenario", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "mujoco.cone" in err and "pyramidal, elliptic" in err
+
+
+class _Counted(Exception):
+    """Raised by the stand-in of _run_all once it has counted a part's runs."""
+
+
+@needs_mujoco
+def test_the_progress_total_is_every_run_of_parts_3_and_5(monkeypatch):
+    """n_runs, the total the progress bar counts to, is what the parts hand to the runner."""
+    from sbr_codegen.studies import crosscheck
+
+    made = []
+
+    def count(jobs, threads, progress):
+        made.append(len(jobs))
+        raise _Counted
+
+    monkeypatch.setattr(crosscheck, "_run_all", count)
+    cases_ = crosscheck.scenarios(1.0, (1, 5))
+    for part in (crosscheck.cases, crosscheck.differences):
+        with pytest.raises(_Counted):
+            part(cases_)
+    assert sum(made) == crosscheck.n_runs(cases_)
+
+
+def test_the_yaw_distrusting_switch_scales_only_the_yaw_variances_by_1e8():
+    """Its description's "1e8 times less" on R of delta and delta_dot, the rest as the
+    case's (1e-12: x * 1e8 / x rounds to 1e8 within an ulp or two)."""
+    import numpy as np
+
+    from sbr_codegen.runtime.scenario import load_case
+    from sbr_codegen.studies import crosscheck
+
+    sc = load_case(1)
+    switch = next(s for s in crosscheck.SWITCHES if s.name == "mujoco_ekf_distrusts_yaw")
+    R = crosscheck._changes(switch, sc)["R"]
+    base = sc.ekf.R
+    assert np.diag(R) / np.diag(base) == pytest.approx([1, 1, 1, 1, 1e8, 1e8], rel=1e-12)
+    off = ~np.eye(6, dtype=bool)
+    assert np.array_equal(R[off], base[off])
