@@ -102,21 +102,27 @@ class _Counted(Exception):
 
 @needs_mujoco
 def test_the_progress_total_is_every_run_of_parts_3_and_5(monkeypatch):
-    """n_runs, the total the progress bar counts to, is what the parts hand to the runner."""
+    """n_runs, the total the progress bar counts to, is what the parts hand to the runner,
+    each part handing it the progress it was given."""
     from sbr_codegen.studies import crosscheck
 
-    made = []
+    made, told = [], []
 
     def count(jobs, threads, progress):
         made.append(len(jobs))
+        told.append(progress)
         raise _Counted
+
+    def progress(n):  # the bar's own (never called: the stand-in runs nothing)
+        raise AssertionError(n)
 
     monkeypatch.setattr(crosscheck, "_run_all", count)
     cases_ = crosscheck.scenarios(1.0, (1, 5))
     for part in (crosscheck.cases, crosscheck.differences):
         with pytest.raises(_Counted):
-            part(cases_)
+            part(cases_, progress=progress)
     assert sum(made) == crosscheck.n_runs(cases_)
+    assert told == [progress, progress]
 
 
 def test_the_yaw_distrusting_switch_scales_only_the_yaw_variances_by_1e8():
