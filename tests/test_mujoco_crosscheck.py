@@ -140,3 +140,12 @@ def test_the_yaw_distrusting_switch_scales_only_the_yaw_variances_by_1e8():
     assert np.diag(R) / np.diag(base) == pytest.approx([1, 1, 1, 1, 1e8, 1e8], rel=1e-12)
     off = ~np.eye(6, dtype=bool)
     assert np.array_equal(R[off], base[off])
+
+
+def test_without_a_duration_each_case_keeps_its_own():
+    from sbr_codegen.runtime.scenario import load_case
+    from sbr_codegen.studies import crosscheck
+
+    for n, sc in crosscheck.scenarios(case_numbers=(1, 5)).items():
+        assert sc.simulation.duration == load_case(n).simulation.duration
+        assert tuple(sc.simulation.controllers) == crosscheck.EVERY
