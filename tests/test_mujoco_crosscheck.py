@@ -44,6 +44,10 @@ def test_crosscheck_writes_its_report_and_the_promised_json(tmp_path, capsys):
     claims = {c["claim"]: c for c in res["conclusions"]}
     first = next(c for k, c in claims.items() if k.startswith("Case 1"))
     assert first["on_paper_plant"] is True and first["on_mujoco"] is True
+    # the EKF's conclusions give each case's final estimate in the quantity's unit
+    for name, unit, other in (("M_R", "kg", "m"), ("L_r", "m", "kg")):
+        ekf = next(c for k, c in claims.items() if k.startswith(f"The EKF finds {name}"))
+        assert f" {unit} (true " in ekf["evidence"] and f" {other} (true " not in ekf["evidence"]
     md = (out / "crosscheck.md").read_text()
     for heading in ("Which of the paper's conclusions hold", "What differs", "1. Lin",
                     "2. Open", "3. The seven", "4. The exported", "5. Candidate"):
