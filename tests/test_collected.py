@@ -114,3 +114,18 @@ def test_a_law_that_is_no_polynomial_is_kept_as_given():
     """|theta_p| is no polynomial atom: such a law is translated as written."""
     v = sp.Abs(S.theta_p) * S.theta_p_dot
     assert collected_law((v, -v), (), rider_lumps(geometry())) == ([v, -v], {})
+
+
+@pytest.mark.parametrize("row", [
+    sp.cos(S.theta_p) ** 2 * sp.sin(S.theta_p) / (S.M_R + 1),  # sin in N only
+    sp.cos(S.theta_p) ** 2 / (2 + sp.sin(S.theta_p)),  # sin in D only
+], ids=["sin-in-numerator", "sin-in-denominator"])
+def test_a_sin_in_either_part_brings_cos_to_degree_one_in_both(row):
+    """sin^2 + cos^2 = 1 is applied to N and D together whenever either holds sin of the
+    state (the paper's rows have it in both; a made-up row here in one only), and the
+    collected row is still the row."""
+    (collected,), coefficients = collected_rows([row], S.STATE, {}, S.INPUT)
+    c = sp.Symbol("c")
+    for part in sp.fraction(collected):
+        assert sp.degree(sp.expand(part.subs(sp.cos(S.theta_p), c)), c) <= 1, part
+    assert sp.simplify(collected.subs(coefficients) - row) == 0

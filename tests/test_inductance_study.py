@@ -64,3 +64,22 @@ def test_bad_usage_is_one_line_and_exit_2(capsys, argv, words):
     assert main(["inductance", *argv]) == 2
     err = capsys.readouterr().err
     assert words in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_default_bracket_is_the_commands_one_percent():
+    """compute's own default width is the command's --rel-width default (1 %), and the
+    bracket it returns is that narrow."""
+    out = inductance.compute(SC.with_changes(duration=2.0), ("ESMC",), n_threads=1)
+    assert out["rel_width"] == 0.01
+    (t,) = out["thresholds"]
+    assert t["largest_holding"] < t["smallest_falling"] <= t["largest_holding"] * 1.01
+
+
+def test_runs_counts_every_closed_loop_run(monkeypatch):
+    """``runs``: the grid's runs and each bisection step's, as many as were made."""
+    made = []
+    real = inductance._fell_at
+    monkeypatch.setattr(inductance, "_fell_at", lambda *a: made.append(a) or real(*a))
+    t = inductance.threshold(SC.with_changes(duration=2.0), "ESMC", rel_width=0.05)
+    assert t.largest_holding is not None  # a bracket was bisected, not only the grid run
+    assert t.runs == len(made) > len(t.grid)

@@ -97,7 +97,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/audit.py": ("tests/test_audit.py",),
     "sbr_codegen/studies/identifiability.py": ("tests/test_identifiability.py",),
     "sbr_codegen/studies/inductance.py": ("tests/test_inductance_study.py",),
-    "derivation/variants.py": ("tests/test_audit.py",),
+    "derivation/variants.py": ("tests/test_audit.py", "tests/test_variants.py"),
     **{f"sbr_codegen/studies/calibration/{m}.py": ("tests/test_calibrate.py",
                                                     "tests/test_classify.py",
                                                     "tests/test_calibration_parts.py")
@@ -120,7 +120,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/replay.py": ("tests/test_replay.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
     "sbr_codegen/codegen/export_sensors.py": ("tests/test_export_sensors.py",),
-    "sbr_codegen/codegen/cprint.py": ("tests/test_export.py",),
+    "sbr_codegen/codegen/cprint.py": ("tests/test_export.py", "tests/test_cprint.py"),
 }
 
 #: Modules left out of the default run (each mutant reruns the whole audit, a short
