@@ -116,7 +116,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sbr_codegen/studies/crosscheck_firmware.py": ("tests/test_mujoco_crosscheck.py",),
     "sbr_codegen/runtime/logfile.py": ("tests/test_replay.py", "tests/test_logfile.py"),
     "sbr_codegen/runtime/replay.py": ("tests/test_replay.py",),
-    "sbr_codegen/studies/identify.py": ("tests/test_replay.py",),
+    "sbr_codegen/studies/identify.py": ("tests/test_replay.py", "tests/test_identify.py"),
     "sbr_codegen/studies/replay.py": ("tests/test_replay.py",),
     "sbr_codegen/codegen/export.py": ("tests/test_export.py",),
     "sbr_codegen/codegen/export_sensors.py": ("tests/test_export_sensors.py",),
