@@ -276,3 +276,21 @@ def test_with_estimates_replaces_exactly_the_rider():
     want = P_NOM.copy()
     want[[I_MR, I_LR]] = 7.0, 9.0
     np.testing.assert_array_equal(out, want)
+
+
+def test_quasi_static_has_its_signatures_names_and_shapes_and_its_values():
+    """quasi_static(x, u, p) -> x_qs (a variant's extra states, Eq 43's currents for
+    paper_inductance): the arguments named and shaped as its signature, the values the
+    expressions'."""
+    values = (S.v_theta / S.r - S.K_e * S.theta_p_dot, S.M_R * S.delta)
+    f = F.quasi_static_function("t", values)
+    (args, outs) = F.quasi_static_signature(len(values))
+    assert [(f.name_in(i), f.size1_in(i), f.size2_in(i)) for i in range(f.n_in())] == \
+        [tuple(a) for a in args]
+    assert [(f.name_out(i), f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())] == \
+        [tuple(o) for o in outs]
+    x, u = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]), np.array([2.0, -1.0])
+    p = np.array([c.nominal for c in S.TABLE])
+    P = dict(zip(S.names(S.PARAMS), p, strict=True))
+    want = [u[0] / P["r"] - P["K_e"] * x[1], P["M_R"] * x[4]]
+    np.testing.assert_allclose(np.array(f(x, u, p)).ravel(), want, rtol=1e-15)

@@ -153,3 +153,42 @@ def test_without_a_duration_each_case_keeps_its_own():
     for n, sc in crosscheck.scenarios(case_numbers=(1, 5)).items():
         assert sc.simulation.duration == load_case(n).simulation.duration
         assert tuple(sc.simulation.controllers) == crosscheck.EVERY
+
+
+def test_the_firmware_loop_falls_when_the_engine_reports_a_bad_step(monkeypatch):
+    """A MuJoCo step that reports its state bad ends the firmware's run at that period even
+    when the states it returns are finite and upright (stand-ins for the exported library
+    and the engine; the compiled run beside it is the real one)."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from sbr_codegen.runtime.scenario import load_case
+    from sbr_codegen.studies import crosscheck_firmware as cf
+
+    def esmc_step(state, y, ref, u):  # the exported step: writes its two voltages
+        u[0], u[1] = 1.0, 0.0
+        return 0
+
+    def estimate(state, est):
+        est[0], est[1] = 80.0, 1.8
+
+    lib = SimpleNamespace(sbr_esmc_state_size=lambda: 8, sbr_esmc_init_default=lambda s: None,
+                          sbr_esmc_step=esmc_step, sbr_esmc_estimate=estimate)
+    steps = iter(range(10**6))
+
+    class Engine:
+        def reset(self, x0):
+            return np.asarray(x0, float)
+
+        def step(self, u, d, Ts):
+            k = next(steps)
+            return np.full(6, 0.01), k == 3  # finite and upright; bad at the 4th period
+
+    monkeypatch.setattr(cf, "_library", lambda folder: lib)
+    monkeypatch.setattr(cf, "mj", SimpleNamespace(plant=lambda sc, p: Engine()))
+    sc = load_case(1).with_changes(None, duration=0.02)
+    out = cf.firmware(Path("unused"), sc)
+    assert out.fell_at == pytest.approx(4 * sc.simulation.Ts)
+    assert len(out.theta_p) == 4  # x0 and the three good periods
