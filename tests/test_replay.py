@@ -19,6 +19,7 @@ from sbr_codegen.runtime.manifest import PARAM_NAMES, STATE_NAMES
 from sbr_codegen.runtime.replay import ekf_pass
 from sbr_codegen.runtime.scenario import load_case
 from sbr_codegen.studies import identify
+from sbr_codegen.studies import replay as replay_study
 from sbr_codegen.studies.replay import replay
 
 
@@ -207,3 +208,39 @@ def test_log_out_refusals(tmp_path, capsys):
                  str(tmp_path / "o")]) == 2
     assert capsys.readouterr().err.count("\n") == 2
     assert sorted(tmp_path.iterdir()) == []
+
+
+def test_advice_names_each_manoeuvre_once_with_its_constants_in_agreement():
+    """One sentence per manoeuvre: a turn for M_R and K_m (the yaw row), a pitch manoeuvre
+    for L_r and J_v, the verb and pronoun agreeing with one constant or two."""
+    from types import SimpleNamespace
+
+    sc = load_case(1)
+    moving = {"theta_p_dot": 1.0}
+    info = SimpleNamespace(names=("M_R", "L_r", "K_m", "J_v"), identified=lambda n: False)
+    assert replay_study.advice(sc, info, moving) == (
+        "this log does not excite them: M_R and K_m are not identifiable; a turn (steps of "
+        "v_delta: left, then right) would make them so",
+        "this log does not excite them: L_r and J_v are not identifiable; a pitch manoeuvre "
+        "(steps of v_theta: forward, then back) would make them so")
+    one = SimpleNamespace(names=("M_R", "L_r"), identified=lambda n: n == "L_r")
+    assert replay_study.advice(sc, one, moving) == (
+        "this log does not excite them: M_R is not identifiable; a turn (steps of v_delta: "
+        "left, then right) would make it so",)
+
+
+def test_a_channel_with_too_few_readings_is_reported_without_a_test():
+    """A channel with LAGS + 1 readings or fewer: its mean square, Q = 0 and p = 1 (no
+    Ljung-Box test over so few); none at all: mean square 0."""
+    from sbr_codegen.studies.replay import LAGS, whiteness
+
+    e = np.zeros((LAGS + 5, 2))
+    e[:3, 0] = [1.0, -2.0, 3.0]
+    used = np.zeros_like(e, dtype=bool)
+    used[:3, 0] = True
+    few, none = whiteness(["a", "b"], e, used)
+    def fields(c):
+        return c.name, c.used, c.mean_square, c.ljung_box, c.p_value
+
+    assert fields(few) == ("a", 3, 14.0 / 3, 0.0, 1.0)
+    assert fields(none) == ("b", 0, 0.0, 0.0, 1.0)
