@@ -228,8 +228,8 @@ static void plant_reading(const sbr_cfg *c, int k, const double *x, sbr_loop *L,
  * validity; returns the number of channels it lacks. Not inlined (nor actuate): the paper's
  * full-state period then stays one compact block of code, which with the generated
  * kernels it calls is more than the 32 KiB instruction cache holds. */
-__attribute__((noinline)) static int sensed(const sbr_cfg *c, int k, const double *x, sbr_loop *L, double *z,
-                  double *valid) {
+__attribute__((noinline)) static int sensed(const sbr_cfg *c, int k, const double *x,
+                                            sbr_loop *L, double *z, double *valid) {
   const sbr_sensing *s = c->sensing;
   const int m = s->m, slots = s->delay + 1;
   double *now = s->ring + (size_t)(k % slots) * m;
@@ -254,7 +254,8 @@ __attribute__((noinline)) static int sensed(const sbr_cfg *c, int k, const doubl
 
 /* The voltages the plant receives for the commanded u (cfg->actuators; x the plant's state
  * at the period's start). */
-__attribute__((noinline)) static void actuate(const sbr_cfg *c, const double *x, const double *u, double *u_plant) {
+__attribute__((noinline)) static void actuate(const sbr_cfg *c, const double *x,
+                                              const double *u, double *u_plant) {
   const sbr_actuators *a = c->actuators;
   double w[2] = {0.0, 0.0}, v[2] = {0.5 * (u[0] + u[1]), 0.5 * (u[0] - u[1])}; /* Eqs 50-51 */
   if (a->friction_volts > 0.0) {
