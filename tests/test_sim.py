@@ -81,3 +81,34 @@ def test_reproduce_end_to_end_on_a_short_duration(tmp_path, update_goldens, caps
                 "fig28.png"):
         assert (out / png).stat().st_size > 10_000, png
     assert (out / "case1.gif").stat().st_size > 10_000
+
+
+def test_series_block_gives_separate_contiguous_arrays():
+    """One block, views that neither overlap nor alias: each is C-contiguous (the rollout
+    writes it row by row) and writing one leaves the others as they were."""
+    arrays = sim.series_block([(5, 6), (4, 2), (5, 2), (4, 2)])
+    assert [a.shape for a in arrays] == [(5, 6), (4, 2), (5, 2), (4, 2)]
+    for i, a in enumerate(arrays):
+        assert a.flags.c_contiguous and a.dtype == np.float64
+        a[...] = i
+    for i, a in enumerate(arrays):
+        assert (a == i).all()
+
+
+@pytest.mark.skipif(__import__("platform").libc_ver()[0] != "glibc", reason="glibc's allocator")
+def test_a_repeated_simulate_reuses_memory_instead_of_faulting_it_in():
+    """The series in one block (series_block): from the second run on, a run's memory is
+    the previous run's, not fresh pages (a page fault per 4 KiB). The bench's run, 20 s of
+    the full state: its series are 1.9 MB, 468 pages, which with one array per series
+    (below glibc's threshold to keep freed memory) faulted in anew at every run."""
+    import resource
+
+    sc = load_case(1).with_changes(duration=20.0)
+    faults = []
+    for _ in range(3):
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        run = sim.simulate(sc, "ESMC")
+        faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+        del run
+    series_pages = (sc.n_steps + 1) * (6 + 2 + 2 + 2) * 8 // 4096
+    assert faults[-1] < 0.05 * series_pages, faults

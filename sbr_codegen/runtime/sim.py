@@ -222,6 +222,32 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     return Prepared(cfg, arrays, plant, x0, xa0, np.asfortranarray(P0), sensed, motors)
 
 
+def series_block(shapes: list[tuple[int, int]]) -> list[np.ndarray]:
+    """C-contiguous arrays of the given shapes, views into one block of memory.
+
+    One allocation per run for all of its series instead of one per series: glibc raises
+    its threshold for fresh mappings to the largest block freed, so from the second run
+    on the block (and the run's reference, smaller) is served from memory freed by the
+    previous run instead of a new mapping whose pages fault in one by one (a 20 s run of
+    the full state: about 470 page faults before, none after; 2-3 µs each on this virtual
+    machine, about 0.1 µs per period).
+
+    Parameters
+    ----------
+    shapes : list of (int, int)
+        The (rows, columns) of each array.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Uninitialised float arrays, one per shape, in that order.
+    """
+    sizes = [rows * cols for rows, cols in shapes]
+    block = np.empty(sum(sizes))
+    starts = np.cumsum([0, *sizes[:-1]])
+    return [block[i:i + k].reshape(shape) for i, k, shape in zip(starts, sizes, shapes)]
+
+
 def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -> Run:
     """One closed-loop run in one compiled call.
 
@@ -242,11 +268,13 @@ def simulate(sc: Scenario, controller: str, p_plant: np.ndarray | None = None) -
     limits.check(limits.runs(sc, 1, kept=1), sc.limits, sc.source, HINT, "summarize()")
     pr = prepare(sc, controller, p_plant=p_plant)
     n = sc.n_steps
-    x, u = np.empty((n + 1, g.NX)), np.empty((n, g.NU))
-    est, S = np.empty((n + 1, len(g.ESTIMATED_INDEX))), np.empty((n, len(g.ESTIMATED_INDEX)))
     sensed = pr.sensing
-    xhat = None if sensed is None else np.empty((n, len(pr.xa0)))
-    z = None if sensed is None else np.empty((n, pr.sensing.c.m))
+    n_est = len(g.ESTIMATED_INDEX)
+    shapes = [(n + 1, g.NX), (n, g.NU), (n + 1, n_est), (n, n_est)]
+    if sensed is not None:
+        shapes += [(n, len(pr.xa0)), (n, sensed.c.m)]
+    x, u, est, S, *sensor_series = series_block(shapes)
+    xhat, z = sensor_series or (None, None)
     done = _lib().sbr_rollout(ctypes.byref(pr.cfg), _ptr(pr.x0), _ptr(pr.xa0), _ptr(pr.P0),
                               _ptr(x), _ptr(u), _ptr(est), _ptr(S), _ptr(xhat), _ptr(z), None)
     t = np.arange(done + 1) * sc.simulation.Ts
