@@ -39,6 +39,8 @@ extern "C" {
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -47,6 +49,7 @@ extern "C" {
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -83,6 +86,7 @@ static const casadi_int casadi_s4[3] = {8, 8, 1};
 static const casadi_int casadi_s5[3] = {8, 2, 1};
 static const casadi_int casadi_s6[3] = {1, 1, 1};
 static const casadi_int casadi_s7[3] = {6, 1, 1};
+static const casadi_int casadi_s8[3] = {35, 1, 1};
 
 /* sbr_paper_ind_dynamics:(x[8],u[2],p[18],d[3])->(x_dot[8]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2207,6 +2211,984 @@ CASADI_SYMBOL_EXPORT int sbr_paper_ind_quasi_static_work(casadi_int *sz_arg, cas
 
 CASADI_SYMBOL_EXPORT int sbr_paper_ind_quasi_static_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* sbr_paper_ind_rk4_step_constants:(p[18])->(c[35]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=3.;
+  a01=arg[0]? arg[0][4] : 0;
+  a00=(a00*a01);
+  a02=arg[0]? arg[0][2] : 0;
+  a03=(a00*a02);
+  if (res[0]!=0) res[0][0]=a03;
+  a03=arg[0]? arg[0][3] : 0;
+  a04=cos(a03);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=(a01*a02);
+  a03=sin(a03);
+  a04=(a04*a03);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[0]? arg[0][14] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a06=(a04+a05);
+  a07=(a02*a06);
+  if (res[0]!=0) res[0][3]=a07;
+  a07=5.0000000000000000e-01;
+  a08=(a07*a05);
+  a09=arg[0]? arg[0][6] : 0;
+  a08=(a08*a09);
+  a09=arg[0]? arg[0][15] : 0;
+  a10=(a09*a04);
+  a11=arg[0]? arg[0][13] : 0;
+  a10=(a10*a11);
+  a08=(a08+a10);
+  if (res[0]!=0) res[0][4]=a08;
+  a10=-5.0000000000000000e-01;
+  a11=arg[0]? arg[0][1] : 0;
+  a10=(a10*a11);
+  if (res[0]!=0) res[0][5]=a10;
+  a10=arg[0]? arg[0][10] : 0;
+  a12=arg[0]? arg[0][0] : 0;
+  a13=(a10/a12);
+  if (res[0]!=0) res[0][6]=a13;
+  a07=(a07*a11);
+  if (res[0]!=0) res[0][7]=a07;
+  if (res[0]!=0) res[0][8]=a00;
+  a07=(a06+a00);
+  if (res[0]!=0) res[0][9]=a07;
+  if (res[0]!=0) res[0][10]=a06;
+  a07=(a08/a12);
+  if (res[0]!=0) res[0][11]=a07;
+  a07=-3.;
+  a07=(a07*a01);
+  if (res[0]!=0) res[0][12]=a07;
+  a07=(a08/a06);
+  if (res[0]!=0) res[0][13]=a07;
+  a07=casadi_sq(a08);
+  if (res[0]!=0) res[0][14]=a07;
+  a13=arg[0]? arg[0][7] : 0;
+  a14=3.3333333333333331e-01;
+  a09=casadi_sq(a09);
+  a14=(a14*a09);
+  a14=(a14*a04);
+  a13=(a13+a14);
+  a14=(a00*a13);
+  a09=(a13*a06);
+  a14=(a14+a09);
+  if (res[0]!=0) res[0][15]=a14;
+  a00=(a00/a06);
+  a00=(a00*a07);
+  if (res[0]!=0) res[0][16]=a00;
+  a00=arg[0]? arg[0][8] : 0;
+  a00=(a00/a12);
+  if (res[0]!=0) res[0][17]=a00;
+  if (res[0]!=0) res[0][18]=a13;
+  a00=(a13/a12);
+  if (res[0]!=0) res[0][19]=a00;
+  a00=(1./a12);
+  a00=(a00/a06);
+  a00=(a00*a07);
+  if (res[0]!=0) res[0][20]=a00;
+  a00=-2.;
+  a00=(a00*a01);
+  a00=(a00*a02);
+  a14=(a00*a13);
+  a14=(a14*a03);
+  if (res[0]!=0) res[0][21]=a14;
+  a13=(a02*a13);
+  a13=(a13*a06);
+  a13=(a13*a03);
+  if (res[0]!=0) res[0][22]=a13;
+  a02=(a02*a07);
+  a13=(a02*a03);
+  if (res[0]!=0) res[0][23]=a13;
+  a08=(a08*a07);
+  if (res[0]!=0) res[0][24]=a08;
+  if (res[0]!=0) res[0][25]=a02;
+  a00=(a00/a06);
+  a00=(a00*a07);
+  a00=(a00*a03);
+  if (res[0]!=0) res[0][26]=a00;
+  a00=6.;
+  a03=casadi_sq(a12);
+  a07=(a00*a03);
+  if (res[0]!=0) res[0][27]=a07;
+  a07=-6.;
+  a06=(a07*a03);
+  if (res[0]!=0) res[0][28]=a06;
+  a06=(a07*a11);
+  a06=(a06*a10);
+  if (res[0]!=0) res[0][29]=a06;
+  a06=arg[0]? arg[0][9] : 0;
+  a00=(a00*a06);
+  a00=(a00*a12);
+  if (res[0]!=0) res[0][30]=a00;
+  a07=(a07*a06);
+  a07=(a07*a12);
+  if (res[0]!=0) res[0][31]=a07;
+  a07=-18.;
+  a07=(a07*a11);
+  a07=(a07*a01);
+  a07=(a07*a03);
+  if (res[0]!=0) res[0][32]=a07;
+  a07=9.;
+  a07=(a07*a11);
+  a07=(a07*a01);
+  a07=(a07*a03);
+  if (res[0]!=0) res[0][33]=a07;
+  a04=(a11*a04);
+  a04=(a04*a03);
+  a11=(a11*a05);
+  a11=(a11*a03);
+  a04=(a04+a11);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][34]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_constants(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_constants_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void sbr_paper_ind_rk4_step_constants_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void sbr_paper_ind_rk4_step_constants_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void sbr_paper_ind_rk4_step_constants_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int sbr_paper_ind_rk4_step_constants_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int sbr_paper_ind_rk4_step_constants_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real sbr_paper_ind_rk4_step_constants_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* sbr_paper_ind_rk4_step_constants_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* sbr_paper_ind_rk4_step_constants_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* sbr_paper_ind_rk4_step_constants_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* sbr_paper_ind_rk4_step_constants_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_constants_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_constants_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* sbr_paper_ind_rk4_step_hoisted:(x[8],u[2],p[18],d[3],dt,c[35])->(x_next[8]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[4]? arg[4][0] : 0;
+  a02=6.;
+  a02=(a01/a02);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=2.;
+  a04=(a01/a04);
+  a05=arg[5]? arg[5][4] : 0;
+  a06=arg[5]? arg[5][0] : 0;
+  a07=sin(a00);
+  a08=(a06*a07);
+  a09=arg[5]? arg[5][1] : 0;
+  a08=(a08*a09);
+  a10=arg[5]? arg[5][2] : 0;
+  a11=cos(a00);
+  a12=(a10*a11);
+  a08=(a08-a12);
+  a12=arg[5]? arg[5][3] : 0;
+  a13=(a12*a07);
+  a13=(a13*a09);
+  a08=(a08+a13);
+  a13=casadi_sq(a03);
+  a14=(a13*a05);
+  a14=(a14*a07);
+  a14=(a14*a11);
+  a08=(a08-a14);
+  a08=(a05*a08);
+  a14=arg[2]? arg[2][9] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=(a14*a15);
+  a17=arg[0]? arg[0][7] : 0;
+  a18=(a14*a17);
+  a16=(a16+a18);
+  a18=arg[5]? arg[5][6] : 0;
+  a19=arg[0]? arg[0][3] : 0;
+  a20=arg[5]? arg[5][5] : 0;
+  a21=arg[0]? arg[0][5] : 0;
+  a22=(a20*a21);
+  a23=1.;
+  a24=arg[0]? arg[0][4] : 0;
+  a25=tan(a24);
+  a26=casadi_sq(a25);
+  a27=(a23+a26);
+  a22=(a22*a27);
+  a22=(a19+a22);
+  a28=(a18*a22);
+  a16=(a16-a28);
+  a28=arg[5]? arg[5][7] : 0;
+  a29=(a28*a21);
+  a29=(a29*a27);
+  a29=(a19+a29);
+  a27=(a18*a29);
+  a16=(a16-a27);
+  a27=arg[5]? arg[5][9] : 0;
+  a30=arg[5]? arg[5][8] : 0;
+  a31=casadi_sq(a07);
+  a32=(a30*a31);
+  a32=(a27+a32);
+  a33=arg[5]? arg[5][10] : 0;
+  a34=(a33*a31);
+  a32=(a32+a34);
+  a34=arg[5]? arg[5][11] : 0;
+  a35=(a34*a11);
+  a32=(a32+a35);
+  a32=(a16*a32);
+  a08=(a08-a32);
+  a32=arg[5]? arg[5][13] : 0;
+  a35=arg[5]? arg[5][12] : 0;
+  a36=arg[3]? arg[3][0] : 0;
+  a35=(a35*a36);
+  a37=arg[3]? arg[3][1] : 0;
+  a38=(a37*a33);
+  a35=(a35+a38);
+  a38=arg[3]? arg[3][2] : 0;
+  a39=(a38*a33);
+  a35=(a35+a39);
+  a32=(a32*a35);
+  a35=(a32*a11);
+  a08=(a08-a35);
+  a35=arg[5]? arg[5][15] : 0;
+  a39=arg[5]? arg[5][14] : 0;
+  a40=(a39*a31);
+  a40=(a35+a40);
+  a41=arg[5]? arg[5][16] : 0;
+  a40=(a40+a41);
+  a08=(a08/a40);
+  a42=(a04*a08);
+  a42=(a03+a42);
+  a43=(2.*a42);
+  a43=(a03+a43);
+  a44=(a04*a03);
+  a44=(a00+a44);
+  a45=sin(a44);
+  a46=(a06*a45);
+  a46=(a46*a09);
+  a44=cos(a44);
+  a47=(a10*a44);
+  a46=(a46-a47);
+  a47=(a12*a45);
+  a47=(a47*a09);
+  a46=(a46+a47);
+  a47=casadi_sq(a42);
+  a48=(a47*a05);
+  a48=(a48*a45);
+  a48=(a48*a44);
+  a46=(a46-a48);
+  a46=(a05*a46);
+  a48=-5.0000000000000000e-01;
+  a49=arg[1]? arg[1][1] : 0;
+  a50=(a48*a49);
+  a51=arg[1]? arg[1][0] : 0;
+  a48=(a48*a51);
+  a50=(a50+a48);
+  a51=arg[2]? arg[2][11] : 0;
+  a52=(a15*a51);
+  a52=(a50+a52);
+  a53=arg[5]? arg[5][17] : 0;
+  a29=(a53*a29);
+  a52=(a52+a29);
+  a29=arg[2]? arg[2][12] : 0;
+  a52=(a52/a29);
+  a54=(a04*a52);
+  a54=(a15-a54);
+  a55=(a14*a54);
+  a56=5.0000000000000000e-01;
+  a56=(a56*a49);
+  a56=(a56+a48);
+  a48=(a17*a51);
+  a48=(a56+a48);
+  a22=(a53*a22);
+  a48=(a48+a22);
+  a48=(a48/a29);
+  a22=(a04*a48);
+  a22=(a17-a22);
+  a49=(a14*a22);
+  a55=(a55+a49);
+  a49=arg[5]? arg[5][18] : 0;
+  a57=(a37*a49);
+  a58=(a36*a49);
+  a57=(a57+a58);
+  a58=(a38*a49);
+  a57=(a57+a58);
+  a58=arg[5]? arg[5][19] : 0;
+  a59=(a05*a11);
+  a59=(a58+a59);
+  a60=(a05*a31);
+  a60=(a60*a11);
+  a59=(a59+a60);
+  a60=arg[5]? arg[5][20] : 0;
+  a61=(a60*a31);
+  a59=(a59+a61);
+  a61=casadi_sq(a11);
+  a62=(a60*a61);
+  a59=(a59+a62);
+  a16=(a16*a59);
+  a16=(a57+a16);
+  a59=arg[5]? arg[5][21] : 0;
+  a16=(a16+a59);
+  a62=(a37/a33);
+  a62=(a62*a39);
+  a63=(a62*a31);
+  a16=(a16+a63);
+  a63=(a62*a61);
+  a16=(a16+a63);
+  a36=(a36/a33);
+  a36=(a36*a39);
+  a63=(a36*a31);
+  a16=(a16+a63);
+  a63=(a38/a33);
+  a63=(a63*a39);
+  a64=(a63*a31);
+  a16=(a16+a64);
+  a64=(a63*a61);
+  a16=(a16+a64);
+  a64=arg[5]? arg[5][22] : 0;
+  a16=(a16-a64);
+  a65=arg[5]? arg[5][23] : 0;
+  a66=(a65*a31);
+  a16=(a16-a66);
+  a66=(a13*a49);
+  a66=(a66*a05);
+  a66=(a66*a07);
+  a16=(a16+a66);
+  a13=(a13/a33);
+  a66=arg[5]? arg[5][24] : 0;
+  a13=(a13*a66);
+  a67=(a07*a31);
+  a67=(a13*a67);
+  a16=(a16+a67);
+  a67=arg[5]? arg[5][25] : 0;
+  a68=(a67*a07);
+  a68=(a68*a09);
+  a68=(a68*a11);
+  a16=(a16-a68);
+  a13=(a13*a07);
+  a13=(a13*a61);
+  a16=(a16+a13);
+  a13=arg[5]? arg[5][26] : 0;
+  a31=(a13*a31);
+  a16=(a16+a31);
+  a61=(a13*a61);
+  a16=(a16+a61);
+  a16=(a16/a40);
+  a40=(a04*a16);
+  a40=(a19+a40);
+  a61=arg[5]? arg[5][27] : 0;
+  a61=(a61*a37);
+  a37=arg[5]? arg[5][28] : 0;
+  a37=(a37*a38);
+  a61=(a61+a37);
+  a37=arg[5]? arg[5][29] : 0;
+  a38=(a37*a21);
+  a31=(a61+a38);
+  a07=arg[5]? arg[5][30] : 0;
+  a68=(a07*a15);
+  a31=(a31+a68);
+  a68=arg[5]? arg[5][31] : 0;
+  a11=(a68*a17);
+  a31=(a31+a11);
+  a38=(a38*a26);
+  a31=(a31+a38);
+  a38=arg[5]? arg[5][32] : 0;
+  a11=casadi_sq(a21);
+  a11=(a38*a11);
+  a69=(a11*a25);
+  a31=(a31+a69);
+  a25=(a25*a26);
+  a11=(a11*a25);
+  a31=(a31+a11);
+  a11=arg[5]? arg[5][34] : 0;
+  a25=arg[5]? arg[5][33] : 0;
+  a26=(a25*a26);
+  a26=(a11+a26);
+  a31=(a31/a26);
+  a26=(a04*a31);
+  a26=(a21+a26);
+  a69=(a20*a26);
+  a70=(a04*a21);
+  a70=(a24+a70);
+  a70=tan(a70);
+  a71=casadi_sq(a70);
+  a72=(a23+a71);
+  a69=(a69*a72);
+  a69=(a40+a69);
+  a73=(a18*a69);
+  a55=(a55-a73);
+  a73=(a28*a26);
+  a73=(a73*a72);
+  a73=(a40+a73);
+  a72=(a18*a73);
+  a55=(a55-a72);
+  a72=casadi_sq(a45);
+  a74=(a30*a72);
+  a74=(a27+a74);
+  a75=(a33*a72);
+  a74=(a74+a75);
+  a75=(a34*a44);
+  a74=(a74+a75);
+  a74=(a55*a74);
+  a46=(a46-a74);
+  a74=(a32*a44);
+  a46=(a46-a74);
+  a74=(a39*a72);
+  a74=(a35+a74);
+  a74=(a74+a41);
+  a46=(a46/a74);
+  a75=(a04*a46);
+  a75=(a03+a75);
+  a76=(2.*a75);
+  a43=(a43+a76);
+  a42=(a04*a42);
+  a42=(a00+a42);
+  a76=sin(a42);
+  a77=(a06*a76);
+  a77=(a77*a09);
+  a42=cos(a42);
+  a78=(a10*a42);
+  a77=(a77-a78);
+  a78=(a12*a76);
+  a78=(a78*a09);
+  a77=(a77+a78);
+  a78=casadi_sq(a75);
+  a79=(a78*a05);
+  a79=(a79*a76);
+  a79=(a79*a42);
+  a77=(a77-a79);
+  a77=(a05*a77);
+  a79=(a54*a51);
+  a79=(a50+a79);
+  a73=(a53*a73);
+  a79=(a79+a73);
+  a79=(a79/a29);
+  a73=(a04*a79);
+  a73=(a15-a73);
+  a80=(a14*a73);
+  a81=(a22*a51);
+  a81=(a56+a81);
+  a69=(a53*a69);
+  a81=(a81+a69);
+  a81=(a81/a29);
+  a69=(a04*a81);
+  a69=(a17-a69);
+  a82=(a14*a69);
+  a80=(a80+a82);
+  a82=(a05*a44);
+  a82=(a58+a82);
+  a83=(a05*a72);
+  a83=(a83*a44);
+  a82=(a82+a83);
+  a83=(a60*a72);
+  a82=(a82+a83);
+  a83=casadi_sq(a44);
+  a84=(a60*a83);
+  a82=(a82+a84);
+  a55=(a55*a82);
+  a55=(a57+a55);
+  a55=(a55+a59);
+  a82=(a62*a72);
+  a55=(a55+a82);
+  a82=(a62*a83);
+  a55=(a55+a82);
+  a82=(a36*a72);
+  a55=(a55+a82);
+  a82=(a63*a72);
+  a55=(a55+a82);
+  a82=(a63*a83);
+  a55=(a55+a82);
+  a55=(a55-a64);
+  a82=(a65*a72);
+  a55=(a55-a82);
+  a82=(a47*a49);
+  a82=(a82*a05);
+  a82=(a82*a45);
+  a55=(a55+a82);
+  a47=(a47/a33);
+  a47=(a47*a66);
+  a82=(a45*a72);
+  a82=(a47*a82);
+  a55=(a55+a82);
+  a82=(a67*a45);
+  a82=(a82*a09);
+  a82=(a82*a44);
+  a55=(a55-a82);
+  a47=(a47*a45);
+  a47=(a47*a83);
+  a55=(a55+a47);
+  a72=(a13*a72);
+  a55=(a55+a72);
+  a83=(a13*a83);
+  a55=(a55+a83);
+  a55=(a55/a74);
+  a74=(a04*a55);
+  a74=(a19+a74);
+  a83=(a37*a26);
+  a72=(a61+a83);
+  a54=(a07*a54);
+  a72=(a72+a54);
+  a22=(a68*a22);
+  a72=(a72+a22);
+  a83=(a83*a71);
+  a72=(a72+a83);
+  a83=casadi_sq(a26);
+  a83=(a38*a83);
+  a22=(a83*a70);
+  a72=(a72+a22);
+  a70=(a70*a71);
+  a83=(a83*a70);
+  a72=(a72+a83);
+  a71=(a25*a71);
+  a71=(a11+a71);
+  a72=(a72/a71);
+  a71=(a04*a72);
+  a71=(a21+a71);
+  a83=(a20*a71);
+  a04=(a04*a26);
+  a04=(a24+a04);
+  a04=tan(a04);
+  a70=casadi_sq(a04);
+  a22=(a23+a70);
+  a83=(a83*a22);
+  a83=(a74+a83);
+  a54=(a18*a83);
+  a80=(a80-a54);
+  a54=(a28*a71);
+  a54=(a54*a22);
+  a54=(a74+a54);
+  a22=(a18*a54);
+  a80=(a80-a22);
+  a22=casadi_sq(a76);
+  a47=(a30*a22);
+  a47=(a27+a47);
+  a45=(a33*a22);
+  a47=(a47+a45);
+  a45=(a34*a42);
+  a47=(a47+a45);
+  a47=(a80*a47);
+  a77=(a77-a47);
+  a47=(a32*a42);
+  a77=(a77-a47);
+  a47=(a39*a22);
+  a47=(a35+a47);
+  a47=(a47+a41);
+  a77=(a77/a47);
+  a45=(a01*a77);
+  a45=(a03+a45);
+  a43=(a43+a45);
+  a43=(a02*a43);
+  a43=(a00+a43);
+  if (res[0]!=0) res[0][0]=a43;
+  a46=(2.*a46);
+  a08=(a08+a46);
+  a77=(2.*a77);
+  a08=(a08+a77);
+  a75=(a01*a75);
+  a00=(a00+a75);
+  a75=sin(a00);
+  a06=(a06*a75);
+  a06=(a06*a09);
+  a00=cos(a00);
+  a10=(a10*a00);
+  a06=(a06-a10);
+  a12=(a12*a75);
+  a12=(a12*a09);
+  a06=(a06+a12);
+  a45=casadi_sq(a45);
+  a12=(a45*a05);
+  a12=(a12*a75);
+  a12=(a12*a00);
+  a06=(a06-a12);
+  a06=(a05*a06);
+  a12=(a73*a51);
+  a12=(a50+a12);
+  a54=(a53*a54);
+  a12=(a12+a54);
+  a12=(a12/a29);
+  a54=(a01*a12);
+  a54=(a15-a54);
+  a10=(a14*a54);
+  a77=(a69*a51);
+  a77=(a56+a77);
+  a83=(a53*a83);
+  a77=(a77+a83);
+  a77=(a77/a29);
+  a83=(a01*a77);
+  a83=(a17-a83);
+  a14=(a14*a83);
+  a10=(a10+a14);
+  a14=(a05*a42);
+  a14=(a58+a14);
+  a46=(a05*a22);
+  a46=(a46*a42);
+  a14=(a14+a46);
+  a46=(a60*a22);
+  a14=(a14+a46);
+  a46=casadi_sq(a42);
+  a43=(a60*a46);
+  a14=(a14+a43);
+  a80=(a80*a14);
+  a80=(a57+a80);
+  a80=(a80+a59);
+  a14=(a62*a22);
+  a80=(a80+a14);
+  a14=(a62*a46);
+  a80=(a80+a14);
+  a14=(a36*a22);
+  a80=(a80+a14);
+  a14=(a63*a22);
+  a80=(a80+a14);
+  a14=(a63*a46);
+  a80=(a80+a14);
+  a80=(a80-a64);
+  a14=(a65*a22);
+  a80=(a80-a14);
+  a14=(a78*a49);
+  a14=(a14*a05);
+  a14=(a14*a76);
+  a80=(a80+a14);
+  a78=(a78/a33);
+  a78=(a78*a66);
+  a14=(a76*a22);
+  a14=(a78*a14);
+  a80=(a80+a14);
+  a14=(a67*a76);
+  a14=(a14*a09);
+  a14=(a14*a42);
+  a80=(a80-a14);
+  a78=(a78*a76);
+  a78=(a78*a46);
+  a80=(a80+a78);
+  a22=(a13*a22);
+  a80=(a80+a22);
+  a46=(a13*a46);
+  a80=(a80+a46);
+  a80=(a80/a47);
+  a47=(a01*a80);
+  a47=(a19+a47);
+  a46=(a37*a71);
+  a22=(a61+a46);
+  a73=(a07*a73);
+  a22=(a22+a73);
+  a69=(a68*a69);
+  a22=(a22+a69);
+  a46=(a46*a70);
+  a22=(a22+a46);
+  a46=casadi_sq(a71);
+  a46=(a38*a46);
+  a69=(a46*a04);
+  a22=(a22+a69);
+  a04=(a04*a70);
+  a46=(a46*a04);
+  a22=(a22+a46);
+  a70=(a25*a70);
+  a70=(a11+a70);
+  a22=(a22/a70);
+  a70=(a01*a22);
+  a70=(a21+a70);
+  a20=(a20*a70);
+  a01=(a01*a71);
+  a01=(a24+a01);
+  a01=tan(a01);
+  a46=casadi_sq(a01);
+  a23=(a23+a46);
+  a20=(a20*a23);
+  a20=(a47+a20);
+  a04=(a18*a20);
+  a10=(a10-a04);
+  a28=(a28*a70);
+  a28=(a28*a23);
+  a28=(a47+a28);
+  a18=(a18*a28);
+  a10=(a10-a18);
+  a18=casadi_sq(a75);
+  a30=(a30*a18);
+  a27=(a27+a30);
+  a30=(a33*a18);
+  a27=(a27+a30);
+  a34=(a34*a00);
+  a27=(a27+a34);
+  a27=(a10*a27);
+  a06=(a06-a27);
+  a32=(a32*a00);
+  a06=(a06-a32);
+  a39=(a39*a18);
+  a35=(a35+a39);
+  a35=(a35+a41);
+  a06=(a06/a35);
+  a08=(a08+a06);
+  a08=(a02*a08);
+  a03=(a03+a08);
+  if (res[0]!=0) res[0][1]=a03;
+  a03=arg[0]? arg[0][2] : 0;
+  a40=(2.*a40);
+  a40=(a19+a40);
+  a74=(2.*a74);
+  a40=(a40+a74);
+  a40=(a40+a47);
+  a40=(a02*a40);
+  a03=(a03+a40);
+  if (res[0]!=0) res[0][2]=a03;
+  a55=(2.*a55);
+  a16=(a16+a55);
+  a80=(2.*a80);
+  a16=(a16+a80);
+  a80=(a05*a00);
+  a58=(a58+a80);
+  a80=(a05*a18);
+  a80=(a80*a00);
+  a58=(a58+a80);
+  a80=(a60*a18);
+  a58=(a58+a80);
+  a80=casadi_sq(a00);
+  a60=(a60*a80);
+  a58=(a58+a60);
+  a10=(a10*a58);
+  a57=(a57+a10);
+  a57=(a57+a59);
+  a59=(a62*a18);
+  a57=(a57+a59);
+  a62=(a62*a80);
+  a57=(a57+a62);
+  a36=(a36*a18);
+  a57=(a57+a36);
+  a36=(a63*a18);
+  a57=(a57+a36);
+  a63=(a63*a80);
+  a57=(a57+a63);
+  a57=(a57-a64);
+  a65=(a65*a18);
+  a57=(a57-a65);
+  a49=(a45*a49);
+  a49=(a49*a05);
+  a49=(a49*a75);
+  a57=(a57+a49);
+  a45=(a45/a33);
+  a45=(a45*a66);
+  a66=(a75*a18);
+  a66=(a45*a66);
+  a57=(a57+a66);
+  a67=(a67*a75);
+  a67=(a67*a09);
+  a67=(a67*a00);
+  a57=(a57-a67);
+  a45=(a45*a75);
+  a45=(a45*a80);
+  a57=(a57+a45);
+  a18=(a13*a18);
+  a57=(a57+a18);
+  a13=(a13*a80);
+  a57=(a57+a13);
+  a57=(a57/a35);
+  a16=(a16+a57);
+  a16=(a02*a16);
+  a19=(a19+a16);
+  if (res[0]!=0) res[0][3]=a19;
+  a26=(2.*a26);
+  a26=(a21+a26);
+  a71=(2.*a71);
+  a26=(a26+a71);
+  a26=(a26+a70);
+  a26=(a02*a26);
+  a24=(a24+a26);
+  if (res[0]!=0) res[0][4]=a24;
+  a72=(2.*a72);
+  a31=(a31+a72);
+  a22=(2.*a22);
+  a31=(a31+a22);
+  a37=(a37*a70);
+  a61=(a61+a37);
+  a07=(a07*a54);
+  a61=(a61+a07);
+  a68=(a68*a83);
+  a61=(a61+a68);
+  a37=(a37*a46);
+  a61=(a61+a37);
+  a70=casadi_sq(a70);
+  a38=(a38*a70);
+  a70=(a38*a01);
+  a61=(a61+a70);
+  a01=(a01*a46);
+  a38=(a38*a01);
+  a61=(a61+a38);
+  a25=(a25*a46);
+  a11=(a11+a25);
+  a61=(a61/a11);
+  a31=(a31+a61);
+  a31=(a02*a31);
+  a21=(a21+a31);
+  if (res[0]!=0) res[0][5]=a21;
+  a79=(-a79);
+  a79=(2.*a79);
+  a79=(a79-a52);
+  a12=(-a12);
+  a12=(2.*a12);
+  a79=(a79+a12);
+  a54=(a54*a51);
+  a50=(a50+a54);
+  a28=(a53*a28);
+  a50=(a50+a28);
+  a50=(a50/a29);
+  a79=(a79-a50);
+  a79=(a02*a79);
+  a15=(a15+a79);
+  if (res[0]!=0) res[0][6]=a15;
+  a81=(-a81);
+  a81=(2.*a81);
+  a81=(a81-a48);
+  a77=(-a77);
+  a77=(2.*a77);
+  a81=(a81+a77);
+  a83=(a83*a51);
+  a56=(a56+a83);
+  a53=(a53*a20);
+  a56=(a56+a53);
+  a56=(a56/a29);
+  a81=(a81-a56);
+  a02=(a02*a81);
+  a17=(a17+a02);
+  if (res[0]!=0) res[0][7]=a17;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_hoisted(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_hoisted_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void sbr_paper_ind_rk4_step_hoisted_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void sbr_paper_ind_rk4_step_hoisted_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void sbr_paper_ind_rk4_step_hoisted_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int sbr_paper_ind_rk4_step_hoisted_n_in(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_int sbr_paper_ind_rk4_step_hoisted_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real sbr_paper_ind_rk4_step_hoisted_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* sbr_paper_ind_rk4_step_hoisted_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "u";
+    case 2: return "p";
+    case 3: return "d";
+    case 4: return "dt";
+    case 5: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* sbr_paper_ind_rk4_step_hoisted_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* sbr_paper_ind_rk4_step_hoisted_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s3;
+    case 4: return casadi_s6;
+    case 5: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* sbr_paper_ind_rk4_step_hoisted_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_hoisted_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int sbr_paper_ind_rk4_step_hoisted_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -27,10 +27,13 @@ def test_bench_json_has_the_promised_keys(capsys):
     for key in ("us_per_step_by_controller", "sweep_runs_per_second_by_controller"):
         assert list(res[key])[:4] == ["ESMC", "SMC", "LQR", "ELQR"]
     assert set(res["c_ns_per_call"]) == {"dynamics", "dynamics_jacobians", "rk4_step", "smc",
-                                         "ekf_predict", "ekf_update", "ekf_update_diagonal"}
+                                         "ekf_predict", "ekf_update", "ekf_update_diagonal",
+                                         "rk4_step_hoisted", "smc_hoisted",
+                                         "ekf_predict_hoisted"}
     kernels = res["rollout_kernels_ns_per_call"]
     assert list(res)[list(res).index("us_per_step") + 1] == "rollout_kernels_ns_per_call"
-    assert set(kernels) == {"ekf_update_diagonal", "ekf_predict", "rk4_step", "smc", "sum"}
+    assert set(kernels) == {"ekf_update_diagonal", "ekf_predict_hoisted", "rk4_step_hoisted",
+                            "smc_hoisted", "sum"}
     assert kernels["sum"] == sum(v for k, v in kernels.items() if k != "sum")  # 1 substep
     assert set(res["ratio_to_target"]) == set(bench.TARGETS)
     for key in ("speedup_vs_baseline", "reproduce_seconds", "peak_memory_mb",

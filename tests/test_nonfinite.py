@@ -2,7 +2,7 @@
 outputs up to it are the unbroken run's, and nothing non-finite reaches them.
 
 The rollout steps the generated plant through its RK4 function pointer (``rk4`` of the
-context in ``runtime/plants/generated.py``); here it is the generated ``rk4_step`` behind a
+context in ``runtime/plants/generated.py``: ``rk4_step_hoisted``); here it is that step behind a
 ctypes callback that starts returning NaN at a chosen call, so the fall detection of
 ``rollout.c`` is exercised by a real run of :func:`sim.simulate`, not by a copy of its
 logic.
@@ -29,8 +29,9 @@ def _scenario():
 
 
 def _breaking_plant(first_bad_call: int):
-    """The generated rk4_step, with x_wm_dot = NaN from call number ``first_bad_call`` on."""
-    real, calls = g.rk4_step._fn, [0]
+    """The plant's generated step (rk4_step_hoisted), with x_wm_dot = NaN from call number
+    ``first_bad_call`` on."""
+    real, calls = g.model("paper").hoisted("rk4_step")[1]._fn, [0]
 
     def step(arg, res, iw, w, mem):
         rc = real(arg, res, iw, w, mem)

@@ -79,12 +79,13 @@ def run_bench(quick: bool = False, reproduce_wall: CommandTimer | None = None) -
     res["us_per_step"] = {"baseline": t_base * 1e6, "per_step_calls": t_step * 1e6,
                           "rollout": t_roll * 1e6, "summary_only": t_summary * 1e6}
     # Beside the rollout's period, the C cost of each generated call it makes per period
-    # and their sum over the period: a slower machine shows in both.
+    # (the law, the plant's step and the prediction in their hoisted forms,
+    # codegen/hoisting.py) and their sum over the period: a slower machine shows in both.
     ns = call_costs.c_ns_per_call()
     R = sc.ekf.R
     update = "ekf_update_diagonal" if np.array_equal(R, np.diag(np.diag(R))) else "ekf_update"
-    calls = {update: 1, "smc": 1, "rk4_step": sc.simulation.substeps,
-             "ekf_predict": sc.simulation.ekf_substeps}
+    calls = {update: 1, "smc_hoisted": 1, "rk4_step_hoisted": sc.simulation.substeps,
+             "ekf_predict_hoisted": sc.simulation.ekf_substeps}
     res["rollout_kernels_ns_per_call"] = {**{k: ns[k] for k in calls},
                                           "sum": sum(n * ns[k] for k, n in calls.items())}
     res["substeps"] = {k: getattr(sc.simulation, k) for k in ("substeps", "ekf_substeps")}

@@ -25,6 +25,7 @@ import sympy as sp
 
 from sbr_codegen import atomic
 from sbr_codegen.codegen import functions as F
+from sbr_codegen.codegen import hoisting as H
 from sbr_codegen.codegen import replay_functions as RF
 from sbr_codegen.codegen import sensor_functions as SF
 from sbr_codegen.codegen.collected import (
@@ -107,13 +108,35 @@ def build_functions(model: ModelSource) -> list[ca.Function]:
                                      sensors.sets())
     if model.quasi_static is not None:
         funcs.append(F.quasi_static_function(model.prefix, model.quasi_static()))
+    plan = hoisting_plan(model)
+    for f in list(funcs):
+        short = f.name().removeprefix(model.prefix + "_")
+        pair = H.hoist(f, *plan[short]) if short in plan else None
+        if pair is not None:
+            funcs.extend(pair)
     return funcs
 
 
-def model_signatures(model: ModelSource) -> dict[str, F.Signature]:
-    """The signatures of one model's functions, by short name: the plant functions at its
-    state's size, the control laws and the EKF (the controller model), quasi_static (a
-    variant with more states)."""
+def hoisting_plan(model: ModelSource) -> dict[str, tuple[str, tuple[int, ...]]]:
+    """The kernels of the closed loop's period that get run constants
+    (codegen/hoisting.py), by short name: the argument fixed over a run and the entries of
+    it that vary. The plant's RK4 step (its true p), the EKF's predictions (p, whose rider
+    they take from xa) and every control law (p_hat, whose rider the EKF sets); a kernel
+    with nothing to hoist (LQR) gets no pair."""
+    plan = {"rk4_step": ("p", ())}
+    if model.controller:
+        plan["ekf_predict"] = ("p", ())
+        plan.update({f"ekf_predict_{name}_bias": ("p", ())
+                     for name, sset in sensors.sets().items() if sset.biases})
+        plan.update({name: ("p_hat", F.EST_INDEX) for name in controllers.laws()})
+    return plan
+
+
+def model_signatures(model: ModelSource, funcs: list[ca.Function]) -> dict[str, F.Signature]:
+    """The signatures of one model's functions (``funcs``, :func:`build_functions`), by
+    short name: the plant functions at its state's size, the control laws and the EKF (the
+    controller model), quasi_static (a variant with more states), and each hoisted
+    kernel's pair (its constants' size is the split's)."""
     sigs = F.plant_signatures(len(model.state))
     if model.controller:
         sigs.update(F.signatures(controllers.laws()))
@@ -121,6 +144,11 @@ def model_signatures(model: ModelSource) -> dict[str, F.Signature]:
         sigs.update(RF.set_signatures(sensors.sets()))
     if model.quasi_static is not None:
         sigs["quasi_static"] = F.quasi_static_signature(len(model.state) - len(S.STATE))
+    by_name = {f.name().removeprefix(model.prefix + "_"): f for f in funcs}
+    for short in hoisting_plan(model):
+        if short + H.CONSTANTS in by_name:
+            pair = (by_name[short + H.CONSTANTS], by_name[short + H.HOISTED])
+            sigs.update(H.signatures(pair, short, sigs[short]))
     return sigs
 
 
@@ -161,7 +189,8 @@ def sensor_entry(prefix: str, name: str, sensor_set: sensors.SensorSet) -> dict:
             "source": f"derivation/sensors/{name}.py"}
 
 
-def manifest(models: list[ModelSource]) -> dict:
+def manifest(models: list[ModelSource], funcs: dict[str, list[ca.Function]]) -> dict:
+    """The manifest of ``models``; ``funcs`` each model's functions by model name."""
     laws = controllers.laws()
     paper = next(m for m in models if m.controller)
     out = {
@@ -194,15 +223,19 @@ def manifest(models: list[ModelSource]) -> dict:
             "expressions": exprs,
             "state_names": list(S.names(m.state)),
             "signatures": {k: {"args": [list(a) for a in v[0]], "outs": [list(o) for o in v[1]]}
-                           for k, v in model_signatures(m).items()},
+                           for k, v in model_signatures(m, funcs[m.name]).items()},
             "singular_at_zero": singular_at_zero(m),
+            "hoisted": {short: {"constants": short + H.CONSTANTS, "hoisted": short + H.HOISTED}
+                        for short in hoisting_plan(m)
+                        if any(f.name() == f"{m.prefix}_{short}{H.CONSTANTS}"
+                               for f in funcs[m.name])},
         }
     return out
 
 
-def emit_model(model: ModelSource, out: Path) -> list[str]:
-    """Write <prefix>.c and <prefix>.h into ``out``; return the function names."""
-    funcs = build_functions(model)
+def emit_model(model: ModelSource, out: Path, funcs: list[ca.Function]) -> list[str]:
+    """Write <prefix>.c and <prefix>.h of ``funcs`` (:func:`build_functions`) into
+    ``out``; return the function names."""
     laws = controllers.laws() if model.controller else {}
     head = header_lines(model)
     with tempfile.TemporaryDirectory() as tmp:
@@ -218,7 +251,7 @@ def emit_model(model: ModelSource, out: Path) -> list[str]:
         comment = "/*\n" + "".join(f" * {line}\n" for line in head) + " */\n"
         for ext in ("c", "h"):
             body = (Path(tmp) / f"{model.prefix}.{ext}").read_text()
-            extra = describe(model, funcs, body, model_signatures(model), laws,
+            extra = describe(model, funcs, body, model_signatures(model, funcs), laws,
                              sensors.sets() if model.controller else {}) if ext == "h" else ""
             atomic.write_text(out / f"{model.prefix}.{ext}", comment + extra + body)
     return [f.name() for f in funcs]
@@ -227,9 +260,10 @@ def emit_model(model: ModelSource, out: Path) -> list[str]:
 def emit_all(out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     models = list(MODELS.values())
-    man = manifest(models)
+    funcs = {m.name: build_functions(m) for m in models}
+    man = manifest(models, funcs)
     for m in models:
-        man["models"][m.name]["functions"] = emit_model(m, out)
+        man["models"][m.name]["functions"] = emit_model(m, out, funcs[m.name])
     atomic.write_text(out / "manifest.json", json.dumps(man, indent=1, sort_keys=True) + "\n")
 
 

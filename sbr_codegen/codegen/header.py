@@ -14,6 +14,7 @@ import re
 import casadi as ca
 
 from sbr_codegen.codegen.functions import Signature
+from sbr_codegen.codegen.hoisting import CONSTANTS
 from sbr_codegen.codegen.models import ModelSource
 from sbr_codegen.derivation import symbols as S
 from sbr_codegen.derivation.controllers import ControlLaw
@@ -131,6 +132,10 @@ def describe(model: ModelSource, funcs: list[ca.Function], casadi_header: str,
         lines.append(f"#define {up}_MAX_NGAINS {max(len(law.gains) for law in laws.values())}")
     if sets:
         lines += _sensor_defines(up, sets)
+    n_c = [f.size1_out(0) for f in funcs if f.name().endswith(CONSTANTS)]
+    if model.controller and n_c:
+        lines += ["/* The largest run-constant vector c of a hoisted kernel (codegen/hoisting.py). */",
+                  f"#define {up}_MAX_NC {max(n_c)}"]
     lines += ["#endif", "", "/* Functions (all take arguments in the order x, u, p, d, then "
               "extras; iw and w may be NULL:", " * every function needs no work memory)."]
     for f in funcs:

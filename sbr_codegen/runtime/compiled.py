@@ -255,6 +255,7 @@ class GeneratedModel:
         #: Constants the table lets be 0 at which this model's x_dot is undefined
         #: (paper_inductance: L_i, where it is the paper's model, Eq 43).
         self.singular_at_zero: tuple[str, ...] = tuple(info["singular_at_zero"])
+        self._hoisted: dict[str, dict[str, str]] = info["hoisted"]
         self.library: Path = ensure_built()
         self._lib = runtime_library()
         for full in info["functions"]:
@@ -266,6 +267,24 @@ class GeneratedModel:
     def nx(self) -> int:
         """The number of states of this model."""
         return len(self.state_names)
+
+    def hoisted(self, short: str) -> tuple[GeneratedFunction, GeneratedFunction] | None:
+        """A kernel's run-constant pair (``codegen/hoisting.py``).
+
+        Parameters
+        ----------
+        short : str
+            The kernel's name without the prefix (``rk4_step``, ``smc``, ...).
+
+        Returns
+        -------
+        (GeneratedFunction, GeneratedFunction) or None
+            ``<short>_constants`` (p -> c, once per run) and ``<short>_hoisted`` (the
+            kernel's arguments and c), or None for a kernel without run constants.
+        """
+        pair = self._hoisted.get(short)
+        return None if pair is None else (getattr(self, pair["constants"]),
+                                          getattr(self, pair["hoisted"]))
 
     def check_params(self, p, where: str) -> None:
         """Refuse parameters at which this model's x_dot is undefined.

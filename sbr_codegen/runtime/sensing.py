@@ -48,6 +48,7 @@ class SensingC(ctypes.Structure):
     _fields_ = [("m", ctypes.c_int), ("nxa", ctypes.c_int), ("delay", ctypes.c_int),
                 ("sense", ctypes.c_void_p), ("dynamics", ctypes.c_void_p),
                 ("update", ctypes.c_void_p), ("predict", ctypes.c_void_p),
+                ("predict_constants", ctypes.c_void_p),
                 ("p_plant", _P), ("r", _P), ("offsets", _P), ("quantum", _P), ("zero", _P),
                 ("ring", _P)]
 
@@ -362,10 +363,14 @@ def prepare(sc: Scenario, p_plant: np.ndarray, xa0: np.ndarray, p_ctrl: np.ndarr
     bias = with_biases(sc)
     model = g.model(sc.simulation.model) if sc.simulation.model in g.MANIFEST["models"] \
         else g.model("paper")
+    # the bias states' prediction (hoisted: codegen/hoisting.py), or NULL: the full state's
+    constants, predict = g.model("paper").hoisted(s.short("ekf_predict_bias")) if bias else \
+        (None, None)
     c = SensingC(m=m, nxa=ekf_size(sc), delay=sc.sensors.delay,
                  sense=_address(s, "sense"), dynamics=model.dynamics.address,
                  update=_address(s, "ekf_update_bias" if bias else "ekf_update"),
-                 predict=_address(s, "ekf_predict_bias") if bias else None,
+                 predict=predict and predict.address,
+                 predict_constants=constants and constants.address,
                  **{k: v.ctypes.data_as(_P) for k, v in arrays.items()})
     return Sensing(c, arrays, s)
 

@@ -35,6 +35,7 @@ class Cfg(ctypes.Structure):
     """Mirror of ``sbr_cfg`` in rollout.c."""
 
     _fields_ = [("plant", PlantC), ("control", ctypes.c_void_p),
+                ("control_constants", ctypes.c_void_p),
                 ("n_steps", ctypes.c_int),
                 ("ekf_substeps", ctypes.c_int), ("estimate", ctypes.c_int),
                 ("saturate", ctypes.c_int),
@@ -192,7 +193,9 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
     """
     n, sim = sc.n_steps, sc.simulation
     ctrl = controller_named(controller)
-    law = getattr(g.model("paper"), ctrl.law)
+    # the law as the rollout calls it: hoisted with its run constants (codegen/hoisting.py)
+    constants, law = g.model("paper").hoisted(ctrl.law) or \
+        (None, getattr(g.model("paper"), ctrl.law))
     table = lqr.schedule(sc) if ctrl.designed and ctrl.estimated else None
     p_true = sc.plant_params() if p_plant is None else p_plant
     plant = plants.make(sc, p_true)
@@ -208,6 +211,7 @@ def prepare(sc: Scenario, controller: str, *, p_plant: np.ndarray | None = None,
         Q=np.asfortranarray(sensing.process_noise(sc)), R=np.asfortranarray(sc.ekf.R),
         **{k: v for k, v in signals.items() if k != "offsets"})
     cfg = Cfg(plant=plant.c, control=law.address,
+              control_constants=constants and constants.address,
               n_steps=n, ekf_substeps=sim.ekf_substeps,
               estimate=int(ctrl.estimated),
               saturate=int(sc.realism.saturation), Ts=sim.Ts, v_max=sc.realism.v_max,

@@ -88,8 +88,8 @@ MUTANTS: tuple[HandMutant, ...] = (
                "double h = Ts", (f"{CLOSED}::test_reference_with_several_substeps",),
                "each RK4 substep integrates a whole period"),
     HandMutant("rollout_ekf_predicts_with_true_plant", ROLLOUT,
-               "c->Ts, c->p_ctrl, c->Q",
-               "c->Ts, ((const sbr_generated_plant *)c->plant.ctx)->p, c->Q",
+               "L->p_ekf = c->p_ctrl;",
+               "L->p_ekf = ((const sbr_generated_plant *)c->plant.ctx)->p;",
                (f"{CLOSED}::test_reference_with_friction_in_the_plant",),
                "the EKF predicts with the true plant's parameters"),
     # --- the MuJoCo plant (C) ----------------------------------------------------------

@@ -5,7 +5,8 @@
  * The plant keeps the model's whole state (nx entries; the paper's six come first, which
  * codegen/models.py checks) and reports the six to the rollout, as the MuJoCo plant
  * reports its measurement: the controllers and the EKF see only those. One period:
- * substeps x <model>_rk4_step(state, u, p, d, Ts / substeps) on the whole state, u held.
+ * substeps x <model>_rk4_step(state, u, p, d, Ts / substeps) on the whole state, u held
+ * (as <model>_rk4_step_hoisted with the run constants that reset computes).
  * Reset puts the six at x0 and the extra states at 0; with a quasi_static function the
  * first step then sets them to <model>_quasi_static(x0, u_0, p) (paper_inductance: Eq 43's
  * currents at the first voltages, those of the paper's model), before it integrates.
@@ -20,16 +21,21 @@ typedef int (*sbr_fn)(const double **arg, double **res, casadi_int *iw, double *
 enum { NX = SBR_PAPER_NX };
 
 typedef struct {
-  sbr_fn rk4;          /* <model>_rk4_step(x[nx], u, p, d, dt) -> x_next[nx] */
+  sbr_fn rk4;          /* <model>_rk4_step_hoisted(x[nx], u, p, d, dt, c) -> x_next[nx] */
+  sbr_fn constants;    /* <model>_rk4_step_constants(p) -> c */
   sbr_fn quasi_static; /* <model>_quasi_static(x[NX], u, p) -> the extra states; NULL: 0 */
   const double *p;     /* the true parameters */
   int substeps, nx;
   int fresh;           /* reset, and the extra states not yet set from the first voltages */
   double *state;       /* nx: the model's whole state */
+  double *c;           /* the step's run constants */
 } sbr_extended_plant;
 
 int sbr_extended_plant_reset(void *ctx, const double *x0, double *x) {
   sbr_extended_plant *g = ctx;
+  const double *arg[1] = {g->p};
+  double *res[1] = {g->c};
+  g->constants(arg, res, 0, 0, 0);
   memcpy(g->state, x0, NX * sizeof(double));
   memset(g->state + NX, 0, (size_t)(g->nx - NX) * sizeof(double));
   g->fresh = 1;
@@ -49,7 +55,7 @@ int sbr_extended_plant_step(void *ctx, const double *x, const double *u, const d
   g->fresh = 0;
   double h = Ts / g->substeps, tmp[g->nx];
   for (int s = 0; s < g->substeps; ++s) {
-    const double *arg[5] = {g->state, u, g->p, d, &h};
+    const double *arg[6] = {g->state, u, g->p, d, &h, g->c};
     double *res[1] = {tmp};
     g->rk4(arg, res, 0, 0, 0);
     memcpy(g->state, tmp, (size_t)g->nx * sizeof(double));

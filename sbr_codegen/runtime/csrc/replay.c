@@ -33,14 +33,14 @@ enum { NX = SBR_PAPER_NX, NP = SBR_PAPER_NP, MAX_NZ = SBR_PAPER_MAX_NZ,
 
 /* The prediction over dt: substeps steps of fn (Q added once, at the last), from
  * (xa_u, P_u) into (xa_p, P_p); n entries of xa. xa_u and P_u are overwritten between
- * substeps. */
+ * substeps. c: a hoisted fn's run constants (<fn>_constants(p)), or NULL for fn itself. */
 void sbr_ekf_predict_span(sbr_fn fn, int n, int substeps, double dt, const double *p,
-                          const double *Q, double *xa_u, double *P_u, const double *u,
-                          double *xa_p, double *P_p) {
+                          const double *Q, const double *c, double *xa_u, double *P_u,
+                          const double *u, double *xa_p, double *P_p) {
   static const double no_Q[MAX_NXA * MAX_NXA] = {0};
   double h = dt / substeps;
   for (int s = 0; s < substeps; ++s) {
-    const double *arg[6] = {xa_u, P_u, u, p, s + 1 < substeps ? no_Q : Q, &h};
+    const double *arg[7] = {xa_u, P_u, u, p, s + 1 < substeps ? no_Q : Q, &h, c};
     double *res[2] = {xa_p, P_p};
     fn(arg, res, 0, 0, 0);
     if (s + 1 < substeps) { /* the next substep starts where this one ended */
@@ -129,8 +129,8 @@ int sbr_replay(const sbr_replay_cfg *c, const double *xa0, const double *P0, dou
     if (used_out) memcpy(used_out + (size_t)k * m, used, m * sizeof(double));
     if (k + 1 < c->n_rows)
       sbr_ekf_predict_span(c->predict ? c->predict : sbr_paper_ekf_predict, n, c->substeps,
-                           c->t[k + 1] - c->t[k], c->p, c->Q, xa_u, P_u, c->u + (size_t)k * 2,
-                           xa, P);
+                           c->t[k + 1] - c->t[k], c->p, c->Q, NULL, xa_u, P_u,
+                           c->u + (size_t)k * 2, xa, P);
   }
   return c->n_rows;
 }

@@ -23,6 +23,9 @@
  *   x_{k+1}  = plant.step(x_k, u_plant, d_k, Ts)  (zero-order hold; the plant of
  *              runtime/plants/: a generated model, substeps x rk4_step(.., p_true, ..,
  *              Ts/substeps), or a physics engine; reset from x_0 before the first period)
+ * The generated kernels of the period are called in their hoisted form
+ * (codegen/hoisting.py): <kernel>_hoisted(.., c) with c = <kernel>_constants(p) computed
+ * once per run (the law's and the prediction's from p_ctrl, the plant's from p_true).
  *   EKF      predict with u_k over Ts: ekf_substeps x ekf_predict(.., Ts/ekf_substeps),
  *            Q added once, at the last one (so P_pred = F P F^T + Q, F the whole map's); a
  *            sensor set with bias states predicts its longer xa with its own function
@@ -53,6 +56,7 @@ enum {
   MAX_GAINS = SBR_PAPER_MAX_NGAINS,
   MAX_NZ = SBR_PAPER_MAX_NZ,
   MAX_NXA = SBR_PAPER_MAX_NXA,
+  MAX_NC = SBR_PAPER_MAX_NC,
   /* A control law's results: (v_theta, v_delta), diag[NDIAG], (v_l, v_r). */
   NLAW = 2 * SBR_PAPER_NU + SBR_PAPER_NDIAG
 };
@@ -88,12 +92,24 @@ typedef struct {
 } sbr_plant;
 
 /* The generated models as a plant: substeps x <model>_rk4_step over Ts, p the true
- * parameters (NP). */
+ * parameters (NP), called as <model>_rk4_step_hoisted with the run constants c that reset
+ * computes. */
 typedef struct {
-  sbr_fn rk4;
+  sbr_fn rk4;       /* <model>_rk4_step_hoisted(x, u, p, d, dt, c) */
+  sbr_fn constants; /* <model>_rk4_step_constants(p) -> c */
   const double *p;
+  double *c;        /* the run's constants of the step */
   int substeps;
 } sbr_generated_plant;
+
+int sbr_generated_plant_reset(void *ctx, const double *x0, double *x) {
+  sbr_generated_plant *g = ctx;
+  const double *arg[1] = {g->p};
+  double *res[1] = {g->c};
+  g->constants(arg, res, 0, 0, 0);
+  memcpy(x, x0, NX * sizeof(double));
+  return 0;
+}
 
 int sbr_generated_plant_step(void *ctx, const double *x, const double *u, const double *d,
                              double Ts, double *x_next) {
@@ -102,7 +118,7 @@ int sbr_generated_plant_step(void *ctx, const double *x, const double *u, const 
   memcpy(x_next, x, NX * sizeof(double));
   for (int s = 0; s < g->substeps; ++s) {
     double tmp[NX];
-    const double *arg[5] = {x_next, u, g->p, d, &h};
+    const double *arg[6] = {x_next, u, g->p, d, &h, g->c};
     double *res[1] = {tmp};
     g->rk4(arg, res, 0, 0, 0);
     memcpy(x_next, tmp, NX * sizeof(double));
@@ -116,7 +132,8 @@ typedef struct {
   sbr_fn sense;           /* <prefix>_sense_<set>(x, u, p, x_dot) -> z: a generated plant */
   sbr_fn dynamics;        /* the plant model's dynamics(x, u, p, d) -> x_dot (for sense) */
   sbr_fn update;          /* <prefix>_ekf_update_<set>[_bias](xa, P, z, r, valid, u, p) */
-  sbr_fn predict;         /* <prefix>_ekf_predict_<set>_bias, or NULL: ekf_predict */
+  sbr_fn predict;         /* <prefix>_ekf_predict_<set>_bias_hoisted, or NULL: ekf_predict's */
+  sbr_fn predict_constants; /* <prefix>_ekf_predict_<set>_bias_constants (with predict) */
   const double *p_plant;  /* the plant's true parameters (NP) */
   const double *r;        /* m: the EKF's measurement variances */
   const double *offsets;  /* (n_steps + 1) x m: noise + bias of each reading; NaN: lost */
@@ -136,8 +153,10 @@ typedef struct {
 
 typedef struct {
   sbr_plant plant;           /* the true plant */
-  sbr_fn control;            /* <prefix>_<law>(y, ref, p_hat, gains) -> (v_theta, v_delta,
-                                diag[NDIAG], v_l, v_r): one generated control law */
+  sbr_fn control;            /* <prefix>_<law>_hoisted(y, ref, p_hat, gains, c) -> (v_theta,
+                                v_delta, diag[NDIAG], v_l, v_r): one generated control law */
+  sbr_fn control_constants;  /* <prefix>_<law>_constants(p_hat) -> c (its rider aside);
+                                NULL: a law without run constants, control the law itself */
   int n_steps, ekf_substeps, estimate, saturate; /* estimate: p_hat's rider from the EKF */
   double Ts, v_max, settle_band, skip;
   const double *p_ctrl, *gains, *Q, *R; /* p: NP; Q: 8x8; R: 6x6 (col-major) */
@@ -161,6 +180,9 @@ typedef struct {
   double u_prev[2], d_prev[3]; /* held during the last period (a reading's input) */
   double boot[MAX_NZ];         /* an incremental encoder's reading at the start */
   double p_hat[SBR_PAPER_NP];  /* the controller's parameters: p_ctrl, its rider set per period */
+  const double *p_ekf;         /* the EKF's model parameters: p_ctrl (its rider from xa) */
+  double law_c[MAX_NC];        /* the law's run constants (of p_ctrl) */
+  double predict_c[MAX_NC];    /* the EKF prediction's run constants (of p_ekf) */
   double skipped[MAX_NZ];      /* readings skipped by the EKF, per channel */
   double *z_out, *xhat_out;    /* this period's delivered reading and posterior, or NULL */
 } sbr_loop;
@@ -274,14 +296,15 @@ __attribute__((noinline)) static void actuate(const sbr_cfg *c, const double *x,
 
 /* replay.c: the EKF's prediction over dt (ekf_substeps steps, Q once at the end). */
 void sbr_ekf_predict_span(sbr_fn fn, int n, int substeps, double dt, const double *p,
-                          const double *Q, double *xa_u, double *P_u, const double *u,
-                          double *xa_p, double *P_p);
+                          const double *Q, const double *c, double *xa_u, double *P_u,
+                          const double *u, double *xa_p, double *P_p);
 
-/* The EKF's prediction over Ts: ekf_substeps steps of its predict function (Q once, at
- * the end), from (xa_u, P_u) into (xa_p, P_p); n entries of xa. */
-static void predict(const sbr_cfg *c, sbr_fn fn, int n, double *xa_u, double *P_u,
-                    const double *u, double *xa_p, double *P_p) {
-  sbr_ekf_predict_span(fn, n, c->ekf_substeps, c->Ts, c->p_ctrl, c->Q, xa_u, P_u, u, xa_p, P_p);
+/* The EKF's prediction over Ts: ekf_substeps steps of its hoisted predict function (Q
+ * once, at the end), from (xa_u, P_u) into (xa_p, P_p); n entries of xa. */
+static void predict(const sbr_cfg *c, sbr_fn fn, const sbr_loop *L, int n, double *xa_u,
+                    double *P_u, const double *u, double *xa_p, double *P_p) {
+  sbr_ekf_predict_span(fn, n, c->ekf_substeps, c->Ts, L->p_ekf, c->Q, L->predict_c, xa_u,
+                       P_u, u, xa_p, P_p);
 }
 
 /* One controller period; returns 0 if upright, 1 if the run fell during it. */
@@ -318,7 +341,7 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
     gains = scheduled;
   }
   {
-    const double *arg[4] = {sn ? xa_u : y, c->ref + (size_t)k * NREF, p_hat, gains};
+    const double *arg[5] = {sn ? xa_u : y, c->ref + (size_t)k * NREF, p_hat, gains, L->law_c};
     double *res[NLAW];
     for (int i = 0; i < NLAW; ++i) res[i] = &v[i];
     c->control(arg, res, 0, 0, 0);
@@ -339,8 +362,8 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   if (c->plant.step(c->plant.ctx, x, u_plant, d, c->Ts, xn)) xn[0] = NAN; /* a failed step falls */
   /* P_pred straight into P (the update has read it; nothing reads P after a fall) */
   double xa_p[MAX_NXA];
-  predict(c, sn && sn->predict ? sn->predict : sbr_paper_ekf_predict, n, xa_u, P_u, u, xa_p,
-          P);
+  predict(c, sn && sn->predict ? sn->predict : sbr_paper_ekf_predict_hoisted, L, n, xa_u, P_u,
+          u, xa_p, P);
   if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||
       !finite_all(xa_p, n) || !finite_all(P, n * n))
     return 1; /* fell: x and xa stay frozen at the last upright values */
@@ -352,6 +375,19 @@ int sbr_closed_loop_step(const sbr_cfg *c, int k, double *x, double *xa, double 
   memcpy(L->u_prev, u, sizeof L->u_prev);
   memcpy(L->d_prev, d, sizeof L->d_prev);
   return 0;
+}
+
+/* The EKF's model and the run constants of the law (of p_ctrl) and of the prediction. */
+static void run_constants(const sbr_cfg *c, sbr_loop *L) {
+  const sbr_sensing *sn = c->sensing;
+  L->p_ekf = c->p_ctrl;
+  const double *law_arg[1] = {c->p_ctrl}, *pred_arg[1] = {L->p_ekf};
+  double *law[1] = {L->law_c}, *pred[1] = {L->predict_c};
+  if (c->control_constants) c->control_constants(law_arg, law, 0, 0, 0);
+  if (sn && sn->predict)
+    sn->predict_constants(pred_arg, pred, 0, 0, 0);
+  else
+    sbr_paper_ekf_predict_constants(pred_arg, pred, 0, 0, 0);
 }
 
 /* |theta_p - theta_Pd| at period k (the reference's last period for the final state). */
@@ -369,8 +405,9 @@ int sbr_rollout(const sbr_cfg *c, const double *x0, const double *xa0, const dou
                 double *z_out, sbr_summary *sum) {
   const int n = c->sensing ? c->sensing->nxa : NXA, m = c->sensing ? c->sensing->m : 0;
   double x[NX], xa[MAX_NXA], P[MAX_NXA * MAX_NXA], u[2], S[2];
-  sbr_loop L = {0, {0.0}, {0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0}, {0.0}, {0.0}, NULL, NULL};
+  sbr_loop L = {0}; /* every field zero, the output pointers NULL */
   memcpy(L.p_hat, c->p_ctrl, sizeof L.p_hat); /* an E-controller's rider: each period */
+  run_constants(c, &L);
   if (!c->sensing) L.diagonal = diagonal_R(c->R, L.r); /* the run's R, looked at once */
   memcpy(x, x0, sizeof x);
   memcpy(xa, xa0, n * sizeof(double));

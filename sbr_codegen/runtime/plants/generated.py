@@ -1,7 +1,9 @@
 """The generated models as plants: ``substeps`` x ``<prefix>_rk4_step`` per period.
 
-The C side is ``sbr_generated_plant_step`` of ``runtime/csrc/rollout.c`` (in the runtime
-library, with the generated code); this module fills its context.
+The C side is ``sbr_generated_plant_step`` and ``_reset`` of ``runtime/csrc/rollout.c``
+(in the runtime library, with the generated code); this module fills its context. The
+step is called as ``<prefix>_rk4_step_hoisted`` with the run constants that the reset
+computes from the true parameters (``codegen/hoisting.py``).
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ class PlantC(ctypes.Structure):
 class GeneratedCtx(ctypes.Structure):
     """Mirror of ``sbr_generated_plant`` in rollout.c."""
 
-    _fields_ = [("rk4", ctypes.c_void_p), ("p", _P), ("substeps", ctypes.c_int)]
+    _fields_ = [("rk4", ctypes.c_void_p), ("constants", ctypes.c_void_p), ("p", _P),
+                ("c", _P), ("substeps", ctypes.c_int)]
 
 
 @dataclass
@@ -39,14 +42,17 @@ class GeneratedPlant:
     c : PlantC
         The ``sbr_plant`` struct.
     ctx : GeneratedCtx
-        Its context (the RK4 step, p, substeps).
+        Its context (the hoisted RK4 step and its constants' function, p, c, substeps).
     p : numpy.ndarray
         The parameters the context points to.
+    run_constants : numpy.ndarray
+        The step's run constants c, which the C side's reset computes from p.
     """
 
     c: PlantC
     ctx: GeneratedCtx
     p: np.ndarray
+    run_constants: np.ndarray
 
 
 def plant(model: str, p: np.ndarray, substeps: int) -> GeneratedPlant:
@@ -67,8 +73,12 @@ def plant(model: str, p: np.ndarray, substeps: int) -> GeneratedPlant:
         The plant (its buffers kept alive with it).
     """
     p = np.ascontiguousarray(p, float)
-    ctx = GeneratedCtx(rk4=g.model(model).rk4_step.address, p=p.ctypes.data_as(_P),
+    constants, step_fn = g.model(model).hoisted("rk4_step")
+    run_constants = np.zeros(constants.outs[0][1])
+    ctx = GeneratedCtx(rk4=step_fn.address, constants=constants.address,
+                       p=p.ctypes.data_as(_P), c=run_constants.ctypes.data_as(_P),
                        substeps=substeps)
     lib = g.runtime_library()
-    step = ctypes.cast(lib.sbr_generated_plant_step, ctypes.c_void_p).value
-    return GeneratedPlant(PlantC(step, None, ctypes.addressof(ctx)), ctx, p)
+    step, reset = (ctypes.cast(getattr(lib, f"sbr_generated_plant_{f}"), ctypes.c_void_p).value
+                   for f in ("step", "reset"))
+    return GeneratedPlant(PlantC(step, reset, ctypes.addressof(ctx)), ctx, p, run_constants)

@@ -33,9 +33,10 @@ _P = ctypes.POINTER(ctypes.c_double)
 class ExtendedCtx(ctypes.Structure):
     """Mirror of ``sbr_extended_plant`` in extended_plant.c."""
 
-    _fields_ = [("rk4", ctypes.c_void_p), ("quasi_static", ctypes.c_void_p), ("p", _P),
+    _fields_ = [("rk4", ctypes.c_void_p), ("constants", ctypes.c_void_p),
+                ("quasi_static", ctypes.c_void_p), ("p", _P),
                 ("substeps", ctypes.c_int), ("nx", ctypes.c_int), ("fresh", ctypes.c_int),
-                ("state", _P)]
+                ("state", _P), ("c", _P)]
 
 
 @dataclass(eq=False)
@@ -52,12 +53,16 @@ class InductancePlant:
         The parameters the context points to.
     state : numpy.ndarray, shape (NX,)
         The model's whole state as the C side advances it (the currents last).
+    run_constants : numpy.ndarray
+        The RK4 step's run constants, which the C side's reset computes
+        (codegen/hoisting.py).
     """
 
     c: PlantC
     ctx: ExtendedCtx
     p: np.ndarray
     state: np.ndarray
+    run_constants: np.ndarray
 
 
 def tau(p: np.ndarray) -> float:
@@ -128,10 +133,14 @@ def plant(sc: Any, p: np.ndarray) -> Any:
     p = np.ascontiguousarray(p, float)
     state = np.zeros(m.nx)
     qs = m.quasi_static.address if sc.inductance.initial_current == "quasi_static" else None
-    ctx = ExtendedCtx(rk4=m.rk4_step.address, quasi_static=qs, p=p.ctypes.data_as(_P),
+    constants, step_fn = m.hoisted("rk4_step")
+    run_constants = np.zeros(constants.outs[0][1])
+    ctx = ExtendedCtx(rk4=step_fn.address, constants=constants.address,
+                      quasi_static=qs, p=p.ctypes.data_as(_P),
                       substeps=steps_per_period(sc, p), nx=m.nx, fresh=1,
-                      state=state.ctypes.data_as(_P))
+                      state=state.ctypes.data_as(_P), c=run_constants.ctypes.data_as(_P))
     lib = g.runtime_library()
     step, reset = (ctypes.cast(getattr(lib, f"sbr_extended_plant_{f}"), ctypes.c_void_p).value
                    for f in ("step", "reset"))
-    return InductancePlant(PlantC(step, reset, ctypes.addressof(ctx)), ctx, p, state)
+    return InductancePlant(PlantC(step, reset, ctypes.addressof(ctx)), ctx, p, state,
+                           run_constants)
