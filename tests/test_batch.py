@@ -57,6 +57,8 @@ def sample(arg: str, n: int, seed: int, rows: int) -> np.ndarray:
         return rng.uniform(-0.5, 0.5, (n, rows))
     if arg == "gains":
         return rng.uniform(0.5, 50, (n, rows))
+    if arg == "c":  # a hoisted kernel's run constants: any finite values serve a batch test
+        return rng.uniform(0.5, 2.0, (n, rows))
     raise KeyError(arg)
 
 

@@ -24,10 +24,13 @@ SIZED = {"zeros", "ones", "empty", "full", "eye", "identity", "reshape", "range"
          "broadcast_to", "resize", "normal", "uniform", "standard_normal", "integers",
          "random", "arange"}
 #: file -> the literals it may keep, each with its reason (what the number counts).
-_COUNTS = ("the argument pointer array of a generated call: ekf_predict's six arguments "
-           "(xa, P, u, p, Q, dt), fixed by its signature, not a vector's length")
+_COUNTS = ("the argument or result pointer array of a generated call, fixed by its "
+           "signature, not a vector's length: ekf_predict's six arguments (xa, P, u, p, Q, "
+           "dt), rk4_step_hoisted's (x, u, p, d, dt, c), a replay update's six results")
 ALLOWED: dict[str, dict[int, str]] = {
     "sbr_codegen/runtime/csrc/replay.c": {6: _COUNTS},
+    "sbr_codegen/runtime/csrc/rollout.c": {6: _COUNTS},
+    "sbr_codegen/runtime/csrc/extended_plant.c": {6: _COUNTS},
     "sbr_codegen/bench/c/bench_calls.c": {6: _COUNTS},
 }
 C_PATTERNS = (re.compile(r"\[\s*(\d+)\s*\]"), re.compile(r"\b(\d+)\s*\*\s*sizeof"),

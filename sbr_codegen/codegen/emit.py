@@ -62,6 +62,7 @@ def sources_sha256(model: ModelSource) -> str:
     h = hashlib.sha256()
     for rel in model.sources + ("sbr_codegen/codegen/functions.py",
                                 "sbr_codegen/codegen/collected.py",
+                                "sbr_codegen/codegen/hoisting.py",
                                 "sbr_codegen/codegen/measurement_update.py",
                                 "sbr_codegen/codegen/sensor_functions.py",
                                 "sbr_codegen/codegen/replay_functions.py"):

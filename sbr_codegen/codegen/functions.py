@@ -17,6 +17,10 @@ Functions (the shapes are in :data:`SIGNATURES`):
 - wheel_speeds(x, p) -> (omega_l, omega_r)               Eqs 14-15, 21: wheel-chassis speeds
 - quasi_static(x, u, p) -> x_qs                          a variant's extra states (Eq 43)
 
+The closed loop's kernels (rk4_step, the EKF's predictions, the laws) also get a run-constant
+pair, <kernel>_constants and <kernel>_hoisted (codegen/hoisting.py, applied by
+codegen/emit.py).
+
 A plant variant with more states (paper_inductance: x + (i_L, i_R)) has the plant
 functions at its own size (:func:`plant_signatures`) and ``quasi_static``; the control
 laws and the EKF exist on the paper's six-state model only.

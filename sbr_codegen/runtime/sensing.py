@@ -48,9 +48,8 @@ class SensingC(ctypes.Structure):
     _fields_ = [("m", ctypes.c_int), ("nxa", ctypes.c_int), ("delay", ctypes.c_int),
                 ("sense", ctypes.c_void_p), ("dynamics", ctypes.c_void_p),
                 ("update", ctypes.c_void_p), ("predict", ctypes.c_void_p),
-                ("predict_constants", ctypes.c_void_p),
-                ("p_plant", _P), ("r", _P), ("offsets", _P), ("quantum", _P), ("zero", _P),
-                ("ring", _P)]
+                ("predict_constants", ctypes.c_void_p), ("p_plant", _P), ("r", _P),
+                ("offsets", _P), ("quantum", _P), ("zero", _P), ("ring", _P)]
 
 
 class ActuatorsC(ctypes.Structure):
@@ -363,14 +362,11 @@ def prepare(sc: Scenario, p_plant: np.ndarray, xa0: np.ndarray, p_ctrl: np.ndarr
     bias = with_biases(sc)
     model = g.model(sc.simulation.model) if sc.simulation.model in g.MANIFEST["models"] \
         else g.model("paper")
-    # the bias states' prediction (hoisted: codegen/hoisting.py), or NULL: the full state's
-    constants, predict = g.model("paper").hoisted(s.short("ekf_predict_bias")) if bias else \
-        (None, None)
+    pair = g.model("paper").hoisted(s.short("ekf_predict_bias")) if bias else None  # hoisting.py
     c = SensingC(m=m, nxa=ekf_size(sc), delay=sc.sensors.delay,
                  sense=_address(s, "sense"), dynamics=model.dynamics.address,
                  update=_address(s, "ekf_update_bias" if bias else "ekf_update"),
-                 predict=predict and predict.address,
-                 predict_constants=constants and constants.address,
+                 predict=pair and pair[1].address, predict_constants=pair and pair[0].address,
                  **{k: v.ctypes.data_as(_P) for k, v in arrays.items()})
     return Sensing(c, arrays, s)
 

@@ -75,6 +75,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     # codegen: the CasADi functions built in the test process
     "sbr_codegen/codegen/functions.py": ("tests/test_codegen_functions.py",),
     "sbr_codegen/codegen/collected.py": ("tests/test_collected.py",),
+    "sbr_codegen/codegen/hoisting.py": ("tests/test_hoisting.py",),
     "sbr_codegen/codegen/measurement_update.py": ("tests/test_measurement_update.py",
                                                   "tests/test_codegen_functions.py"),
     "sbr_codegen/codegen/sensor_functions.py": ("tests/test_sensor_functions.py",),
