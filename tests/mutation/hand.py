@@ -55,14 +55,16 @@ MUTANTS: tuple[HandMutant, ...] = (
     # --- the C runtime: fall detection ------------------------------------------------
     HandMutant("rollout_no_finiteness_checks", ROLLOUT,
                "if (!finite_all(xn, NX) || fabs(xn[0]) >= HALF_PI || !finite_all(u, 2) ||\n"
-               "      !finite_all(xa_p, n) || !finite_all(P, n * n))",
+               "      !finite_ekf(xa_p, P, n))",
                "if (fabs(xn[0]) >= HALF_PI)", (NONFINITE,),
                "every isfinite check of the fall detection removed"),
     HandMutant("rollout_no_state_finiteness_check", ROLLOUT,
                "if (!finite_all(xn, NX) || fabs", "if (fabs", (NONFINITE,),
                "a non-finite plant state is not a fall"),
     HandMutant("rollout_no_covariance_finiteness_check", ROLLOUT,
-               " || !finite_all(P, n * n))", ")", (NONFINITE,),
+               "  if (n == NXA) return finite_all(xa, NXA) & finite_all(P, NXA * NXA);\n"
+               "  return finite_all(xa, n) & finite_all(P, n * n);",
+               "  return finite_all(xa, n);", (NONFINITE,),
                "a non-finite EKF covariance is not a fall"),
     HandMutant("rollout_fall_angle", ROLLOUT, "fabs(xn[0]) >= HALF_PI",
                "fabs(xn[0]) >= 2 * HALF_PI",
