@@ -138,3 +138,18 @@ def test_a_model_names_the_library_its_functions_come_from():
     m = g.model("paper")
     assert m.library == ensure_built() and m.library.is_file()
     assert g.runtime_library()._name == str(m.library)
+
+
+def test_a_model_refuses_the_parameters_at_which_its_x_dot_is_undefined():
+    """paper_inductance divides by L_i: p with L_i = 0 (one point or any of a batch) is
+    refused in one line naming the constant and the caller; L_i > 0 and the paper's model
+    pass."""
+    m = g.model("paper_inductance")
+    assert m.singular_at_zero == ("L_i",)
+    good = g.params(L_i=1e-3)
+    m.check_params(good, "here")
+    g.model("paper").check_params(g.params(L_i=0.0), "here")
+    batch = np.stack([good, g.params(L_i=0.0)])
+    for p in (g.params(L_i=0.0), batch):
+        with pytest.raises(ValueError, match=r"^here: model paper_inductance needs L_i > 0 in p"):
+            m.check_params(p, "here")

@@ -32,6 +32,48 @@ def test_the_split_gives_the_kernel_and_keeps_the_varying_entry_out_of_the_const
     assert float(hoisted(1.5, moved, c)) != float(toy_kernel()(1.5, moved))
 
 
+def test_arguments_after_the_constant_one_keep_their_place():
+    """p between two arguments, two varying entries: the split reads each argument."""
+    x, p, z = ca.SX.sym("x"), ca.SX.sym("p", 3), ca.SX.sym("z", 2)
+    y = ca.exp(p[0]) * x + p[1] * z[0] - p[2] * z[1] + p[1] * p[2]
+    f = ca.Function("mid", [x, p, z], [y], ["x", "p", "z"], ["y"])
+    constants, hoisted = H.hoist(f, "p", varying=(1, 2))
+    assert constants.size1_out(0) == 1  # exp(p0): p1 and p2 vary
+    p_value, z_value = np.array([0.5, -2.0, 3.0]), np.array([1.5, -0.25])
+    c = constants(p_value)
+    for p_now in (p_value, np.array([0.5, 4.0, -1.0])):  # the varying entries move
+        assert float(hoisted(2.0, p_now, z_value, c)) == float(f(2.0, p_now, z_value))
+
+
+def _count(f: ca.Function, op: int) -> int:
+    return sum(f.instruction_id(k) == op for k in range(f.n_instructions()))
+
+
+def test_each_part_computes_a_repeated_subexpression_once():
+    """A kernel built without common-subexpression elimination: its two copies of
+    sin(p0) p1 and of sin(x) are computed once each in the pair."""
+    x, p = ca.SX.sym("x"), ca.SX.sym("p", 2)
+    y = ca.sin(p[0]) * p[1] * x + ca.sin(p[0]) * p[1] * x ** 2 + ca.sin(x) + ca.sin(x) * x
+    f = ca.Function("dup", [x, p], [y], ["x", "p"], ["y"])
+    assert _count(f, ca.OP_SIN) == 4
+    constants, hoisted = H.hoist(f, "p")
+    assert constants.name_in() == ["p"] and constants.name_out() == ["c"]
+    assert _count(constants, ca.OP_SIN) == 1 and _count(hoisted, ca.OP_SIN) == 1
+    p_value = np.array([0.7, 1.5])
+    assert float(hoisted(0.3, p_value, constants(p_value))) == float(f(0.3, p_value))
+
+
+def test_the_pairs_signatures_extend_the_kernels():
+    """What the manifest records: the constants' argument as the kernel's, c of the split's
+    size appended to the kernel's arguments, the kernel's results."""
+    pair = H.hoist(toy_kernel(), "p", varying=(3,))
+    base = ((("x", 1, 1), ("p", 4, 1)), (("y", 1, 1),))
+    assert H.signatures(pair, "toy", base) == {
+        "toy_constants": ((("p", 4, 1),), (("c", 2, 1),)),
+        "toy_hoisted": ((("x", 1, 1), ("p", 4, 1), ("c", 2, 1)), (("y", 1, 1),)),
+    }
+
+
 def test_a_kernel_without_run_constants_has_no_pair():
     x, p = ca.SX.sym("x"), ca.SX.sym("p", 2)
     linear = ca.Function("linear", [x, p], [p[0] * x + p[1]], ["x", "p"], ["y"])

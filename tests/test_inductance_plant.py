@@ -98,6 +98,9 @@ def test_the_substeps_resolve_the_currents_time_constant():
     assert inductance.steps_per_period(on_variant(load_case(1), 10.0)) == ind.min_substeps
     assert inductance.steps_per_period(on_variant(load_case(1), 0.0)) == \
         sc.simulation.substeps  # the paper's plant
+    assert inductance.tau(g.params(L_i=1e-3, r=2.5)) == pytest.approx(4e-4)  # L_i / r
+    many = on_variant(load_case(1), 10.0).with_changes(substeps=ind.min_substeps + 7)
+    assert inductance.steps_per_period(many) == ind.min_substeps + 7  # the scenario's, if more
 
 
 def _scenario(tmp_path, L_i: str) -> str:

@@ -249,3 +249,13 @@ def test_mujoco_sensors_along_a_run_read_the_generated_h():
     for k, sign in zip(ENC, (1, -1), strict=True):
         err = got[:, k] - (want[:, k] - sign * arc)
         assert np.abs(err).max() <= 1e-4 * np.abs(want[:, k]).max() + 1e-8
+
+
+def test_a_run_whose_signals_bring_no_offsets_draws_its_own():
+    """``sim.prepare`` with signals of one's own that lack the readings' offsets: the run's
+    sensing draws them itself, the same draw as a batch shares."""
+    sc = _case(0.2)
+    signals = {k: v for k, v in sim.run_signals(sc).items() if k != "offsets"}
+    pr = sim.prepare(sc, "ESMC", signals=signals)
+    want = sensing.offsets(sc, sensor_set("imu_encoders"), sc.n_steps)
+    assert np.array_equal(pr.sensing.arrays["offsets"], want)

@@ -137,7 +137,7 @@ def plant(sc: Any, p: np.ndarray) -> Any:
     run_constants = np.zeros(constants.outs[0][1])
     ctx = ExtendedCtx(rk4=step_fn.address, constants=constants.address,
                       quasi_static=qs, p=p.ctypes.data_as(_P),
-                      substeps=steps_per_period(sc, p), nx=m.nx, fresh=1,
+                      substeps=steps_per_period(sc, p), nx=m.nx,  # fresh: set by reset
                       state=state.ctypes.data_as(_P), c=run_constants.ctypes.data_as(_P))
     lib = g.runtime_library()
     step, reset = (ctypes.cast(getattr(lib, f"sbr_extended_plant_{f}"), ctypes.c_void_p).value
