@@ -133,6 +133,15 @@ def hoisting_plan(model: ModelSource) -> dict[str, tuple[str, tuple[int, ...]]]:
     return plan
 
 
+def hoisted_pairs(model: ModelSource, funcs: list[ca.Function]
+                  ) -> dict[str, tuple[ca.Function, ca.Function]]:
+    """Each hoisted kernel's (constants, hoisted) pair among ``funcs``, by the kernel's short
+    name (a kernel of :func:`hoisting_plan` with nothing to hoist has none)."""
+    by_name = {f.name().removeprefix(model.prefix + "_"): f for f in funcs}
+    return {short: (by_name[short + H.CONSTANTS], by_name[short + H.HOISTED])
+            for short in hoisting_plan(model) if short + H.CONSTANTS in by_name}
+
+
 def model_signatures(model: ModelSource, funcs: list[ca.Function]) -> dict[str, F.Signature]:
     """The signatures of one model's functions (``funcs``, :func:`build_functions`), by
     short name: the plant functions at its state's size, the control laws and the EKF (the
@@ -145,11 +154,8 @@ def model_signatures(model: ModelSource, funcs: list[ca.Function]) -> dict[str, 
         sigs.update(RF.set_signatures(sensors.sets()))
     if model.quasi_static is not None:
         sigs["quasi_static"] = F.quasi_static_signature(len(model.state) - len(S.STATE))
-    by_name = {f.name().removeprefix(model.prefix + "_"): f for f in funcs}
-    for short in hoisting_plan(model):
-        if short + H.CONSTANTS in by_name:
-            pair = (by_name[short + H.CONSTANTS], by_name[short + H.HOISTED])
-            sigs.update(H.signatures(pair, short, sigs[short]))
+    for short, pair in hoisted_pairs(model, funcs).items():
+        sigs.update(H.signatures(pair, short, sigs[short]))
     return sigs
 
 
@@ -227,9 +233,7 @@ def manifest(models: list[ModelSource], funcs: dict[str, list[ca.Function]]) -> 
                            for k, v in model_signatures(m, funcs[m.name]).items()},
             "singular_at_zero": singular_at_zero(m),
             "hoisted": {short: {"constants": short + H.CONSTANTS, "hoisted": short + H.HOISTED}
-                        for short in hoisting_plan(m)
-                        if any(f.name() == f"{m.prefix}_{short}{H.CONSTANTS}"
-                               for f in funcs[m.name])},
+                        for short in hoisted_pairs(m, funcs[m.name])},
         }
     return out
 
